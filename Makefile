@@ -1,0 +1,17 @@
+# cdpc_ros: the two commands of the README are `make demo` and `make test`.
+.PHONY: setup test demo bench lint clean
+
+setup:
+	@bash scripts/setup.sh
+
+test: setup
+	@bash scripts/run_tests.sh $(PYTEST_ARGS)
+
+demo: setup
+	@bash scripts/with_env.sh python -m cdpc_ros.demo $(DEMO_ARGS)
+
+bench: setup
+	@bash scripts/with_env.sh python -m bench.run_all
+
+clean:
+	rm -rf build install log .venv
