@@ -1,0 +1,301 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Compensated inverse kinematics and the forward geometrico-static model.
+
+Inverse (what the kinematics node runs each cycle): for a payload target E*, a payload mass and a
+platform height P_y, find P_x and theta such that the loaded equilibrium (eq. 10) puts the payload
+point (eq. 72) on E*, then the hoist length, the drum angle, the cable lengths and the winch angles.
+``E = P + R(theta) h - [0, h_l]`` fixes ``P_x = E*_x - (R(theta) h)_x`` and
+``h_l = P_y + (R(theta) h)_y - E*_y``, which leaves one equation in theta: the equilibrium
+consistency (statics) for mode 'exact', eq. 56 for mode 'icr', and theta = 0 for mode 'none'.
+
+Forward: from the three winch angles and the payload mass to the equilibrium pose, tensions and
+payload point, with linear-elastic cables (eq. 17, ``t_i = k_i (L_i(r) - L0_i)``, solved by Newton
+with the total stiffness as Jacobian) or rigid cables.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from . import geometry as geo
+from .inclination import icr_moment
+from .params import check_finite, check_mass
+from .statics import _consistency, _Kernel, _tensions, equilibrium_residual, external_wrench
+from .statics import stable_equilibrium, wrench_matrix
+from .stiffness import active_stiffness, load_stiffness, total_stiffness
+
+MODES = ('exact', 'icr', 'none')
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """Result of inverse_kinematics; lengths in m, angles in rad, tensions in N."""
+
+    p: np.ndarray
+    theta: float
+    hoist_length: float
+    drum_angle: float
+    lengths: np.ndarray
+    tensions: np.ndarray
+    unstretched: np.ndarray
+    motor_angles: np.ndarray
+
+
+def _secant(f, x0, x1, tol=1e-14, maxiter=50):
+    f0, f1 = f(x0), f(x1)
+    for _ in range(maxiter):
+        if f1 == 0.0:
+            return x1
+        if f1 == f0:
+            break
+        x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+        if not -math.pi / 2 < x2 < math.pi / 2:
+            x2 = 0.5 * (x1 + math.copysign(math.pi / 2, x2))
+        x0, f0, x1 = x1, f1, x2
+        f1 = f(x1)
+        if abs(x1 - x0) < tol:
+            return x1
+    if abs(f1) < 1e-9:
+        return x1
+    raise ValueError('the inverse kinematics did not converge (no equilibrium near the target)')
+
+
+def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact',
+                       theta_guess=None, elastic=True):
+    """Compensated inverse kinematics.
+
+    Parameters
+    ----------
+    crane : CraneParams
+    target : array_like, shape (2,)
+        Payload point E* in the base frame (m).
+    payload_mass : float
+        Payload mass (kg).
+    platform_height : float
+        P_y (m).
+    mode : {'exact', 'icr', 'none'}
+        Inclination model used for the compensation.
+    theta_guess : float, optional
+        Start of the search (the previous cycle's theta); without it the stable equilibrium at
+        theta = 0's platform point is the start.
+    elastic : bool
+        Subtract the cable stretch t_i / k_i from the commanded lengths.
+
+    Returns
+    -------
+    IKSolution
+
+    Raises
+    ------
+    ValueError
+        For bad numbers, an unknown mode, a payload above the hoist point, or a pose outside the
+        frame.
+    """
+    ex = check_finite('target x', target[0])
+    ey = check_finite('target y', target[1])
+    py = check_finite('platform height', platform_height)
+    ml = check_mass('payload mass', payload_mass)
+    if mode not in MODES:
+        raise ValueError(f'unknown compensation mode {mode!r}: use one of {MODES}')
+    hx, hy = float(crane.h[0]), float(crane.h[1])
+
+    def p_x(th):
+        return ex - (math.cos(th) * hx - math.sin(th) * hy)
+
+    if mode == 'none':
+        th = 0.0
+    else:
+        geo.check_pose(crane, (p_x(0.0), py))
+        if theta_guess is None:
+            theta_guess = stable_equilibrium(crane, (p_x(0.0), py), ml).theta
+        th0 = float(theta_guess)
+        if mode == 'exact':
+            k = _Kernel(crane, ml, True)
+
+            def f(th):
+                return _consistency(k, p_x(th), py, th)
+        else:
+            def f(th):
+                return float(icr_moment(crane, (p_x(th), py), th, ml))
+        th = _secant(f, th0, th0 + 1e-6)
+    px = p_x(th)
+    geo.check_pose(crane, (px, py), th)
+    hl = py + (math.sin(th) * hx + math.cos(th) * hy) - ey
+    if hl < 0:
+        raise ValueError(f'target y = {ey:.4g} m is above the hoist point at platform height '
+                         f'{py:.4g} m (hoist length {hl:.4g} m < 0)')
+    k = _Kernel(crane, ml, True)
+    tensions = np.array(_tensions(k, px, py, th))
+    lengths = np.array([math.hypot(ax - px - (math.cos(th) * bx - math.sin(th) * by),
+                                   ay - py - (math.sin(th) * bx + math.cos(th) * by))
+                        for (ax, ay), (bx, by) in zip(k.a, k.b)])
+    phi = float(geo.drum_angle_from_hoist_length(crane, hl))
+    unstretched = geo.effective_lengths(crane, lengths, phi)
+    if elastic:
+        unstretched = unstretched - tensions / crane.k
+    return IKSolution(np.array([px, py]), th, hl, phi, lengths, tensions, unstretched,
+                      geo.motor_angles(crane, unstretched))
+
+
+@dataclass(frozen=True)
+class FKSolution:
+    """Result of forward_kinematics: the equilibrium reached with given winch angles."""
+
+    p: np.ndarray
+    theta: float
+    drum_angle: float
+    hoist_length: float
+    tensions: np.ndarray
+    end_effector: np.ndarray
+    residual: float
+    iterations: int
+
+
+def _initial_guess(crane, s):
+    """Pose with theta = 0 whose mean loop strand and cable 3 have the paid-out lengths."""
+    a12 = 0.5 * (crane.a[0] + crane.a[1])
+    b12 = 0.5 * (crane.b[0] + crane.b[1])
+    # circles around A_12 - b12 (radius s12) and A_3 - b3 (radius s3) for P
+    c1, c2 = a12 - b12, crane.a[2] - crane.b[2]
+    r1 = 0.5 * (s[0] + s[1])
+    r2 = s[2]
+    d = np.linalg.norm(c2 - c1)
+    x = (d * d + r1 * r1 - r2 * r2) / (2 * d)
+    y2 = r1 * r1 - x * x
+    if y2 < 0:
+        raise ValueError('the winch angles pay out too little cable to reach between the exit points')
+    ex = (c2 - c1) / d
+    ey = np.array([-ex[1], ex[0]])
+    p = c1 + x * ex - math.sqrt(y2) * ey * np.sign(ey[1])
+    _, length, _, _ = geo.cable_vectors(crane, p, 0.0)
+    phi = (s[0] - length[0]) / crane.r_p
+    return np.array([p[0], p[1], 0.0, phi])
+
+
+def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=True, tol=1e-11,
+                       maxiter=60):
+    """Forward geometrico-static model: winch angles to the equilibrium pose.
+
+    Parameters
+    ----------
+    crane : CraneParams
+    motor_angles : array_like, shape (3,)
+        Winch angles q (rad).
+    payload_mass : float
+        Payload mass (kg).
+    guess : array_like, shape (4,), optional
+        (p_x, p_y, theta, phi) to start from (the previous solution); default from geometry.
+    elastic : bool
+        Linear-elastic cables (eq. 17) or rigid cables.
+
+    Returns
+    -------
+    FKSolution
+
+    Raises
+    ------
+    ValueError
+        If the angles are not finite or no equilibrium with taut cables is reached.
+    """
+    q = np.asarray(motor_angles, dtype=float)
+    if q.shape != (3,) or not np.all(np.isfinite(q)):
+        raise ValueError(f'motor angles must be three finite numbers, got {motor_angles!r}')
+    ml = check_mass('payload mass', payload_mass)
+    s = geo.unstretched_lengths(crane, q)
+    if guess is None:
+        # rigid equilibrium first; for elastic cables, a second rigid solve with the lengths
+        # stretched by the rigid tensions starts Newton next to the elastic equilibrium
+        r, t, res, it = _solve_rigid(crane, s, ml, _initial_guess(crane, s), tol, maxiter)
+        if elastic:
+            r, t, _, _ = _solve_rigid(crane, s + t / crane.k, ml, r, tol, maxiter)
+    else:
+        r = np.array(guess, dtype=float)
+    if elastic:
+        r, t, res, it = _solve_elastic(crane, s, ml, r, tol, maxiter)
+    p, th, phi = r[:2], float(r[2]), float(r[3])
+    hl = float(geo.hoist_length_from_drum_angle(crane, phi))
+    return FKSolution(p, th, phi, hl, t, geo.end_effector(crane, p, th, hl), res, it)
+
+
+def _elastic_tensions(crane, r, s):
+    _, length, _, _ = geo.cable_vectors(crane, r[:2], r[2])
+    stretch = geo.effective_lengths(crane, length, r[3]) - s
+    return crane.k * np.maximum(stretch, 0.0), stretch > 0
+
+
+def _solve_elastic(crane, s, ml, r, tol, maxiter):
+    def residual(r):
+        t, _ = _elastic_tensions(crane, r, s)
+        return wrench_matrix(crane, r[:2], r[2]) @ t + external_wrench(crane, r[2], ml), t
+
+    f, t = residual(r)
+    for it in range(1, maxiter + 1):
+        _, taut = _elastic_tensions(crane, r, s)
+        w = wrench_matrix(crane, r[:2], r[2])
+        jac = -(active_stiffness(crane, r[:2], r[2], t) + load_stiffness(crane, r[2], ml)
+                + np.einsum('ij,j,kj->ik', w, crane.k * taut, w))
+        try:
+            step = np.linalg.solve(jac, -f)
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(jac, -f, rcond=None)[0]
+        norm0 = np.max(np.abs(f))
+        alpha = 1.0
+        while True:
+            trial = r + alpha * step
+            if abs(trial[2]) < math.pi / 2:
+                f_new, t_new = residual(trial)
+                if np.max(np.abs(f_new)) < norm0 or alpha < 1e-6:
+                    break
+            alpha *= 0.5
+        r, f, t = trial, f_new, t_new
+        if np.max(np.abs(f)) < tol or np.max(np.abs(alpha * step)) < 1e-15:
+            break
+    res = float(np.max(np.abs(f)))
+    if res > 1e-6 or not np.all(t > 0):
+        raise ValueError(f'no equilibrium with taut cables for these winch angles (residual {res:.3g})')
+    return r, t, res, it
+
+
+def _solve_rigid(crane, s, ml, r, tol, maxiter):
+    """Rigid cables: unknowns (p_x, p_y, theta, t1, t3), t2 = t1 + delta_t."""
+    k = _Kernel(crane, ml, True)
+    x = np.array([r[0], r[1], r[2], 0.0, 0.0])
+    x[3], _, x[4] = _tensions(k, x[0], x[1], x[2])
+    w4 = np.array([-crane.r_p, crane.r_p, 0.0])
+
+    def residual(x):
+        t = np.array([x[3], x[3] + k.delta, x[4]])
+        w = wrench_matrix(crane, x[:2], x[2])
+        _, length, _, _ = geo.cable_vectors(crane, x[:2], x[2])
+        f = w[:3] @ t + external_wrench(crane, x[2], ml)[:3]
+        return np.concatenate([f, [length[0] + length[1] - s[0] - s[1], length[2] - s[2]]]), t, w
+
+    f, t, w = residual(x)
+    for it in range(1, maxiter + 1):
+        jac = np.zeros((5, 5))
+        jac[:3, :3] = -(active_stiffness(crane, x[:2], x[2], t) + load_stiffness(crane, x[2], ml))[:3, :3]
+        jac[:3, 3] = w[:3, 0] + w[:3, 1]
+        jac[:3, 4] = w[:3, 2]
+        jac[3, :3] = -(w[:3, 0] + w[:3, 1])  # dl/dr = -W^T (eq. 20)
+        jac[4, :3] = -w[:3, 2]
+        step = np.linalg.solve(jac, -f)
+        x = x + step
+        f, t, w = residual(x)
+        if np.max(np.abs(f)) < tol or np.max(np.abs(step)) < 1e-15:
+            break
+    res = float(np.max(np.abs(f)))
+    if res > 1e-6 or not np.all(t > 0) or not abs(x[2]) < math.pi / 2:
+        raise ValueError(f'no equilibrium with taut cables for these winch angles (residual {res:.3g})')
+    _, length, _, _ = geo.cable_vectors(crane, x[:2], x[2])
+    phi = (s[0] - length[0]) / crane.r_p
+    full = np.array([x[0], x[1], x[2], phi])
+    fres = float(np.max(np.abs(equilibrium_residual(crane, x[:2], x[2], t, ml))))
+    return full, t, max(res, fres), it
+
+
+def is_stable(crane, p, theta, tensions, payload_mass):
+    """Total stiffness positive definite at a pose (see stiffness.total_stiffness)."""
+    kt = total_stiffness(crane, p, theta, tensions, payload_mass)
+    return bool(np.all(np.linalg.eigvalsh(0.5 * (kt + kt.T)) > 0))

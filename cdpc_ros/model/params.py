@@ -1,0 +1,298 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Crane parameters: one validated, immutable description of a CDPC.
+
+The parameter names are those of ``config/crane.yaml`` (dotted ROS parameter names such as
+``geometry.exit_points``); :func:`load_yaml` reads such a file and :meth:`CraneParams.from_parameters`
+builds the crane from a flat ``{dotted name: value}`` dict, which is what the nodes pass.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+#: Gravity acceleration used by the paper (m/s^2), ``g`` of eq. 4.
+GRAVITY = 9.81
+
+#: Every parameter of a crane, with its expected length (None for scalars) and a short doc.
+PARAMETERS = {
+    'geometry.exit_points': (6, 'A_1, A_2, A_3 in the base frame, [a1x, a1y, a2x, a2y, a3x, a3y] (m)'),
+    'geometry.anchor_points': (6, 'B_1, B_2, B_3 in the platform frame, [b1x, b1y, ...] (m)'),
+    'geometry.loop_drum_radius': (None, 'radius r_p of the loop drum D_p (m)'),
+    'geometry.center_of_mass': (2, 'platform centre of mass c in the platform frame (m)'),
+    'geometry.hoist_drum_radius': (None, 'radius r_h of the hoist drum D_h (m)'),
+    'geometry.gear_radii': (2, 'gear radii r_g1, r_g2 of eq. 71 (m)'),
+    'geometry.gear_ratio': (None, 'reduction from the loop drum to the hoist drum (-)'),
+    'geometry.hoist_zero_length': (None, 'hoist length h_l at zero drum angle (m)'),
+    'platform.mass': (None, 'platform mass m (kg)'),
+    'payload.max_mass': (None, 'largest payload mass (kg)'),
+    'cables.t_min': (None, 'smallest admissible cable tension (N)'),
+    'cables.t_max': (None, 'largest admissible cable tension (N)'),
+    'cables.stiffness': (3, 'cable stiffness k_1, k_2, k_3 of eq. 17 (N/m)'),
+    'winches.drum_radius': (None, 'winch drum radius: cable paid out per radian (m)'),
+    'winches.max_velocity': (None, 'largest winch angular velocity (rad/s)'),
+    'winches.max_acceleration': (None, 'largest winch angular acceleration (rad/s^2)'),
+    'winches.min_angle': (None, 'smallest winch angle (rad)'),
+    'winches.max_angle': (None, 'largest winch angle (rad)'),
+}
+
+
+def _vector(params, name):
+    length, _ = PARAMETERS[name]
+    try:
+        value = np.asarray(params[name], dtype=float)
+    except KeyError:
+        raise ValueError(f'missing crane parameter {name!r}') from None
+    except (TypeError, ValueError):
+        raise ValueError(f'crane parameter {name!r} must be numeric, got {params[name]!r}') from None
+    if length is None:
+        if value.ndim != 0:
+            raise ValueError(f'crane parameter {name!r} must be a number, got {params[name]!r}')
+    elif value.shape != (length,):
+        raise ValueError(
+            f'crane parameter {name!r} must have {length} values, got {np.size(value)}')
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f'crane parameter {name!r} must be finite, got {params[name]!r}')
+    return value
+
+
+@dataclass(frozen=True)
+class CraneParams:
+    """Geometry, masses and limits of one cable-driven parallel crane.
+
+    Attributes
+    ----------
+    a : ndarray, shape (3, 2)
+        Cable exit points A_i in the base frame (m).
+    b : ndarray, shape (3, 2)
+        Cable anchor points B_i in the platform frame (m). B_1, B_2 are where the loop strands
+        leave the drum D_p: ``b2 - b1 = [2 r_p, 0]`` (strand 1 on the left of the drum).
+    r_p, r_h : float
+        Loop drum and hoist drum radii (m).
+    c : ndarray, shape (2,)
+        Platform centre of mass in the platform frame (m).
+    h : ndarray, shape (2,)
+        Hoist point H in the platform frame, eq. 71: ``c + [r_h, -(r_g1 + r_g2)]`` (m).
+    gear_ratio : float
+        Loop drum angle per hoist drum angle (-).
+    hoist_zero_length : float
+        Hoist length at zero drum angle (m).
+    mass, max_payload : float
+        Platform mass and largest payload mass (kg).
+    t_min, t_max : float
+        Admissible cable tensions (N).
+    k : ndarray, shape (3,)
+        Cable stiffness (N/m), eq. 17.
+    winch_radius, winch_max_velocity, winch_max_acceleration, winch_min_angle, winch_max_angle
+        Winch drum radius (m) and limits (rad/s, rad/s^2, rad).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    r_p: float
+    c: np.ndarray
+    r_h: float
+    gear_radii: np.ndarray
+    gear_ratio: float
+    hoist_zero_length: float
+    mass: float
+    max_payload: float
+    t_min: float
+    t_max: float
+    k: np.ndarray
+    winch_radius: float
+    winch_max_velocity: float
+    winch_max_acceleration: float
+    winch_min_angle: float
+    winch_max_angle: float
+    h: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, 'h', self.c + np.array([self.r_h, -float(np.sum(self.gear_radii))]))
+        for arr in (self.a, self.b, self.c, self.h, self.k, self.gear_radii):
+            arr.setflags(write=False)
+        self._validate()
+
+    @classmethod
+    def from_parameters(cls, params):
+        """Build a crane from a flat dict of dotted parameter names (see :data:`PARAMETERS`).
+
+        Raises
+        ------
+        ValueError
+            Naming the parameter that is missing, of the wrong length, or not physical.
+        """
+        v = {name: _vector(params, name) for name in PARAMETERS}
+        return cls(
+            a=v['geometry.exit_points'].reshape(3, 2), b=v['geometry.anchor_points'].reshape(3, 2),
+            r_p=float(v['geometry.loop_drum_radius']), c=v['geometry.center_of_mass'],
+            r_h=float(v['geometry.hoist_drum_radius']), gear_radii=v['geometry.gear_radii'],
+            gear_ratio=float(v['geometry.gear_ratio']),
+            hoist_zero_length=float(v['geometry.hoist_zero_length']),
+            mass=float(v['platform.mass']), max_payload=float(v['payload.max_mass']),
+            t_min=float(v['cables.t_min']), t_max=float(v['cables.t_max']),
+            k=v['cables.stiffness'], winch_radius=float(v['winches.drum_radius']),
+            winch_max_velocity=float(v['winches.max_velocity']),
+            winch_max_acceleration=float(v['winches.max_acceleration']),
+            winch_min_angle=float(v['winches.min_angle']),
+            winch_max_angle=float(v['winches.max_angle']))
+
+    def to_parameters(self):
+        """Return the flat ``{dotted name: value}`` dict that :meth:`from_parameters` reads."""
+        return {
+            'geometry.exit_points': self.a.ravel().tolist(),
+            'geometry.anchor_points': self.b.ravel().tolist(),
+            'geometry.loop_drum_radius': self.r_p, 'geometry.center_of_mass': self.c.tolist(),
+            'geometry.hoist_drum_radius': self.r_h, 'geometry.gear_radii': self.gear_radii.tolist(),
+            'geometry.gear_ratio': self.gear_ratio,
+            'geometry.hoist_zero_length': self.hoist_zero_length,
+            'platform.mass': self.mass, 'payload.max_mass': self.max_payload,
+            'cables.t_min': self.t_min, 'cables.t_max': self.t_max,
+            'cables.stiffness': self.k.tolist(), 'winches.drum_radius': self.winch_radius,
+            'winches.max_velocity': self.winch_max_velocity,
+            'winches.max_acceleration': self.winch_max_acceleration,
+            'winches.min_angle': self.winch_min_angle, 'winches.max_angle': self.winch_max_angle,
+        }
+
+    def replace(self, **dotted):
+        """Return a copy with some parameters changed, given by dotted name with '.' as '__'."""
+        params = self.to_parameters()
+        for key, value in dotted.items():
+            name = key.replace('__', '.')
+            if name not in PARAMETERS:
+                raise ValueError(f'unknown crane parameter {name!r}')
+            params[name] = value
+        return CraneParams.from_parameters(params)
+
+    def _validate(self):
+        def positive(name, value):
+            if not value > 0:
+                raise ValueError(f'crane parameter {name!r} must be > 0, got {value}')
+
+        positive('geometry.loop_drum_radius', self.r_p)
+        positive('geometry.hoist_drum_radius', self.r_h)
+        positive('geometry.gear_ratio', self.gear_ratio)
+        positive('platform.mass', self.mass)
+        positive('winches.drum_radius', self.winch_radius)
+        positive('winches.max_velocity', self.winch_max_velocity)
+        positive('winches.max_acceleration', self.winch_max_acceleration)
+        if np.any(self.gear_radii <= 0):
+            raise ValueError(f"crane parameter 'geometry.gear_radii' must be > 0, "
+                             f'got {self.gear_radii.tolist()}')
+        if np.any(self.k <= 0):
+            raise ValueError(f"crane parameter 'cables.stiffness' must be > 0, got {self.k.tolist()}")
+        if self.max_payload < 0:
+            raise ValueError(f"crane parameter 'payload.max_mass' must be >= 0, got {self.max_payload}")
+        if self.t_min < 0:
+            raise ValueError(f"crane parameter 'cables.t_min' must be >= 0, got {self.t_min}")
+        if not self.t_min < self.t_max:
+            raise ValueError(f"crane parameters 'cables.t_min' ({self.t_min}) must be smaller than "
+                             f"'cables.t_max' ({self.t_max})")
+        if not self.winch_min_angle < self.winch_max_angle:
+            raise ValueError("crane parameter 'winches.min_angle' must be smaller than "
+                             "'winches.max_angle'")
+        for i in range(3):
+            for j in range(i + 1, 3):
+                if np.linalg.norm(self.a[i] - self.a[j]) < 1e-6:
+                    raise ValueError(f"crane parameter 'geometry.exit_points': A_{i + 1} and "
+                                     f'A_{j + 1} coincide')
+        if np.linalg.norm(self.b[2] - self.b[0]) < 1e-6 or np.linalg.norm(self.b[2] - self.b[1]) < 1e-6:
+            raise ValueError("crane parameter 'geometry.anchor_points': B_3 coincides with a loop "
+                             'anchor point')
+        loop = self.b[1] - self.b[0]
+        if abs(loop[0] - 2 * self.r_p) > 1e-6 or abs(loop[1]) > 1e-6:
+            raise ValueError(
+                "crane parameters 'geometry.anchor_points' and 'geometry.loop_drum_radius': the loop "
+                f'strands leave the drum at B_1, B_2 = B_1 + [2 r_p, 0]; got B_2 - B_1 = {loop.tolist()} '
+                f'with r_p = {self.r_p}')
+
+    @property
+    def frame_x(self):
+        """Horizontal extent of the frame (min, max of the exit points' x), m."""
+        return float(self.a[:, 0].min()), float(self.a[:, 0].max())
+
+    @property
+    def loop_delta_t_per_kg(self):
+        """Cable-loop tension difference per kg of hoisted payload, g r_h / (ratio r_p), N/kg."""
+        return GRAVITY * self.r_h / (self.gear_ratio * self.r_p)
+
+
+def flatten_ros_parameters(tree, prefix=''):
+    """Flatten a nested ``ros__parameters`` dict into dotted names."""
+    flat = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten_ros_parameters(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def load_yaml(path, node_name=None):
+    """Read a crane from a ROS 2 parameter file (``/**: ros__parameters:`` or ``<node>: ...``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The YAML parameter file.
+    node_name : str, optional
+        Also merge the section of this node over the ``/**`` section.
+
+    Returns
+    -------
+    CraneParams
+    """
+    import yaml
+
+    with open(path, encoding='utf-8') as f:
+        doc = yaml.safe_load(f) or {}
+    params = {}
+    for section in ('/**', node_name):
+        if section and section in doc:
+            params.update(flatten_ros_parameters(doc[section].get('ros__parameters', {})))
+    crane_params = {k: v for k, v in params.items() if k in PARAMETERS}
+    return CraneParams.from_parameters(crane_params)
+
+
+def default_config_path(name='crane.yaml'):
+    """Path of a configuration file shipped with the package (source tree or installed share)."""
+    import os
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidate = os.path.join(here, '..', '..', 'config', name)
+    if os.path.exists(candidate):
+        return os.path.normpath(candidate)
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return os.path.join(get_package_share_directory('cdpc_ros'), 'config', name)
+    except Exception:  # pragma: no cover - neither a source tree nor an install
+        raise FileNotFoundError(f'cannot find config/{name} of cdpc_ros') from None
+
+
+def default_crane():
+    """The crane of ``config/crane.yaml``."""
+    return load_yaml(default_config_path())
+
+
+def check_finite(name, value):
+    """Raise a ValueError naming ``name`` unless ``value`` is a finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a number, got {value!r}') from None
+    if not math.isfinite(x):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    return x
+
+
+def check_mass(name, value, upper=None):
+    """Raise a ValueError unless ``value`` is a finite mass >= 0 (and <= upper when given)."""
+    x = check_finite(name, value)
+    if x < 0:
+        raise ValueError(f'{name} must be >= 0 kg, got {x}')
+    if upper is not None and x > upper:
+        raise ValueError(f'{name} {x} kg exceeds the rating of {upper} kg')
+    return x

@@ -1,0 +1,303 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Geometrico-static model of the CDPC (eqs. 4-13) and its equilibria for a held point P.
+
+The wrench is ordered ``[f_x, f_y, m_P, m_D]``: force on the platform (N), moment about P (N m,
+counter-clockwise), moment on the loop drum D_p (N m). The external wrench holds the platform weight
+at its centre of mass C, the payload weight at the hoist point H (eq. 71) and, on the drum, the
+hoisting torque ``m_fr = -m_l g r_h / ratio`` that the loop balances with ``r_p delta_t`` (eq. 8).
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .geometry import cable_vectors, check_pose, rotation
+from .params import check_mass, GRAVITY
+
+
+def wrench_matrix(crane, p, theta):
+    """Wrench matrix W of eq. 11.
+
+    Parameters
+    ----------
+    crane : CraneParams
+    p : array_like, shape (..., 2)
+        Platform reference point (m).
+    theta : float or ndarray, shape (...)
+        Inclination (rad).
+
+    Returns
+    -------
+    ndarray, shape (..., 4, 3)
+        Column i is ``[u_i; (R b_i)^T E^T u_i; w_3i]`` with the drum row ``[-r_p, r_p, 0]``.
+    """
+    _, _, u, rb = cable_vectors(crane, p, theta)
+    moment = rb[..., 0] * u[..., 1] - rb[..., 1] * u[..., 0]  # (R b_i)^T E^T u_i
+    drum = np.broadcast_to(np.array([-crane.r_p, crane.r_p, 0.0]), moment.shape)
+    return np.concatenate([np.swapaxes(u, -1, -2), moment[..., None, :], drum[..., None, :]], -2)
+
+
+def hoisting_delta_t(crane, payload_mass, loaded=True):
+    """Loop tension difference t2 - t1 (N) that holds the payload, from eq. 8.
+
+    ``r_p delta_t + m_fr = 0`` with ``m_fr = -m_l g r_h / ratio``; zero when not ``loaded``
+    (delta_t = 0: the natural case of section 5, the hoist held by its brake).
+    """
+    return crane.loop_delta_t_per_kg * payload_mass if loaded else 0.0
+
+
+def external_wrench(crane, theta, payload_mass, loaded=True):
+    """External wrench w_e of eq. 12, extended with the payload.
+
+    Parameters
+    ----------
+    theta : float or ndarray, shape (...)
+        Inclination (rad).
+    payload_mass : float
+        Payload mass m_l (kg), hanging from H.
+    loaded : bool
+        Whether the loop carries the hoisting torque (delta_t != 0) or the hoist brake does.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``[0, -(m + m_l) g, moment about P of both weights, m_fr]``.
+    """
+    theta = np.asarray(theta, dtype=float)
+    rot = rotation(theta)
+    rc = rot @ crane.c
+    rh = rot @ crane.h
+    moment = -GRAVITY * (crane.mass * rc[..., 0] + payload_mass * rh[..., 0])
+    m_fr = -crane.r_p * hoisting_delta_t(crane, payload_mass, loaded)
+    fy = np.full_like(theta, -(crane.mass + payload_mass) * GRAVITY)
+    return np.stack([np.zeros_like(theta), fy, moment, np.full_like(theta, m_fr)], -1)
+
+
+class _Kernel:
+    """Scalar constants of one crane and payload for the consistency function (pure floats)."""
+
+    __slots__ = ('a', 'b', 'cx', 'cy', 'hx', 'hy', 'm', 'ml', 'delta')
+
+    def __init__(self, crane, payload_mass, loaded):
+        self.a = [tuple(map(float, ai)) for ai in crane.a]
+        self.b = [tuple(map(float, bi)) for bi in crane.b]
+        self.cx, self.cy = map(float, crane.c)
+        self.hx, self.hy = map(float, crane.h)
+        self.m = float(crane.mass)
+        self.ml = float(payload_mass)
+        self.delta = float(hoisting_delta_t(crane, payload_mass, loaded))
+
+
+def _columns(k, px, py, th, xp):
+    """Columns of the reduced equilibrium ``t1 c1 + t3 c3 + c0 = 0`` (t2 = t1 + delta_t).
+
+    Works on floats (xp=math) and on arrays (xp=numpy). Returns the unit vectors and moments too.
+    """
+    cs, sn = xp.cos(th), xp.sin(th)
+    out = []
+    for (ax, ay), (bx, by) in zip(k.a, k.b):
+        rbx = cs * bx - sn * by
+        rby = sn * bx + cs * by
+        lx = ax - px - rbx
+        ly = ay - py - rby
+        inv = 1.0 / xp.sqrt(lx * lx + ly * ly)
+        ux, uy = lx * inv, ly * inv
+        out.append((ux, uy, rbx * uy - rby * ux))
+    (u1x, u1y, m1), (u2x, u2y, m2), (u3x, u3y, m3) = out
+    mom = -GRAVITY * (k.m * (cs * k.cx - sn * k.cy) + k.ml * (cs * k.hx - sn * k.hy))
+    fy = -(k.m + k.ml) * GRAVITY
+    d = k.delta
+    c1 = (u1x + u2x, u1y + u2y, m1 + m2)
+    c3 = (u3x, u3y, m3)
+    c0 = (d * u2x, d * u2y + fy, d * m2 + mom)
+    return c1, c3, c0
+
+
+def _consistency(k, px, py, th, xp=math):
+    """det[c1 c3 c0] (N): zero exactly where a tension vector balances the wrench at (p, theta)."""
+    c1, c3, c0 = _columns(k, px, py, th, xp)
+    return (c1[0] * (c3[1] * c0[2] - c3[2] * c0[1])
+            - c3[0] * (c1[1] * c0[2] - c1[2] * c0[1])
+            + c0[0] * (c1[1] * c3[2] - c1[2] * c3[1]))
+
+
+def _tensions(k, px, py, th, xp=math):
+    """Tensions (t1, t2, t3) that balance the two force rows at (p, theta) (Cramer's rule)."""
+    c1, c3, c0 = _columns(k, px, py, th, xp)
+    det = c1[0] * c3[1] - c1[1] * c3[0]
+    t1 = (-c0[0] * c3[1] + c0[1] * c3[0]) / det
+    t3 = (-c1[0] * c0[1] + c1[1] * c0[0]) / det
+    return t1, t1 + k.delta, t3
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """One static equilibrium of the platform with P held.
+
+    Attributes
+    ----------
+    theta : float
+        Inclination (rad).
+    tensions : ndarray, shape (3,)
+        t1, t2, t3 (N).
+    delta_t : float
+        t2 - t1 (N), eq. 9.
+    residual : float
+        Largest component of ``W t + w_e`` (N and N m).
+    stable : bool
+        Total stiffness (``K_a + K_p + K_g``) positive definite.
+    """
+
+    theta: float
+    tensions: np.ndarray
+    delta_t: float
+    residual: float
+    stable: bool
+
+    @property
+    def taut(self):
+        """All tensions positive (a cable cannot push)."""
+        return bool(np.all(self.tensions > 0))
+
+
+#: Samples of the inclination scan over (-pi/2, pi/2); roots closer than this are found by the
+#: extremum check of find_roots.
+SCAN_SAMPLES = 181
+_EDGE = 1e-9
+
+
+def _scan_grid(n=SCAN_SAMPLES):
+    return np.linspace(-math.pi / 2 + _EDGE, math.pi / 2 - _EDGE, n)
+
+
+def find_roots(f, grid, values, xtol=1e-15):
+    """All roots of a smooth scalar f on a sampled interval.
+
+    Sign changes are refined with Brent's method; a sampled extremum whose value has the sign of
+    both neighbours is searched for a pair of close roots (a local extremum that crosses zero).
+
+    Parameters
+    ----------
+    f : callable
+        Scalar function.
+    grid, values : ndarray, shape (n,)
+        Sample points and f at them.
+    """
+    roots = []
+    sign = np.sign(values)
+    for i in np.nonzero(sign[:-1] * sign[1:] < 0)[0]:
+        roots.append(brentq(f, grid[i], grid[i + 1], xtol=xtol, rtol=4 * np.finfo(float).eps))
+    for i in np.nonzero(values[:-1] == 0)[0]:
+        roots.append(float(grid[i]))
+    # extremum without a sign change: two roots may lie within one sample step
+    dv = np.diff(values)
+    for i in np.nonzero(dv[:-1] * dv[1:] < 0)[0] + 1:
+        if sign[i - 1] == sign[i] == sign[i + 1] != 0:
+            lo, hi = grid[i - 1], grid[i + 1]
+            s = sign[i]
+            # golden-section search for the extremum towards zero
+            gr = (math.sqrt(5) - 1) / 2
+            x1, x2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
+            f1, f2 = s * f(x1), s * f(x2)
+            for _ in range(60):
+                if f1 < f2:
+                    hi, x2, f2 = x2, x1, f1
+                    x1 = hi - gr * (hi - lo)
+                    f1 = s * f(x1)
+                else:
+                    lo, x1, f1 = x1, x2, f2
+                    x2 = lo + gr * (hi - lo)
+                    f2 = s * f(x2)
+                if min(f1, f2) < 0:
+                    break
+            xm = x1 if f1 < f2 else x2
+            if s * f(xm) < 0:
+                roots.append(brentq(f, grid[i - 1], xm, xtol=xtol))
+                roots.append(brentq(f, xm, grid[i + 1], xtol=xtol))
+    return sorted(roots)
+
+
+def equilibrium_residual(crane, p, theta, tensions, payload_mass, loaded=True):
+    """Residual ``W t + w_e`` of eq. 10 (shape (4,)): force (N), moments (N m)."""
+    w = wrench_matrix(crane, p, theta)
+    return w @ np.asarray(tensions, float) + external_wrench(crane, theta, payload_mass, loaded)
+
+
+def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
+    """Every equilibrium (theta, t) of the platform with P held, theta in (-pi/2, pi/2).
+
+    Solves eq. 10 for the inclination and the three tensions: the drum row fixes delta_t
+    (eq. 8), the remaining three rows are consistent only where ``det[c1 c3 c0] = 0``, which is
+    scanned and refined to machine precision. Tensions may be negative (not physical; see
+    Equilibrium.taut).
+
+    Parameters
+    ----------
+    crane : CraneParams
+    p : array_like, shape (2,)
+        Platform reference point P (m).
+    payload_mass : float
+        Payload mass (kg).
+    loaded : bool
+        delta_t from eq. 8 (True) or zero (natural inclination).
+
+    Returns
+    -------
+    list of Equilibrium
+        Sorted by theta.
+    """
+    from .stiffness import total_stiffness
+
+    px, py, _ = check_pose(crane, p)
+    ml = check_mass('payload mass', payload_mass)
+    k = _Kernel(crane, ml, loaded)
+    grid = _scan_grid(samples)
+    values = _consistency(k, px, py, grid, np)
+    out = []
+    for th in find_roots(lambda t: _consistency(k, px, py, t), grid, values):
+        t = np.array(_tensions(k, px, py, th))
+        res = equilibrium_residual(crane, (px, py), th, t, ml, loaded)
+        kt = total_stiffness(crane, (px, py), th, t, ml)
+        stable = bool(np.all(np.linalg.eigvalsh(0.5 * (kt + kt.T)) > 0))
+        out.append(Equilibrium(float(th), t, float(t[1] - t[0]), float(np.max(np.abs(res))),
+                               stable))
+    return out
+
+
+def select_equilibrium(equilibria_list):
+    """The equilibrium the crane settles in: stable, all cables taut, smallest |theta|.
+
+    Raises
+    ------
+    ValueError
+        If no equilibrium is stable with taut cables.
+    """
+    good = [e for e in equilibria_list if e.stable and e.taut]
+    if not good:
+        raise ValueError('no stable equilibrium with taut cables at this point')
+    return min(good, key=lambda e: abs(e.theta))
+
+
+def stable_equilibrium(crane, p, payload_mass, loaded=True):
+    """The stable equilibrium at P (see equilibria and select_equilibrium)."""
+    eqs = equilibria(crane, p, payload_mass, loaded)
+    if not eqs:
+        raise ValueError(f'no equilibrium exists with the platform held at ({p[0]:.4g}, {p[1]:.4g})')
+    return select_equilibrium(eqs)
+
+
+def tension_margin(crane, tensions):
+    """Smallest distance of a tension to [t_min, t_max] (N): negative when outside.
+
+    Returns
+    -------
+    margin : float
+    feasible : bool
+    """
+    t = np.asarray(tensions, float)
+    margin = float(np.min(np.minimum(t - crane.t_min, crane.t_max - t), axis=-1))
+    return margin, margin >= 0
+

@@ -1,0 +1,82 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Elasto-static model: stiffness matrices of eqs. 14-36, over r = (p_x, p_y, theta, phi).
+
+``K = K_a + K_p`` (eq. 16) is the paper's stiffness: the change of the external wrench that holds the
+platform displaced by dr. K_a (eq. 27) comes from the turning cable directions at constant tension,
+K_p = W K_l W^T (eq. 21) from the cable springs. Stability also needs the load stiffness K_g of the
+weights, whose moment about P changes with theta; ``K_a + K_p + K_g`` is the Hessian of the
+potential energy, symmetric at an equilibrium.
+
+Sign note: the paper's eqs. 25 and 29 carry a sign slip (d l_i = -dp - R E b_i d theta from eq. 1);
+the formulas below follow eq. 1 and are checked against finite differences in the tests.
+"""
+
+import numpy as np
+
+from .geometry import cable_vectors, E, rotation
+from .params import GRAVITY
+from .statics import wrench_matrix
+
+
+def active_stiffness(crane, p, theta, tensions):
+    """Active stiffness K_a = -sum t_i dw_i/dr (eqs. 23-36).
+
+    Parameters
+    ----------
+    p : array_like, shape (..., 2)
+    theta : float or ndarray, shape (...)
+    tensions : array_like, shape (..., 3)
+        Cable tensions (N).
+
+    Returns
+    -------
+    ndarray, shape (..., 4, 4)
+    """
+    t = np.asarray(tensions, float)
+    _, length, u, rb = cable_vectors(crane, p, theta)
+    eye = np.eye(2)
+    proj = (eye - u[..., :, None] * u[..., None, :]) / length[..., None, None]  # (I - u u^T)/l
+    reb = rb @ E.T  # rows (R E b_i)^T = (E R b_i)^T
+    du_dp = -proj                                         # eq. 28
+    du_dth = -np.einsum('...ijk,...ik->...ij', proj, reb)  # eq. 29 (sign from eq. 1)
+    rbe = np.einsum('...ik,kj->...ij', rb, E.T)            # (R b_i)^T E^T
+    dm_dp = np.einsum('...ik,...ikj->...ij', rbe, du_dp)   # eq. 31
+    dm_dth = -np.sum(rb * u, -1) + np.sum(rbe * du_dth, -1)  # eq. 32
+    shape = t.shape[:-1] + (4, 4)
+    ka = np.zeros(np.broadcast_shapes(shape, length.shape[:-1] + (4, 4)))
+    ka[..., 0:2, 0:2] = -np.einsum('...i,...ijk->...jk', t, du_dp)
+    ka[..., 0:2, 2] = -np.einsum('...i,...ij->...j', t, du_dth)
+    ka[..., 2, 0:2] = -np.einsum('...i,...ij->...j', t, dm_dp)
+    ka[..., 2, 2] = -np.sum(t * dm_dth, -1)
+    return ka  # drum column and row: eqs. 30, 33-36 are zero
+
+
+def passive_stiffness(crane, p, theta):
+    """Passive stiffness K_p = W K_l W^T of eqs. 21-22, shape (..., 4, 4)."""
+    w = wrench_matrix(crane, p, theta)
+    return np.einsum('...ij,j,...kj->...ik', w, crane.k, w)
+
+
+def load_stiffness(crane, theta, payload_mass):
+    """Load stiffness K_g = -d w_g / dr of the platform and payload weights, shape (..., 4, 4).
+
+    Only the (theta, theta) entry is non-zero: ``-g (m (R c)_y + m_l (R h)_y)``, positive when the
+    weights hang below P.
+    """
+    theta = np.asarray(theta, float)
+    rot = rotation(theta)
+    kg = np.zeros(theta.shape + (4, 4))
+    kg[..., 2, 2] = -GRAVITY * (crane.mass * (rot @ crane.c)[..., 1]
+                                + payload_mass * (rot @ crane.h)[..., 1])
+    return kg
+
+
+def stiffness(crane, p, theta, tensions):
+    """The paper's stiffness K = K_a + K_p (eq. 16), shape (..., 4, 4)."""
+    return active_stiffness(crane, p, theta, tensions) + passive_stiffness(crane, p, theta)
+
+
+def total_stiffness(crane, p, theta, tensions, payload_mass):
+    """K_a + K_p + K_g: the Hessian of the potential energy; positive definite when stable."""
+    return stiffness(crane, p, theta, tensions) + load_stiffness(crane, theta, payload_mass)

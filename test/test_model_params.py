@@ -1,0 +1,63 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Loading and validation of crane parameters."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cdpc_ros.model import load_yaml
+from cdpc_ros.model.params import CraneParams, PARAMETERS
+
+
+def test_default_file_loads_every_parameter(crane):
+    params = crane.to_parameters()
+    assert set(params) == set(PARAMETERS)
+    # eq. 71: h = c + [r_h, -(r_g1 + r_g2)]
+    np.testing.assert_allclose(crane.h, [0.0 + 0.02, -0.15 - 0.06])
+    assert CraneParams.from_parameters(params) .to_parameters() == params
+
+
+def test_paper_file_has_fig4_values(paper_crane):
+    assert paper_crane.t_max == 220.0
+    l_b = paper_crane.a[2, 0] - 0.5 * (paper_crane.a[0, 0] + paper_crane.a[1, 0])
+    assert l_b == pytest.approx(0.5)
+    assert paper_crane.c[1] == pytest.approx(-0.25)   # h_p / 2 below the top edge
+
+
+@pytest.mark.parametrize('name, value, words', [
+    ('geometry.loop_drum_radius', -0.01, 'loop_drum_radius'),
+    ('geometry.hoist_drum_radius', 0.0, 'hoist_drum_radius'),
+    ('cables.t_min', 300.0, 't_min'),
+    ('geometry.exit_points', [0.0, 3.0, 0.0, 3.0, 1.0, 3.0], 'coincide'),
+    ('geometry.exit_points', [0.0, 3.0, 1.0], '6 values'),
+    ('cables.stiffness', [1.0, 2.0], '3 values'),
+    ('cables.stiffness', [1.0, -2.0, 1.0], 'stiffness'),
+    ('platform.mass', math.nan, 'finite'),
+    ('platform.mass', 'heavy', 'numeric'),
+    ('geometry.anchor_points', [-0.2, 0.0, -0.1, 0.0, 0.2, 0.0], 'loop strands'),
+])
+def test_non_physical_values_name_the_parameter(crane, name, value, words):
+    params = crane.to_parameters()
+    params[name] = value
+    with pytest.raises(ValueError, match=words) as err:
+        CraneParams.from_parameters(params)
+    assert name.split('.')[-1] in str(err.value) or 'exit_points' in str(err.value) \
+        or 'anchor_points' in str(err.value)
+
+
+def test_missing_parameter_is_named(crane):
+    params = crane.to_parameters()
+    del params['winches.drum_radius']
+    with pytest.raises(ValueError, match="missing crane parameter 'winches.drum_radius'"):
+        CraneParams.from_parameters(params)
+
+
+def test_node_section_overrides_the_wildcard(tmp_path, crane):
+    f = tmp_path / 'c.yaml'
+    f.write_text('/**:\n  ros__parameters:\n' + ''.join(
+        f'    {k}: {v!r}\n'.replace("'", '') for k, v in crane.to_parameters().items())
+        + 'statics:\n  ros__parameters:\n    platform.mass: 4.5\n')
+    assert load_yaml(f).mass == crane.mass
+    assert load_yaml(f, 'statics').mass == 4.5

@@ -1,0 +1,113 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Geometrico-static model (eqs. 1-13): hand-evaluated values and equilibrium residuals."""
+
+import math
+
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+
+from cdpc_ros.model import GRAVITY
+from cdpc_ros.model import geometry as geo
+from cdpc_ros.model import statics
+
+
+def test_cable_vectors_by_hand(crane):
+    # theta = 0, P = (0, 2): l_1 = A_1 - P - b_1 = (-1.025 + 0.225, 3 - 2) = (-0.8, 1)
+    l_vec, length, u, _ = geo.cable_vectors(crane, (0.0, 2.0), 0.0)
+    np.testing.assert_allclose(l_vec[0], [-0.8, 1.0])
+    assert length[0] == pytest.approx(math.hypot(0.8, 1.0))
+    # theta = pi/2 turns b_3 = (0.2, 0) into (0, 0.2): l_3 = (1 - 0, 3 - 2 - 0.2)
+    l_vec, _, _, rb = geo.cable_vectors(crane, (0.0, 2.0), math.pi / 2)
+    np.testing.assert_allclose(rb[2], [0.0, 0.2], atol=1e-15)
+    np.testing.assert_allclose(l_vec[2], [1.0, 0.8], atol=1e-15)
+
+
+def test_wrench_matrix_by_hand(crane):
+    w = statics.wrench_matrix(crane, (0.0, 2.0), 0.0)
+    n1 = math.hypot(0.8, 1.0)
+    np.testing.assert_allclose(w[:2, 0], [-0.8 / n1, 1.0 / n1])
+    # moment of u_1 at b_1 = (-0.225, 0) about P: b_x u_y - b_y u_x
+    assert w[2, 0] == pytest.approx(-0.225 / n1)
+    np.testing.assert_allclose(w[3], [-crane.r_p, crane.r_p, 0.0])
+
+
+def test_symmetric_pose_by_hand(crane):
+    # P = (0, 2) without payload is mirror-symmetric (B_12 = -0.2, B_3 = 0.2, C on the axis):
+    # theta = 0, t1 = t2 and t1 + t2 = t3 = m g / (2 u_3y)
+    eq = statics.stable_equilibrium(crane, (0.0, 2.0), 0.0)
+    assert eq.theta == pytest.approx(0.0, abs=1e-12)
+    t3 = crane.mass * GRAVITY / (2 * (1.0 / math.hypot(0.8, 1.0)))
+    np.testing.assert_allclose(eq.tensions, [t3 / 2, t3 / 2, t3], rtol=1e-12)
+
+
+def test_hoisting_torque_sets_delta_t(crane):
+    # eq. 8: r_p delta_t = m_l g r_h / ratio
+    eq = statics.stable_equilibrium(crane, (0.2, 2.0), 7.0)
+    assert eq.delta_t == pytest.approx(7.0 * GRAVITY * crane.r_h / crane.gear_ratio / crane.r_p)
+    nat = statics.stable_equilibrium(crane, (0.2, 2.0), 7.0, loaded=False)
+    assert nat.delta_t == pytest.approx(0.0, abs=1e-12)
+
+
+def _independent_residual(crane, p, theta, t, ml, loaded=True):
+    """Force and moment sums written from the free-body diagram, not from W."""
+    rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    force = np.zeros(2)
+    moment = 0.0
+    for i in range(3):
+        b = np.asarray(p) + rot @ crane.b[i]
+        d = crane.a[i] - b
+        f = t[i] * d / np.linalg.norm(d)
+        r = b - np.asarray(p)
+        force += f
+        moment += r[0] * f[1] - r[1] * f[0]
+    for mass, point in ((crane.mass, crane.c), (ml, crane.h)):
+        r = rot @ point
+        force += [0.0, -mass * GRAVITY]
+        moment += r[0] * (-mass * GRAVITY)
+    drum = crane.r_p * (t[1] - t[0]) - (ml * GRAVITY * crane.r_h / crane.gear_ratio if loaded else 0)
+    return np.array([force[0], force[1], moment, drum])
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-0.75, 0.75), y=st.floats(0.8, 2.8), ml=st.floats(0.0, 10.0),
+       loaded=st.booleans())
+def test_every_equilibrium_has_zero_residual(crane, x, y, ml, loaded):
+    for eq in statics.equilibria(crane, (x, y), ml, loaded):
+        res = _independent_residual(crane, (x, y), eq.theta, eq.tensions, ml, loaded)
+        assert np.max(np.abs(res)) <= 1e-9
+        assert eq.residual <= 1e-9
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_no_root_missed_by_a_fine_scan(crane, seed):
+    rng = np.random.default_rng(seed)
+    x, y, ml = rng.uniform(-0.75, 0.75), rng.uniform(0.5, 2.9), rng.uniform(0, 10)
+    k = statics._Kernel(crane, ml, True)
+    grid = np.arange(-math.pi / 2 + 1e-9, math.pi / 2, 1e-4)
+    g = statics._consistency(k, x, y, grid, np)
+    scan_roots = grid[:-1][np.sign(g[:-1]) != np.sign(g[1:])]
+    found = [e.theta for e in statics.equilibria(crane, (x, y), ml)]
+    assert len(found) >= len(scan_roots)
+    for r in scan_roots:
+        assert min(abs(np.array(found) - r)) < 2e-4
+
+
+def test_tension_margin(crane):
+    margin, ok = statics.tension_margin(crane, [10.0, 215.0, 100.0])
+    assert margin == pytest.approx(5.0) and ok
+    margin, ok = statics.tension_margin(crane, [1.0, 100.0, 100.0])
+    assert margin == pytest.approx(1.0 - crane.t_min) and not ok
+
+
+@pytest.mark.parametrize('p, ml, words', [
+    ((math.nan, 2.0), 1.0, 'platform x must be finite'),
+    ((0.0, math.inf), 1.0, 'platform y must be finite'),
+    ((0.0, 2.0), -1.0, 'payload mass must be >= 0'),
+    ((0.0, 3.5), 1.0, 'outside the frame'),
+    ((2.0, 2.0), 1.0, 'outside the frame'),
+])
+def test_bad_input_raises_clear_error(crane, p, ml, words):
+    with pytest.raises(ValueError, match=words):
+        statics.equilibria(crane, p, ml)
