@@ -48,12 +48,13 @@ def derive():
 
 
 def coefficient_function():
-    """A numeric function of the SYMBOLS' values returning [C_0..C_6] (lambdified)."""
+    """Return a numeric function of the SYMBOLS' values giving [C_0..C_6] (lambdified)."""
     _, coeffs = derive()
     return sp.lambdify(SYMBOLS, coeffs, 'math')
 
 
 def main():
+    """Print C_0..C_6."""
     _, coeffs = derive()
     for k, c in enumerate(coeffs):
         print(f'C_{k} = {c}\n')

@@ -11,13 +11,14 @@ import subprocess
 import sys
 
 HEADER = (
-    '# Pinned environment of cdpc_ros on machines without ROS (make setup installs it into .venv).\n'
+    '# Pinned environment of cdpc_ros on machines without ROS (make setup installs it).\n'
     '# Direct requirements are in requirements.in; regenerate with\n'
     '# .venv/bin/pip install -r requirements.in && .venv/bin/python scripts/lock_requirements.py\n'
 )
 
 
 def main():
+    """Write requirements.txt."""
     frozen = subprocess.run([sys.executable, '-m', 'pip', 'freeze', '--exclude-editable'],
                             check=True, capture_output=True, text=True).stdout.split()
     keep = []

@@ -1,6 +1,6 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""Parasitic inclination: the ICR polynomial (eqs. 56-68) against sympy, eq. 56 and the exact model."""
+"""Parasitic inclination: the ICR polynomial (eqs. 56-68) against sympy, eq. 56, exact model."""
 
 import math
 import os

@@ -66,7 +66,8 @@ def _independent_residual(crane, p, theta, t, ml, loaded=True):
         r = rot @ point
         force += [0.0, -mass * GRAVITY]
         moment += r[0] * (-mass * GRAVITY)
-    drum = crane.r_p * (t[1] - t[0]) - (ml * GRAVITY * crane.r_h / crane.gear_ratio if loaded else 0)
+    hoisting = ml * GRAVITY * crane.r_h / crane.gear_ratio if loaded else 0.0
+    drum = crane.r_p * (t[1] - t[0]) - hoisting
     return np.array([force[0], force[1], moment, drum])
 
 

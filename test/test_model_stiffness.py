@@ -37,10 +37,13 @@ def _wrench_on_platform(crane, r, tensions_at, ml):
 def test_k_matches_finite_difference(crane, p, ml):
     eq = statics.stable_equilibrium(crane, p, ml)
     r0 = np.array([p[0], p[1], eq.theta, 0.3])
-    _, l0, _ = _wrench_on_platform(crane, r0, lambda l: eq.tensions, ml)
+    _, l0, _ = _wrench_on_platform(crane, r0, lambda lengths: eq.tensions, ml)
 
     def cable_wrench(r):  # linear springs about the equilibrium (eq. 17)
-        return _wrench_on_platform(crane, r, lambda l: eq.tensions + crane.k * (l - l0), ml)[0]
+        def springs(lengths):
+            return eq.tensions + crane.k * (lengths - l0)
+
+        return _wrench_on_platform(crane, r, springs, ml)[0]
 
     fd = np.zeros((4, 4))
     h = 1e-6
@@ -55,8 +58,8 @@ def test_k_matches_finite_difference(crane, p, ml):
     for j in range(4):
         d = np.zeros(4)
         d[j] = h
-        plus = _wrench_on_platform(crane, r0 + d, lambda l: eq.tensions, ml)[0]
-        minus = _wrench_on_platform(crane, r0 - d, lambda l: eq.tensions, ml)[0]
+        plus = _wrench_on_platform(crane, r0 + d, lambda lengths: eq.tensions, ml)[0]
+        minus = _wrench_on_platform(crane, r0 - d, lambda lengths: eq.tensions, ml)[0]
         fd_a[:, j] = -(plus - minus) / (2 * h)
     np.testing.assert_allclose(stiffness.active_stiffness(crane, p, eq.theta, eq.tensions), fd_a,
                                atol=1e-6 * np.max(np.abs(fd_a)) + 1e-9)

@@ -63,7 +63,8 @@ def test_minima_satisfy_eq52(paper_crane):
         ym = ws.upper_boundaries(220.0, f.l_b, f.l_p, f.h_b, 20.0, x - h)[idx]
         assert abs((yp - ym) / (2 * h)) < 1e-6          # dy/dx = 0
         xs = np.linspace(-0.2, 0.2, 2001)
-        assert y <= np.nanmin(ws.upper_boundaries(220.0, f.l_b, f.l_p, f.h_b, 20.0, xs)[idx]) + 1e-12
+        curve = ws.upper_boundaries(220.0, f.l_b, f.l_p, f.h_b, 20.0, xs)[idx]
+        assert y <= np.nanmin(curve) + 1e-12
 
 
 def test_required_height_grows_with_mass(paper_crane):

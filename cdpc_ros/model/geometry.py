@@ -56,7 +56,8 @@ def check_pose(crane, p, theta=0.0):
         if bw[1, i] >= crane.a[i, 1] - 1e-6:
             raise ValueError(
                 f'platform point ({px:.4g}, {py:.4g}) is outside the frame: anchor B_{i + 1} at '
-                f'y = {bw[1, i]:.4g} m is not below its exit point A_{i + 1} (y = {crane.a[i, 1]:.4g} m)')
+                f'y = {bw[1, i]:.4g} m is not below its exit point A_{i + 1} '
+                f'(y = {crane.a[i, 1]:.4g} m)')
     return px, py, th
 
 
@@ -132,7 +133,7 @@ def motor_angles(crane, unstretched):
 
 
 def unstretched_lengths(crane, q):
-    """Unstretched effective lengths (m) paid out by winch angles q (rad); inverse of motor_angles."""
+    """Unstretched lengths (m) paid out by winch angles q (rad): inverse of motor_angles."""
     return np.asarray(q, dtype=float) * crane.winch_radius
 
 

@@ -4,10 +4,11 @@
 
 ICR method. The loop strands are taken as one cable C_12 from A_12 to B_12 (eqs. 61-62) carrying
 t1 + t2, plus the couple m_12 = r_p delta_t of the tension difference (eq. 57). The platform then
-turns about the intersection I of the lines L_12 and L_3 (eqs. 59-60, 63-64), and the moments about I
-balance (eq. 56): ``m_12 + m_w = 0``, ``m_w = sum (c_j - i)^T E^T m_j g`` over the platform weight at
-C (eq. 58) and the payload weight at H. With g = [0, -g] the moment of a weight about I depends on
-i_x only: ``m_w = -g sum m_j (x_j - i_x)``. Every coordinate is linear in (cos, sin, 1) of theta, so
+turns about the intersection I of the lines L_12 and L_3 (eqs. 59-60, 63-64), and the moments
+about I balance (eq. 56): ``m_12 + m_w = 0``, ``m_w = sum (c_j - i)^T E^T m_j g`` over the platform
+weight at C (eq. 58) and the payload weight at H. With g = [0, -g] the moment of a weight about I
+depends on i_x only: ``m_w = -g sum m_j (x_j - i_x)``. Every coordinate is linear in
+(cos, sin, 1) of theta, so
 ``i_x = N(theta) / D(theta)`` with N, D quadratic forms, and multiplying eq. 56 by D and by
 (1 + t^2)^3 after the half-angle substitution (eqs. 66-67) gives the 6th-order polynomial eq. 68.
 The coefficients C_0..C_6 are computed numerically here by polynomial products;
@@ -29,7 +30,7 @@ from .statics import equilibria, hoisting_delta_t, select_equilibrium
 
 
 def _lin_to_poly(alpha, beta, gamma):
-    """alpha cos + beta sin + gamma as a numerator over (1 + t^2), t = tan(theta/2) (eq. 66).
+    """Write alpha cos + beta sin + gamma as a numerator over (1 + t^2), t = tan(theta/2), eq. 66.
 
     Returns coefficients in increasing powers of t (numpy.polynomial convention).
     """

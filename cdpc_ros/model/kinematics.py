@@ -4,7 +4,8 @@
 
 Inverse (what the kinematics node runs each cycle): for a payload target E*, a payload mass and a
 platform height P_y, find P_x and theta such that the loaded equilibrium (eq. 10) puts the payload
-point (eq. 72) on E*, then the hoist length, the drum angle, the cable lengths and the winch angles.
+point (eq. 72) on E*, then the hoist length, the drum angle, the cable lengths and the winch
+angles.
 ``E = P + R(theta) h - [0, h_l]`` fixes ``P_x = E*_x - (R(theta) h)_x`` and
 ``h_l = P_y + (R(theta) h)_y - E*_y``, which leaves one equation in theta: the equilibrium
 consistency (statics) for mode 'exact', eq. 56 for mode 'icr', and theta = 0 for mode 'none'.
@@ -165,7 +166,8 @@ def _initial_guess(crane, s):
     x = (d * d + r1 * r1 - r2 * r2) / (2 * d)
     y2 = r1 * r1 - x * x
     if y2 < 0:
-        raise ValueError('the winch angles pay out too little cable to reach between the exit points')
+        raise ValueError('the winch angles pay out too little cable to reach between the exit '
+                         'points')
     ex = (c2 - c1) / d
     ey = np.array([-ex[1], ex[0]])
     p = c1 + x * ex - math.sqrt(y2) * ey * np.sign(ey[1])
@@ -219,6 +221,11 @@ def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=Tr
     return FKSolution(p, th, phi, hl, t, geo.end_effector(crane, p, th, hl), res, it)
 
 
+def _no_equilibrium(res):
+    return ValueError('no equilibrium with taut cables for these winch angles '
+                      f'(residual {res:.3g})')
+
+
 def _elastic_tensions(crane, r, s):
     _, length, _, _ = geo.cable_vectors(crane, r[:2], r[2])
     stretch = geo.effective_lengths(crane, length, r[3]) - s
@@ -254,7 +261,7 @@ def _solve_elastic(crane, s, ml, r, tol, maxiter):
             break
     res = float(np.max(np.abs(f)))
     if res > 1e-6 or not np.all(t > 0):
-        raise ValueError(f'no equilibrium with taut cables for these winch angles (residual {res:.3g})')
+        raise _no_equilibrium(res)
     return r, t, res, it
 
 
@@ -263,7 +270,6 @@ def _solve_rigid(crane, s, ml, r, tol, maxiter):
     k = _Kernel(crane, ml, True)
     x = np.array([r[0], r[1], r[2], 0.0, 0.0])
     x[3], _, x[4] = _tensions(k, x[0], x[1], x[2])
-    w4 = np.array([-crane.r_p, crane.r_p, 0.0])
 
     def residual(x):
         t = np.array([x[3], x[3] + k.delta, x[4]])
@@ -275,7 +281,8 @@ def _solve_rigid(crane, s, ml, r, tol, maxiter):
     f, t, w = residual(x)
     for it in range(1, maxiter + 1):
         jac = np.zeros((5, 5))
-        jac[:3, :3] = -(active_stiffness(crane, x[:2], x[2], t) + load_stiffness(crane, x[2], ml))[:3, :3]
+        jac[:3, :3] = -(active_stiffness(crane, x[:2], x[2], t)
+                        + load_stiffness(crane, x[2], ml))[:3, :3]
         jac[:3, 3] = w[:3, 0] + w[:3, 1]
         jac[:3, 4] = w[:3, 2]
         jac[3, :3] = -(w[:3, 0] + w[:3, 1])  # dl/dr = -W^T (eq. 20)
@@ -287,7 +294,7 @@ def _solve_rigid(crane, s, ml, r, tol, maxiter):
             break
     res = float(np.max(np.abs(f)))
     if res > 1e-6 or not np.all(t > 0) or not abs(x[2]) < math.pi / 2:
-        raise ValueError(f'no equilibrium with taut cables for these winch angles (residual {res:.3g})')
+        raise _no_equilibrium(res)
     _, length, _, _ = geo.cable_vectors(crane, x[:2], x[2])
     phi = (s[0] - length[0]) / crane.r_p
     full = np.array([x[0], x[1], x[2], phi])

@@ -3,8 +3,9 @@
 """Crane parameters: one validated, immutable description of a CDPC.
 
 The parameter names are those of ``config/crane.yaml`` (dotted ROS parameter names such as
-``geometry.exit_points``); :func:`load_yaml` reads such a file and :meth:`CraneParams.from_parameters`
-builds the crane from a flat ``{dotted name: value}`` dict, which is what the nodes pass.
+``geometry.exit_points``); :func:`load_yaml` reads such a file and
+:meth:`CraneParams.from_parameters` builds the crane from a flat ``{dotted name: value}`` dict,
+which is what the nodes pass.
 """
 
 from dataclasses import dataclass, field
@@ -17,7 +18,7 @@ GRAVITY = 9.81
 
 #: Every parameter of a crane, with its expected length (None for scalars) and a short doc.
 PARAMETERS = {
-    'geometry.exit_points': (6, 'A_1, A_2, A_3 in the base frame, [a1x, a1y, a2x, a2y, a3x, a3y] (m)'),
+    'geometry.exit_points': (6, 'A_1, A_2, A_3 in the base frame, [a1x, a1y, ..., a3y] (m)'),
     'geometry.anchor_points': (6, 'B_1, B_2, B_3 in the platform frame, [b1x, b1y, ...] (m)'),
     'geometry.loop_drum_radius': (None, 'radius r_p of the loop drum D_p (m)'),
     'geometry.center_of_mass': (2, 'platform centre of mass c in the platform frame (m)'),
@@ -45,7 +46,8 @@ def _vector(params, name):
     except KeyError:
         raise ValueError(f'missing crane parameter {name!r}') from None
     except (TypeError, ValueError):
-        raise ValueError(f'crane parameter {name!r} must be numeric, got {params[name]!r}') from None
+        raise ValueError(
+            f'crane parameter {name!r} must be numeric, got {params[name]!r}') from None
     if length is None:
         if value.ndim != 0:
             raise ValueError(f'crane parameter {name!r} must be a number, got {params[name]!r}')
@@ -109,7 +111,8 @@ class CraneParams:
     h: np.ndarray = field(init=False)
 
     def __post_init__(self):
-        object.__setattr__(self, 'h', self.c + np.array([self.r_h, -float(np.sum(self.gear_radii))]))
+        hoist = self.c + np.array([self.r_h, -float(np.sum(self.gear_radii))])  # eq. 71
+        object.__setattr__(self, 'h', hoist)
         for arr in (self.a, self.b, self.c, self.h, self.k, self.gear_radii):
             arr.setflags(write=False)
         self._validate()
@@ -144,7 +147,8 @@ class CraneParams:
             'geometry.exit_points': self.a.ravel().tolist(),
             'geometry.anchor_points': self.b.ravel().tolist(),
             'geometry.loop_drum_radius': self.r_p, 'geometry.center_of_mass': self.c.tolist(),
-            'geometry.hoist_drum_radius': self.r_h, 'geometry.gear_radii': self.gear_radii.tolist(),
+            'geometry.hoist_drum_radius': self.r_h,
+            'geometry.gear_radii': self.gear_radii.tolist(),
             'geometry.gear_ratio': self.gear_ratio,
             'geometry.hoist_zero_length': self.hoist_zero_length,
             'platform.mass': self.mass, 'payload.max_mass': self.max_payload,
@@ -181,14 +185,16 @@ class CraneParams:
             raise ValueError(f"crane parameter 'geometry.gear_radii' must be > 0, "
                              f'got {self.gear_radii.tolist()}')
         if np.any(self.k <= 0):
-            raise ValueError(f"crane parameter 'cables.stiffness' must be > 0, got {self.k.tolist()}")
+            raise ValueError(
+                f"crane parameter 'cables.stiffness' must be > 0, got {self.k.tolist()}")
         if self.max_payload < 0:
-            raise ValueError(f"crane parameter 'payload.max_mass' must be >= 0, got {self.max_payload}")
+            raise ValueError(
+                f"crane parameter 'payload.max_mass' must be >= 0, got {self.max_payload}")
         if self.t_min < 0:
             raise ValueError(f"crane parameter 'cables.t_min' must be >= 0, got {self.t_min}")
         if not self.t_min < self.t_max:
-            raise ValueError(f"crane parameters 'cables.t_min' ({self.t_min}) must be smaller than "
-                             f"'cables.t_max' ({self.t_max})")
+            raise ValueError(f"crane parameters 'cables.t_min' ({self.t_min}) must be smaller "
+                             f"than 'cables.t_max' ({self.t_max})")
         if not self.winch_min_angle < self.winch_max_angle:
             raise ValueError("crane parameter 'winches.min_angle' must be smaller than "
                              "'winches.max_angle'")
@@ -197,15 +203,15 @@ class CraneParams:
                 if np.linalg.norm(self.a[i] - self.a[j]) < 1e-6:
                     raise ValueError(f"crane parameter 'geometry.exit_points': A_{i + 1} and "
                                      f'A_{j + 1} coincide')
-        if np.linalg.norm(self.b[2] - self.b[0]) < 1e-6 or np.linalg.norm(self.b[2] - self.b[1]) < 1e-6:
+        if min(np.linalg.norm(self.b[2] - self.b[j]) for j in (0, 1)) < 1e-6:
             raise ValueError("crane parameter 'geometry.anchor_points': B_3 coincides with a loop "
                              'anchor point')
         loop = self.b[1] - self.b[0]
         if abs(loop[0] - 2 * self.r_p) > 1e-6 or abs(loop[1]) > 1e-6:
             raise ValueError(
-                "crane parameters 'geometry.anchor_points' and 'geometry.loop_drum_radius': the loop "
-                f'strands leave the drum at B_1, B_2 = B_1 + [2 r_p, 0]; got B_2 - B_1 = {loop.tolist()} '
-                f'with r_p = {self.r_p}')
+                "crane parameters 'geometry.anchor_points' and 'geometry.loop_drum_radius': the "
+                'loop strands leave the drum at B_1, B_2 = B_1 + [2 r_p, 0]; got B_2 - B_1 = '
+                f'{loop.tolist()} with r_p = {self.r_p}')
 
     @property
     def frame_x(self):
@@ -273,7 +279,7 @@ def default_config_path(name='crane.yaml'):
 
 
 def default_crane():
-    """The crane of ``config/crane.yaml``."""
+    """Load the crane of ``config/crane.yaml``."""
     return load_yaml(default_config_path())
 
 

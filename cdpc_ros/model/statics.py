@@ -3,9 +3,10 @@
 """Geometrico-static model of the CDPC (eqs. 4-13) and its equilibria for a held point P.
 
 The wrench is ordered ``[f_x, f_y, m_P, m_D]``: force on the platform (N), moment about P (N m,
-counter-clockwise), moment on the loop drum D_p (N m). The external wrench holds the platform weight
-at its centre of mass C, the payload weight at the hoist point H (eq. 71) and, on the drum, the
-hoisting torque ``m_fr = -m_l g r_h / ratio`` that the loop balances with ``r_p delta_t`` (eq. 8).
+counter-clockwise), moment on the loop drum D_p (N m). The external wrench holds the platform
+weight at its centre of mass C, the payload weight at the hoist point H (eq. 71) and, on the drum,
+the hoisting torque ``m_fr = -m_l g r_h / ratio`` that the loop balances with ``r_p delta_t`` (eq.
+8).
 """
 
 from dataclasses import dataclass
@@ -268,7 +269,7 @@ def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
 
 
 def select_equilibrium(equilibria_list):
-    """The equilibrium the crane settles in: stable, all cables taut, smallest |theta|.
+    """Pick the equilibrium the crane settles in: stable, all cables taut, smallest |theta|.
 
     Raises
     ------
@@ -282,10 +283,11 @@ def select_equilibrium(equilibria_list):
 
 
 def stable_equilibrium(crane, p, payload_mass, loaded=True):
-    """The stable equilibrium at P (see equilibria and select_equilibrium)."""
+    """Return the stable equilibrium at P (see equilibria and select_equilibrium)."""
     eqs = equilibria(crane, p, payload_mass, loaded)
     if not eqs:
-        raise ValueError(f'no equilibrium exists with the platform held at ({p[0]:.4g}, {p[1]:.4g})')
+        raise ValueError('no equilibrium exists with the platform held at '
+                         f'({p[0]:.4g}, {p[1]:.4g})')
     return select_equilibrium(eqs)
 
 
@@ -300,4 +302,3 @@ def tension_margin(crane, tensions):
     t = np.asarray(tensions, float)
     margin = float(np.min(np.minimum(t - crane.t_min, crane.t_max - t), axis=-1))
     return margin, margin >= 0
-

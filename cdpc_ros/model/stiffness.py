@@ -2,11 +2,11 @@
 # Licensed under the Apache License, Version 2.0.
 """Elasto-static model: stiffness matrices of eqs. 14-36, over r = (p_x, p_y, theta, phi).
 
-``K = K_a + K_p`` (eq. 16) is the paper's stiffness: the change of the external wrench that holds the
-platform displaced by dr. K_a (eq. 27) comes from the turning cable directions at constant tension,
-K_p = W K_l W^T (eq. 21) from the cable springs. Stability also needs the load stiffness K_g of the
-weights, whose moment about P changes with theta; ``K_a + K_p + K_g`` is the Hessian of the
-potential energy, symmetric at an equilibrium.
+``K = K_a + K_p`` (eq. 16) is the paper's stiffness: the change of the external wrench that holds
+the platform displaced by dr. K_a (eq. 27) comes from the turning cable directions at constant
+tension, K_p = W K_l W^T (eq. 21) from the cable springs. Stability also needs the load stiffness
+K_g of the weights, whose moment about P changes with theta; ``K_a + K_p + K_g`` is the Hessian of
+the potential energy, symmetric at an equilibrium.
 
 Sign note: the paper's eqs. 25 and 29 carry a sign slip (d l_i = -dp - R E b_i d theta from eq. 1);
 the formulas below follow eq. 1 and are checked against finite differences in the tests.
@@ -73,7 +73,7 @@ def load_stiffness(crane, theta, payload_mass):
 
 
 def stiffness(crane, p, theta, tensions):
-    """The paper's stiffness K = K_a + K_p (eq. 16), shape (..., 4, 4)."""
+    """Return the paper's stiffness K = K_a + K_p (eq. 16), shape (..., 4, 4)."""
     return active_stiffness(crane, p, theta, tensions) + passive_stiffness(crane, p, theta)
 
 

@@ -12,7 +12,8 @@ or C_3 reaches t_max (y_3); the static workspace lies below both. Their validity
 
 Full model. :func:`workspace_grid` solves the full equilibrium (eq. 10, with delta_t of eq. 8)
 at every point of a grid, vectorised: Newton on the consistency function from the ICR-free start
-theta = 0, then feasibility (t_min <= t_i <= t_max) and stability (total stiffness positive definite).
+theta = 0, then feasibility (t_min <= t_i <= t_max) and stability (total stiffness positive
+definite).
 """
 
 from dataclasses import dataclass
@@ -61,8 +62,8 @@ def two_cable_frame(crane):
     a12 = 0.5 * (crane.a[0] + crane.a[1])
     b12 = 0.5 * (crane.b[0] + crane.b[1])
     if abs(a12[1] - crane.a[2, 1]) > 1e-9 or abs(b12[1] - crane.b[2, 1]) > 1e-9:
-        raise ValueError('the closed forms of eq. 45 need A_12, A_3 at one height and B_12, B_3 on '
-                         'one horizontal line of the platform')
+        raise ValueError('the closed forms of eq. 45 need A_12, A_3 at one height and B_12, B_3 '
+                         'on one horizontal line of the platform')
     l_b = float(crane.a[2, 0] - a12[0])
     l_p = float(crane.b[2, 0] - b12[0])
     if not 0 < l_p < l_b:
@@ -135,7 +136,8 @@ def boundary_minima(t_max, l_b, l_p, h_b, m):
     mg = m * GRAVITY
     out = []
     for tcap, sgn in ((4 * t_max, 1.0), (2 * t_max, -1.0)):
-        # H(x) = mg (d^2 - x^2) / sqrt(T^2 d^2 - mg^2 (d - s x)^2), T = tcap, s = +1 (C_12), -1 (C_3)
+        # H(x) = mg (d^2 - x^2) / sqrt(T^2 d^2 - mg^2 (d - s x)^2),
+        # T = tcap, s = +1 (C_12) or -1 (C_3)
         # dH/dx = 0  <=>  -2 x (T^2 d^2 - mg^2 (d - s x)^2) - s mg^2 (d^2 - x^2)(d - s x) = 0
         poly = np.polynomial.Polynomial
         xs = poly([0.0, 1.0])
@@ -165,7 +167,7 @@ class RequiredHeight:
 
 
 def required_height(crane, total_mass, max_payload_height):
-    """Required distance from the ceiling h_c and building height h_b (eqs. 52-55).
+    """Compute the required distance from the ceiling h_c and building height h_b (eqs. 52-55).
 
     Parameters
     ----------
@@ -189,8 +191,8 @@ def required_height(crane, total_mass, max_payload_height):
     m12, m3 = boundary_minima(crane.t_max, f.l_b, f.l_p, f.h_b, m)
     y_bar = min(m12[1], m3[1])  # eq. 55
     if not math.isfinite(y_bar):
-        raise ValueError(f'a total mass of {m} kg needs more than t_max = {crane.t_max} N near the '
-                         'frame ends: the static workspace does not span the frame')
+        raise ValueError(f'a total mass of {m} kg needs more than t_max = {crane.t_max} N near '
+                         'the frame ends: the static workspace does not span the frame')
     h_c = f.h_b - y_bar  # eq. 54
     return RequiredHeight(h_c, h_c + hl, m12, m3)
 
@@ -206,7 +208,7 @@ def boundary_curves(crane, total_mass, samples=201):
 
 
 def workspace_grid(crane, payload_mass, x, y, iterations=30):
-    """Static workspace of the full model on a grid (eq. 37 with eqs. 10-13), vectorised.
+    """Compute the static workspace of the full model on a grid (eq. 37, eqs. 10-13), vectorised.
 
     Parameters
     ----------
