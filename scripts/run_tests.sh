@@ -6,7 +6,9 @@
 # and on a run that collected no test.
 set -o pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
-bash "$ROOT/scripts/with_env.sh" python -m pytest "$ROOT/test" -p no:cacheprovider "$@"
+paths=("$ROOT/test")
+for a in "$@"; do case "$a" in -*) ;; *) paths=(); break;; esac; done
+bash "$ROOT/scripts/with_env.sh" python -m pytest "${paths[@]}" -p no:cacheprovider "$@"
 rc=$?
 if [ $rc -eq 5 ]; then
   echo "[test] error: no test was collected" >&2
