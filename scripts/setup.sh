@@ -11,6 +11,7 @@ VENV=$ROOT/.venv
 PY=${PYTHON:-python3}
 
 say() { printf '[setup] %s\n' "$*"; }
+trap 'echo "[setup] error: scripts/setup.sh failed at line $LINENO" >&2' ERR
 
 # 1. System tools the build needs.
 missing=()
@@ -60,8 +61,8 @@ if [ ${#bad[@]} -gt 0 ]; then
 fi
 
 # 4. colcon build of both packages (the nested cdpc_interfaces is named explicitly).
-src_hash=$(find package.xml setup.py setup.cfg cdpc_interfaces config launch resource -type f \
-  -print0 2>/dev/null | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+src_hash=$( { find package.xml setup.py setup.cfg cdpc_interfaces config launch resource -type f \
+  -print0 2>/dev/null || true; } | sort -z | xargs -0 -r sha256sum | sha256sum | cut -d' ' -f1)
 if [ "$(cat install/.cdpc_build 2>/dev/null)" != "$src_hash" ] || [ ! -f install/setup.bash ]; then
   say "building cdpc_interfaces and cdpc_ros with colcon"
   mkdir -p log
