@@ -13,7 +13,7 @@
       anchor_points: [-0.225, 0.0, -0.175, 0.0, 0.2, 0.0]
       loop_drum_radius: 0.025        # r_p (m), assumed
       center_of_mass: [0.0, -0.15]   # c in F_p (m), assumed: below P, in the middle
-      hoist_drum_radius: 0.02        # r_h (m), assumed
+      hoist_drum_radius: 0.03        # r_h (m), assumed
       gear_radii: [0.02, 0.04]       # r_g1, r_g2 (m), eq. 71, assumed
       gear_ratio: 10.0               # triple-stage reducer of the paper
       hoist_zero_length: 1.0         # h_l when the drum angle is zero (m): the homing reference
@@ -27,7 +27,7 @@
       stiffness: [20000.0, 20000.0, 20000.0]  # k_i (N/m), eq. 17; 2 mm Dyneema over ~3 m (assumed)
     winches:
       drum_radius: 0.05              # m: cable paid out per winch radian (assumed)
-      max_velocity: 20.0             # rad/s at the winch (1 m/s of cable)
-      max_acceleration: 200.0        # rad/s^2
+      max_velocity: 40.0             # rad/s at the winch (2 m/s of cable)
+      max_acceleration: 400.0        # rad/s^2
       min_angle: -400.0              # rad: 20 m of cable either side of the homing reference
       max_angle: 400.0               # rad (the loop strands trade cable as the drum turns)

@@ -121,8 +121,8 @@ def test_end_effector_by_hand(crane):
     res = inc.inclination(crane, (0.1, 2.0), 5.0, 1.2, 'exact')
     for th, e in ((res.theta_natural, res.end_effector_natural),
                   (res.theta_loaded, res.end_effector_loaded)):
-        hx = 0.1 + math.cos(th) * 0.02 - math.sin(th) * -0.21
-        hy = 2.0 + math.sin(th) * 0.02 + math.cos(th) * -0.21
+        hx = 0.1 + math.cos(th) * 0.03 - math.sin(th) * -0.21
+        hy = 2.0 + math.sin(th) * 0.03 + math.cos(th) * -0.21
         np.testing.assert_allclose(e, [hx, hy - 1.2], atol=1e-15)
     assert res.positioning_error == pytest.approx(
         np.linalg.norm(res.end_effector_loaded - res.end_effector_natural))

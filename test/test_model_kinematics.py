@@ -48,9 +48,14 @@ def test_forward_warm_start_agrees_with_cold(crane):
     np.testing.assert_allclose(warm.end_effector, again.end_effector, atol=1e-10)
 
 
-@pytest.mark.parametrize('target, py', [((0.1, 1.0), 2.2), ((-0.5, 0.5), 2.5), ((0.6, 1.2), 2.0)])
+@pytest.mark.parametrize('target, py', [((0.35, 1.0), 2.2), ((-0.5, 0.5), 2.5), ((0.6, 1.2), 2.0),
+                                        ((-0.2, 1.2), 2.6)])
 def test_compensation_modes_rank(crane, target, py):
-    """none leaves the natural and parasitic inclination; icr most of it removed; exact all."""
+    """none leaves the natural and parasitic inclination; icr most of it removed; exact all.
+
+    (Where the platform hangs level, as near P = (0.08, 2.2) for 5 kg, none is already exact to a
+    micrometre; these targets tilt it by 0.1 to 0.3 rad.)
+    """
     err = {}
     for mode in kin.MODES:
         ik = kin.inverse_kinematics(crane, target, 5.0, py, mode)

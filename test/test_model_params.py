@@ -14,8 +14,8 @@ from cdpc_ros.model.params import CraneParams, PARAMETERS
 def test_default_file_loads_every_parameter(crane):
     params = crane.to_parameters()
     assert set(params) == set(PARAMETERS)
-    # eq. 71: h = c + [r_h, -(r_g1 + r_g2)]
-    np.testing.assert_allclose(crane.h, [0.0 + 0.02, -0.15 - 0.06])
+    # eq. 71: h = c + [r_h, -(r_g1 + r_g2)] with r_h = 0.03, r_g = 0.02 + 0.04
+    np.testing.assert_allclose(crane.h, [0.0 + 0.03, -0.15 - 0.06])
     assert CraneParams.from_parameters(params) .to_parameters() == params
 
 
