@@ -44,6 +44,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'statics_node = cdpc_ros.statics_node:main',
         ],
     },
 )

@@ -249,7 +249,9 @@ def workspace_grid(crane, payload_mass, x, y, iterations=30):
     lo, hi = crane.frame_x
     for (ax, ay), (bx, by) in zip(crane.a, crane.b):
         ok &= (py + by < ay - 1e-6) & (px + bx >= lo - 1e-9) & (px + bx <= hi + 1e-9)
-    kt = total_stiffness(crane, np.stack([px, py], -1), th, t, payload_mass)
-    stable = np.all(np.linalg.eigvalsh(0.5 * (kt + np.swapaxes(kt, -1, -2))) > 0, axis=-1)
+    ok &= np.all(np.isfinite(t), axis=-1)
+    stable = np.zeros_like(ok)
+    kt = total_stiffness(crane, np.stack([px[ok], py[ok]], -1), th[ok], t[ok], payload_mass)
+    stable[ok] = np.all(np.linalg.eigvalsh(0.5 * (kt + np.swapaxes(kt, -1, -2))) > 0, axis=-1)
     feasible = ok & stable & np.all((t >= crane.t_min) & (t <= crane.t_max), axis=-1)
     return feasible, np.where(ok, th, np.nan), t

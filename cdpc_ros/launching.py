@@ -1,0 +1,98 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Start installed cdpc executables as ``ros2 run`` does, and call services without ros2cli.
+
+``ros2 run PKG EXE`` executes ``<prefix>/lib/PKG/EXE`` where the prefix comes from the ament index;
+:func:`executable` does the same lookup, so the demo and the tests start exactly what users run.
+"""
+
+import os
+import signal
+import subprocess
+import time
+
+import rclpy
+
+
+def executable(name, package='cdpc_ros'):
+    """Path of an installed executable, looked up in the ament index like ``ros2 run``.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the package is not installed (run ``make setup`` or source the install).
+    """
+    from ament_index_python.packages import get_package_prefix, PackageNotFoundError
+
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise FileNotFoundError(f'package {package!r} is not in the ament index: '
+                                'source install/setup.bash') from None
+    path = os.path.join(prefix, 'lib', package, name)
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'{path} is not an installed executable')
+    return path
+
+
+class NodeProcess:
+    """One installed node running in its own process, its output in a log file."""
+
+    def __init__(self, name, params_file=None, ros_args=(), log_dir=None, env=None):
+        self.name = name
+        cmd = [executable(name)]
+        args = list(ros_args)
+        if params_file:
+            args = ['--params-file', str(params_file)] + args
+        if args:
+            cmd += ['--ros-args'] + args
+        self.log_path = os.path.join(log_dir or '/tmp', f'{name}.log')
+        self._log = open(self.log_path, 'w')
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
+                                     env=env or os.environ.copy(), start_new_session=True)
+
+    def alive(self):
+        """Whether the process still runs."""
+        return self.proc.poll() is None
+
+    def stop(self, timeout=10.0):
+        """SIGINT (as Ctrl-C), then SIGKILL after timeout; returns the exit code."""
+        if self.alive():
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+    def output(self):
+        """Everything the process printed so far."""
+        with open(self.log_path, encoding='utf-8', errors='replace') as f:
+            return f.read()
+
+
+def spin_until(node, predicate, timeout, step=0.01):
+    """Spin a node (spin_once: fast here) until predicate() or timeout; return predicate()."""
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=step)
+    return predicate()
+
+
+def call(node, client, request, timeout=10.0):
+    """Call a service and wait for the answer with spin_once (see ENVIRONMENT.md).
+
+    Raises
+    ------
+    TimeoutError
+        If the service is not there or does not answer in time.
+    """
+    if not client.service_is_ready() and not client.wait_for_service(timeout_sec=timeout):
+        raise TimeoutError(f'service {client.srv_name} is not available')
+    future = client.call_async(request)
+    if not spin_until(node, future.done, timeout, step=0.005):
+        client.remove_pending_request(future)
+        raise TimeoutError(f'service {client.srv_name} did not answer within {timeout} s')
+    return future.result()

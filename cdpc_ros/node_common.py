@@ -1,0 +1,112 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""What every cdpc node shares: crane parameters, diagnostics, and the Jazzy main() pattern."""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from .model.params import CraneParams, default_config_path, load_yaml, PARAMETERS
+from .qos import DIAGNOSTICS_QOS
+
+_POSITIVE = {'geometry.loop_drum_radius', 'geometry.hoist_drum_radius', 'geometry.gear_ratio',
+             'platform.mass', 'winches.drum_radius', 'winches.max_velocity',
+             'winches.max_acceleration'}
+
+
+def descriptor(description, read_only=False, low=None, high=None, integer=False, values=None):
+    """Build a ParameterDescriptor with an optional range (and the allowed values in the text)."""
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if values:
+        d.additional_constraints = 'one of: ' + ', '.join(values)
+    if low is not None or high is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(-1e300 if low is None else low),
+                to_value=float(1e300 if high is None else high), step=0.0)]
+    return d
+
+
+def declare_crane_parameters(node):
+    """Declare every crane parameter (read-only, described) and build the crane from them.
+
+    Defaults are the shipped config/crane.yaml; a ``--params-file`` overrides them.
+
+    Raises
+    ------
+    ValueError
+        If the parameters do not describe a physical crane (the message names the parameter).
+    """
+    defaults = load_yaml(default_config_path()).to_parameters()
+    values = {}
+    for name, (length, doc) in PARAMETERS.items():
+        value = defaults[name]
+        if length is None:
+            d = descriptor(doc, read_only=True, low=0.0 if name in _POSITIVE else None)
+            d.type = ParameterType.PARAMETER_DOUBLE
+            value = float(value)
+        else:
+            d = descriptor(f'{doc}; {length} values', read_only=True)
+            d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+            value = [float(v) for v in value]
+        values[name] = node.declare_parameter(name, value, d).value
+    return CraneParams.from_parameters(values)
+
+
+class Diagnostics:
+    """Publish DiagnosticArray on /diagnostics, as diagnostic_updater does (not on PyPI)."""
+
+    LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+              'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
+
+    def __init__(self, node, hardware_id='cdpc'):
+        self._node = node
+        self._hardware_id = hardware_id
+        self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
+
+    def publish(self, statuses):
+        """Publish (name, level, message, {key: value}) tuples as one DiagnosticArray."""
+        arr = DiagnosticArray()
+        arr.header.stamp = self._node.get_clock().now().to_msg()
+        for name, level, message, values in statuses:
+            arr.status.append(DiagnosticStatus(
+                level=self.LEVELS[level], name=f'{self._node.get_name()}: {name}',
+                message=message, hardware_id=self._hardware_id,
+                values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()]))
+        self._pub.publish(arr)
+
+
+def is_finite(*values):
+    """Whether every value is a finite float."""
+    try:
+        return all(math.isfinite(float(v)) for v in values)
+    except (TypeError, ValueError):
+        return False
+
+
+def run(node_factory, args=None):
+    """Spin a node until Ctrl-C or an external shutdown, then clean up (the Jazzy pattern).
+
+    rclpy.init returns None on Jazzy, so try/finally with try_shutdown; the executor is shut down
+    before rclpy so no thread is left inside spin().
+    """
+    rclpy.init(args=args)
+    node = None
+    executor = SingleThreadedExecutor()
+    try:
+        node = node_factory()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

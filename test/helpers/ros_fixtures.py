@@ -1,0 +1,29 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Start installed nodes as separate processes and give the test a client node."""
+
+import contextlib
+import os
+
+import rclpy
+
+from cdpc_ros.launching import NodeProcess
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CONFIG = os.path.join(ROOT, 'config', 'crane.yaml')
+
+
+@contextlib.contextmanager
+def running_nodes(log_dir, *specs):
+    """Run (executable, ros_args) specs as processes; yield a client rclpy node."""
+    procs = [NodeProcess(exe, CONFIG, ros_args, log_dir=str(log_dir)) for exe, ros_args in specs]
+    rclpy.init()
+    node = rclpy.create_node('cdpc_test_client')
+    try:
+        yield node, procs
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for p in procs:
+            code = p.stop()
+            assert code in (0, -2), f'{p.name} exited with {code}:\n{p.output()[-3000:]}'
