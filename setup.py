@@ -45,6 +45,7 @@ setup(
     entry_points={
         'console_scripts': [
             'statics_node = cdpc_ros.statics_node:main',
+            'kinematics_node = cdpc_ros.kinematics_node:main',
         ],
     },
 )

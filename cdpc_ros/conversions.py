@@ -52,7 +52,7 @@ def joint_positions(msg, names):
 
 
 def planar_pose(stamp, frame_id, p, theta):
-    """PoseStamped of the platform: position (p_x, p_y, 0), rotation theta about z."""
+    """Build the platform PoseStamped: position (p_x, p_y, 0), rotation theta about z."""
     msg = PoseStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id

@@ -105,6 +105,10 @@ def run(node_factory, args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # SIGTERM: rclpy's handler shut the context down while the executor waited
     finally:
         executor.shutdown()
         if node is not None:

@@ -4,7 +4,8 @@
 
 Services (relative names, so a namespace or remapping moves them):
 ``cdpc/distribute_tensions``, ``cdpc/compute_inclination``, ``cdpc/compute_workspace``.
-Every request that cannot be answered gets ``success: false`` and a message; the node keeps serving.
+Every request that cannot be answered gets ``success: false`` and a message; the node keeps
+serving.
 """
 
 import math
@@ -61,7 +62,8 @@ class StaticsNode(Node):
                 return SetParametersResult(
                     successful=False, reason=f'inclination_method must be one of {METHODS}')
             if p.name == 'workspace.y_min' and not math.isfinite(p.value):
-                return SetParametersResult(successful=False, reason='workspace.y_min must be finite')
+                return SetParametersResult(successful=False,
+                                           reason='workspace.y_min must be finite')
         return SetParametersResult(successful=True)
 
     def _guard(self, handler):
@@ -92,7 +94,8 @@ class StaticsNode(Node):
         res.theta = eq.theta
         res.delta_t = eq.delta_t
         res.margin, res.feasible = statics.tension_margin(self.crane, eq.tensions)
-        res.stiffness = stiffness(self.crane, (req.x, req.y), eq.theta, eq.tensions).ravel().tolist()
+        k = stiffness(self.crane, (req.x, req.y), eq.theta, eq.tensions)
+        res.stiffness = k.ravel().tolist()
         res.stable = eq.stable
 
     def _compute_inclination(self, req, res):

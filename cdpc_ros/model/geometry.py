@@ -29,6 +29,9 @@ def rotation(theta):
     -------
     ndarray, shape (..., 2, 2)
     """
+    if np.ndim(theta) == 0:
+        c, s = math.cos(theta), math.sin(theta)
+        return np.array([[c, -s], [s, c]])
     c, s = np.cos(theta), np.sin(theta)
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
@@ -46,18 +49,20 @@ def check_pose(crane, p, theta=0.0):
     th = check_finite('platform inclination', theta)
     if not -math.pi / 2 < th < math.pi / 2:
         raise ValueError(f'platform inclination {th} rad is outside (-pi/2, pi/2)')
-    bw = np.array([[px], [py]]) + rotation(th) @ crane.b.T
-    lo, hi = crane.frame_x
-    for i in range(3):
-        if bw[0, i] < lo - 1e-9 or bw[0, i] > hi + 1e-9:
+    sc = crane.scalars
+    lo, hi = sc['frame_x']
+    cs, sn = math.cos(th), math.sin(th)
+    for i, ((bx, by), (_, ay)) in enumerate(zip(sc['b'], sc['a'])):
+        wx = px + cs * bx - sn * by
+        wy = py + sn * bx + cs * by
+        if wx < lo - 1e-9 or wx > hi + 1e-9:
             raise ValueError(
                 f'platform point ({px:.4g}, {py:.4g}) is outside the frame: anchor B_{i + 1} at '
-                f'x = {bw[0, i]:.4g} m is not between the exit points ({lo:.4g} .. {hi:.4g} m)')
-        if bw[1, i] >= crane.a[i, 1] - 1e-6:
+                f'x = {wx:.4g} m is not between the exit points ({lo:.4g} .. {hi:.4g} m)')
+        if wy >= ay - 1e-6:
             raise ValueError(
                 f'platform point ({px:.4g}, {py:.4g}) is outside the frame: anchor B_{i + 1} at '
-                f'y = {bw[1, i]:.4g} m is not below its exit point A_{i + 1} '
-                f'(y = {crane.a[i, 1]:.4g} m)')
+                f'y = {wy:.4g} m is not below its exit point A_{i + 1} (y = {ay:.4g} m)')
     return px, py, th
 
 

@@ -64,7 +64,7 @@ def _secant(f, x0, x1, tol=1e-14, maxiter=50):
 
 
 def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact',
-                       theta_guess=None, elastic=True):
+                       theta_guess=None, elastic=True, hoist_length=None):
     """Compensated inverse kinematics.
 
     Parameters
@@ -83,6 +83,9 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
         theta = 0's platform point is the start.
     elastic : bool
         Subtract the cable stretch t_i / k_i from the commanded lengths.
+    hoist_length : float, optional
+        Prescribe h_l instead of E*_y (target[1] is then ignored): the task space of the
+        trajectories, (E_x, P_y, h_l).
 
     Returns
     -------
@@ -95,7 +98,12 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
         frame.
     """
     ex = check_finite('target x', target[0])
-    ey = check_finite('target y', target[1])
+    if hoist_length is None:
+        ey = check_finite('target y', target[1])
+    else:
+        hl = check_finite('hoist length', hoist_length)
+        if hl < 0:
+            raise ValueError(f'hoist length must be >= 0 m, got {hl}')
     py = check_finite('platform height', platform_height)
     ml = check_mass('payload mass', payload_mass)
     if mode not in MODES:
@@ -123,21 +131,23 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
         th = _secant(f, th0, th0 + 1e-6)
     px = p_x(th)
     geo.check_pose(crane, (px, py), th)
-    hl = py + (math.sin(th) * hx + math.cos(th) * hy) - ey
+    if hoist_length is None:
+        hl = py + (math.sin(th) * hx + math.cos(th) * hy) - ey
     if hl < 0:
         raise ValueError(f'target y = {ey:.4g} m is above the hoist point at platform height '
                          f'{py:.4g} m (hoist length {hl:.4g} m < 0)')
     k = _Kernel(crane, ml, True)
-    tensions = np.array(_tensions(k, px, py, th))
-    lengths = np.array([math.hypot(ax - px - (math.cos(th) * bx - math.sin(th) * by),
-                                   ay - py - (math.sin(th) * bx + math.cos(th) * by))
-                        for (ax, ay), (bx, by) in zip(k.a, k.b)])
-    phi = float(geo.drum_angle_from_hoist_length(crane, hl))
-    unstretched = geo.effective_lengths(crane, lengths, phi)
+    t = _tensions(k, px, py, th)
+    cs, sn = math.cos(th), math.sin(th)
+    lengths = [math.hypot(ax - px - (cs * bx - sn * by), ay - py - (sn * bx + cs * by))
+               for (ax, ay), (bx, by) in zip(k.a, k.b)]
+    phi = crane.gear_ratio * (crane.hoist_zero_length - hl) / crane.r_h  # drum angle
+    s = [lengths[0] + crane.r_p * phi, lengths[1] - crane.r_p * phi, lengths[2]]  # eq. 20
     if elastic:
-        unstretched = unstretched - tensions / crane.k
-    return IKSolution(np.array([px, py]), th, hl, phi, lengths, tensions, unstretched,
-                      geo.motor_angles(crane, unstretched))
+        s = [s[i] - t[i] / crane.k[i] for i in range(3)]
+    unstretched = np.array(s)
+    return IKSolution(np.array([px, py]), th, hl, phi, np.array(lengths), np.array(t),
+                      unstretched, unstretched / crane.winch_radius)
 
 
 @dataclass(frozen=True)
@@ -234,13 +244,13 @@ def _elastic_tensions(crane, r, s):
 
 def _solve_elastic(crane, s, ml, r, tol, maxiter):
     def residual(r):
-        t, _ = _elastic_tensions(crane, r, s)
-        return wrench_matrix(crane, r[:2], r[2]) @ t + external_wrench(crane, r[2], ml), t
-
-    f, t = residual(r)
-    for it in range(1, maxiter + 1):
-        _, taut = _elastic_tensions(crane, r, s)
+        t, taut = _elastic_tensions(crane, r, s)
         w = wrench_matrix(crane, r[:2], r[2])
+        return w @ t + external_wrench(crane, r[2], ml), t, taut, w
+
+    f, t, taut, w = residual(r)
+    for it in range(1, maxiter + 1):
+        # Newton step with the total stiffness as Jacobian (slack cables carry no spring)
         jac = -(active_stiffness(crane, r[:2], r[2], t) + load_stiffness(crane, r[2], ml)
                 + np.einsum('ij,j,kj->ik', w, crane.k * taut, w))
         try:
@@ -252,11 +262,12 @@ def _solve_elastic(crane, s, ml, r, tol, maxiter):
         while True:
             trial = r + alpha * step
             if abs(trial[2]) < math.pi / 2:
-                f_new, t_new = residual(trial)
-                if np.max(np.abs(f_new)) < norm0 or alpha < 1e-6:
+                new = residual(trial)
+                if np.max(np.abs(new[0])) < norm0 or alpha < 1e-6:
                     break
             alpha *= 0.5
-        r, f, t = trial, f_new, t_new
+        r = trial
+        f, t, taut, w = new
         if np.max(np.abs(f)) < tol or np.max(np.abs(alpha * step)) < 1e-15:
             break
     res = float(np.max(np.abs(f)))

@@ -9,6 +9,7 @@ which is what the nodes pass.
 """
 
 from dataclasses import dataclass, field
+from functools import cached_property
 import math
 
 import numpy as np
@@ -212,6 +213,16 @@ class CraneParams:
                 "crane parameters 'geometry.anchor_points' and 'geometry.loop_drum_radius': the "
                 'loop strands leave the drum at B_1, B_2 = B_1 + [2 r_p, 0]; got B_2 - B_1 = '
                 f'{loop.tolist()} with r_p = {self.r_p}')
+
+    @cached_property
+    def scalars(self):
+        """Plain-float copies of the geometry for the scalar kernels (computed once)."""
+        return {
+            'a': [tuple(map(float, ai)) for ai in self.a],
+            'b': [tuple(map(float, bi)) for bi in self.b],
+            'c': tuple(map(float, self.c)), 'h': tuple(map(float, self.h)),
+            'frame_x': (float(self.a[:, 0].min()), float(self.a[:, 0].max())),
+        }
 
     @property
     def frame_x(self):

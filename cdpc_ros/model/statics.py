@@ -83,10 +83,10 @@ class _Kernel:
     __slots__ = ('a', 'b', 'cx', 'cy', 'hx', 'hy', 'm', 'ml', 'delta')
 
     def __init__(self, crane, payload_mass, loaded):
-        self.a = [tuple(map(float, ai)) for ai in crane.a]
-        self.b = [tuple(map(float, bi)) for bi in crane.b]
-        self.cx, self.cy = map(float, crane.c)
-        self.hx, self.hy = map(float, crane.h)
+        sc = crane.scalars
+        self.a, self.b = sc['a'], sc['b']
+        self.cx, self.cy = sc['c']
+        self.hx, self.hy = sc['h']
         self.m = float(crane.mass)
         self.ml = float(payload_mass)
         self.delta = float(hoisting_delta_t(crane, payload_mass, loaded))
