@@ -97,6 +97,7 @@ class KinematicsNode(Node):
         self.estimate = None
         self.cycle_stats = {'cycles': 0, 'ik_failures': 0, 'max_cycle_ms': 0.0}
         self._last_q = None
+        self._last_cmd_time = time.monotonic()
         self._last_status = 0.0
         self._start_time = time.monotonic()
         self.create_timer(1.0 / self.rate, self._cycle)
@@ -326,16 +327,19 @@ class KinematicsNode(Node):
         compensation mode changes or the first command differs from the measured angles, into a
         ramp the drives can follow.
         """
+        now = time.monotonic()
         stamp = self.get_clock().now().to_msg()
         ik = self.ik
         target = ik.motor_angles
-        if self._last_q is None:
-            q = target
+        # the time since the last command (a late timer tick may move further, up to 2 periods)
+        dt = min(now - self._last_cmd_time, 2.0 / self.rate) if self._last_q is not None else 0.0
+        self._last_cmd_time = now
+        if self._last_q is None or dt <= 0:
+            q = target if self._last_q is None else self._last_q
         else:
-            reach = self.get_parameter('command_slew').value * self.crane.winch_max_velocity
-            q = self._last_q + np.clip(target - self._last_q, -reach / self.rate,
-                                       reach / self.rate)
-        qd = np.zeros(3) if self._last_q is None else (q - self._last_q) * self.rate
+            reach = self.get_parameter('command_slew').value * self.crane.winch_max_velocity * dt
+            q = self._last_q + np.clip(target - self._last_q, -reach, reach)
+        qd = np.zeros(3) if dt <= 0 else (q - self._last_q) / dt
         self._last_q = q
         self.pub_cmd.publish(joint_state(stamp, WINCH_NAMES, q, qd))
         lengths_prev = getattr(self, '_last_lengths', ik.lengths)
