@@ -46,6 +46,7 @@ setup(
         'console_scripts': [
             'statics_node = cdpc_ros.statics_node:main',
             'kinematics_node = cdpc_ros.kinematics_node:main',
+            'motor_bridge_node = cdpc_ros.motor_bridge_node:main',
         ],
     },
 )

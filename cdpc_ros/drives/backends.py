@@ -1,0 +1,105 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""CAN backends chosen by name, as python-can chooses its interfaces.
+
+``socketcan`` is the hardware path (``can0`` after ``ip link set can0 up type can bitrate ...``);
+``virtual`` links buses inside one process (the simulated drives run there); ``udp_multicast``
+links processes on one machine. Any other python-can interface name is passed through.
+"""
+
+import errno
+
+import can
+
+from .errors import BusUnavailable
+
+
+class Backend:
+    """Open a python-can bus for one interface; explain failures in the user's terms."""
+
+    name = ''
+    can_simulate = False
+
+    def open(self, channel, bitrate):
+        """Open the bus.
+
+        Raises
+        ------
+        BusUnavailable
+            With a message that says what is missing.
+        """
+        try:
+            return can.Bus(interface=self.name, channel=channel, **self.options(bitrate))
+        except (OSError, can.CanError, ValueError, ImportError) as err:
+            raise BusUnavailable(self.explain(channel, err)) from err
+
+    def options(self, bitrate):
+        """Keyword arguments for can.Bus."""
+        return {'bitrate': bitrate}
+
+    def explain(self, channel, err):
+        """Say why the bus did not open."""
+        return f'cannot open CAN interface {self.name!r} channel {channel!r}: {err}'
+
+
+class SocketCan(Backend):
+    """Linux SocketCAN (hardware, or vcan for bench tests)."""
+
+    name = 'socketcan'
+
+    def options(self, bitrate):
+        """Bitrate is set with ip link, not by python-can."""
+        return {}
+
+    def explain(self, channel, err):
+        """Name the missing kernel support or the missing interface."""
+        code = getattr(err, 'errno', None) or getattr(getattr(err, '__cause__', None), 'errno',
+                                                      None)
+        text = str(err)
+        if code == errno.EAFNOSUPPORT or 'Address family not supported' in text:
+            return ('SocketCAN is not available in this kernel (AF_CAN missing, errno 97): load '
+                    'the can and can_raw modules, or use can.interface:=virtual with '
+                    'simulate_drives:=true')
+        if code == errno.ENODEV or 'No such device' in text:
+            return (f'CAN interface {channel!r} does not exist: check the adapter and run '
+                    f'`ip link set {channel} up type can bitrate 1000000`')
+        if code == errno.ENETDOWN or 'Network is down' in text:
+            return f'CAN interface {channel!r} is down: `ip link set {channel} up`'
+        return super().explain(channel, err)
+
+
+class Virtual(Backend):
+    """python-can's in-process virtual bus; the only one the simulated drives attach to."""
+
+    name = 'virtual'
+    can_simulate = True
+
+    def options(self, bitrate):
+        """The virtual bus has no bitrate and must not echo our own frames."""
+        return {'receive_own_messages': False}
+
+
+class UdpMulticast(Backend):
+    """python-can's UDP multicast bus: links processes on one machine (loopback)."""
+
+    name = 'udp_multicast'
+
+    def options(self, bitrate):
+        """No bitrate on UDP."""
+        return {}
+
+
+REGISTRY = {b.name: b for b in (SocketCan, Virtual, UdpMulticast)}
+
+
+def backend(name):
+    """The backend for an interface name (python-can's own interface for unknown names)."""
+    if not isinstance(name, str) or not name:
+        raise BusUnavailable(f'can.interface must be a python-can interface name, got {name!r}')
+    if name in REGISTRY:
+        return REGISTRY[name]()
+    if name not in can.interfaces.VALID_INTERFACES:
+        raise BusUnavailable(f'unknown CAN interface {name!r}: use one of '
+                             f'{sorted(REGISTRY)} or a python-can interface')
+    generic = type(f'{name}_backend', (Backend,), {'name': name})
+    return generic()
