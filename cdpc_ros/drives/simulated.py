@@ -5,11 +5,11 @@
 Each drive is a canopen ``LocalNode`` on its own canopen ``Network``, on the same python-can
 virtual channel as the master, so every exchange crosses the bus as frames: boot-up, heartbeat
 (producer time 0x1017), SDO access to the object dictionary, NMT, the PDO mapping the master
-writes, SYNC, RPDOs and TPDOs, EMCY. On every SYNC a drive applies the received controlword (CiA 402 power
-state machine, quick stop option code 6: decelerate, stay in QUICK STOP ACTIVE) and, in cyclic
-synchronous position mode, tracks the target position under velocity and acceleration limits,
-faulting when the following error leaves its window. The ``inject_*`` methods raise each fault the
-bridge must handle.
+writes, SYNC, RPDOs and TPDOs, EMCY. On every SYNC a drive applies the received controlword (CiA
+402 power state machine, quick stop option code 6: decelerate, stay in QUICK STOP ACTIVE) and, in
+cyclic synchronous position mode, tracks the target position under velocity and acceleration
+limits, faulting when the following error leaves its window. The ``inject_*`` methods raise each
+fault the bridge must handle.
 """
 
 import logging
@@ -207,6 +207,13 @@ class SimulatedDrive:
         self.node.nmt.stop_heartbeat()
         self.network.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
         self.events.append((time.monotonic(), 'SILENT'))
+
+    def reconnect(self):
+        """Undo inject_heartbeat_loss: the drive answers again and resumes its heartbeat."""
+        self.network.subscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
+        self.connected = True
+        self.node.nmt.start_heartbeat(self.od_value(c.PRODUCER_HEARTBEAT_TIME))
+        self.events.append((time.monotonic(), 'RECONNECTED'))
 
     def inject_emcy(self, code=0x4310):
         """Send an EMCY frame (e.g. over-temperature) without changing state."""
