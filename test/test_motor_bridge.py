@@ -1,0 +1,376 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Motor bridge on the mock CAN backend: the protocol frame by frame, commands, faults, safety."""
+
+import itertools
+import struct
+import threading
+import time
+
+import can
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.lifecycle import TransitionCallbackReturn
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from cdpc_ros.conversions import joint_positions, joint_state, WINCH_NAMES
+from cdpc_ros.drives import cia402 as c
+from cdpc_ros.drives.simulated import SimulatedDrives
+from cdpc_ros.motor_bridge_node import MotorBridgeNode
+from cdpc_ros.qos import CONTROL_QOS, ESTOP_QOS
+
+SUCCESS = TransitionCallbackReturn.SUCCESS
+FAILURE = TransitionCallbackReturn.FAILURE
+_channels = itertools.count()
+
+
+class Sniffer(can.Listener):
+    """Every frame on the channel, as a third device on the bus sees it."""
+
+    def __init__(self, channel):
+        self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
+        self.frames = []
+        self.notifier = can.Notifier(self.bus, [self])
+
+    def on_message_received(self, msg):
+        self.frames.append((time.monotonic(), msg))
+
+    def close(self):
+        self.notifier.stop()
+        self.bus.shutdown()
+
+
+class Bridge:
+    """A MotorBridgeNode in this process with simulated drives, spun by a thread."""
+
+    def __init__(self, **overrides):
+        self.channel = f'bridge_test_{next(_channels)}'
+        params = {'can.interface': 'virtual', 'can.channel': self.channel,
+                  'simulate_drives': True}
+        params.update(overrides)
+        self.sniffer = Sniffer(self.channel)
+        self.node = MotorBridgeNode(
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        self.client = rclpy.create_node(f'bridge_client_{self.channel}')
+        self.states, self.diags = [], []
+        self.client.create_subscription(JointState, 'cdpc/winch_states', self.states.append,
+                                        CONTROL_QOS)
+        self.client.create_subscription(DiagnosticArray, '/diagnostics', self.diags.append, 10)
+        self.pub_cmd = self.client.create_publisher(JointState, 'cdpc/motor_commands',
+                                                    CONTROL_QOS)
+        self.pub_estop = self.client.create_publisher(Bool, 'cdpc/estop', ESTOP_QOS)
+        self.srv = {name: self.client.create_client(Trigger, f'motor_bridge/{name}')
+                    for name in ('enable', 'halt', 'recover')}
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.client)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def up(self):
+        assert self.node.trigger_configure() == SUCCESS, self.node.reason
+        assert self.node.trigger_activate() == SUCCESS, self.node.reason
+
+    def angles(self):
+        """Winch angles the drives report (rad)."""
+        return np.array([cfg.to_rad(self.node.drives.snapshot()[cfg.node_id].position)
+                         for cfg in self.node.configs])
+
+    def command(self, q, qd=(0.0, 0.0, 0.0)):
+        self.pub_cmd.publish(joint_state(self.client.get_clock().now().to_msg(), WINCH_NAMES,
+                                         q, qd))
+
+    def call(self, name):
+        client = self.srv[name]
+        assert client.wait_for_service(timeout_sec=5.0)
+        future = client.call_async(Trigger.Request())
+        deadline = time.monotonic() + 10.0
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        return future.result()
+
+    def wait(self, predicate, timeout=3.0):
+        deadline = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < deadline:
+            time.sleep(0.002)
+        return predicate()
+
+    def close(self):
+        if self.node.drives is not None:
+            self.node.trigger_shutdown()
+        self.executor.shutdown()
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+        self.client.destroy_node()
+        self.sniffer.close()
+
+
+@pytest.fixture(scope='module', autouse=True)
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def bridge():
+    b = Bridge()
+    yield b
+    b.close()
+
+
+def _sdo_downloads(frames, node_id):
+    """(index, subindex, value) of every expedited SDO download request to a node."""
+    out = []
+    for _, m in frames:
+        if m.arbitration_id == 0x600 + node_id and m.data[0] & 0xE0 == 0x20:
+            n = (m.data[0] >> 2) & 0x3 if m.data[0] & 0x01 else 0
+            index, sub = struct.unpack_from('<HB', m.data, 1)
+            value = int.from_bytes(bytes(m.data[4:8 - n]), 'little')
+            out.append((index, sub, value))
+    return out
+
+
+def test_configure_and_activate_frame_by_frame(bridge):
+    bridge.up()
+    time.sleep(0.1)
+    frames = bridge.sniffer.frames
+    ids = [cfg.node_id for cfg in bridge.node.configs]
+    first = {}
+    for k, (_, m) in enumerate(frames):
+        first.setdefault(('boot', m.arbitration_id - 0x700),
+                         k) if 0x701 <= m.arbitration_id <= 0x77F and m.data[0] == 0 else None
+        if m.arbitration_id == 0x000:
+            first.setdefault(('nmt', m.data[0], m.data[1]), k)
+        if m.arbitration_id == 0x080:
+            first.setdefault('sync', k)
+    for nid in ids:
+        assert ('boot', nid) in first                      # boot-up of every drive
+        writes = _sdo_downloads(frames, nid)
+        d = {(i, s): v for i, s, v in writes}
+        assert d[(c.MODES_OF_OPERATION, 0)] == c.MODE_CSP
+        assert d[(c.COMM_CYCLE_PERIOD, 0)] == 5000          # 200 Hz
+        assert d[(c.PRODUCER_HEARTBEAT_TIME, 0)] == 50
+        # the PDO mapping: index << 16 | subindex << 8 | bits
+        assert d[(0x1600, 0)] == 2 and d[(0x1600, 1)] == 0x60400010 \
+            and d[(0x1600, 2)] == 0x607A0020
+        assert d[(0x1601, 0)] == 1 and d[(0x1601, 1)] == 0x60B10020
+        assert d[(0x1A00, 0)] == 2 and d[(0x1A00, 1)] == 0x60410010 \
+            and d[(0x1A00, 2)] == 0x60640020
+        assert d[(0x1A01, 0)] == 2 and d[(0x1A01, 1)] == 0x606C0020 \
+            and d[(0x1A01, 2)] == 0x60770010
+        for comm in (0x1400, 0x1401, 0x1800, 0x1801):
+            assert d[(comm, 2)] == 1                            # synchronous
+            cobids = [v for i, s, v in writes if (i, s) == (comm, 1)]
+            assert cobids[-1] & 0x80000000 == 0                 # enabled at the end
+        for comm in (0x1402, 0x1403, 0x1802, 0x1803):
+            cobids = [v for i, s, v in writes if (i, s) == (comm, 1)]
+            assert cobids and cobids[-1] & 0x80000000            # unused PDOs disabled
+        # the drive holds exactly what was written
+        sim = bridge.node.sim[nid]
+        assert sim.od_value(c.MODES_DISPLAY) == c.MODE_CSP
+        assert sim.od_value(c.PRODUCER_HEARTBEAT_TIME) == 50
+        # NMT start after configuration, SYNC only after start
+        start = first.get(('nmt', 0x01, nid))
+        assert start is not None and start < first['sync']
+        last_sdo = max(k for k, (_, m) in enumerate(frames) if m.arbitration_id == 0x600 + nid)
+        assert last_sdo < start
+        # controlwords in RPDO1: shutdown, switch on, enable operation, in this order; the target
+        # is the present position (no jump)
+        rpdo = [(k, struct.unpack_from('<Hi', m.data)) for k, (_, m) in enumerate(frames)
+                if m.arbitration_id == 0x200 + nid]
+        cws = [cw for _, (cw, _) in rpdo]
+        order = [cws.index(cw) for cw in (c.CW_SHUTDOWN, c.CW_SWITCH_ON, c.CW_ENABLE_OPERATION)]
+        assert order == sorted(order)
+        assert all(abs(t - rpdo[0][1][1]) <= 1 for _, (_, t) in rpdo[:order[-1] + 1])
+        tpdo = [struct.unpack_from('<Hi', m.data) for _, m in frames
+                if m.arbitration_id == 0x180 + nid]
+        assert c.state_of(tpdo[-1][0]) == c.OPERATION_ENABLED
+        assert abs(tpdo[-1][1] - rpdo[0][1][1]) <= 1
+        # heartbeats at the configured period
+        hb = [t for t, m in frames if m.arbitration_id == 0x700 + nid and m.data[0] == 0x05]
+        assert len(hb) >= 2 and 0.03 < np.median(np.diff(hb)) < 0.07
+
+
+def test_command_reaches_the_drives_after_the_next_sync(bridge):
+    bridge.up()
+    q0 = bridge.angles()
+    cfg = bridge.node.configs
+    target = q0 + np.array([0.05, -0.05, 0.02])
+    n0 = len(bridge.sniffer.frames)
+    bridge.command(target)
+    for k in range(1, 30):   # keep commanding, as the kinematics node does at its rate
+        time.sleep(0.005)
+        bridge.command(target)
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), target, atol=2e-4), 2.0)
+    frames = bridge.sniffer.frames[n0:]
+    for drive in cfg:
+        counts = drive.to_counts(target[drive.node_id - 1])
+        k_rpdo = next(k for k, (_, m) in enumerate(frames)
+                      if m.arbitration_id == 0x200 + drive.node_id
+                      and struct.unpack_from('<Hi', m.data)[1] == counts)
+        k_sync = next(k for k in range(k_rpdo, len(frames)) if frames[k][1].arbitration_id == 0x80)
+        k_tpdo = next(k for k in range(k_sync, len(frames))
+                      if frames[k][1].arbitration_id == 0x180 + drive.node_id)
+        assert k_rpdo < k_sync < k_tpdo
+    # the measured angles come back on cdpc/winch_states, stamped with their SYNC
+    assert bridge.wait(lambda: bridge.states and np.allclose(
+        joint_positions(bridge.states[-1], WINCH_NAMES), target, atol=2e-4), 2.0)
+    msg = bridge.states[-1]
+    assert len(msg.effort) == 3 and len(msg.velocity) == 3
+    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    assert abs(stamp - time.time()) < 0.5
+
+
+FAULTS = [
+    ('emcy', lambda sim: sim.inject_emcy(0x4310), 'EMCY 0x4310'),
+    ('fault', lambda sim: sim.inject_fault(0x2310), 'EMCY 0x2310'),
+    ('error frame', lambda sim: sim.inject_bus_error(), 'CAN error frame'),
+    ('heartbeat', lambda sim: sim.inject_heartbeat_loss(), 'heartbeat lost'),
+]
+
+
+@pytest.mark.parametrize('name, inject, words', FAULTS, ids=[f[0] for f in FAULTS])
+def test_fault_quick_stops_every_drive_and_latches(bridge, name, inject, words):
+    bridge.up()
+    period = bridge.node.get_parameter('heartbeat_period').value
+    timeout = bridge.node.get_parameter('heartbeat_timeout').value
+    sim = bridge.node.sim
+    t0 = time.monotonic()
+    inject(sim[2])
+    assert bridge.wait(lambda: bridge.node.mode == 'quick_stop', 2.0)
+    assert words in bridge.node.reason and 'drive 2' in bridge.node.reason
+    # every drive (the silent one cannot answer) leaves OPERATION ENABLED
+    others = [1, 3] if name == 'heartbeat' else [1, 2, 3]
+    assert bridge.wait(lambda: all(sim[n].quick_stop_time(t0) for n in others), 1.0)
+    stop = max(sim[n].quick_stop_time(t0) for n in others) - t0
+    # bound: one heartbeat period after the fault is visible (heartbeat: after the consumer time)
+    bound = period + (timeout if name == 'heartbeat' else 0.0)
+    print(f'{name}: quick stop on all drives {stop * 1e3:.1f} ms after injection '
+          f'(bound {bound * 1e3:.0f} ms)')
+    assert stop <= bound
+    # diagnostics: ERROR naming the drive and the cause
+    assert bridge.wait(lambda: any(s.level == DiagnosticStatus.ERROR and 'drive 2' in s.name and words in s.message
+                                   for d in bridge.diags[-3:] for s in d.status), 2.0)
+    # no motion command accepted until recover
+    held = bridge.angles()
+    bridge.command(held + 0.01)
+    time.sleep(0.1)
+    assert bridge.node.mode == 'quick_stop'
+    assert np.allclose(bridge.angles(), held, atol=1e-3)
+    assert not bridge.call('enable').success
+    if name == 'heartbeat':
+        res = bridge.call('recover')
+        assert not res.success and 'heartbeat' in res.message
+        sim[2].reconnect()
+        time.sleep(0.2)
+    res = bridge.call('recover')
+    assert res.success, res.message
+    assert bridge.node.mode == 'run'
+    snap = bridge.node.drives.snapshot()
+    assert all(st.cia402_state == c.OPERATION_ENABLED for st in snap.values())
+    # re-enabled at the present position: a command next to it is followed
+    q = bridge.angles()
+    for _ in range(20):
+        bridge.command(q + 0.01)
+        time.sleep(0.005)
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), q + 0.01, atol=2e-4), 1.0)
+
+
+def test_estop_quick_stops_all_drives(bridge):
+    bridge.up()
+    t0 = time.monotonic()
+    bridge.pub_estop.publish(Bool(data=True))
+    sim = bridge.node.sim
+    assert bridge.wait(lambda: all(sim[n].quick_stop_time(t0) for n in (1, 2, 3)), 1.0)
+    assert 'emergency stop' in bridge.node.reason
+    assert not bridge.call('recover').success        # estop still active
+    bridge.pub_estop.publish(Bool(data=False))
+    time.sleep(0.1)
+    assert bridge.call('recover').success
+
+
+def test_watchdog_holds_position(bridge):
+    bridge.up()
+    q = bridge.angles()
+    for k in range(40):                  # a moving command stream ...
+        bridge.command(q + 0.002 * k)
+        time.sleep(0.005)
+    time.sleep(0.25)                     # ... that stops: the watchdog holds
+    assert bridge.node.watchdog
+    held = bridge.angles()
+    time.sleep(0.1)
+    assert np.allclose(bridge.angles(), held, atol=1e-9)
+    assert bridge.wait(lambda: any(s.level == DiagnosticStatus.WARN and 'run' in s.message
+                                   for d in bridge.diags[-2:] for s in d.status), 2.0)
+
+
+def test_jump_and_overspeed_halt(bridge):
+    bridge.up()
+    q = bridge.angles()
+    bridge.command(q + 1.0)              # 1 rad in one cycle: 200 rad/s
+    assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
+    assert 'jumps' in bridge.node.reason
+    assert np.allclose(bridge.angles(), q, atol=1e-3)
+    assert bridge.call('enable').success
+    bridge.command(q, qd=(0.0, 99.0, 0.0))
+    assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
+    assert 'exceeds winches.max_velocity' in bridge.node.reason
+    assert bridge.call('halt').success and bridge.call('enable').success
+
+
+@pytest.mark.parametrize('overrides, words', [
+    ({'drives.counts_per_revolution': [4096, 0, 4096]}, 'counts_per_revolution must be > 0'),
+    ({'drives.node_ids': [1, 2]}, 'must name 3 drives'),
+    ({'drives.node_ids': [1, 2, 200]}, 'node id 200 is not in 1..127'),
+    ({'drives.sign': [1, 2, 1]}, 'sign must be 1 or -1'),
+])
+def test_bad_configuration_is_refused_at_configure(overrides, words):
+    b = Bridge(**overrides)
+    try:
+        assert b.node.trigger_configure() == FAILURE
+        assert words in b.node.reason
+        assert b.node.drives is None      # bus closed, node alive
+    finally:
+        b.close()
+
+
+def test_missing_drive_is_named_and_configure_can_be_retried():
+    """Drives 1 and 2 on the bus as external devices (as hardware would be); 3 is missing."""
+    b = Bridge(simulate_drives=False, boot_timeout=0.3)
+    devices = SimulatedDrives(b.channel, [1, 2])
+    try:
+        devices.boot()
+        assert b.node.trigger_configure() == FAILURE
+        assert 'no boot-up or heartbeat from drive node id(s) [3]' in b.node.reason
+        late = SimulatedDrives(b.channel, [3])   # the third drive is powered on
+        try:
+            late.boot()
+            assert b.node.trigger_configure() == SUCCESS, b.node.reason
+            assert b.node.trigger_activate() == SUCCESS, b.node.reason
+            assert devices[1].od_value(c.MODES_DISPLAY) == c.MODE_CSP
+        finally:
+            b.node.trigger_shutdown()
+            late.close()
+    finally:
+        devices.close()
+        b.close()
+
+
+def test_socketcan_absent_fails_clearly_then_virtual_configures():
+    b = Bridge(**{'can.interface': 'socketcan', 'simulate_drives': False})
+    try:
+        assert b.node.trigger_configure() == FAILURE
+        assert 'SocketCAN' in b.node.reason or 'can0' in b.node.reason
+        b.node.set_parameters([Parameter('can.interface', value='virtual'),
+                               Parameter('simulate_drives', value=True)])
+        assert b.node.trigger_configure() == SUCCESS
+        assert b.node.trigger_activate() == SUCCESS
+    finally:
+        b.close()
