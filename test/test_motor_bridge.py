@@ -256,8 +256,12 @@ def test_fault_quick_stops_every_drive_and_latches(bridge, name, inject, words):
           f'(bound {bound * 1e3:.0f} ms)')
     assert stop <= bound
     # diagnostics: ERROR naming the drive and the cause
-    assert bridge.wait(lambda: any(s.level == DiagnosticStatus.ERROR and 'drive 2' in s.name and words in s.message
-                                   for d in bridge.diags[-3:] for s in d.status), 2.0)
+
+    def reported():
+        return any(s.level == DiagnosticStatus.ERROR and 'drive 2' in s.name
+                   and words in s.message for d in bridge.diags[-3:] for s in d.status)
+
+    assert bridge.wait(reported, 2.0)
     # no motion command accepted until recover
     held = bridge.angles()
     bridge.command(held + 0.01)
