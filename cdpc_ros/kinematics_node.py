@@ -3,17 +3,20 @@
 """kinematics_node: compensated, jerk-limited payload motion; cable lengths and winch commands.
 
 Publishes at ``control_rate``: ``cdpc/cable_lengths``, ``cdpc/motor_commands`` (JointState),
-``cdpc/platform_pose``, ``cdpc/payload_estimate`` (from ``cdpc/winch_states`` through the forward
-model), ``cdpc/motion_status`` and ``cdpc/markers``. Serves ``cdpc/move_to`` and
-``cdpc/pick_and_place``; ``cdpc/estop`` (std_msgs/Bool) aborts a motion at once.
+``cdpc/platform_pose``, ``cdpc/payload_target`` (where the commanded pose puts the payload),
+``cdpc/payload_estimate`` (from ``cdpc/winch_states`` through the forward model); on change
+``cdpc/payload_mass`` (latched), ``cdpc/motion_status`` and ``cdpc/markers`` (10 Hz). Serves
+``cdpc/move_to`` and ``cdpc/pick_and_place``; ``cdpc/estop`` (std_msgs/Bool) aborts a motion at
+once.
 
-A request is planned completely before it is accepted: ruckig segments in the task space
-(E_x, P_y, h_l), sampled at the control period through the compensated inverse kinematics, every
-sample inside the static workspace, tensions within [t_min, t_max], winch angles and velocities
-within their limits. A request while a motion runs is refused (``accepted: false``, "busy").
+A request is planned completely before it is accepted: ruckig segments in the task space (E_x, P_y,
+h_l), sampled at the control period through the compensated inverse kinematics, every sample inside
+the static workspace, tensions within [t_min, t_max], winch angles and velocities within their
+limits. A request while a motion runs is refused (``accepted: false``, "busy").
 """
 
 import math
+import threading
 import time
 
 from cdpc_interfaces.msg import MotionStatus
@@ -23,12 +26,13 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
 from . import trajectory as tj
 from .conversions import (CABLE_NAMES, joint_positions, joint_state, planar_pose, point_to_xy,
                           WINCH_NAMES, xy_to_point)
+from .loop import PeriodicLoop
 from .model import geometry as geo
 from .model.kinematics import forward_kinematics, inverse_kinematics, MODES
 from .model.params import check_finite, check_mass
@@ -59,12 +63,17 @@ class KinematicsNode(Node):
             'task-space acceleration limits (m/s^2)'))
         dp('trajectory.max_jerk', [5.0, 2.5, 2.0], descriptor('task-space jerk limits (m/s^3)'))
         dp('frame_id', 'cdpc_base', descriptor('frame of the published poses', read_only=True))
+        dp('monitor_decimation', 1, descriptor(
+            'publish cable lengths, pose, payload target and estimate every N-th cycle (motor '
+            'commands go out every cycle)', read_only=True, low=1, high=1000, integer=True))
         dp('command_slew', 0.9, descriptor(
             'largest command rate as a fraction of winches.max_velocity', low=0.01, high=1.0))
         dp('winch_state_timeout', 0.5, descriptor(
             'age after which winch states count as stale (s)', low=0.0))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._limits()  # validate the configured limits at start
+        self.frame_id = self.get_parameter('frame_id').value
+        self.decimation = int(self.get_parameter('monitor_decimation').value)
 
         self.pub_lengths = self.create_publisher(JointState, 'cdpc/cable_lengths', CONTROL_QOS)
         self.pub_cmd = self.create_publisher(JointState, 'cdpc/motor_commands', CONTROL_QOS)
@@ -73,8 +82,13 @@ class KinematicsNode(Node):
                                               'cdpc/platform_pose', CONTROL_QOS)
         self.pub_estimate = self.create_publisher(PointStamped, 'cdpc/payload_estimate',
                                                   CONTROL_QOS)
+        self.pub_target = self.create_publisher(PointStamped, 'cdpc/payload_target', CONTROL_QOS)
+        self.pub_mass = self.create_publisher(Float64, 'cdpc/payload_mass', LATCHED_QOS)
         self.pub_status = self.create_publisher(MotionStatus, 'cdpc/motion_status', LATCHED_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'cdpc/markers', LATCHED_QOS)
+        # the control loop runs in its own thread (cdpc_ros.loop): a plan being checked in a
+        # service callback never stalls the command stream; this lock guards the shared state
+        self._plan_lock = threading.RLock()
         self.create_subscription(JointState, 'cdpc/winch_states', self._on_winch_states,
                                  CONTROL_QOS)
         self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
@@ -93,15 +107,21 @@ class KinematicsNode(Node):
         self.progress = 0.0
         self.estop = False
         self.winch = None         # (stamp, positions)
+        self.synced = False       # the command started from measured winch angles
         self.fk_guess = None
         self.estimate = None
         self.cycle_stats = {'cycles': 0, 'ik_failures': 0, 'max_cycle_ms': 0.0}
+        self._published_mass = None
+        self._cycle_count = 0
+        self._last_lengths = (0.0, None)
+        self._estimate_inputs = None
         self._last_q = None
         self._last_cmd_time = time.monotonic()
         self._last_status = 0.0
         self._start_time = time.monotonic()
-        self.create_timer(1.0 / self.rate, self._cycle)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.loop = PeriodicLoop(self.rate, self._locked_cycle, 'cdpc-kinematics',
+                                 on_error=self._loop_error).start()
         self.get_logger().info(f'kinematics node at {self.rate:.0f} Hz, compensation '
                                f"{self.get_parameter('compensation').value}")
 
@@ -142,8 +162,9 @@ class KinematicsNode(Node):
             self.get_logger().warn(f'ignoring winch state: {err}', throttle_duration_sec=5.0)
             return
         self.winch = (time.monotonic(), q)
-        if self.task is None:
-            self._start_from_winches(q)
+        if not self.synced and self.state != 'moving':
+            with self._plan_lock:
+                self._start_from_winches(q)
 
     def _start_from_winches(self, q):
         """Start the commanded state at the measured winch angles (no jump at the first move)."""
@@ -154,6 +175,7 @@ class KinematicsNode(Node):
                                     throttle_duration_sec=5.0)
             return
         self.fk_guess = [*fk.p, fk.theta, fk.drum_angle]
+        self.synced = True
         self._last_q = np.array(q, dtype=float)   # the command starts where the winches are
         self._set_task(np.array([fk.end_effector[0], fk.p[1], fk.hoist_length]))
         self.detail = 'holding the measured pose'
@@ -166,7 +188,8 @@ class KinematicsNode(Node):
         ik = inverse_kinematics(self.crane, home, self.payload_mass, py, self.mode)
         self._set_task(np.array([home[0], py, ik.hoist_length]))
         self.detail = 'no winch state: holding the home pose'
-        self.get_logger().warn('no winch state received: starting from the home pose')
+        self.get_logger().warn('no winch state received: starting from the home pose (the first '
+                               'winch state while idle resets the command to it)')
 
     def _set_task(self, task):
         ik = inverse_kinematics(self.crane, (task[0], 0.0), self.payload_mass, task[1], self.mode,
@@ -175,16 +198,15 @@ class KinematicsNode(Node):
         self.task, self.ik = task, ik
 
     def _on_estop(self, msg):
-        if msg.data and not self.estop:
-            self.get_logger().error('emergency stop: motion aborted, holding the last command')
-            if self.state == 'moving':
+        with self._plan_lock:
+            if msg.data and not self.estop:
+                self.get_logger().error('emergency stop: motion aborted, holding the last command')
+                self.estop = True
                 self._finish('aborted', 'emergency stop')
-            else:
-                self.state, self.detail = 'aborted', 'emergency stop'
-        elif not msg.data and self.estop:
-            self.get_logger().info('emergency stop released')
-            self.state, self.detail = 'idle', 'emergency stop released'
-        self.estop = bool(msg.data)
+            elif not msg.data and self.estop:
+                self.get_logger().info('emergency stop released')
+                self.estop = False
+                self._finish('idle', 'emergency stop released')
         self._publish_status(force=True)
 
     # -- services -----------------------------------------------------------------------------
@@ -271,13 +293,21 @@ class KinematicsNode(Node):
         return res
 
     def _accept(self, plan, goal, payload_mass):
-        """Check the whole plan through the IK, then start it (raises ValueError if it fails)."""
+        """Check the whole plan through the IK, then start it (raises ValueError if it fails).
+
+        The check runs in the request callback group while the control loop keeps its rate.
+        """
         check = tj.check_plan(self.crane, plan, 1.0 / self.rate, self.mode,
                               theta_guess=self.ik.theta)
-        self.plan, self.goal = plan, goal
-        self.plan_t0 = time.monotonic()
-        self.state, self.progress = 'moving', 0.0
-        self.detail = plan.segments[0].label
+        with self._plan_lock:
+            refusal = self._refusal()   # an estop may have come in while the plan was checked
+            if refusal:
+                raise ValueError(refusal)
+            self.plan, self.goal = plan, goal
+            self.plan_t0 = time.monotonic()
+            self.progress = 0.0
+            self.detail = plan.segments[0].label
+            self.state = 'moving'
         self.get_logger().info(
             f'{goal} accepted: {plan.duration:.2f} s, payload {payload_mass} kg, peak winch '
             f'{check.max_winch_velocity:.1f} rad/s, smallest tension margin '
@@ -285,11 +315,24 @@ class KinematicsNode(Node):
         self._publish_status(force=True)
 
     def _finish(self, state, detail):
-        self.plan = None
-        self.state, self.detail = state, detail
+        with self._plan_lock:
+            self.plan = None
+            self.state, self.detail = state, detail
         self._publish_status(force=True)
 
     # -- control loop -------------------------------------------------------------------------
+    def _locked_cycle(self):
+        with self._plan_lock:
+            self._cycle()
+
+    def _loop_error(self, err):
+        self.get_logger().error(f'control cycle failed: {type(err).__name__}: {err}',
+                                throttle_duration_sec=1.0)
+
+    def close_on_exit(self):
+        """Stop the control loop before the node goes (called by node_common.run)."""
+        self.loop.stop()
+
     def _cycle(self):
         t0 = time.perf_counter()
         if self.task is None:
@@ -297,30 +340,34 @@ class KinematicsNode(Node):
                 self._start_from_home()
             else:
                 return
-        if self.plan is not None and self.state == 'moving':
+        with self._plan_lock:
+            plan = self.plan if self.state == 'moving' else None
             t = time.monotonic() - self.plan_t0
-            seg, task, _ = self.plan.sample(t)
+        if plan is not None:
+            seg, task, _ = plan.sample(t)
             self.detail = seg.label
             self.payload_mass = seg.payload_mass
-            self.progress = min(1.0, t / self.plan.duration) if self.plan.duration else 1.0
+            self.progress = min(1.0, t / plan.duration) if plan.duration else 1.0
             try:
                 self._set_task(task)
             except ValueError as err:   # should not happen: the plan was checked
                 self.cycle_stats['ik_failures'] += 1
                 self.get_logger().error(f'inverse kinematics failed in motion: {err}')
                 self._finish('aborted', f'inverse kinematics failed: {err}')
-            if t >= self.plan.duration:
+            if t >= plan.duration and self.plan is plan:
                 self._finish('idle', f'{self.goal} done')
                 self.progress = 1.0
         self._publish_commands()
-        self._update_estimate()
+        self._cycle_count += 1
+        if self._cycle_count % self.decimation == 0:
+            self._publish_monitors()
         self._publish_status()
         dt = (time.perf_counter() - t0) * 1e3
         self.cycle_stats['cycles'] += 1
         self.cycle_stats['max_cycle_ms'] = max(self.cycle_stats['max_cycle_ms'], dt)
 
     def _publish_commands(self):
-        """Publish the IK's winch angles through a slew limiter, and lengths and pose.
+        """Publish the IK's winch angles through a slew limiter (every cycle).
 
         The limiter (``command_slew`` x winches.max_velocity) passes planned motions unchanged
         (they are checked below the winch limit) and turns a step in the command, as when the
@@ -342,34 +389,57 @@ class KinematicsNode(Node):
         qd = np.zeros(3) if dt <= 0 else (q - self._last_q) / dt
         self._last_q = q
         self.pub_cmd.publish(joint_state(stamp, WINCH_NAMES, q, qd))
-        lengths_prev = getattr(self, '_last_lengths', ik.lengths)
-        ld = (ik.lengths - lengths_prev) * self.rate if self.state == 'moving' else np.zeros(3)
-        self._last_lengths = ik.lengths
-        self.pub_lengths.publish(joint_state(stamp, CABLE_NAMES, ik.lengths, ld))
-        self.pub_pose.publish(planar_pose(stamp, self.get_parameter('frame_id').value, ik.p,
-                                          ik.theta))
+        if self.payload_mass != self._published_mass:
+            self._published_mass = self.payload_mass
+            self.pub_mass.publish(Float64(data=float(self.payload_mass)))
 
-    def _update_estimate(self):
+    def _publish_monitors(self):
+        """Cable lengths, platform pose, payload target and estimate (every monitor_decimation)."""
+        ik = self.ik
+        stamp = self.get_clock().now().to_msg()
+        now = time.monotonic()
+        last_t, last_lengths = self._last_lengths
+        ld = (ik.lengths - last_lengths) / (now - last_t) if last_lengths is not None \
+            and now > last_t else np.zeros(3)
+        self._last_lengths = (now, ik.lengths)
+        self.pub_lengths.publish(joint_state(stamp, CABLE_NAMES, ik.lengths, ld))
+        frame = self.frame_id
+        self.pub_pose.publish(planar_pose(stamp, frame, ik.p, ik.theta))
+        target = PointStamped()
+        target.header.stamp, target.header.frame_id = stamp, frame
+        target.point = xy_to_point(geo.end_effector(self.crane, ik.p, ik.theta, ik.hoist_length))
+        self.pub_target.publish(target)
+        self._update_estimate(stamp)
+
+    def _update_estimate(self, stamp):
+        """Payload point from the measured winch angles (forward model, warm-started)."""
         if self.winch is None:
             return
         age = time.monotonic() - self.winch[0]
         if age > self.get_parameter('winch_state_timeout').value:
             return
-        try:
-            fk = forward_kinematics(self.crane, self.winch[1], self.payload_mass,
-                                    guess=self.fk_guess)
-        except ValueError:
-            try:
-                fk = forward_kinematics(self.crane, self.winch[1], self.payload_mass)
-            except ValueError:
+        inputs = (tuple(self.winch[1]), self.payload_mass)
+        if self.estimate is not None and inputs == self._estimate_inputs:
+            fk = self.estimate      # the winches have not moved: same equilibrium
+        else:
+            fk = self._forward(self.winch[1])
+            if fk is None:
                 return
-        self.fk_guess = [*fk.p, fk.theta, fk.drum_angle]
+            self._estimate_inputs = inputs
         self.estimate = fk
         msg = PointStamped()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = self.get_parameter('frame_id').value
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.frame_id
         msg.point = xy_to_point(fk.end_effector)
         self.pub_estimate.publish(msg)
+
+    def _forward(self, q):
+        try:
+            fk = forward_kinematics(self.crane, q, self.payload_mass, guess=self.fk_guess)
+        except ValueError:
+            return None
+        self.fk_guess = [*fk.p, fk.theta, fk.drum_angle]
+        return fk
 
     def _publish_status(self, force=False):
         now = time.monotonic()
@@ -386,7 +456,7 @@ class KinematicsNode(Node):
         if self.ik is None:
             return
         crane, ik = self.crane, self.ik
-        frame = self.get_parameter('frame_id').value
+        frame = self.frame_id
         stamp = self.get_clock().now().to_msg()
         rot = geo.rotation(ik.theta)
         anchors = [ik.p + rot @ b for b in crane.b]
@@ -421,9 +491,13 @@ class KinematicsNode(Node):
     def _publish_diagnostics(self):
         s = self.cycle_stats
         level = 'ERROR' if self.estop or s['ik_failures'] else 'OK'
+        periods = self.loop.periods()[-int(self.rate):] * 1e3
+        jitter = f'{np.percentile(np.abs(periods - 1e3 / self.rate), 99):.3f}' \
+            if len(periods) else 'n/a'
         self.diagnostics.publish([('motion', level, f'{self.state}: {self.detail}', {
             'compensation': self.mode, 'cycles': s['cycles'], 'ik_failures': s['ik_failures'],
             'max_cycle_ms': f"{s['max_cycle_ms']:.3f}", 'payload_mass': self.payload_mass,
+            'missed_cycles': self.loop.missed, 'period_jitter_p99_ms_last_s': jitter,
             'winch_states': 'none' if self.winch is None else
             f'{time.monotonic() - self.winch[0]:.3f} s old'})])
 

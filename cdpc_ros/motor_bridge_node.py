@@ -33,6 +33,7 @@ from .drives import cia402 as c
 from .drives.errors import DriveError
 from .drives.master import DriveConfig, WinchDrives
 from .drives.simulated import SimulatedDrives
+from .loop import PeriodicLoop
 from .model.kinematics import inverse_kinematics
 from .node_common import declare_crane_parameters, descriptor, Diagnostics, run
 from .qos import CONTROL_QOS, ESTOP_QOS
@@ -57,7 +58,7 @@ class MotorBridgeNode(LifecycleNode):
         dp('control_rate', 200.0, descriptor('SYNC and command rate (Hz)', low=1.0, high=1000.0))
         dp('heartbeat_period', 0.05, descriptor('drive heartbeat producer time (s)', low=0.01,
                                                 high=10.0))
-        dp('heartbeat_timeout', 0.1, descriptor(
+        dp('heartbeat_timeout', 0.15, descriptor(
             'heartbeat consumer time: a drive silent this long is lost (s)', low=0.01, high=30.0))
         dp('boot_timeout', 2.0, descriptor('wait for boot-up or heartbeat (s)', low=0.1,
                                            high=60.0))
@@ -80,7 +81,7 @@ class MotorBridgeNode(LifecycleNode):
         self.drives = None
         self.sim = None
         self.configs = []
-        self.timer = None
+        self.loop = None
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
         self.diagnostics = Diagnostics(self, 'cdpc_winch_drives')
@@ -91,16 +92,20 @@ class MotorBridgeNode(LifecycleNode):
         self.create_service(Trigger, 'motor_bridge/halt', self._srv_halt)
         self.create_service(Trigger, 'motor_bridge/recover', self._srv_recover)
         self.create_timer(0.5, self._publish_diagnostics)
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()          # the latest command
+        self._cycle_lock = threading.RLock()   # one cycle (or quick stop) on the bus at a time
         self._reset_runtime()
 
     def _reset_runtime(self):
         self.mode = 'inactive'          # inactive, run, halted, quick_stop
         self.reason = 'not active'
         self.estop = False
-        self.command = None             # (time.monotonic(), ndarray rad, ndarray rad/s)
+        self.command = None             # (time.monotonic(), q rad, qd rad/s, header stamp s)
+        self.followed_stamp = None      # header stamp of the last command sent to the drives
         self.targets = {}               # counts last sent per node id
         self.watchdog = False
+        self.captured = False           # following a command stream that began at the hold
+        self.waiting = False            # commands arrive but do not start at the hold
         self.fault_time = None          # time.monotonic() of the latest fault detection
         self.events = []                # (time.monotonic(), text) of safety actions
         self.cycles = 0
@@ -211,9 +216,10 @@ class MotorBridgeNode(LifecycleNode):
             return FAIL
         self.drives.clear_faults()
         self.command = None
+        self.captured = self.waiting = False
         self.mode, self.reason = 'run', 'operation enabled'
         self.emcy_since = time.monotonic()
-        self.timer = self.create_timer(1.0 / self.drives.rate, self._cycle)
+        self._start_loop()
         self.get_logger().info('drives in OPERATION ENABLED, holding the present position')
         return super().on_activate(state)
 
@@ -230,10 +236,23 @@ class MotorBridgeNode(LifecycleNode):
         self.mode, self.reason = 'inactive', 'deactivated'
         return super().on_deactivate(state)
 
+    def _start_loop(self):
+        """Run the SYNC cycle in its own thread (cdpc_ros.loop), beside the executor."""
+        self.loop = PeriodicLoop(self.drives.rate, self._locked_cycle, 'cdpc-sync',
+                                 on_error=self._loop_error).start()
+
+    def _locked_cycle(self):
+        with self._cycle_lock:
+            self._cycle()
+
+    def _loop_error(self, err):
+        self.get_logger().error(f'SYNC cycle failed: {type(err).__name__}: {err}',
+                                throttle_duration_sec=1.0)
+
     def _stop_timer(self):
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-            self.timer = None
+        if self.loop is not None:
+            self.loop.stop()
+            self.loop = None
 
     def _close(self):
         self._stop_timer()
@@ -252,13 +271,17 @@ class MotorBridgeNode(LifecycleNode):
 
     def on_shutdown(self, state):
         """Close the bus from any state."""
-        if self.timer is not None and self.drives is not None:
+        if self.loop is not None and self.drives is not None:
             try:
                 self._run_cycles(c.CW_QUICK_STOP, timeout=0.05, targets=self.targets or None)
             except can.CanError:
                 pass
         self._close()
         return OK
+
+    def close_on_exit(self):
+        """Quick-stop the drives and close the bus when the process ends (Ctrl-C, SIGTERM)."""
+        self.on_shutdown(None)
 
     def on_error(self, state):
         """Close the bus; the node can be configured again."""
@@ -276,8 +299,9 @@ class MotorBridgeNode(LifecycleNode):
         if len(msg.velocity) == len(msg.name):
             index = {n: i for i, n in enumerate(msg.name)}
             qd = np.array([msg.velocity[index[n]] for n in WINCH_NAMES])
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         with self._lock:
-            self.command = (time.monotonic(), q, qd)
+            self.command = (time.monotonic(), q, qd, stamp)
 
     def _on_estop(self, msg):
         if msg.data and not self.estop:
@@ -295,13 +319,14 @@ class MotorBridgeNode(LifecycleNode):
         (self.get_logger().error if fault else self.get_logger().warn)(f'quick stop: {reason}')
         if self.drives is not None:
             # send the quick stop now, not at the next tick
-            snap = self.drives.snapshot()
-            try:
-                self.drives.send_cycle({nid: c.CW_QUICK_STOP for nid in snap},
-                                       {nid: self.targets.get(nid, st.position)
-                                        for nid, st in snap.items()})
-            except can.CanError as err:
-                self.get_logger().error(f'quick stop not sent: {err}')
+            with self._cycle_lock:
+                snap = self.drives.snapshot()
+                try:
+                    self.drives.send_cycle({nid: c.CW_QUICK_STOP for nid in snap},
+                                           {nid: self.targets.get(nid, st.position)
+                                            for nid, st in snap.items()})
+                except can.CanError as err:
+                    self.get_logger().error(f'quick stop not sent: {err}')
 
     def _halt(self, reason):
         self.mode, self.reason = 'halted', reason
@@ -348,9 +373,26 @@ class MotorBridgeNode(LifecycleNode):
             self.watchdog = command is not None
             return   # hold the last targets
         self.watchdog = False
-        _, q, qd = command
+        _, q, qd, stamp = command
         vmax = self.crane.winch_max_velocity
-        reach = self.get_parameter('jump_tolerance').value * vmax / self.drives.rate
+        # one cycle's reach at the winch limit, over the commander's own time step (its stamps):
+        # a commander that publishes late moves further per message, not faster
+        step = 1.0 / self.drives.rate
+        if self.captured and self.followed_stamp is not None:
+            step = max(step, min(stamp - self.followed_stamp, 4.0 * step))
+        reach = self.get_parameter('jump_tolerance').value * vmax * step
+        if not self.captured:
+            # after activate, enable or recover the bridge follows only a command stream that
+            # starts at the held position; a far command is ignored (never approached)
+            far = [cfg.node_id for cfg, qi in zip(self.configs, q)
+                   if abs(qi - cfg.to_rad(self.targets[cfg.node_id])) > reach]
+            if far:
+                if not self.waiting:
+                    self.get_logger().warn(f'ignoring motor commands that do not start at the '
+                                           f'present position (winch {far}); holding')
+                self.waiting = True
+                return
+            self.captured, self.waiting = True, False
         new = {}
         for cfg, qi, qdi in zip(self.configs, q, qd):
             last = cfg.to_rad(self.targets[cfg.node_id])
@@ -364,6 +406,7 @@ class MotorBridgeNode(LifecycleNode):
                 return
             new[cfg.node_id] = cfg.to_counts(qi)
         self.targets = new
+        self.followed_stamp = stamp
 
     def _publish_states(self, stamp, snap):
         q, qd, eff = [], [], []
@@ -377,19 +420,20 @@ class MotorBridgeNode(LifecycleNode):
 
     # -- services -----------------------------------------------------------------------------
     def _srv_enable(self, req, res):
-        if self.drives is None or self.timer is None:
+        if self.drives is None or self.loop is None:
             res.success, res.message = False, 'not active: configure and activate the bridge'
         elif self.mode == 'quick_stop':
             res.success, res.message = False, f'stopped ({self.reason}): call motor_bridge/recover'
         else:
             with self._lock:
                 self.command = None   # a fresh command must start from the held position
+            self.captured = self.waiting = False
             self.mode, self.reason = 'run', 'enabled'
             res.success, res.message = True, 'following motor commands'
         return res
 
     def _srv_halt(self, req, res):
-        if self.drives is None or self.timer is None:
+        if self.drives is None or self.loop is None:
             res.success, res.message = False, 'not active'
         else:
             self._halt('halt requested (motor_bridge/halt)')
@@ -397,7 +441,7 @@ class MotorBridgeNode(LifecycleNode):
         return res
 
     def _srv_recover(self, req, res):
-        if self.drives is None or self.timer is None:
+        if self.drives is None or self.loop is None:
             res.success, res.message = False, 'not active: configure and activate the bridge'
             return res
         if self.estop:
@@ -417,23 +461,26 @@ class MotorBridgeNode(LifecycleNode):
                 raise DriveError(f'faults persist: {new}')
         except (DriveError, can.CanError) as err:
             res.success, res.message = False, f'recovery failed: {err}'
-            self.timer = self.create_timer(1.0 / self.drives.rate, self._cycle)
+            self._start_loop()
             return res
         self.emcy_since = time.monotonic()
         with self._lock:
             self.command = None
+        self.captured = self.waiting = False
         self.mode, self.reason = 'run', 'recovered'
-        self.timer = self.create_timer(1.0 / self.drives.rate, self._cycle)
+        self._start_loop()
         res.success, res.message = True, 'drives re-enabled at the present position'
         return res
 
     # -- diagnostics --------------------------------------------------------------------------
     def _publish_diagnostics(self):
         statuses = []
-        level = {'run': 'WARN' if self.watchdog else 'OK', 'halted': 'WARN',
+        level = {'run': 'WARN' if self.watchdog or self.waiting else 'OK', 'halted': 'WARN',
                  'quick_stop': 'ERROR', 'inactive': 'STALE'}[self.mode]
         statuses.append(('bridge', level, f'{self.mode}: {self.reason}', {
             'cycles': self.cycles, 'watchdog': self.watchdog, 'estop': self.estop,
+            'missed_cycles': self.loop.missed if self.loop is not None else 0,
+            'waiting_for_command_at_hold': self.waiting,
             'interface': self.get_parameter('can.interface').value,
             'simulated': self.sim is not None}))
         if self.drives is not None and self.drives.nodes:

@@ -8,7 +8,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 
 from .model.params import CraneParams, default_config_path, load_yaml, PARAMETERS
 from .qos import DIAGNOSTICS_QOS
@@ -90,15 +91,16 @@ def is_finite(*values):
         return False
 
 
-def run(node_factory, args=None):
+def run(node_factory, args=None, threads=1):
     """Spin a node until Ctrl-C or an external shutdown, then clean up (the Jazzy pattern).
 
     rclpy.init returns None on Jazzy, so try/finally with try_shutdown; the executor is shut down
-    before rclpy so no thread is left inside spin().
+    before rclpy so no thread is left inside spin(). ``threads`` > 1 spins a
+    MultiThreadedExecutor (for nodes whose callback groups must run side by side).
     """
     rclpy.init(args=args)
     node = None
-    executor = SingleThreadedExecutor()
+    executor = SingleThreadedExecutor() if threads == 1 else MultiThreadedExecutor(threads)
     try:
         node = node_factory()
         executor.add_node(node)
@@ -112,5 +114,8 @@ def run(node_factory, args=None):
     finally:
         executor.shutdown()
         if node is not None:
+            close = getattr(node, 'close_on_exit', None)
+            if close is not None:   # e.g. the bridge stops its drives and closes the bus
+                close()
             node.destroy_node()
         rclpy.try_shutdown()

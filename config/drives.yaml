@@ -10,7 +10,7 @@ motor_bridge:
     simulate_drives: false
     control_rate: 200.0          # Hz: SYNC period 5 ms
     heartbeat_period: 0.05       # s: written to 0x1017 of every drive
-    heartbeat_timeout: 0.1       # s: consumer time, two producer periods
+    heartbeat_timeout: 0.15      # s: consumer time, three producer periods
     boot_timeout: 2.0            # s
     command_timeout: 0.1         # s: watchdog, then hold position
     jump_tolerance: 1.5          # cycles at winches.max_velocity

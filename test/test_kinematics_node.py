@@ -119,7 +119,7 @@ def test_move_to_exact_lands_within_0_1_mm(harness, crane):
     assert res.platform_target.x == pytest.approx(fk.p[0], abs=1e-6)
     assert res.theta == pytest.approx(fk.theta, abs=1e-6)
     # the estimate from the (echoed) winch states agrees with the forward model
-    est = harness.msgs['estimate'][-1].point
+    est = harness.msgs["estimate"][-1].point
     assert math.hypot(est.x - 0.3, est.y - 1.0) < 1e-4
     # the published pose carries the predicted inclination
     assert pose_theta(harness.msgs['pose'][-1].pose) == pytest.approx(fk.theta, abs=1e-6)

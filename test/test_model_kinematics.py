@@ -94,3 +94,14 @@ def test_fk_bad_input(crane):
         kin.forward_kinematics(crane, [1.0, math.inf, 2.0], 1.0)
     with pytest.raises(ValueError):
         kin.forward_kinematics(crane, [0.0, 0.0, 0.0], 1.0)
+
+
+def test_forward_from_a_bad_guess_still_finds_the_stable_equilibrium(crane):
+    ik = kin.inverse_kinematics(crane, (0.3, 1.0), 5.0, 2.4)
+    far = kin.forward_kinematics(crane, kin.inverse_kinematics(crane, (-0.6, 1.0), 5.0,
+                                                               2.4).motor_angles, 5.0)
+    for guess in ([*far.p, far.theta, far.drum_angle], [0.3, 2.4, 1.2, 0.0],
+                  [0.3, 2.4, -1.2, 0.0]):
+        fk = kin.forward_kinematics(crane, ik.motor_angles, 5.0, guess=guess)
+        assert np.linalg.norm(fk.end_effector - [0.3, 1.0]) < 1e-9
+        assert kin.is_stable(crane, fk.p, fk.theta, fk.tensions, 5.0)

@@ -315,14 +315,36 @@ def test_watchdog_holds_position(bridge):
                                    for d in bridge.diags[-2:] for s in d.status), 2.0)
 
 
+def _capture(bridge, q):
+    """Stream commands at the held position until the bridge follows them."""
+    for _ in range(10):
+        bridge.command(q)
+        time.sleep(0.005)
+    assert bridge.wait(lambda: bridge.node.captured, 1.0)
+
+
+def test_first_command_far_from_the_hold_is_ignored(bridge):
+    bridge.up()
+    q = bridge.angles()
+    for _ in range(20):
+        bridge.command(q + 0.5)          # a commander that did not start at the drives
+        time.sleep(0.005)
+    assert bridge.node.mode == 'run' and bridge.node.waiting and not bridge.node.captured
+    assert np.allclose(bridge.angles(), q, atol=1e-9)
+    _capture(bridge, q)
+    assert not bridge.node.waiting
+
+
 def test_jump_and_overspeed_halt(bridge):
     bridge.up()
     q = bridge.angles()
+    _capture(bridge, q)
     bridge.command(q + 1.0)              # 1 rad in one cycle: 200 rad/s
     assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
     assert 'jumps' in bridge.node.reason
     assert np.allclose(bridge.angles(), q, atol=1e-3)
     assert bridge.call('enable').success
+    _capture(bridge, q)
     bridge.command(q, qd=(0.0, 99.0, 0.0))
     assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
     assert 'exceeds winches.max_velocity' in bridge.node.reason

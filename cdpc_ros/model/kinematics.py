@@ -205,11 +205,13 @@ def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=Tr
     Returns
     -------
     FKSolution
+        The stable equilibrium (total stiffness positive definite); a warm start that fails or
+        lands on an unstable one is retried from the geometric guess.
 
     Raises
     ------
     ValueError
-        If the angles are not finite or no equilibrium with taut cables is reached.
+        If the angles are not finite or no stable equilibrium with taut cables is reached.
     """
     q = np.asarray(motor_angles, dtype=float)
     if q.shape != (3,) or not np.all(np.isfinite(q)):
@@ -225,8 +227,18 @@ def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=Tr
     else:
         r = np.array(guess, dtype=float)
     if elastic:
-        r, t, res, it = _solve_elastic(crane, s, ml, r, tol, maxiter)
+        try:
+            r, t, res, it = _solve_elastic(crane, s, ml, r, tol, maxiter)
+        except ValueError:
+            if guess is None:
+                raise
+            return forward_kinematics(crane, q, ml, None, elastic, tol, maxiter)
     p, th, phi = r[:2], float(r[2]), float(r[3])
+    if not is_stable(crane, p, th, t, ml):
+        # Newton from a far guess can land on another (unstable) equilibrium: start afresh
+        if guess is not None:
+            return forward_kinematics(crane, q, ml, None, elastic, tol, maxiter)
+        raise ValueError('the winch angles reach only an unstable equilibrium')
     hl = float(geo.hoist_length_from_drum_angle(crane, phi))
     return FKSolution(p, th, phi, hl, t, geo.end_effector(crane, p, th, hl), res, it)
 

@@ -1,0 +1,10 @@
+# cdpc_ros: run the motor bridge on the mock CAN backend: simulated CiA 402 drives on a python-can
+# virtual channel inside the bridge's process. Load after drives.yaml:
+#   --params-file config/crane.yaml --params-file config/drives.yaml \
+#   --params-file config/drives_sim.yaml
+motor_bridge:
+  ros__parameters:
+    can:
+      interface: virtual
+      channel: cdpc_sim
+    simulate_drives: true
