@@ -24,6 +24,7 @@ from cdpc_interfaces.srv import MoveTo, PickAndPlace
 from geometry_msgs.msg import Point, PointStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
@@ -326,6 +327,9 @@ class KinematicsNode(Node):
             self._cycle()
 
     def _loop_error(self, err):
+        if not rclpy.ok():          # the process is shutting down (SIGINT, SIGTERM)
+            self.loop.stop()
+            return
         self.get_logger().error(f'control cycle failed: {type(err).__name__}: {err}',
                                 throttle_duration_sec=1.0)
 
@@ -357,14 +361,21 @@ class KinematicsNode(Node):
             if t >= plan.duration and self.plan is plan:
                 self._finish('idle', f'{self.goal} done')
                 self.progress = 1.0
+        t1 = time.perf_counter()
         self._publish_commands()
+        t2 = time.perf_counter()
         self._cycle_count += 1
         if self._cycle_count % self.decimation == 0:
             self._publish_monitors()
+        t3 = time.perf_counter()
         self._publish_status()
-        dt = (time.perf_counter() - t0) * 1e3
-        self.cycle_stats['cycles'] += 1
-        self.cycle_stats['max_cycle_ms'] = max(self.cycle_stats['max_cycle_ms'], dt)
+        t4 = time.perf_counter()
+        s = self.cycle_stats
+        s['cycles'] += 1
+        for key, dt in (('max_cycle_ms', t4 - t0), ('max_plan_ik_ms', t1 - t0),
+                        ('max_command_ms', t2 - t1), ('max_monitor_ms', t3 - t2),
+                        ('max_status_ms', t4 - t3)):
+            s[key] = max(s.get(key, 0.0), dt * 1e3)
 
     def _publish_commands(self):
         """Publish the IK's winch angles through a slew limiter (every cycle).
@@ -496,7 +507,8 @@ class KinematicsNode(Node):
             if len(periods) else 'n/a'
         self.diagnostics.publish([('motion', level, f'{self.state}: {self.detail}', {
             'compensation': self.mode, 'cycles': s['cycles'], 'ik_failures': s['ik_failures'],
-            'max_cycle_ms': f"{s['max_cycle_ms']:.3f}", 'payload_mass': self.payload_mass,
+            **{k: f'{v:.3f}' for k, v in s.items() if k.startswith('max_')},
+            'payload_mass': self.payload_mass,
             'missed_cycles': self.loop.missed, 'period_jitter_p99_ms_last_s': jitter,
             'winch_states': 'none' if self.winch is None else
             f'{time.monotonic() - self.winch[0]:.3f} s old'})])

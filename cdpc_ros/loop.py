@@ -8,6 +8,7 @@ executor: it sleeps to absolute deadlines (no drift), counts a cycle as missed w
 than one period late, and skips ahead instead of bursting to catch up.
 """
 
+import sys
 import threading
 import time
 
@@ -29,8 +30,13 @@ class PeriodicLoop:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
+    #: GIL switch interval while a loop runs (s). CPython's default, 5 ms, lets another busy
+    #: thread (the executor) hold the GIL for up to 5 ms at each of the loop's blocking calls.
+    SWITCH_INTERVAL = 0.0002
+
     def start(self):
-        """Start the thread (returns self)."""
+        """Start the thread (returns self); shortens the interpreter's GIL switch interval."""
+        sys.setswitchinterval(min(sys.getswitchinterval(), self.SWITCH_INTERVAL))
         self._thread.start()
         return self
 

@@ -22,6 +22,7 @@ import time
 
 import can
 import numpy as np
+import rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -246,6 +247,9 @@ class MotorBridgeNode(LifecycleNode):
             self._cycle()
 
     def _loop_error(self, err):
+        if not rclpy.ok():          # the process is shutting down: close_on_exit stops the drives
+            self.loop.stop()
+            return
         self.get_logger().error(f'SYNC cycle failed: {type(err).__name__}: {err}',
                                 throttle_duration_sec=1.0)
 

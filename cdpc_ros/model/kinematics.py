@@ -24,7 +24,7 @@ from . import geometry as geo
 from .inclination import icr_moment
 from .params import check_finite, check_mass
 from .statics import _consistency, _Kernel, _tensions, equilibrium_residual, external_wrench
-from .statics import stable_equilibrium, wrench_matrix
+from .statics import hoisting_delta_t, stable_equilibrium, wrench_matrix
 from .stiffness import active_stiffness, load_stiffness, total_stiffness
 
 MODES = ('exact', 'icr', 'none')
@@ -186,7 +186,7 @@ def _initial_guess(crane, s):
     return np.array([p[0], p[1], 0.0, phi])
 
 
-def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=True, tol=1e-11,
+def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=True, tol=1e-9,
                        maxiter=60):
     """Forward geometrico-static model: winch angles to the equilibrium pose.
 
@@ -254,17 +254,38 @@ def _elastic_tensions(crane, r, s):
     return crane.k * np.maximum(stretch, 0.0), stretch > 0
 
 
+def _balance_drum(crane, r, s, ml):
+    """Set the drum angle of r so that the drum row of eq. 10 holds at r's pose.
+
+    With the pose fixed the drum row is linear in phi: ``r_p (t2 - t1) = m_l g r_h / ratio`` with
+    ``t1 = k1 (l1 + r_p phi - s1)``, ``t2 = k2 (l2 - r_p phi - s2)``. A warm start taken from the
+    previous cycle then carries the strands' tensions over, not a stale drum angle.
+    """
+    _, length, _, _ = geo.cable_vectors(crane, r[:2], r[2])
+    k1, k2 = crane.k[0], crane.k[1]
+    d = hoisting_delta_t(crane, ml)
+    r = np.array(r, dtype=float)
+    r[3] = (k2 * (length[1] - s[1]) - k1 * (length[0] - s[0]) - d) / (crane.r_p * (k1 + k2))
+    return r
+
+
 def _solve_elastic(crane, s, ml, r, tol, maxiter):
+    r = _balance_drum(crane, r, s, ml)
+
     def residual(r):
         t, taut = _elastic_tensions(crane, r, s)
         w = wrench_matrix(crane, r[:2], r[2])
         return w @ t + external_wrench(crane, r[2], ml), t, taut, w
 
     f, t, taut, w = residual(r)
-    for it in range(1, maxiter + 1):
-        # Newton step with the total stiffness as Jacobian (slack cables carry no spring)
+    it = 0
+    while it < maxiter and np.max(np.abs(f)) >= tol:
+        it += 1
+        # Newton step with the total stiffness as Jacobian. Every spring counts, slack or not: a
+        # warm start a little off (a cable a millimetre slack) must step back to tension, not
+        # along the direction the slack cable no longer holds
         jac = -(active_stiffness(crane, r[:2], r[2], t) + load_stiffness(crane, r[2], ml)
-                + np.einsum('ij,j,kj->ik', w, crane.k * taut, w))
+                + np.einsum('ij,j,kj->ik', w, crane.k, w))
         try:
             step = np.linalg.solve(jac, -f)
         except np.linalg.LinAlgError:
@@ -275,12 +296,13 @@ def _solve_elastic(crane, s, ml, r, tol, maxiter):
             trial = r + alpha * step
             if abs(trial[2]) < math.pi / 2:
                 new = residual(trial)
-                if np.max(np.abs(new[0])) < norm0 or alpha < 1e-6:
+                if np.max(np.abs(new[0])) < max(norm0, tol) or alpha < 1e-6:
                     break
             alpha *= 0.5
         r = trial
         f, t, taut, w = new
-        if np.max(np.abs(f)) < tol or np.max(np.abs(alpha * step)) < 1e-15:
+        # at the rounding floor of k * stretch (a step below a femtometre): no better answer
+        if np.max(np.abs(alpha * step)) < 1e-15 or alpha < 1e-6:
             break
     res = float(np.max(np.abs(f)))
     if res > 1e-6 or not np.all(t > 0):
