@@ -26,7 +26,7 @@ class StageError(RuntimeError):
 
 
 def stage(name):
-    """Print a progress line and remember the stage (for the failure message)."""
+    """Print a progress line for a stage and remember it (for the failure message)."""
     STAGES.append(name)
     print(f'[demo] {name} ...', flush=True)
 

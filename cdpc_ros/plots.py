@@ -74,7 +74,7 @@ def plot_workspace(crane, masses, path, resolution=0.02, max_payload_height=1.0)
 
 
 def plot_run(bag, path, crane=None, payload_mass_topic='/cdpc/payload_mass'):
-    """The recorded run: payload path, inclination, tensions, motor commands (one PNG)."""
+    """Plot a recorded run: payload path, inclination, tensions, motor commands (one PNG)."""
     plt = _pyplot()
     crane = crane or default_crane()
     data = read_bag(bag)

@@ -28,7 +28,7 @@ def message_class(type_name):
 
 
 def typestore_for(type_names):
-    """A rosbags Jazzy typestore that also knows the package-local types among type_names.
+    """Build a rosbags Jazzy typestore that also knows the package-local types among type_names.
 
     Types missing from the Jazzy store (cdpc_interfaces) are read from their installed .msg files.
     """

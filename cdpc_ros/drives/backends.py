@@ -75,7 +75,7 @@ class Virtual(Backend):
     can_simulate = True
 
     def options(self, bitrate):
-        """The virtual bus has no bitrate and must not echo our own frames."""
+        """Drop the bitrate (the virtual bus has none) and never echo our own frames."""
         return {'receive_own_messages': False}
 
 
@@ -93,7 +93,7 @@ REGISTRY = {b.name: b for b in (SocketCan, Virtual, UdpMulticast)}
 
 
 def backend(name):
-    """The backend for an interface name (python-can's own interface for unknown names)."""
+    """Return the backend for an interface name (python-can's own interface otherwise)."""
     if not isinstance(name, str) or not name:
         raise BusUnavailable(f'can.interface must be a python-can interface name, got {name!r}')
     if name in REGISTRY:

@@ -79,7 +79,7 @@ def state_of(statusword):
 
 
 def next_transition(state, controlword):
-    """The state a CiA 402 device goes to on controlword from state (power drive state machine).
+    """Return the state a CiA 402 device goes to on controlword (power drive state machine).
 
     Returns the new state (unchanged when the controlword commands no transition there).
     """

@@ -306,7 +306,7 @@ class WinchDrives:
         self.sync_stamp = time.time()
 
     def snapshot(self):
-        """Copies of every drive's state (thread-safe)."""
+        """Copy every drive's state (thread-safe)."""
         with self._lock:
             return {nid: DriveState(**vars(st)) for nid, st in self.states.items()}
 

@@ -124,7 +124,7 @@ class SimulatedDrive:
 
     # -- the drive --------------------------------------------------------------------------------
     def statusword(self):
-        """CiA 402 statusword of the present state."""
+        """Return the CiA 402 statusword of the present state."""
         sw = c.STATUSWORD_OF[self.state] | 0x0200   # bit 9: remote
         if self.state == c.OPERATION_ENABLED and abs(self.target - self.position) < 1.0:
             sw |= c.SW_TARGET_REACHED
@@ -202,7 +202,7 @@ class SimulatedDrive:
 
     # -- faults -----------------------------------------------------------------------------------
     def inject_heartbeat_loss(self):
-        """The drive falls silent (power or wiring lost): no heartbeat, PDO or SDO answers."""
+        """Fall silent (power or wiring lost): no heartbeat, PDO or SDO answers."""
         self.connected = False
         self.node.nmt.stop_heartbeat()
         self.network.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
