@@ -1,0 +1,62 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""make demo's scenario, headless: three nodes, simulated drives, bag, table and plots."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo')
+    res = subprocess.run([sys.executable, '-m', 'cdpc_ros.demo', '--out', str(out), '--json',
+                          str(out / 'results.json')], cwd=ROOT, capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    with open(out / 'results.json', encoding='utf-8') as f:
+        return json.load(f), res.stdout
+
+
+def test_table_values(demo):
+    results, stdout = demo
+    by = {r['mode']: r for r in results['results']}
+    print(stdout[stdout.index('[demo] results'):])
+    assert by['exact']['error_mm'] < 0.5
+    assert by['none']['error_mm'] > 10 * by['exact']['error_mm'] and by['none']['error_mm'] > 1.0
+    assert by['icr']['error_mm'] < by['none']['error_mm']
+    for r in by.values():
+        assert 0 < r['max_tension_N'] <= 220.0 and r['min_margin_N'] > 0
+        assert 0 < r['max_parasitic_deg'] < 5
+        assert abs(r['period_ms_median'] - 5.0) < 0.5
+    assert 'compensation | error at place' in stdout
+
+
+def test_bag_holds_every_topic(demo):
+    results, _ = demo
+    counts = results['bag_counts']
+    for topic in ('/cdpc/motor_commands', '/cdpc/winch_states', '/cdpc/cable_lengths',
+                  '/cdpc/platform_pose', '/cdpc/payload_target', '/cdpc/payload_estimate',
+                  '/cdpc/motion_status', '/cdpc/markers', '/cdpc/payload_mass', '/diagnostics'):
+        assert counts.get(topic, 0) > 0, topic
+    # the 200 Hz streams: one message per control cycle over the recorded runs
+    span = results['elapsed_s']
+    assert counts['/cdpc/motor_commands'] > 0.5 * 200 * span
+    assert abs(counts['/cdpc/winch_states'] - counts['/cdpc/motor_commands']) \
+        < 0.1 * counts['/cdpc/motor_commands']
+    # the monitors at a quarter of the rate (monitor_decimation 4)
+    ratio = counts['/cdpc/motor_commands'] / counts['/cdpc/payload_target']
+    assert 3.5 < ratio < 4.5
+
+
+def test_plots_are_written(demo):
+    results, _ = demo
+    for png in results['plots']:
+        assert os.path.getsize(png) > 10_000
+        with open(png, 'rb') as f:
+            assert f.read(8) == b'\x89PNG\r\n\x1a\n'

@@ -1,0 +1,85 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The fixed-rate loop and the ruckig task-space plans with their limit checks."""
+
+import time
+
+import numpy as np
+import pytest
+
+from cdpc_ros import trajectory as tj
+from cdpc_ros.loop import PeriodicLoop
+from cdpc_ros.model.kinematics import inverse_kinematics
+
+LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
+
+
+def test_loop_keeps_its_rate_and_counts_missed_cycles():
+    calls = []
+    loop = PeriodicLoop(200.0, lambda: calls.append(time.monotonic())).start()
+    time.sleep(0.5)
+    loop.stop()
+    periods = loop.periods()
+    assert 90 <= loop.cycles <= 102
+    assert abs(np.median(periods) - 0.005) < 0.0005
+    slow = PeriodicLoop(100.0, lambda: time.sleep(0.025)).start()   # each step 2.5 periods
+    time.sleep(0.3)
+    slow.stop()
+    assert slow.missed >= 5
+
+
+def test_loop_reports_step_errors():
+    errors = []
+
+    def step():
+        raise RuntimeError('boom')
+
+    loop = PeriodicLoop(100.0, step, on_error=errors.append).start()
+    time.sleep(0.05)
+    loop.stop()
+    assert errors and str(errors[0]) == 'boom'
+
+
+def test_segment_is_jerk_limited_and_reaches_the_target():
+    seg = tj.plan_segment('t', [0.0, 2.4, 1.0], [0.6, 2.4, 0.7], 0.0, LIMITS)
+    t = np.linspace(0, seg.duration, 2001)
+    pos = np.array([seg.sample(x)[0] for x in t])
+    vel = np.array([seg.sample(x)[1] for x in t])
+    np.testing.assert_allclose(pos[-1], [0.6, 2.4, 0.7], atol=1e-9)
+    assert np.all(np.abs(vel) <= np.array(LIMITS.velocity) + 1e-9)
+    acc = np.diff(vel, axis=0) / np.diff(t)[:, None]
+    assert np.all(np.abs(acc) <= np.array(LIMITS.acceleration) * 1.01 + 1e-6)
+    jerk = np.diff(acc, axis=0) / np.diff(t)[1:, None]
+    assert np.percentile(np.abs(jerk), 99) <= max(LIMITS.jerk) * 1.05
+
+
+def test_plan_check_passes_and_reports(crane):
+    start = inverse_kinematics(crane, (0.0, 1.4), 0.0, 2.4)
+    end = inverse_kinematics(crane, (0.4, 1.0), 0.0, 2.4)
+    plan = tj.Plan([tj.plan_segment('move', [0.0, 2.4, start.hoist_length],
+                                    [0.4, 2.4, end.hoist_length], 0.0, LIMITS)])
+    check = tj.check_plan(crane, plan, 0.005, 'exact')
+    assert 0 < check.max_winch_velocity < crane.winch_max_velocity
+    assert check.min_margin > 0 and check.samples > plan.duration / 0.005
+
+
+def test_plan_check_refuses_a_too_fast_plan(crane):
+    fast = tj.Limits((5.0, 2.0, 3.0), (20.0, 10.0, 20.0), (200.0, 100.0, 200.0))
+    start = inverse_kinematics(crane, (0.0, 1.4), 0.0, 2.4)
+    plan = tj.Plan([tj.plan_segment('hoist', [0.0, 2.4, start.hoist_length],
+                                    [0.0, 2.4, start.hoist_length - 0.6], 0.0, fast)])
+    with pytest.raises(ValueError, match='winches.max_velocity'):
+        tj.check_plan(crane, plan, 0.005, 'exact')
+
+
+def test_plan_check_refuses_leaving_the_workspace(crane):
+    start = inverse_kinematics(crane, (0.0, 1.4), 0.0, 2.4)
+    plan = tj.Plan([tj.plan_segment('out', [0.0, 2.4, start.hoist_length],
+                                    [0.0, 3.2, start.hoist_length], 0.0, LIMITS)])
+    with pytest.raises(ValueError, match='out at t ='):
+        tj.check_plan(crane, plan, 0.005, 'exact')
+
+
+def test_bad_limits():
+    with pytest.raises(ValueError, match='max_velocity'):
+        tj.Limits((0.5, -1.0, 0.1), (1, 1, 1), (1, 1, 1))
