@@ -40,7 +40,7 @@ def generate_launch_description():
                           transition_id=Transition.TRANSITION_CONFIGURE),
         condition=IfCondition(LaunchConfiguration('autostart')))
     activate = RegisterEventHandler(OnStateTransition(
-        target_lifecycle_node=bridge, goal_state='inactive',
+        target_lifecycle_node=bridge, start_state='configuring', goal_state='inactive',
         entities=[EmitEvent(event=ChangeState(
             lifecycle_node_matcher=matches_action(bridge),
             transition_id=Transition.TRANSITION_ACTIVATE))]))
