@@ -112,3 +112,14 @@ def test_tension_margin(crane):
 def test_bad_input_raises_clear_error(crane, p, ml, words):
     with pytest.raises(ValueError, match=words):
         statics.equilibria(crane, p, ml)
+
+
+@pytest.mark.parametrize('p, ml', [((0.3, 2.0), 4.0), ((-0.6, 1.2), 9.0), ((0.7, 2.7), 0.0)])
+def test_local_solve_agrees_with_the_search(crane, p, ml):
+    full = statics.stable_equilibrium(crane, p, ml)
+    near = statics.equilibrium_near(crane, p, ml, theta_guess=0.0)
+    assert near.theta == pytest.approx(full.theta, abs=1e-12)
+    np.testing.assert_allclose(near.tensions, full.tensions, rtol=1e-10)
+    assert near.stable and near.residual < 1e-9
+    res = _independent_residual(crane, p, near.theta, near.tensions, ml)
+    assert np.max(np.abs(res)) < 1e-9

@@ -24,7 +24,7 @@ from . import geometry as geo
 from .inclination import icr_moment
 from .params import check_finite, check_mass
 from .statics import _consistency, _Kernel, _tensions, equilibrium_residual, external_wrench
-from .statics import hoisting_delta_t, stable_equilibrium, wrench_matrix
+from .statics import hoisting_delta_t, secant, stable_equilibrium, wrench_matrix
 from .stiffness import active_stiffness, load_stiffness, total_stiffness
 
 MODES = ('exact', 'icr', 'none')
@@ -42,25 +42,6 @@ class IKSolution:
     tensions: np.ndarray
     unstretched: np.ndarray
     motor_angles: np.ndarray
-
-
-def _secant(f, x0, x1, tol=1e-14, maxiter=50):
-    f0, f1 = f(x0), f(x1)
-    for _ in range(maxiter):
-        if f1 == 0.0:
-            return x1
-        if f1 == f0:
-            break
-        x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
-        if not -math.pi / 2 < x2 < math.pi / 2:
-            x2 = 0.5 * (x1 + math.copysign(math.pi / 2, x2))
-        x0, f0, x1 = x1, f1, x2
-        f1 = f(x1)
-        if abs(x1 - x0) < tol:
-            return x1
-    if abs(f1) < 1e-9:
-        return x1
-    raise ValueError('the inverse kinematics did not converge (no equilibrium near the target)')
 
 
 def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact',
@@ -128,7 +109,11 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
         else:
             def f(th):
                 return float(icr_moment(crane, (p_x(th), py), th, ml))
-        th = _secant(f, th0, th0 + 1e-6)
+        try:
+            th = secant(f, th0, th0 + 1e-6)
+        except ValueError:
+            raise ValueError('the inverse kinematics did not converge (no equilibrium near the '
+                             'target)') from None
     px = p_x(th)
     geo.check_pose(crane, (px, py), th)
     if hoist_length is None:

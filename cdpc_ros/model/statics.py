@@ -125,12 +125,19 @@ def _consistency(k, px, py, th, xp=math):
             + c0[0] * (c1[1] * c3[2] - c1[2] * c3[1]))
 
 
-def _tensions(k, px, py, th, xp=math):
-    """Tensions (t1, t2, t3) that balance the two force rows at (p, theta) (Cramer's rule)."""
+def _tensions(k, px, py, th, xp=math, residual=False):
+    """Tensions (t1, t2, t3) that balance the two force rows at (p, theta) (Cramer's rule).
+
+    With ``residual``, also the largest component of the reduced equilibrium
+    ``t1 c1 + t3 c3 + c0`` (the drum row holds by t2 = t1 + delta_t).
+    """
     c1, c3, c0 = _columns(k, px, py, th, xp)
     det = c1[0] * c3[1] - c1[1] * c3[0]
     t1 = (-c0[0] * c3[1] + c0[1] * c3[0]) / det
     t3 = (-c1[0] * c0[1] + c1[1] * c0[0]) / det
+    if residual:
+        res = max(abs(t1 * c1[j] + t3 * c3[j] + c0[j]) for j in range(3))
+        return (t1, t1 + k.delta, t3), res
     return t1, t1 + k.delta, t3
 
 
@@ -174,11 +181,12 @@ def _scan_grid(n=SCAN_SAMPLES):
     return np.linspace(-math.pi / 2 + _EDGE, math.pi / 2 - _EDGE, n)
 
 
-def find_roots(f, grid, values, xtol=1e-15):
-    """All roots of a smooth scalar f on a sampled interval.
+def find_roots(f, grid, values, xtol=1e-14):
+    """Find all roots of a smooth scalar f on a sampled interval.
 
-    Sign changes are refined with Brent's method; a sampled extremum whose value has the sign of
-    both neighbours is searched for a pair of close roots (a local extremum that crosses zero).
+    Sign changes are refined with Brent's method. A sampled minimum of |f| that keeps its sign may
+    hide two roots within one sample step: where the parabola through the three samples comes
+    closer to zero than half the sampled minimum, its extremum is searched for a crossing.
 
     Parameters
     ----------
@@ -193,12 +201,16 @@ def find_roots(f, grid, values, xtol=1e-15):
         roots.append(brentq(f, grid[i], grid[i + 1], xtol=xtol, rtol=4 * np.finfo(float).eps))
     for i in np.nonzero(values[:-1] == 0)[0]:
         roots.append(float(grid[i]))
-    # extremum without a sign change: two roots may lie within one sample step
-    dv = np.diff(values)
-    for i in np.nonzero(dv[:-1] * dv[1:] < 0)[0] + 1:
+    # a minimum of |f| without a sign change: two roots may lie within one sample step
+    mag = np.abs(values)
+    for i in np.nonzero((mag[1:-1] < mag[:-2]) & (mag[1:-1] < mag[2:]))[0] + 1:
         if sign[i - 1] == sign[i] == sign[i + 1] != 0:
-            lo, hi = grid[i - 1], grid[i + 1]
             s = sign[i]
+            curv = values[i + 1] - 2 * values[i] + values[i - 1]
+            vertex = values[i] - (values[i + 1] - values[i - 1]) ** 2 / (8 * curv)
+            if s * vertex > 0.5 * s * values[i]:
+                continue   # the parabola stays well clear of zero
+            lo, hi = grid[i - 1], grid[i + 1]
             # golden-section search for the extremum towards zero
             gr = (math.sqrt(5) - 1) / 2
             x1, x2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
@@ -266,6 +278,60 @@ def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
         out.append(Equilibrium(float(th), t, float(t[1] - t[0]), float(np.max(np.abs(res))),
                                stable))
     return out
+
+
+def secant(f, x0, x1, tol=1e-14, maxiter=50, bounds=(-math.pi / 2, math.pi / 2)):
+    """Root of a scalar f by the secant method from x0, x1, kept inside bounds.
+
+    Raises
+    ------
+    ValueError
+        If it does not converge (no root near the start).
+    """
+    f0, f1 = f(x0), f(x1)
+    lo, hi = bounds
+    for _ in range(maxiter):
+        if f1 == 0.0:
+            return x1
+        if f1 == f0:
+            break
+        x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+        if not lo < x2 < hi:
+            x2 = 0.5 * (x1 + (hi if x2 >= hi else lo))
+        x0, f0, x1 = x1, f1, x2
+        f1 = f(x1)
+        if abs(x1 - x0) < tol:
+            return x1
+    if abs(f1) < 1e-9:
+        return x1
+    raise ValueError('no equilibrium near the start (the secant iteration did not converge)')
+
+
+def equilibrium_near(crane, p, payload_mass, theta_guess, loaded=True, check_stability=True):
+    """The equilibrium nearest to theta_guess, by a local solve (warm start of a control loop).
+
+    One unknown (theta) instead of four: the secant method on the consistency function, then the
+    tensions by Cramer's rule. Not a search: :func:`equilibria` finds every root.
+
+    Returns
+    -------
+    Equilibrium
+        With ``stable`` from the total stiffness (None when ``check_stability`` is False).
+    """
+    from .stiffness import total_stiffness
+
+    px, py, _ = check_pose(crane, p)
+    ml = check_mass('payload mass', payload_mass)
+    k = _Kernel(crane, ml, loaded)
+    th0 = float(theta_guess)
+    th = secant(lambda t: _consistency(k, px, py, t), th0, th0 + 1e-6)
+    t, res = _tensions(k, px, py, th, residual=True)
+    t = np.array(t)
+    stable = None
+    if check_stability:
+        kt = total_stiffness(crane, (px, py), th, t, ml)
+        stable = bool(np.all(np.linalg.eigvalsh(0.5 * (kt + kt.T)) > 0))
+    return Equilibrium(float(th), t, float(t[1] - t[0]), float(res), stable)
 
 
 def select_equilibrium(equilibria_list):

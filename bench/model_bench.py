@@ -1,0 +1,124 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Model library: compensated IK per call, equilibrium solvers, workspace grid.
+
+``python -m bench.model_bench [--quick]``. Baselines measured in the same run: scipy.optimize.root
+on the same four equations (W t + w_e = 0, unknowns theta, t1, t2, t3) at the same tolerance, and a
+per-point Python loop over the workspace grid.
+"""
+
+import argparse
+import math
+import time
+
+import numpy as np
+from scipy.optimize import root
+
+from cdpc_ros.model import default_crane
+from cdpc_ros.model import statics
+from cdpc_ros.model.kinematics import inverse_kinematics
+from cdpc_ros.model.workspace import workspace_grid
+
+
+def _median_us(fn, n):
+    times = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn(i)
+        times[i] = time.perf_counter() - t0
+    return float(np.median(times) * 1e6)
+
+
+def main(argv=None):
+    """Run the model benchmarks and print the table."""
+    p = argparse.ArgumentParser()
+    p.add_argument('--quick', action='store_true')
+    args = p.parse_args(argv)
+    crane = default_crane()
+    rng = np.random.default_rng(0)
+    n = 300 if args.quick else 2000
+
+    # 1. compensated IK per call, warm started as in the control loop (exact compensation)
+    targets = [(rng.uniform(-0.5, 0.5), rng.uniform(0.6, 1.4)) for _ in range(n)]
+    ik0 = [inverse_kinematics(crane, t, 5.0, 2.4) for t in targets[:1]][0]
+    path = [(ik0.p[0] * 0 + 0.3 * math.sin(i / 200), 1.0 + 0.1 * math.cos(i / 300))
+            for i in range(n)]
+    state = {'theta': ik0.theta}
+
+    def ik(i):
+        sol = inverse_kinematics(crane, path[i], 5.0, 2.4, 'exact', theta_guess=state['theta'])
+        state['theta'] = sol.theta
+
+    ik_us = _median_us(ik, n)
+    ik_cold_us = _median_us(lambda i: inverse_kinematics(crane, targets[i], 5.0, 2.4), n // 5)
+
+    # 2. equilibrium per pose: ours (local solve from theta = 0, and the full all-roots search)
+    #    against scipy.optimize.root from the same start at the same tolerance
+    poses = [(rng.uniform(-0.7, 0.7), rng.uniform(0.8, 2.8), rng.uniform(0, 10))
+             for _ in range(n // 4)]
+
+    def four_equations(z, x, y, m):
+        return statics.wrench_matrix(crane, (x, y), z[0]) @ z[1:] + \
+            statics.external_wrench(crane, z[0], m)
+
+    t_scipy = _median_us(lambda i: root(four_equations, [0.0, 20.0, 20.0, 40.0],
+                                        args=poses[i], tol=1e-12), len(poses))
+    t_local = _median_us(lambda i: statics.equilibrium_near(
+        crane, poses[i][:2], poses[i][2], 0.0, check_stability=False), len(poses))
+    t_local_stab = _median_us(lambda i: statics.equilibrium_near(crane, poses[i][:2],
+                                                                 poses[i][2], 0.0), len(poses))
+    t_all = _median_us(lambda i: statics.equilibria(crane, poses[i][:2], poses[i][2]),
+                       len(poses))
+    # roots: ours versus a 1e-4 rad scan of the same consistency function
+    missed_ours = missed_scipy = total = 0
+    grid = np.arange(-math.pi / 2 + 1e-9, math.pi / 2, 1e-4)
+    for x, y, m in poses:
+        k = statics._Kernel(crane, m, True)
+        g = statics._consistency(k, x, y, grid, np)
+        scan = grid[:-1][np.sign(g[:-1]) != np.sign(g[1:])]
+        ours = np.array([e.theta for e in statics.equilibria(crane, (x, y), m)])
+        sol = root(four_equations, [0.0, 20.0, 20.0, 40.0], args=(x, y, m), tol=1e-12)
+        theirs = np.array([sol.x[0]]) if sol.success else np.array([])
+        for r in scan:
+            total += 1
+            missed_ours += not (len(ours) and np.min(np.abs(ours - r)) < 2e-4)
+            missed_scipy += not (len(theirs) and np.min(np.abs(theirs - r)) < 2e-4)
+
+    # 3. workspace grid: vectorised against a per-point loop (timed on a subsample)
+    side = 100 if args.quick else 400
+    x = np.linspace(-1.0, 1.0, side)
+    y = np.linspace(0.3, 2.95, side)
+    t0 = time.perf_counter()
+    workspace_grid(crane, 5.0, x, y)
+    t_grid = time.perf_counter() - t0
+    sub = [(rng.uniform(-1, 1), rng.uniform(0.3, 2.95)) for _ in range(200)]
+    t0 = time.perf_counter()
+    for px, py in sub:
+        try:
+            eq = statics.stable_equilibrium(crane, (px, py), 5.0)
+            statics.tension_margin(crane, eq.tensions)
+        except ValueError:
+            pass
+    t_loop = (time.perf_counter() - t0) / len(sub) * side * side
+
+    print('\n== model library (bench/model_bench.py) ==')
+    print(f'compensated IK, exact, warm start:  median {ik_us:8.1f} us/call   (goal <= 100 us)')
+    print(f'compensated IK, exact, cold start:  median {ik_cold_us:8.1f} us/call')
+    print(f'scipy.optimize.root, 4 equations:   median {t_scipy:8.1f} us/pose  (baseline)')
+    print(f'equilibrium_near (local, theta):    median {t_local:8.1f} us/pose  '
+          f'-> {t_scipy / t_local:5.1f}x faster (goal >= 10x)')
+    print(f'  ... with the stability check:      median {t_local_stab:8.1f} us/pose  '
+          f'-> {t_scipy / t_local_stab:5.1f}x faster')
+    print(f'equilibria (every root):            median {t_all:8.1f} us/pose  '
+          f'-> {t_scipy / t_all:5.1f}x faster')
+    print(f'roots of a 1e-4 rad scan: {total}; missed by equilibria: {missed_ours}, '
+          f'by scipy root: {missed_scipy}')
+    print(f'workspace {side}x{side}: vectorised {t_grid:6.2f} s ({side * side / t_grid:9.0f} '
+          f'poses/s), per-point loop {t_loop:7.1f} s -> {t_loop / t_grid:5.0f}x '
+          f'(goal 400x400 <= 2 s)')
+    return {'ik_us': ik_us, 'scipy_us': t_scipy, 'local_us': t_local, 'all_us': t_all,
+            'missed': missed_ours, 'grid_s': t_grid, 'loop_s': t_loop}
+
+
+if __name__ == '__main__':
+    main()
