@@ -21,7 +21,6 @@ from .model import inclination as inc
 from .model import statics
 from .model import workspace as ws
 from .model.params import check_finite, check_mass
-from .model.stiffness import stiffness
 from .node_common import declare_crane_parameters, descriptor, Diagnostics, run
 
 METHODS = ('exact', 'icr')
@@ -94,8 +93,7 @@ class StaticsNode(Node):
         res.theta = eq.theta
         res.delta_t = eq.delta_t
         res.margin, res.feasible = statics.tension_margin(self.crane, eq.tensions)
-        k = stiffness(self.crane, (req.x, req.y), eq.theta, eq.tensions)
-        res.stiffness = k.ravel().tolist()
+        res.stiffness = eq.stiffness.ravel().tolist()
         res.stable = eq.stable
 
     def _compute_inclination(self, req, res):

@@ -155,8 +155,10 @@ class Equilibrium:
         t2 - t1 (N), eq. 9.
     residual : float
         Largest component of ``W t + w_e`` (N and N m).
-    stable : bool
-        Total stiffness (``K_a + K_p + K_g``) positive definite.
+    stable : bool or None
+        Total stiffness (``K_a + K_p + K_g``) positive definite (None: not checked).
+    stiffness : ndarray, shape (4, 4), or None
+        The paper's K = K_a + K_p (eq. 16) at this equilibrium.
     """
 
     theta: float
@@ -164,6 +166,7 @@ class Equilibrium:
     delta_t: float
     residual: float
     stable: bool
+    stiffness: np.ndarray = None
 
     @property
     def taut(self):
@@ -262,22 +265,31 @@ def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
     list of Equilibrium
         Sorted by theta.
     """
-    from .stiffness import total_stiffness
-
     px, py, _ = check_pose(crane, p)
     ml = check_mass('payload mass', payload_mass)
     k = _Kernel(crane, ml, loaded)
     grid = _scan_grid(samples)
     values = _consistency(k, px, py, grid, np)
-    out = []
-    for th in find_roots(lambda t: _consistency(k, px, py, t), grid, values):
-        t = np.array(_tensions(k, px, py, th))
-        res = equilibrium_residual(crane, (px, py), th, t, ml, loaded)
-        kt = total_stiffness(crane, (px, py), th, t, ml)
-        stable = bool(np.all(np.linalg.eigvalsh(0.5 * (kt + kt.T)) > 0))
-        out.append(Equilibrium(float(th), t, float(t[1] - t[0]), float(np.max(np.abs(res))),
-                               stable))
-    return out
+    return [_equilibrium(crane, k, px, py, th, ml)
+            for th in find_roots(lambda t: _consistency(k, px, py, t), grid, values)]
+
+
+def _equilibrium(crane, k, px, py, th, ml, check_stability=True):
+    """Tensions, residual, stiffness and stability at a root theta of the consistency function."""
+    from .stiffness import load_stiffness, stiffness
+
+    t, res = _tensions(k, px, py, th, residual=True)
+    t = np.array(t)
+    stable = kmat = None
+    if check_stability:
+        kmat = stiffness(crane, (px, py), th, t)
+        kt = kmat + load_stiffness(crane, th, ml)
+        try:   # positive definite <=> Cholesky succeeds (K_total is symmetric, eq. 16 + K_g)
+            np.linalg.cholesky(0.5 * (kt + kt.T))
+            stable = True
+        except np.linalg.LinAlgError:
+            stable = False
+    return Equilibrium(float(th), t, float(t[1] - t[0]), float(res), stable, kmat)
 
 
 def secant(f, x0, x1, tol=1e-14, maxiter=50, bounds=(-math.pi / 2, math.pi / 2)):
@@ -318,20 +330,12 @@ def equilibrium_near(crane, p, payload_mass, theta_guess, loaded=True, check_sta
     Equilibrium
         With ``stable`` from the total stiffness (None when ``check_stability`` is False).
     """
-    from .stiffness import total_stiffness
-
     px, py, _ = check_pose(crane, p)
     ml = check_mass('payload mass', payload_mass)
     k = _Kernel(crane, ml, loaded)
     th0 = float(theta_guess)
     th = secant(lambda t: _consistency(k, px, py, t), th0, th0 + 1e-6)
-    t, res = _tensions(k, px, py, th, residual=True)
-    t = np.array(t)
-    stable = None
-    if check_stability:
-        kt = total_stiffness(crane, (px, py), th, t, ml)
-        stable = bool(np.all(np.linalg.eigvalsh(0.5 * (kt + kt.T)) > 0))
-    return Equilibrium(float(th), t, float(t[1] - t[0]), float(res), stable)
+    return _equilibrium(crane, k, px, py, th, ml, check_stability)
 
 
 def select_equilibrium(equilibria_list):

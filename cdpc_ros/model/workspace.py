@@ -242,8 +242,9 @@ def workspace_grid(crane, payload_mass, x, y, iterations=30):
         act = act[np.abs(step) > 1e-13]
         if act.size == 0:
             break
-    ok = np.abs(_consistency(k, px, py, th, np)) < 1e-8
-    t = np.stack(_tensions(k, px, py, th, np), -1)
+    with np.errstate(divide='ignore', invalid='ignore'):   # degenerate points become NaN
+        ok = np.abs(_consistency(k, px, py, th, np)) < 1e-8
+        t = np.stack(_tensions(k, px, py, th, np), -1)
     # inside the frame, by the rule of geometry.check_pose: every anchor at theta = 0 between the
     # exit points in x and below its exit point
     lo, hi = crane.frame_x

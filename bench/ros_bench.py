@@ -1,0 +1,133 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Nodes over DDS: a distribute_tensions call against an empty Trigger call; control-loop jitter.
+
+``python -m bench.ros_bench [--quick]``. The statics node, the kinematics node and a Trigger server
+run as separate processes (rmw_fastrtps_cpp); calls are driven by spin_once (see ENVIRONMENT.md).
+The jitter is measured on the kinematics node's motor commands while it moves the payload back and
+forth, from their header stamps (taken at the start of each cycle).
+"""
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import time
+
+from cdpc_interfaces.srv import DistributeTensions, MoveTo
+from geometry_msgs.msg import Point
+import numpy as np
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from cdpc_ros.launching import call, NodeProcess, spin_until
+from cdpc_ros.model.params import default_config_path
+
+
+def _calls(node, client, make, n):
+    times = np.empty(n)
+    for i in range(n):
+        req = make(i)
+        t0 = time.perf_counter()
+        call(node, client, req)
+        times[i] = time.perf_counter() - t0
+    return times * 1e3
+
+
+def service_ratio(node, n, log_dir):
+    """Median and p99 of both calls, interleaved in blocks so that drift hits both."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    trig = subprocess.Popen([sys.executable, os.path.join(here, 'trigger_server.py')],
+                            stdout=subprocess.PIPE, text=True)
+    statics = NodeProcess('statics_node', default_config_path(), [], log_dir=log_dir)
+    try:
+        trig.stdout.readline()
+        c_trig = node.create_client(Trigger, 'bench/trigger')
+        c_dt = node.create_client(DistributeTensions, 'cdpc/distribute_tensions')
+        for c in (c_trig, c_dt):
+            c.wait_for_service(timeout_sec=20)
+        rng = np.random.default_rng(1)
+        poses = [(rng.uniform(-0.6, 0.6), rng.uniform(1.0, 2.8), rng.uniform(0, 10))
+                 for _ in range(n)]
+        a, b = [], []
+        for block in range(10):
+            k = n // 10
+            a.append(_calls(node, c_trig, lambda i: Trigger.Request(), k))
+            b.append(_calls(node, c_dt, lambda i: DistributeTensions.Request(
+                x=poses[i][0], y=poses[i][1], payload_mass=poses[i][2]), k))
+        return np.concatenate(a), np.concatenate(b)
+    finally:
+        statics.stop()
+        trig.terminate()
+        trig.wait()
+
+
+def loop_jitter(node, rate, seconds, log_dir):
+    """Periods of the kinematics node's commands at rate while it moves for seconds."""
+    params = os.path.join(log_dir, f'rate_{int(rate)}.yaml')
+    with open(params, 'w', encoding='utf-8') as f:
+        f.write(f'kinematics:\n  ros__parameters:\n    control_rate: {rate}\n')
+    proc = NodeProcess('kinematics_node', default_config_path(), ['--params-file', params],
+                       log_dir=log_dir)
+    stamps = []
+    sub = node.create_subscription(
+        JointState, 'cdpc/motor_commands',
+        lambda m: stamps.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec),
+        QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+    mover = node.create_client(MoveTo, 'cdpc/move_to')
+    try:
+        spin_until(node, lambda: len(stamps) > rate * 2.5, 30.0)   # started from home
+        del stamps[:]
+        t_end = time.monotonic() + seconds
+        k = 0
+        while time.monotonic() < t_end:
+            target = Point(x=0.4 * (-1) ** k, y=1.0 + 0.2 * (k % 2))
+            res = call(node, mover, MoveTo.Request(target=target, payload_mass=5.0,
+                                                   platform_height=math.nan), timeout=30.0)
+            spin_until(node, lambda: False, min(res.duration + 0.2, t_end - time.monotonic()))
+            k += 1
+        periods = np.diff(np.array(stamps)) * 1e3
+    finally:
+        node.destroy_subscription(sub)
+        node.destroy_client(mover)
+        proc.stop()
+    return periods, k
+
+
+def main(argv=None):
+    """Run the ROS benchmarks and print the table."""
+    p = argparse.ArgumentParser()
+    p.add_argument('--quick', action='store_true')
+    args = p.parse_args(argv)
+    log_dir = os.path.abspath(os.path.join('out', 'bench'))
+    os.makedirs(log_dir, exist_ok=True)
+    rclpy.init()
+    node = rclpy.create_node('cdpc_bench')
+    try:
+        trig, dt = service_ratio(node, 200 if args.quick else 2000, log_dir)
+        jitter = {rate: loop_jitter(node, rate, 5.0 if args.quick else 30.0, log_dir)
+                  for rate in (200.0, 500.0)}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print('\n== nodes over DDS (bench/ros_bench.py) ==')
+    print(f'empty Trigger call:        p50 {np.median(trig):6.3f} ms  p99 '
+          f'{np.percentile(trig, 99):6.3f} ms  (baseline)')
+    print(f'distribute_tensions call:  p50 {np.median(dt):6.3f} ms  p99 '
+          f'{np.percentile(dt, 99):6.3f} ms  -> ratio {np.median(dt) / np.median(trig):4.2f} '
+          f'(goal <= 1.5)')
+    for rate, (periods, moves) in jitter.items():
+        nominal = 1e3 / rate
+        dev = np.abs(periods - nominal)
+        missed = int(np.sum(np.maximum(np.round(periods / nominal) - 1, 0)))
+        print(f'control loop {rate:4.0f} Hz, {len(periods) + 1} cycles, {moves} moves: period '
+              f'p50 {np.median(periods):6.3f} ms, jitter p50 {np.median(dev):6.3f} ms p99 '
+              f'{np.percentile(dev, 99):6.3f} ms, missed {missed}'
+              + ('  (goal at 500 Hz: p99 <= 1 ms, none missed)' if rate == 500 else ''))
+
+
+if __name__ == '__main__':
+    main()
