@@ -11,7 +11,7 @@ demo: setup
 	@bash scripts/with_env.sh python -m cdpc_ros.demo $(DEMO_ARGS)
 
 bench: setup
-	@bash scripts/with_env.sh python -m bench.run_all
+	@bash scripts/with_env.sh python -m bench.run_all $(BENCH_ARGS)
 
 clean:
 	rm -rf build install log .venv

@@ -1,0 +1,134 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Motor bridge on the virtual bus: frames, losses, command-to-RPDO latency, CPU share.
+
+``python -m bench.bridge_bench [--quick]``. A MotorBridgeNode with three simulated drives runs in
+this process; a commander publishes cdpc/motor_commands at the SYNC rate (a slow ramp, so every
+command carries a new target) and a third device on the bus timestamps every frame. The latency is
+from publishing a command to the RPDO that carries its target; the baseline is one SYNC period.
+"""
+
+import argparse
+import struct
+import threading
+import time
+
+import can
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from cdpc_ros.conversions import joint_state, WINCH_NAMES
+from cdpc_ros.motor_bridge_node import MotorBridgeNode
+from cdpc_ros.qos import CONTROL_QOS
+
+
+class _Sniffer(can.Listener):
+    def __init__(self, channel):
+        self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
+        self.frames = []
+        self.notifier = can.Notifier(self.bus, [self])
+
+    def on_message_received(self, msg):
+        self.frames.append((time.monotonic(), msg.arbitration_id, bytes(msg.data)))
+
+    def close(self):
+        self.notifier.stop()
+        self.bus.shutdown()
+
+
+def run(rate, seconds):
+    """One run at rate for seconds; returns a dict of measurements."""
+    channel = f'bench_{int(rate)}'
+    sniffer = _Sniffer(channel)
+    node = MotorBridgeNode(parameter_overrides=[
+        Parameter('can.interface', value='virtual'), Parameter('can.channel', value=channel),
+        Parameter('simulate_drives', value=True), Parameter('control_rate', value=rate)])
+    client = rclpy.create_node(f'bench_commander_{int(rate)}')
+    pub = client.create_publisher(JointState, 'cdpc/motor_commands', CONTROL_QOS)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    executor.add_node(client)
+    spin = threading.Thread(target=executor.spin, daemon=True)
+    spin.start()
+    try:
+        from rclpy.lifecycle import TransitionCallbackReturn as R
+
+        if node.trigger_configure() != R.SUCCESS or node.trigger_activate() != R.SUCCESS:
+            raise RuntimeError(f'bridge did not come up: {node.reason}')
+        cfg = node.configs
+        q0 = np.array([c.to_rad(node.drives.snapshot()[c.node_id].position) for c in cfg])
+        sent = {}                        # target counts of drive 1 -> publish time
+        period = 1.0 / rate
+        n = int(seconds * rate)
+        sync0 = len([f for f in sniffer.frames if f[1] == 0x80])
+        tpdo0 = {nid: node.sim[nid].syncs for nid in node.sim.drives}
+        cpu0, wall0 = time.process_time(), time.monotonic()
+        deadline = time.monotonic()
+        for k in range(n):
+            q = q0 + 0.5 * k * period * np.array([1.0, -1.0, 0.5])   # 0.5 rad/s: new targets
+            now = time.monotonic()
+            sent[cfg[0].to_counts(q[0])] = now
+            pub.publish(joint_state(client.get_clock().now().to_msg(), WINCH_NAMES, q))
+            deadline += period
+            time.sleep(max(0.0, deadline - time.monotonic()))
+        cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
+        time.sleep(1.0)   # frames still queued in the receive threads arrive
+        frames = list(sniffer.frames)
+        syncs = len([f for f in frames if f[1] == 0x80]) - sync0
+        latencies = []
+        seen = set()
+        for t, cob, data in frames:
+            if cob == 0x200 + cfg[0].node_id:
+                target = struct.unpack_from('<Hi', data)[1]
+                if target in sent and target not in seen:
+                    seen.add(target)
+                    latencies.append(t - sent[target])
+        tpdo_frames = sum(1 for _, cob, _ in frames
+                          if 0x181 <= cob <= 0x1FF or 0x281 <= cob <= 0x2FF)
+        rpdo_frames = sum(1 for _, cob, _ in frames if 0x201 <= cob <= 0x27F)
+        drive_syncs = {nid: node.sim[nid].syncs - tpdo0[nid] for nid in node.sim.drives}
+        mode = node.mode
+        node.trigger_deactivate()
+        node.trigger_cleanup()
+    finally:
+        executor.shutdown()
+        spin.join(timeout=5)
+        node.destroy_node()
+        client.destroy_node()
+        sniffer.close()
+    lat = np.array(latencies) * 1e3
+    return {'rate': rate, 'syncs': syncs, 'rpdo': rpdo_frames, 'tpdo': tpdo_frames,
+            'drive_syncs': drive_syncs, 'commands': n, 'followed': len(seen),
+            'latency_p50': float(np.median(lat)), 'latency_p99': float(np.percentile(lat, 99)),
+            'cpu': cpu, 'mode': mode}
+
+
+def main(argv=None):
+    """Run at 200 and 500 Hz and print the table."""
+    p = argparse.ArgumentParser()
+    p.add_argument('--quick', action='store_true')
+    args = p.parse_args(argv)
+    rclpy.init()
+    try:
+        results = [run(rate, 5.0 if args.quick else 60.0) for rate in (200.0, 500.0)]
+    finally:
+        rclpy.try_shutdown()
+    print('\n== motor bridge on the virtual bus (bench/bridge_bench.py) ==')
+    for r in results:
+        per_sync_rx = r['tpdo'] / max(r['syncs'], 1)
+        lost = sum(max(0, r['syncs'] - s) for s in r['drive_syncs'].values())
+        print(f"{r['rate']:4.0f} Hz: {r['syncs']} SYNC, {r['rpdo']} RPDO and {r['tpdo']} TPDO "
+              f'frames ({per_sync_rx:.2f} TPDO per SYNC, 6 expected), SYNCs not seen by a drive '
+              f"{lost}; commands {r['commands']}, distinct targets on the bus {r['followed']}; "
+              f"command-to-RPDO latency p50 {r['latency_p50']:.3f} ms p99 "
+              f"{r['latency_p99']:.3f} ms (one period {1e3 / r['rate']:.1f} ms"
+              + ('; goal p99 <= 2 ms' if r['rate'] == 500 else '') + f"); process CPU "
+              f"{100 * r['cpu']:.0f} % of a core (bridge, three simulated drives, commander); "
+              f"bridge state {r['mode']}")
+
+
+if __name__ == '__main__':
+    main()
