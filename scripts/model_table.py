@@ -51,8 +51,8 @@ def main():
     if args.update:
         with open(args.update, encoding='utf-8') as f:
             doc = f.read()
-        doc = re.sub(r'(<!-- model-table -->\n).*?(\n<!-- /model-table -->)',
-                     lambda m: m.group(1) + text + m.group(2), doc, flags=re.S)
+        doc = re.sub(r'(<!-- model-table -->\n).*?(<!-- /model-table -->)',
+                     lambda m: m.group(1) + text + '\n' + m.group(2), doc, flags=re.S)
         with open(args.update, 'w', encoding='utf-8') as f:
             f.write(doc)
     print(text)
