@@ -38,16 +38,18 @@ def active_stiffness(crane, p, theta, tensions):
     eye = np.eye(2)
     proj = (eye - u[..., :, None] * u[..., None, :]) / length[..., None, None]  # (I - u u^T)/l
     reb = rb @ E.T  # rows (R E b_i)^T = (E R b_i)^T
-    du_dp = -proj                                         # eq. 28
-    du_dth = -np.einsum('...ijk,...ik->...ij', proj, reb)  # eq. 29 (sign from eq. 1)
-    rbe = np.einsum('...ik,kj->...ij', rb, E.T)            # (R b_i)^T E^T
-    dm_dp = np.einsum('...ik,...ikj->...ij', rbe, du_dp)   # eq. 31
-    dm_dth = -np.sum(rb * u, -1) + np.sum(rbe * du_dth, -1)  # eq. 32
+    # broadcast products rather than einsum: the same sums, faster on one pose
+    du_dp = -proj                                                 # eq. 28
+    du_dth = -(proj * reb[..., None, :]).sum(-1)                  # eq. 29 (sign from eq. 1)
+    rbe = rb @ E.T                                                # rows (R b_i)^T E^T
+    dm_dp = (rbe[..., :, None] * du_dp).sum(-2)                   # eq. 31
+    dm_dth = -np.sum(rb * u, -1) + np.sum(rbe * du_dth, -1)       # eq. 32
     shape = t.shape[:-1] + (4, 4)
     ka = np.zeros(np.broadcast_shapes(shape, length.shape[:-1] + (4, 4)))
-    ka[..., 0:2, 0:2] = -np.einsum('...i,...ijk->...jk', t, du_dp)
-    ka[..., 0:2, 2] = -np.einsum('...i,...ij->...j', t, du_dth)
-    ka[..., 2, 0:2] = -np.einsum('...i,...ij->...j', t, dm_dp)
+    tt = t[..., :, None]
+    ka[..., 0:2, 0:2] = -(tt[..., None] * du_dp).sum(-3)
+    ka[..., 0:2, 2] = -(tt * du_dth).sum(-2)
+    ka[..., 2, 0:2] = -(tt * dm_dp).sum(-2)
     ka[..., 2, 2] = -np.sum(t * dm_dth, -1)
     return ka  # drum column and row: eqs. 30, 33-36 are zero
 
