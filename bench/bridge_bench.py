@@ -13,7 +13,6 @@ import struct
 import threading
 import time
 
-import can
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -21,28 +20,15 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from cdpc_ros.conversions import joint_state, WINCH_NAMES
+from cdpc_ros.drives.sniffer import Sniffer
 from cdpc_ros.motor_bridge_node import MotorBridgeNode
 from cdpc_ros.qos import CONTROL_QOS
-
-
-class _Sniffer(can.Listener):
-    def __init__(self, channel):
-        self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
-        self.frames = []
-        self.notifier = can.Notifier(self.bus, [self])
-
-    def on_message_received(self, msg):
-        self.frames.append((time.monotonic(), msg.arbitration_id, bytes(msg.data)))
-
-    def close(self):
-        self.notifier.stop()
-        self.bus.shutdown()
 
 
 def run(rate, seconds):
     """One run at rate for seconds; returns a dict of measurements."""
     channel = f'bench_{int(rate)}'
-    sniffer = _Sniffer(channel)
+    sniffer = Sniffer(channel)
     node = MotorBridgeNode(parameter_overrides=[
         Parameter('can.interface', value='virtual'), Parameter('can.channel', value=channel),
         Parameter('simulate_drives', value=True), Parameter('control_rate', value=rate)])
@@ -63,7 +49,7 @@ def run(rate, seconds):
         sent = {}                        # target counts of drive 1 -> publish time
         period = 1.0 / rate
         n = int(seconds * rate)
-        sync0 = len([f for f in sniffer.frames if f[1] == 0x80])
+        sync0 = len([1 for _, m in sniffer.frames if m.arbitration_id == 0x80])
         tpdo0 = {nid: node.sim[nid].syncs for nid in node.sim.drives}
         cpu0, wall0 = time.process_time(), time.monotonic()
         deadline = time.monotonic()
@@ -76,7 +62,7 @@ def run(rate, seconds):
             time.sleep(max(0.0, deadline - time.monotonic()))
         cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
         time.sleep(1.0)   # frames still queued in the receive threads arrive
-        frames = list(sniffer.frames)
+        frames = [(t, m.arbitration_id, bytes(m.data)) for t, m in list(sniffer.frames)]
         syncs = len([f for f in frames if f[1] == 0x80]) - sync0
         latencies = []
         seen = set()

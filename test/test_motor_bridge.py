@@ -7,7 +7,6 @@ import struct
 import threading
 import time
 
-import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
@@ -22,28 +21,13 @@ from std_srvs.srv import Trigger
 from cdpc_ros.conversions import joint_positions, joint_state, WINCH_NAMES
 from cdpc_ros.drives import cia402 as c
 from cdpc_ros.drives.simulated import SimulatedDrives
+from cdpc_ros.drives.sniffer import Sniffer
 from cdpc_ros.motor_bridge_node import MotorBridgeNode
 from cdpc_ros.qos import CONTROL_QOS, ESTOP_QOS
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
 _channels = itertools.count()
-
-
-class Sniffer(can.Listener):
-    """Every frame on the channel, as a third device on the bus sees it."""
-
-    def __init__(self, channel):
-        self.bus = can.Bus(interface='virtual', channel=channel, receive_own_messages=False)
-        self.frames = []
-        self.notifier = can.Notifier(self.bus, [self])
-
-    def on_message_received(self, msg):
-        self.frames.append((time.monotonic(), msg))
-
-    def close(self):
-        self.notifier.stop()
-        self.bus.shutdown()
 
 
 class Bridge:

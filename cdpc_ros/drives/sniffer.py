@@ -1,0 +1,28 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""A listening device on a python-can bus: every frame with its arrival time (tests, benches)."""
+
+import time
+
+import can
+
+
+class Sniffer(can.Listener):
+    """Record every frame on a channel, as a third device on the bus sees it.
+
+    ``frames`` holds ``(time.monotonic(), can.Message)`` in arrival order.
+    """
+
+    def __init__(self, channel, interface='virtual'):
+        self.bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        self.frames = []
+        self.notifier = can.Notifier(self.bus, [self])
+
+    def on_message_received(self, msg):
+        """Store a frame with its arrival time."""
+        self.frames.append((time.monotonic(), msg))
+
+    def close(self):
+        """Stop listening and close the bus."""
+        self.notifier.stop()
+        self.bus.shutdown()
