@@ -21,7 +21,7 @@ MASSES = [0.0, 2.0, 5.0, 10.0]
 
 
 def table():
-    """The markdown table (one row per target and payload)."""
+    """Build the markdown rows: one per target and payload mass."""
     crane = default_crane()
     rows = ['| payload target E* (m) | P_y (m) | m_l (kg) | theta_n (deg) | theta_m (deg) | '
             'error, none (mm) | error, icr (mm) | error, exact (mm) |',

@@ -320,7 +320,7 @@ def secant(f, x0, x1, tol=1e-14, maxiter=50, bounds=(-math.pi / 2, math.pi / 2))
 
 
 def equilibrium_near(crane, p, payload_mass, theta_guess, loaded=True, check_stability=True):
-    """The equilibrium nearest to theta_guess, by a local solve (warm start of a control loop).
+    """Find the equilibrium nearest to theta_guess by a local solve (a control loop's warm start).
 
     One unknown (theta) instead of four: the secant method on the consistency function, then the
     tensions by Cramer's rule. Not a search: :func:`equilibria` finds every root.
