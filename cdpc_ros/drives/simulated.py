@@ -61,6 +61,7 @@ class SimulatedDrive:
         self.syncs = 0
         self.rpdos = 0
         self._lock = threading.Lock()
+        self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
         network.subscribe(0x80, self._on_sync)
@@ -71,6 +72,7 @@ class SimulatedDrive:
     def _set_od(self, index, value):
         self.node.data_store.setdefault(index, {})[0] = self.node.object_dictionary[index] \
             .encode_raw(value)
+        self._od_cache.pop(index, None)
 
     def _on_read(self, index, subindex, od):
         live = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
@@ -79,6 +81,7 @@ class SimulatedDrive:
         return live.get(index)
 
     def _on_write(self, index, subindex, od, data):
+        self._od_cache.pop(index, None)   # the SDO server stores data after this callback
         if index == c.MODES_OF_OPERATION:
             mode, = struct.unpack('<b', data)
             self._set_od(c.MODES_DISPLAY, mode)
@@ -88,7 +91,11 @@ class SimulatedDrive:
 
     def od_value(self, index):
         """Value of an object as the drive holds it (what the master configured)."""
-        return self.node.sdo[index].raw
+        try:
+            return self._od_cache[index]
+        except KeyError:
+            value = self._od_cache[index] = self.node.sdo[index].raw
+            return value
 
     # -- NMT, PDO -------------------------------------------------------------------------------
     def boot(self):
