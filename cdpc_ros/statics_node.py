@@ -8,6 +8,7 @@ Every request that cannot be answered gets ``success: false`` and a message; the
 serving.
 """
 
+import collections
 import math
 import time
 
@@ -44,6 +45,7 @@ class StaticsNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._stats = {'served': 0, 'failed': 0, 'last_error': ''}
         self._started = time.monotonic()
+        self._durations = collections.deque(maxlen=1000)   # seconds per request, last 1000
         self.create_service(DistributeTensions, 'cdpc/distribute_tensions',
                             self._guard(self._distribute_tensions))
         self.create_service(ComputeInclination, 'cdpc/compute_inclination',
@@ -68,6 +70,7 @@ class StaticsNode(Node):
     def _guard(self, handler):
         """Wrap a handler: any error becomes success false with its message, never a crash."""
         def callback(request, response):
+            t0 = time.perf_counter()
             try:
                 handler(request, response)
                 response.success = True
@@ -83,6 +86,7 @@ class StaticsNode(Node):
                 self._stats['last_error'] = response.message
                 if not isinstance(err, ValueError):
                     self.get_logger().error(response.message)
+            self._durations.append(time.perf_counter() - t0)
             return response
         return callback
 
@@ -145,8 +149,13 @@ class StaticsNode(Node):
         self._diagnostics.publish([('services', level,
                                     f"{s['served']} served, {s['failed']} refused",
                                     {'served': s['served'], 'refused': s['failed'],
+                                     'handler_ms_p50': self._percentile_ms(50),
+                                     'handler_ms_p99': self._percentile_ms(99),
                                      'last_refusal': s['last_error'],
                                      'uptime_s': f'{time.monotonic() - self._started:.0f}'})])
+
+    def _percentile_ms(self, q):
+        return f'{np.percentile(self._durations, q) * 1e3:.3f}' if self._durations else 'n/a'
 
 
 def main(args=None):
