@@ -10,6 +10,8 @@ from publishing a command to the RPDO that carries its target; the baseline is o
 
 import argparse
 import struct
+import subprocess
+import sys
 import threading
 import time
 
@@ -24,14 +26,36 @@ from cdpc_ros.drives.sniffer import Sniffer
 from cdpc_ros.motor_bridge_node import MotorBridgeNode
 from cdpc_ros.qos import CONTROL_QOS
 
+UDP_GROUP = '239.74.163.2'   # python-can's default IPv4 group, on loopback here
 
-def run(rate, seconds):
+
+def _drives_process(crane_counts):
+    """Start simulated drives in a second process on udp_multicast (--drives-process)."""
+    cmd = [sys.executable, '-m', 'cdpc_ros.drives.simulated', '--interface', 'udp_multicast',
+           '--channel', UDP_GROUP, '--counts', *map(str, crane_counts)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    if proc.stdout.readline().strip() != 'ready':
+        raise RuntimeError('the simulated drives did not start')
+    return proc
+
+
+def run(rate, seconds, drives_process=False):
     """One run at rate for seconds; returns a dict of measurements."""
-    channel = f'bench_{int(rate)}'
-    sniffer = Sniffer(channel)
+    channel = UDP_GROUP if drives_process else f'bench_{int(rate)}'
+    interface = 'udp_multicast' if drives_process else 'virtual'
+    sim = None
+    if drives_process:
+        from cdpc_ros.drives.master import DriveConfig
+        from cdpc_ros.model import default_crane
+        from cdpc_ros.model.kinematics import inverse_kinematics
+
+        q0 = inverse_kinematics(default_crane(), (0.0, 1.4), 0.0, 2.4).motor_angles
+        sim = _drives_process([DriveConfig(1, 4096, 10.0, 1, 0, 1.0).to_counts(q) for q in q0])
+    sniffer = Sniffer(channel, interface)
     node = MotorBridgeNode(parameter_overrides=[
-        Parameter('can.interface', value='virtual'), Parameter('can.channel', value=channel),
-        Parameter('simulate_drives', value=True), Parameter('control_rate', value=rate)])
+        Parameter('can.interface', value=interface), Parameter('can.channel', value=channel),
+        Parameter('simulate_drives', value=not drives_process),
+        Parameter('control_rate', value=rate)])
     client = rclpy.create_node(f'bench_commander_{int(rate)}')
     pub = client.create_publisher(JointState, 'cdpc/motor_commands', CONTROL_QOS)
     executor = SingleThreadedExecutor()
@@ -50,7 +74,7 @@ def run(rate, seconds):
         period = 1.0 / rate
         n = int(seconds * rate)
         sync0 = len([1 for _, m in sniffer.frames if m.arbitration_id == 0x80])
-        tpdo0 = {nid: node.sim[nid].syncs for nid in node.sim.drives}
+        tpdo0 = {nid: node.sim[nid].syncs for nid in node.sim.drives} if node.sim else {}
         cpu0, wall0 = time.process_time(), time.monotonic()
         deadline = time.monotonic()
         for k in range(n):
@@ -75,7 +99,8 @@ def run(rate, seconds):
         tpdo_frames = sum(1 for _, cob, _ in frames
                           if 0x181 <= cob <= 0x1FF or 0x281 <= cob <= 0x2FF)
         rpdo_frames = sum(1 for _, cob, _ in frames if 0x201 <= cob <= 0x27F)
-        drive_syncs = {nid: node.sim[nid].syncs - tpdo0[nid] for nid in node.sim.drives}
+        drive_syncs = {nid: node.sim[nid].syncs - tpdo0[nid] for nid in node.sim.drives} \
+            if node.sim else {}
         mode = node.mode
         node.trigger_deactivate()
         node.trigger_cleanup()
@@ -85,6 +110,9 @@ def run(rate, seconds):
         node.destroy_node()
         client.destroy_node()
         sniffer.close()
+        if sim is not None:
+            sim.terminate()
+            sim.wait(timeout=10)
     lat = np.array(latencies) * 1e3
     return {'rate': rate, 'syncs': syncs, 'rpdo': rpdo_frames, 'tpdo': tpdo_frames,
             'drive_syncs': drive_syncs, 'commands': n, 'followed': len(seen),
@@ -96,23 +124,31 @@ def main(argv=None):
     """Run at 200 and 500 Hz and print the table."""
     p = argparse.ArgumentParser()
     p.add_argument('--quick', action='store_true')
+    p.add_argument('--drives-process', action='store_true',
+                   help='simulated drives in a second process over udp_multicast')
     args = p.parse_args(argv)
     rclpy.init()
     try:
-        results = [run(rate, 5.0 if args.quick else 60.0) for rate in (200.0, 500.0)]
+        results = [run(rate, 5.0 if args.quick else 60.0, args.drives_process)
+                   for rate in (200.0, 500.0)]
     finally:
         rclpy.try_shutdown()
-    print('\n== motor bridge on the virtual bus (bench/bridge_bench.py) ==')
+    where = 'udp_multicast, drives in a second process' if args.drives_process else \
+        'the virtual bus, drives in this process'
+    print(f'\n== motor bridge on {where} (bench/bridge_bench.py) ==')
+    who = 'bridge and commander' if args.drives_process else \
+        'bridge, three simulated drives, commander'
     for r in results:
         per_sync_rx = r['tpdo'] / max(r['syncs'], 1)
-        lost = sum(max(0, r['syncs'] - s) for s in r['drive_syncs'].values())
+        lost = sum(max(0, r['syncs'] - s) for s in r['drive_syncs'].values()) \
+            if r['drive_syncs'] else 'n/a (drives in another process)'
         print(f"{r['rate']:4.0f} Hz: {r['syncs']} SYNC, {r['rpdo']} RPDO and {r['tpdo']} TPDO "
               f'frames ({per_sync_rx:.2f} TPDO per SYNC, 6 expected), SYNCs not seen by a drive '
               f"{lost}; commands {r['commands']}, distinct targets on the bus {r['followed']}; "
               f"command-to-RPDO latency p50 {r['latency_p50']:.3f} ms p99 "
               f"{r['latency_p99']:.3f} ms (one period {1e3 / r['rate']:.1f} ms"
               + ('; goal p99 <= 2 ms' if r['rate'] == 500 else '') + f"); process CPU "
-              f"{100 * r['cpu']:.0f} % of a core (bridge, three simulated drives, commander); "
+              f"{100 * r['cpu']:.0f} % of a core ({who}); "
               f"bridge state {r['mode']}")
 
 

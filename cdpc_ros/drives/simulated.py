@@ -248,12 +248,18 @@ class SimulatedDrive:
 
 
 class SimulatedDrives:
-    """Three (or more) simulated drives on a python-can virtual channel, one bus of their own."""
+    """Three (or more) simulated drives on one bus of their own.
+
+    ``interface='virtual'`` (default) shares a python-can virtual channel with the master in this
+    process; ``udp_multicast`` puts them in another process (``python -m
+    cdpc_ros.drives.simulated``).
+    """
 
     def __init__(self, channel, node_ids, positions=None, max_velocity=1e9,
-                 max_acceleration=1e12):
+                 max_acceleration=1e12, interface='virtual'):
         self.network = canopen.Network()
-        self.network.connect(interface='virtual', channel=channel, receive_own_messages=False)
+        options = {'receive_own_messages': False} if interface == 'virtual' else {}
+        self.network.connect(interface=interface, channel=channel, **options)
         positions = positions or [0] * len(node_ids)
         self.drives = {nid: SimulatedDrive(self.network, nid, pos, max_velocity, max_acceleration)
                        for nid, pos in zip(node_ids, positions)}
@@ -271,3 +277,34 @@ class SimulatedDrives:
         for d in self.drives.values():
             d.node.nmt.stop_heartbeat()
         self.network.disconnect()
+
+
+def main(argv=None):
+    """Run simulated drives in their own process until Ctrl-C (for benches, bring-up tests).
+
+    ``python -m cdpc_ros.drives.simulated --interface udp_multicast --ids 1 2 3 --counts 0 0 0``
+    """
+    import argparse
+    import signal
+
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument('--interface', default='udp_multicast')
+    p.add_argument('--channel', default='239.74.163.2')
+    p.add_argument('--ids', type=int, nargs='+', default=[1, 2, 3])
+    p.add_argument('--counts', type=int, nargs='+', default=None, help='initial positions')
+    p.add_argument('--max-velocity', type=float, default=1e9, help='counts/s')
+    p.add_argument('--max-acceleration', type=float, default=1e12, help='counts/s^2')
+    args = p.parse_args(argv)
+    drives = SimulatedDrives(args.channel, args.ids, args.counts, args.max_velocity,
+                             args.max_acceleration, interface=args.interface)
+    drives.boot()
+    print('ready', flush=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop.wait()
+    drives.close()
+
+
+if __name__ == '__main__':
+    main()

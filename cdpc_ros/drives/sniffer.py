@@ -14,7 +14,8 @@ class Sniffer(can.Listener):
     """
 
     def __init__(self, channel, interface='virtual'):
-        self.bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        options = {'receive_own_messages': False} if interface == 'virtual' else {}
+        self.bus = can.Bus(interface=interface, channel=channel, **options)
         self.frames = []
         self.notifier = can.Notifier(self.bus, [self])
 
