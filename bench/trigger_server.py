@@ -3,28 +3,25 @@
 """An empty std_srvs/Trigger service in its own process: the baseline of a service call."""
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from std_srvs.srv import Trigger
+
+from cdpc_ros.node_common import run
 
 
 def main():
     """Serve bench/trigger until interrupted."""
-    rclpy.init()
-    node = rclpy.create_node('bench_trigger')
+    def node_factory():
+        node = rclpy.create_node('bench_trigger')
 
-    def cb(req, res):
-        res.success = True
-        return res
+        def cb(req, res):
+            res.success = True
+            return res
 
-    node.create_service(Trigger, 'bench/trigger', cb)
-    print('ready', flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        node.create_service(Trigger, 'bench/trigger', cb)
+        print('ready', flush=True)
+        return node
+
+    run(node_factory)
 
 
 if __name__ == '__main__':

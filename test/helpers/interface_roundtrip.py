@@ -72,12 +72,9 @@ def seed_of(request):
 def serve():
     """Serve every cdpc_interfaces service type until interrupted."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
 
     import cdpc_interfaces.srv as srv
-
-    rclpy.init()
-    node = rclpy.create_node('interface_roundtrip_server')
+    from cdpc_ros.node_common import run
 
     def make(kind):
         def cb(request, response):
@@ -88,19 +85,15 @@ def serve():
             return response
         return cb
 
-    servers = []
-    for name in SERVICES:
-        kind = getattr(srv, name)
-        servers.append(node.create_service(kind, f'roundtrip/{name}', make(kind)))
-    print('ready', flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        del servers
-        node.destroy_node()
-        rclpy.try_shutdown()
+    def node_factory():
+        node = rclpy.create_node('interface_roundtrip_server')
+        for name in SERVICES:
+            kind = getattr(srv, name)
+            node.create_service(kind, f'roundtrip/{name}', make(kind))
+        print('ready', flush=True)
+        return node
+
+    run(node_factory)
 
 
 if __name__ == '__main__':
