@@ -25,7 +25,7 @@ from .inclination import icr_moment
 from .params import check_finite, check_mass
 from .statics import _consistency, _Kernel, _tensions, equilibrium_residual, external_wrench
 from .statics import hoisting_delta_t, secant, stable_equilibrium, wrench_matrix
-from .stiffness import active_stiffness, load_stiffness, total_stiffness
+from .stiffness import active_stiffness, load_stiffness, positive_definite, total_stiffness
 
 MODES = ('exact', 'icr', 'none')
 
@@ -334,5 +334,4 @@ def _solve_rigid(crane, s, ml, r, tol, maxiter):
 
 def is_stable(crane, p, theta, tensions, payload_mass):
     """Total stiffness positive definite at a pose (see stiffness.total_stiffness)."""
-    kt = total_stiffness(crane, p, theta, tensions, payload_mass)
-    return bool(np.all(np.linalg.eigvalsh(0.5 * (kt + kt.T)) > 0))
+    return bool(positive_definite(total_stiffness(crane, p, theta, tensions, payload_mass)))

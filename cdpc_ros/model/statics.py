@@ -276,19 +276,14 @@ def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
 
 def _equilibrium(crane, k, px, py, th, ml, check_stability=True):
     """Tensions, residual, stiffness and stability at a root theta of the consistency function."""
-    from .stiffness import load_stiffness, stiffness
+    from .stiffness import load_stiffness, positive_definite, stiffness
 
     t, res = _tensions(k, px, py, th, residual=True)
     t = np.array(t)
     stable = kmat = None
     if check_stability:
         kmat = stiffness(crane, (px, py), th, t)
-        kt = kmat + load_stiffness(crane, th, ml)
-        try:   # positive definite <=> Cholesky succeeds (K_total is symmetric, eq. 16 + K_g)
-            np.linalg.cholesky(0.5 * (kt + kt.T))
-            stable = True
-        except np.linalg.LinAlgError:
-            stable = False
+        stable = bool(positive_definite(kmat + load_stiffness(crane, th, ml)))
     return Equilibrium(float(th), t, float(t[1] - t[0]), float(res), stable, kmat)
 
 

@@ -79,6 +79,15 @@ def stiffness(crane, p, theta, tensions):
     return active_stiffness(crane, p, theta, tensions) + passive_stiffness(crane, p, theta)
 
 
+def positive_definite(k):
+    """Whether a (stack of) stiffness matrix is positive definite, shape (..., 4, 4) -> (...).
+
+    The symmetric part is tested: K_a + K_p + K_g is symmetric up to rounding (eq. 16 + K_g).
+    """
+    sym = 0.5 * (k + np.swapaxes(k, -1, -2))
+    return np.all(np.linalg.eigvalsh(sym) > 0, axis=-1)
+
+
 def total_stiffness(crane, p, theta, tensions, payload_mass):
     """K_a + K_p + K_g: the Hessian of the potential energy; positive definite when stable."""
     return stiffness(crane, p, theta, tensions) + load_stiffness(crane, theta, payload_mass)

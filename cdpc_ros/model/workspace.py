@@ -23,7 +23,7 @@ import numpy as np
 
 from .params import check_finite, GRAVITY
 from .statics import _consistency, _Kernel, _tensions
-from .stiffness import total_stiffness
+from .stiffness import positive_definite, total_stiffness
 
 
 @dataclass(frozen=True)
@@ -253,6 +253,6 @@ def workspace_grid(crane, payload_mass, x, y, iterations=30):
     ok &= np.all(np.isfinite(t), axis=-1)
     stable = np.zeros_like(ok)
     kt = total_stiffness(crane, np.stack([px[ok], py[ok]], -1), th[ok], t[ok], payload_mass)
-    stable[ok] = np.all(np.linalg.eigvalsh(0.5 * (kt + np.swapaxes(kt, -1, -2))) > 0, axis=-1)
+    stable[ok] = positive_definite(kt)
     feasible = ok & stable & np.all((t >= crane.t_min) & (t <= crane.t_max), axis=-1)
     return feasible, np.where(ok, th, np.nan), t
