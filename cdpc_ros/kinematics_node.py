@@ -24,7 +24,6 @@ from cdpc_interfaces.srv import MoveTo, PickAndPlace
 from geometry_msgs.msg import Point, PointStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
@@ -37,7 +36,8 @@ from .loop import PeriodicLoop
 from .model import geometry as geo
 from .model.kinematics import forward_kinematics, inverse_kinematics, MODES
 from .model.params import check_finite, check_mass
-from .node_common import declare_crane_parameters, descriptor, Diagnostics, run
+from .node_common import declare_crane_parameters, descriptor, Diagnostics, report_loop_error
+from .node_common import run
 from .qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
 
 
@@ -327,11 +327,7 @@ class KinematicsNode(Node):
             self._cycle()
 
     def _loop_error(self, err):
-        if not rclpy.ok():          # the process is shutting down (SIGINT, SIGTERM)
-            self.loop.stop()
-            return
-        self.get_logger().error(f'control cycle failed: {type(err).__name__}: {err}',
-                                throttle_duration_sec=1.0)
+        report_loop_error(self, self.loop, 'control cycle', err)
 
     def close_on_exit(self):
         """Stop the control loop before the node goes (called by node_common.run)."""

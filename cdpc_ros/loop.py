@@ -46,11 +46,6 @@ class PeriodicLoop:
         if threading.current_thread() is not self._thread and self._thread.is_alive():
             self._thread.join(timeout)
 
-    @property
-    def running(self):
-        """Whether the loop thread runs."""
-        return self._thread.is_alive() and not self._stop.is_set()
-
     def _run(self):
         deadline = time.monotonic()
         while not self._stop.is_set():

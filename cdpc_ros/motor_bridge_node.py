@@ -22,7 +22,6 @@ import time
 
 import can
 import numpy as np
-import rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -30,13 +29,14 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from .conversions import joint_positions, joint_state, WINCH_NAMES
-from .drives import cia402 as c
+from .drives import backend, cia402 as c
 from .drives.errors import DriveError
 from .drives.master import DriveConfig, WinchDrives
 from .drives.simulated import SimulatedDrives
 from .loop import PeriodicLoop
 from .model.kinematics import inverse_kinematics
-from .node_common import declare_crane_parameters, descriptor, Diagnostics, run
+from .node_common import declare_crane_parameters, descriptor, Diagnostics, report_loop_error
+from .node_common import run
 from .qos import CONTROL_QOS, ESTOP_QOS
 
 OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -107,8 +107,6 @@ class MotorBridgeNode(LifecycleNode):
         self.watchdog = False
         self.captured = False           # following a command stream that began at the hold
         self.waiting = False            # commands arrive but do not start at the hold
-        self.fault_time = None          # time.monotonic() of the latest fault detection
-        self.events = []                # (time.monotonic(), text) of safety actions
         self.cycles = 0
         self.emcy_since = time.monotonic()
 
@@ -147,7 +145,7 @@ class MotorBridgeNode(LifecycleNode):
                 g('heartbeat_timeout').value, g('boot_timeout').value)
             self.drives.open()
             if g('simulate_drives').value:
-                if g('can.interface').value != 'virtual':
+                if not backend(g('can.interface').value).can_simulate:
                     raise DriveError('simulate_drives needs can.interface virtual (the simulated '
                                      'drives live in this process)')
                 q0 = self._initial_angles()
@@ -247,11 +245,7 @@ class MotorBridgeNode(LifecycleNode):
             self._cycle()
 
     def _loop_error(self, err):
-        if not rclpy.ok():          # the process is shutting down: close_on_exit stops the drives
-            self.loop.stop()
-            return
-        self.get_logger().error(f'SYNC cycle failed: {type(err).__name__}: {err}',
-                                throttle_duration_sec=1.0)
+        report_loop_error(self, self.loop, 'SYNC cycle', err)
 
     def _stop_timer(self):
         if self.loop is not None:
@@ -318,8 +312,6 @@ class MotorBridgeNode(LifecycleNode):
     def _quick_stop(self, reason, fault=False):
         self.mode = 'quick_stop'
         self.reason = reason
-        self.fault_time = time.monotonic()
-        self.events.append((self.fault_time, reason))
         (self.get_logger().error if fault else self.get_logger().warn)(f'quick stop: {reason}')
         if self.drives is not None:
             # send the quick stop now, not at the next tick
@@ -334,7 +326,6 @@ class MotorBridgeNode(LifecycleNode):
 
     def _halt(self, reason):
         self.mode, self.reason = 'halted', reason
-        self.events.append((time.monotonic(), reason))
         self.get_logger().error(f'halted: {reason}')
         self.targets = {nid: st.position for nid, st in self.drives.snapshot().items()}
 
@@ -373,7 +364,6 @@ class MotorBridgeNode(LifecycleNode):
         if command is None or time.monotonic() - command[0] > timeout:
             if not self.watchdog and command is not None:
                 self.get_logger().warn(f'no motor command for {timeout * 1e3:.0f} ms: holding')
-                self.events.append((time.monotonic(), 'watchdog: holding position'))
             self.watchdog = command is not None
             return   # hold the last targets
         self.watchdog = False

@@ -91,6 +91,15 @@ def is_finite(*values):
         return False
 
 
+def report_loop_error(node, loop, what, err):
+    """Log a failed cycle of a PeriodicLoop; stop the loop quietly once rclpy is shutting down."""
+    if not rclpy.ok():   # SIGINT / SIGTERM: the node's close_on_exit does the rest
+        loop.stop()
+        return
+    node.get_logger().error(f'{what} failed: {type(err).__name__}: {err}',
+                            throttle_duration_sec=1.0)
+
+
 def run(node_factory, args=None, threads=1):
     """Spin a node until Ctrl-C or an external shutdown, then clean up (the Jazzy pattern).
 

@@ -115,9 +115,7 @@ class WinchDrives:
         self.network = None
         self.nodes = {}
         self.states = {cfg.node_id: DriveState() for cfg in configs}
-        self.error_frames = 0
         self.bus_error = ''
-        self.sync_time = 0.0       # time.monotonic() of the last SYNC
         self.sync_stamp = None     # ROS-free wall time of the last SYNC (time.time())
         self._lock = threading.Lock()
         self._listener = None
@@ -140,7 +138,6 @@ class WinchDrives:
             def on_message_received(self, msg):
                 if msg.is_error_frame:
                     with drives._lock:
-                        drives.error_frames += 1
                         drives.bus_error = f'CAN error frame 0x{msg.arbitration_id:08X}'
 
             def on_error(self, exc):
@@ -302,7 +299,6 @@ class WinchDrives:
                 node.rpdo[2][0].raw = int(velocity_offsets[nid])
                 node.rpdo[2].transmit()
         self.network.sync.transmit()
-        self.sync_time = time.monotonic()
         self.sync_stamp = time.time()
 
     def snapshot(self):

@@ -59,7 +59,6 @@ class SimulatedDrive:
         self.last_sync = None
         self.events = []          # (time.monotonic(), state) on every state change
         self.syncs = 0
-        self.rpdos = 0
         self._lock = threading.Lock()
         self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
         self.node.add_write_callback(self._on_write)
@@ -120,7 +119,6 @@ class SimulatedDrive:
         if not self.connected:
             return
         with self._lock:
-            self.rpdos += 1
             for var in pdo_map:
                 if var.index == c.CONTROLWORD:
                     self.controlword = var.raw

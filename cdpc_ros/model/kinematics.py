@@ -126,7 +126,7 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
     cs, sn = math.cos(th), math.sin(th)
     lengths = [math.hypot(ax - px - (cs * bx - sn * by), ay - py - (sn * bx + cs * by))
                for (ax, ay), (bx, by) in zip(k.a, k.b)]
-    phi = crane.gear_ratio * (crane.hoist_zero_length - hl) / crane.r_h  # drum angle
+    phi = float(geo.drum_angle_from_hoist_length(crane, hl))
     s = [lengths[0] + crane.r_p * phi, lengths[1] - crane.r_p * phi, lengths[2]]  # eq. 20
     if elastic:
         s = [s[i] - t[i] / crane.k[i] for i in range(3)]
