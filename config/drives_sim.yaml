@@ -8,3 +8,7 @@ motor_bridge:
       interface: virtual
       channel: cdpc_sim
     simulate_drives: true
+    # The simulated drives' heartbeats come from Python threads that share this process's GIL with
+    # the bridge; under load on a 2-core machine one was seen 153 ms late. Real drives produce them
+    # in firmware: keep drives.yaml's 150 ms consumer time on hardware.
+    heartbeat_timeout: 0.5
