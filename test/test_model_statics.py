@@ -123,3 +123,38 @@ def test_local_solve_agrees_with_the_search(crane, p, ml):
     assert near.stable and near.residual < 1e-9
     res = _independent_residual(crane, p, near.theta, near.tensions, ml)
     assert np.max(np.abs(res)) < 1e-9
+
+
+def test_scan_is_the_consistency_function(crane):
+    """The cable-vectorised scan samples the same function as the scalar kernel."""
+    k = statics._Kernel(crane, 6.5, True)
+    grid, values = statics._scan(crane, k, -0.3, 1.7)
+    np.testing.assert_allclose(values, [statics._consistency(k, -0.3, 1.7, t) for t in grid],
+                               rtol=1e-12, atol=1e-9)
+    assert grid[0] > -math.pi / 2 and grid[-1] < math.pi / 2 and len(grid) == statics.SCAN_SAMPLES
+
+
+def test_find_roots_sees_a_close_pair_between_samples():
+    grid = np.linspace(-1.0, 1.0, 21)   # 0.1 apart: both roots lie between two samples
+    f = lambda t: (t - 0.0301) * (t - 0.0302)  # noqa: E731
+    np.testing.assert_allclose(statics.find_roots(f, grid, f(grid)), [0.0301, 0.0302],
+                               atol=1e-13)
+
+
+def test_lazy_selection_agrees_with_every_equilibrium(crane):
+    """stable_equilibrium visits roots outwards from 0; it must pick what the full list picks."""
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        p, ml = (rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95)), rng.uniform(0, 10)
+        loaded = bool(rng.integers(2))
+        try:
+            want = statics.select_equilibrium(statics.equilibria(crane, p, ml, loaded))
+        except ValueError as err:
+            with pytest.raises(ValueError) as got:
+                statics.stable_equilibrium(crane, p, ml, loaded)
+            assert str(got.value).split()[:2] == str(err).split()[:2]
+            continue
+        got = statics.stable_equilibrium(crane, p, ml, loaded)
+        assert got.theta == want.theta
+        np.testing.assert_array_equal(got.tensions, want.tensions)
+        np.testing.assert_array_equal(got.stiffness, want.stiffness)

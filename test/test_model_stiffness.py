@@ -87,3 +87,19 @@ def test_passive_stiffness_drum_entry(crane):
     assert kp[3, 3] == pytest.approx((crane.k[0] + crane.k[1]) * crane.r_p**2)
     assert np.all(np.linalg.eigvalsh(kp) > -1e-9)
     assert np.linalg.matrix_rank(kp, tol=1e-6) == 3   # three cables, four coordinates
+
+
+def test_single_pose_stiffness_matches_the_vectorised_one(crane):
+    """stiffness_at (plain floats) against stiffness/positive_definite (numpy) at seeded poses."""
+    rng = np.random.default_rng(3)
+    unstable = 0
+    for _ in range(200):
+        px, py, th = rng.uniform(-0.8, 0.8), rng.uniform(0.5, 2.9), rng.uniform(-1.2, 1.2)
+        t, ml = rng.uniform(-50, 300, 3), rng.uniform(0, 10)
+        k, stable = stiffness.stiffness_at(crane, px, py, th, t, ml)
+        np.testing.assert_allclose(k, stiffness.stiffness(crane, (px, py), th, t),
+                                   rtol=1e-12, atol=1e-9)
+        want = stiffness.positive_definite(stiffness.total_stiffness(crane, (px, py), th, t, ml))
+        assert stable == bool(want)
+        unstable += not stable
+    assert 0 < unstable < 200   # both outcomes were exercised

@@ -224,6 +224,11 @@ class CraneParams:
             'frame_x': (float(self.a[:, 0].min()), float(self.a[:, 0].max())),
         }
 
+    @cached_property
+    def tables(self):
+        """Per-crane cache of derived tables, filled by the model modules (e.g. the scan)."""
+        return {}
+
     @property
     def frame_x(self):
         """Horizontal extent of the frame (min, max of the exit points' x), m."""

@@ -178,18 +178,110 @@ class Equilibrium:
 #: extremum check of find_roots.
 SCAN_SAMPLES = 181
 _EDGE = 1e-9
+_RTOL = 4 * np.finfo(float).eps
 
 
-def _scan_grid(n=SCAN_SAMPLES):
-    return np.linspace(-math.pi / 2 + _EDGE, math.pi / 2 - _EDGE, n)
+def _scan_table(crane, samples):
+    """Grid, A_i - R b_i, E R b_i and the weights' moments on the scan grid (cached per crane)."""
+    key = ('consistency_scan', samples)
+    table = crane.tables.get(key)
+    if table is None:
+        grid = np.linspace(-math.pi / 2 + _EDGE, math.pi / 2 - _EDGE, samples)
+        cs, sn = np.cos(grid), np.sin(grid)
+        bx, by = crane.b[:, 0, None], crane.b[:, 1, None]
+        rb = np.stack([cs * bx - sn * by, sn * bx + cs * by], 1)        # (3, 2, n)
+        (cx, cy), (hx, hy) = crane.c, crane.h
+        table = (grid, crane.a[:, :, None] - rb, np.stack([-rb[:, 1], rb[:, 0]], 1),
+                 -GRAVITY * crane.mass * (cs * cx - sn * cy), -GRAVITY * (cs * hx - sn * hy))
+        crane.tables[key] = table
+    return table
+
+
+def _scan(crane, k, px, py, samples=SCAN_SAMPLES):
+    """Sample the consistency function over the scan grid: (grid, values), shape (n,) each.
+
+    The same function as :func:`_consistency`, with the three cables as one array axis and the
+    inclination-only terms (``a_i - R b_i``, ``E R b_i``, the weights' moments) from a table.
+    """
+    grid, a_rb, perp, mom_c, mom_h = _scan_table(crane, samples)
+    lvec = a_rb - np.array(((px,), (py,)))                                # (3, 2, n)
+    sq = lvec * lvec
+    u = lvec * (1.0 / np.sqrt(sq[:, 0] + sq[:, 1]))[:, None]
+    pu = perp * u
+    (u1x, u1y), (u2x, u2y), (u3x, u3y) = u
+    m1, m2, m3 = pu[:, 0] + pu[:, 1]                                      # moments about P
+    d = k.delta
+    c1x, c1y, c1z = u1x + u2x, u1y + u2y, m1 + m2
+    c0x = d * u2x
+    c0y = d * u2y - (k.m + k.ml) * GRAVITY
+    c0z = d * m2 + mom_c + k.ml * mom_h
+    return grid, (c1x * (u3y * c0z - m3 * c0y) - u3x * (c1y * c0z - c1z * c0y)
+                  + c0x * (c1y * m3 - c1z * u3y))
+
+
+def _root_intervals(grid, values):
+    """Where the sampled f has roots: tuples (lo, hi, i, kind), kind 'zero', 'sign' or 'pair'.
+
+    'sign': a sign change between samples i and i + 1. 'pair': a sampled minimum of |f| at i
+    that keeps its sign but whose parabola through samples i - 1, i, i + 1 comes closer to zero
+    than half the sampled minimum: two roots may lie within one sample step.
+    """
+    pos = values > 0
+    if values.all():   # no sample exactly zero: a sign change is a change of "positive"
+        out = []
+        change = pos[:-1] != pos[1:]
+    else:
+        out = [(grid[i], grid[i], i, 'zero') for i in (values == 0).nonzero()[0]]
+        change = (values[:-1] * values[1:]) < 0
+    out += [(grid[i], grid[i + 1], i, 'sign') for i in change.nonzero()[0]]
+    mag = np.abs(values)
+    low = mag[1:-1]
+    minima = (low < mag[:-2]) & (low < mag[2:]) & ~change[:-1] & ~change[1:]
+    for i in minima.nonzero()[0] + 1:
+        if values[i - 1] != 0 and values[i] != 0 and values[i + 1] != 0:
+            curv = values[i + 1] - 2 * values[i] + values[i - 1]
+            vertex = values[i] - (values[i + 1] - values[i - 1]) ** 2 / (8 * curv)
+            if abs(vertex) <= 0.5 * abs(values[i]) or (vertex > 0) != pos[i]:
+                out.append((grid[i - 1], grid[i + 1], i, 'pair'))
+    return out
+
+
+def _roots_in(f, grid, values, interval, xtol=1e-14):
+    """Return the roots of f in one interval of :func:`_root_intervals`."""
+    lo, hi, i, kind = interval
+    if kind == 'zero':
+        return [float(lo)]
+    if kind == 'sign':
+        return [brentq(f, lo, hi, xtol=xtol, rtol=_RTOL)]
+    # golden-section search for the extremum towards zero
+    s = np.sign(values[i])
+    gr = (math.sqrt(5) - 1) / 2
+    x1, x2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
+    f1, f2 = s * f(x1), s * f(x2)
+    for _ in range(60):
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - gr * (hi - lo)
+            f1 = s * f(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + gr * (hi - lo)
+            f2 = s * f(x2)
+        if min(f1, f2) < 0:
+            break
+    xm = x1 if f1 < f2 else x2
+    if s * f(xm) >= 0:
+        return []
+    return [brentq(f, grid[i - 1], xm, xtol=xtol, rtol=_RTOL),
+            brentq(f, xm, grid[i + 1], xtol=xtol, rtol=_RTOL)]
 
 
 def find_roots(f, grid, values, xtol=1e-14):
     """Find all roots of a smooth scalar f on a sampled interval.
 
-    Sign changes are refined with Brent's method. A sampled minimum of |f| that keeps its sign may
-    hide two roots within one sample step: where the parabola through the three samples comes
-    closer to zero than half the sampled minimum, its extremum is searched for a crossing.
+    Sign changes are refined with Brent's method. A sampled minimum of |f| that keeps its
+    sign may hide two roots within one sample step: where the parabola through the three samples
+    comes closer to zero than half the sampled minimum, its extremum is searched for a crossing.
 
     Parameters
     ----------
@@ -197,43 +289,14 @@ def find_roots(f, grid, values, xtol=1e-14):
         Scalar function.
     grid, values : ndarray, shape (n,)
         Sample points and f at them.
+
+    Returns
+    -------
+    list of float
+        Sorted.
     """
-    roots = []
-    sign = np.sign(values)
-    for i in np.nonzero(sign[:-1] * sign[1:] < 0)[0]:
-        roots.append(brentq(f, grid[i], grid[i + 1], xtol=xtol, rtol=4 * np.finfo(float).eps))
-    for i in np.nonzero(values[:-1] == 0)[0]:
-        roots.append(float(grid[i]))
-    # a minimum of |f| without a sign change: two roots may lie within one sample step
-    mag = np.abs(values)
-    for i in np.nonzero((mag[1:-1] < mag[:-2]) & (mag[1:-1] < mag[2:]))[0] + 1:
-        if sign[i - 1] == sign[i] == sign[i + 1] != 0:
-            s = sign[i]
-            curv = values[i + 1] - 2 * values[i] + values[i - 1]
-            vertex = values[i] - (values[i + 1] - values[i - 1]) ** 2 / (8 * curv)
-            if s * vertex > 0.5 * s * values[i]:
-                continue   # the parabola stays well clear of zero
-            lo, hi = grid[i - 1], grid[i + 1]
-            # golden-section search for the extremum towards zero
-            gr = (math.sqrt(5) - 1) / 2
-            x1, x2 = hi - gr * (hi - lo), lo + gr * (hi - lo)
-            f1, f2 = s * f(x1), s * f(x2)
-            for _ in range(60):
-                if f1 < f2:
-                    hi, x2, f2 = x2, x1, f1
-                    x1 = hi - gr * (hi - lo)
-                    f1 = s * f(x1)
-                else:
-                    lo, x1, f1 = x1, x2, f2
-                    x2 = lo + gr * (hi - lo)
-                    f2 = s * f(x2)
-                if min(f1, f2) < 0:
-                    break
-            xm = x1 if f1 < f2 else x2
-            if s * f(xm) < 0:
-                roots.append(brentq(f, grid[i - 1], xm, xtol=xtol))
-                roots.append(brentq(f, xm, grid[i + 1], xtol=xtol))
-    return sorted(roots)
+    return sorted(r for iv in _root_intervals(grid, values)
+                  for r in _roots_in(f, grid, values, iv, xtol))
 
 
 def equilibrium_residual(crane, p, theta, tensions, payload_mass, loaded=True):
@@ -268,23 +331,20 @@ def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
     px, py, _ = check_pose(crane, p)
     ml = check_mass('payload mass', payload_mass)
     k = _Kernel(crane, ml, loaded)
-    grid = _scan_grid(samples)
-    values = _consistency(k, px, py, grid, np)
+    grid, values = _scan(crane, k, px, py, samples)
     return [_equilibrium(crane, k, px, py, th, ml)
             for th in find_roots(lambda t: _consistency(k, px, py, t), grid, values)]
 
 
 def _equilibrium(crane, k, px, py, th, ml, check_stability=True):
     """Tensions, residual, stiffness and stability at a root theta of the consistency function."""
-    from .stiffness import load_stiffness, positive_definite, stiffness
+    from .stiffness import stiffness_at
 
     t, res = _tensions(k, px, py, th, residual=True)
-    t = np.array(t)
     stable = kmat = None
     if check_stability:
-        kmat = stiffness(crane, (px, py), th, t)
-        stable = bool(positive_definite(kmat + load_stiffness(crane, th, ml)))
-    return Equilibrium(float(th), t, float(t[1] - t[0]), float(res), stable, kmat)
+        kmat, stable = stiffness_at(crane, px, py, th, t, ml)
+    return Equilibrium(float(th), np.array(t), t[1] - t[0], float(res), stable, kmat)
 
 
 def secant(f, x0, x1, tol=1e-14, maxiter=50, bounds=(-math.pi / 2, math.pi / 2)):
@@ -348,22 +408,61 @@ def select_equilibrium(equilibria_list):
 
 
 def stable_equilibrium(crane, p, payload_mass, loaded=True):
-    """Return the stable equilibrium at P (see equilibria and select_equilibrium)."""
-    eqs = equilibria(crane, p, payload_mass, loaded)
-    if not eqs:
-        raise ValueError('no equilibrium exists with the platform held at '
-                         f'({p[0]:.4g}, {p[1]:.4g})')
-    return select_equilibrium(eqs)
+    """Return the stable equilibrium at P: ``select_equilibrium(equilibria(...))``, lazily.
+
+    The root intervals of the scan are visited from theta = 0 outwards; the stiffness is computed
+    only for taut roots, and the search ends once no interval can hold a root closer to 0 than
+    the stable one found.
+
+    Raises
+    ------
+    ValueError
+        For bad input, if no equilibrium exists, or if none is stable with taut cables.
+    """
+    px, py, _ = check_pose(crane, p)
+    ml = check_mass('payload mass', payload_mass)
+    k = _Kernel(crane, ml, loaded)
+    grid, values = _scan(crane, k, px, py)
+
+    def f(t):
+        return _consistency(k, px, py, t)
+
+    def distance(iv):
+        return 0.0 if iv[0] <= 0.0 <= iv[1] else min(abs(iv[0]), abs(iv[1]))
+
+    best, found = None, False
+    for iv in sorted(_root_intervals(grid, values), key=distance):
+        if best is not None and distance(iv) >= abs(best.theta):
+            break
+        for th in _roots_in(f, grid, values, iv):
+            found = True
+            if best is not None and abs(th) >= abs(best.theta):
+                continue
+            if min(_tensions(k, px, py, th)) <= 0:
+                continue
+            eq = _equilibrium(crane, k, px, py, th, ml)
+            if eq.stable:
+                best = eq
+    if best is None:
+        if not found:
+            raise ValueError('no equilibrium exists with the platform held at '
+                             f'({px:.4g}, {py:.4g})')
+        raise ValueError('no stable equilibrium with taut cables at this point')
+    return best
 
 
 def tension_margin(crane, tensions):
     """Smallest distance of a tension to [t_min, t_max] (N): negative when outside.
+
+    Parameters
+    ----------
+    tensions : sequence of 3 float
+        t1, t2, t3 (N).
 
     Returns
     -------
     margin : float
     feasible : bool
     """
-    t = np.asarray(tensions, float)
-    margin = float(np.min(np.minimum(t - crane.t_min, crane.t_max - t), axis=-1))
+    margin = min(min(t - crane.t_min, crane.t_max - t) for t in map(float, tensions))
     return margin, margin >= 0

@@ -12,6 +12,8 @@ Sign note: the paper's eqs. 25 and 29 carry a sign slip (d l_i = -dp - R E b_i d
 the formulas below follow eq. 1 and are checked against finite differences in the tests.
 """
 
+import math
+
 import numpy as np
 
 from .geometry import cable_vectors, E, rotation
@@ -79,13 +81,70 @@ def stiffness(crane, p, theta, tensions):
     return active_stiffness(crane, p, theta, tensions) + passive_stiffness(crane, p, theta)
 
 
+def stiffness_at(crane, px, py, theta, tensions, payload_mass):
+    """K = K_a + K_p (eq. 16) and the stability test at one pose, in plain floats.
+
+    The same sums as :func:`active_stiffness` and :func:`passive_stiffness` written out for one
+    pose (a tenth of their time there), for the equilibrium searches. Per cable, with
+    ``P_i = (I - u_i u_i^T) / l_i`` and ``e_i = E R b_i``: ``K_a[0:2, 0:2] = sum t_i P_i``,
+    ``K_a[0:2, 2] = sum t_i P_i e_i`` (eq. 29 with eq. 1's sign), ``K_a[2, 2] = sum t_i
+    (R b_i . u_i + e_i^T P_i e_i)`` (eq. 32); ``K_p = sum k_i w_i w_i^T`` (eq. 21).
+
+    Parameters
+    ----------
+    px, py, theta : float
+        Pose (m, m, rad).
+    tensions : sequence of 3 float
+        t1, t2, t3 (N).
+    payload_mass : float
+        For the load stiffness K_g of the stability test (kg).
+
+    Returns
+    -------
+    k : ndarray, shape (4, 4)
+        K_a + K_p.
+    stable : bool
+        Whether ``K_a + K_p + K_g`` is positive definite (see :func:`positive_definite`).
+    """
+    sc = crane.scalars
+    cs, sn = math.cos(theta), math.sin(theta)
+    rp = crane.r_p
+    ka00 = ka01 = ka11 = ka02 = ka12 = ka22 = 0.0
+    w = []
+    for (ax, ay), (bx, by), t, dr in zip(sc['a'], sc['b'], tensions, (-rp, rp, 0.0)):
+        rbx, rby = cs * bx - sn * by, sn * bx + cs * by
+        lx, ly = ax - px - rbx, ay - py - rby
+        length = math.sqrt(lx * lx + ly * ly)
+        ux, uy = lx / length, ly / length
+        tl = t / length
+        p00, p01, p11 = tl * (1.0 - ux * ux), -tl * ux * uy, tl * (1.0 - uy * uy)  # t_i P_i
+        ex, ey = -rby, rbx
+        pe0, pe1 = p00 * ex + p01 * ey, p01 * ex + p11 * ey
+        ka00 += p00
+        ka01 += p01
+        ka11 += p11
+        ka02 += pe0
+        ka12 += pe1
+        ka22 += t * (rbx * ux + rby * uy) + ex * pe0 + ey * pe1
+        w.append((ux, uy, rbx * uy - rby * ux, dr))
+    (cx, cy), (hx, hy) = sc['c'], sc['h']
+    kg = -GRAVITY * (crane.mass * (sn * cx + cs * cy) + payload_mass * (sn * hx + cs * hy))
+    w = np.array(w)                                   # rows w_i^T, eq. 11
+    k = (w.T * crane.k) @ w                           # K_p, eq. 21
+    total = k + ((ka00, ka01, ka02, 0.0), (ka01, ka11, ka12, 0.0),
+                 (ka02, ka12, ka22 + kg, 0.0), (0.0, 0.0, 0.0, 0.0))
+    k[:3, :3] = total[:3, :3]
+    k[2, 2] -= kg
+    return k, bool(positive_definite(total))
+
+
 def positive_definite(k):
     """Whether a (stack of) stiffness matrix is positive definite, shape (..., 4, 4) -> (...).
 
     The symmetric part is tested: K_a + K_p + K_g is symmetric up to rounding (eq. 16 + K_g).
     """
     sym = 0.5 * (k + np.swapaxes(k, -1, -2))
-    return np.all(np.linalg.eigvalsh(sym) > 0, axis=-1)
+    return np.linalg.eigvalsh(sym)[..., 0] > 0   # eigenvalues in ascending order
 
 
 def total_stiffness(crane, p, theta, tensions, payload_mass):
