@@ -32,7 +32,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from . import trajectory as tj
 from .conversions import (CABLE_NAMES, joint_positions, joint_state, planar_pose, point_to_xy,
                           WINCH_NAMES, xy_to_point)
-from .loop import PeriodicLoop
+from .loop import IdleJob, PeriodicLoop
 from .model import geometry as geo
 from .model.kinematics import forward_kinematics, inverse_kinematics, MODES
 from .model.params import check_finite, check_mass
@@ -69,6 +69,8 @@ class KinematicsNode(Node):
             'commands go out every cycle)', read_only=True, low=1, high=1000, integer=True))
         dp('command_slew', 0.9, descriptor(
             'largest command rate as a fraction of winches.max_velocity', low=0.01, high=1.0))
+        dp('plan_check_timeout', 30.0, descriptor(
+            'longest time a request may wait for its plan check (s)', low=0.1, high=600.0))
         dp('winch_state_timeout', 0.5, descriptor(
             'age after which winch states count as stale (s)', low=0.0))
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -296,10 +298,17 @@ class KinematicsNode(Node):
     def _accept(self, plan, goal, payload_mass):
         """Check the whole plan through the IK, then start it (raises ValueError if it fails).
 
-        The check runs in the request callback group while the control loop keeps its rate.
+        The control thread runs the check in the time left after each cycle (an IdleJob), so the
+        command stream keeps its rate; this callback waits for it.
         """
-        check = tj.check_plan(self.crane, plan, 1.0 / self.rate, self.mode,
-                              theta_guess=self.ik.theta)
+        steps = tj.iter_check_plan(self.crane, plan, 1.0 / self.rate, self.mode,
+                                   theta_guess=self.ik.theta)
+        job = IdleJob(steps)
+        try:
+            check = self.loop.submit(job).wait(self.get_parameter('plan_check_timeout').value)
+        except (RuntimeError, TimeoutError) as err:
+            job.cancel(err)
+            raise ValueError(f'the plan could not be checked: {err}') from None
         with self._plan_lock:
             refusal = self._refusal()   # an estop may have come in while the plan was checked
             if refusal:

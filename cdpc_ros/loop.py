@@ -6,8 +6,13 @@ An rclpy timer shares the executor with every subscription and service of its no
 request (a plan being checked) or a burst of messages delays it. The loop below runs beside the
 executor: it sleeps to absolute deadlines (no drift), counts a cycle as missed when it starts more
 than one period late, and skips ahead instead of bursting to catch up.
+
+Long computations that another thread waits for (a plan check) are best given to the loop as an
+:class:`IdleJob`: the loop advances it in the time left after each step, so that two busy Python
+threads never contend for the GIL (a busy executor thread would delay the loop by milliseconds).
 """
 
+import collections
 import sys
 import threading
 import time
@@ -15,8 +20,60 @@ import time
 import numpy as np
 
 
+class IdleJob:
+    """A computation run in slices in a PeriodicLoop's idle time; another thread waits for it.
+
+    ``steps`` is a generator: each ``next()`` is one slice, short against the loop period, and
+    its return value (``StopIteration.value``) is the job's result.
+    """
+
+    def __init__(self, steps):
+        self._steps = steps
+        self._done = threading.Event()
+        self.result = None
+        self.error = None
+
+    @property
+    def done(self):
+        """Whether the job has finished (with a result or an error)."""
+        return self._done.is_set()
+
+    def run_until(self, t_end):
+        """Advance the job until ``time.monotonic()`` passes t_end; return whether it finished."""
+        if self.done:
+            return True
+        try:
+            while time.monotonic() < t_end:
+                next(self._steps)
+        except StopIteration as stop:
+            self.result = stop.value
+            self._done.set()
+        except Exception as err:  # noqa: B902 - handed to the waiting thread
+            self.error = err
+            self._done.set()
+        return self.done
+
+    def cancel(self, err):
+        """Finish the job with err (its waiter raises it)."""
+        if not self.done:
+            self.error = err
+            self._done.set()
+
+    def wait(self, timeout):
+        """Return the result, raise the job's error, or TimeoutError after timeout seconds."""
+        if not self._done.wait(timeout):
+            raise TimeoutError(f'the job did not finish within {timeout} s')
+        if self.error is not None:
+            raise self.error
+        return self.result
+
+
 class PeriodicLoop:
     """Call ``step()`` every ``1 / rate`` seconds in a daemon thread until stop()."""
+
+    #: Share of each period after its step that idle jobs may use (the rest absorbs wake-up
+    #: latency).
+    IDLE_SHARE = 0.6
 
     def __init__(self, rate, step, name='cdpc-loop', on_error=None, keep=20000):
         if not rate > 0:
@@ -24,6 +81,7 @@ class PeriodicLoop:
         self.period = 1.0 / float(rate)
         self.step = step
         self.on_error = on_error
+        self._jobs = collections.deque()
         self.missed = 0
         self.cycles = 0
         self._starts = np.zeros(keep)
@@ -41,10 +99,22 @@ class PeriodicLoop:
         return self
 
     def stop(self, timeout=2.0):
-        """Stop after the running step; safe to call from the step itself."""
+        """Stop after the running step; safe to call from the step itself.
+
+        Jobs not finished are cancelled: their waiters get a RuntimeError.
+        """
         self._stop.set()
         if threading.current_thread() is not self._thread and self._thread.is_alive():
             self._thread.join(timeout)
+        while self._jobs:
+            self._jobs.popleft().cancel(RuntimeError('the loop stopped'))
+
+    def submit(self, job):
+        """Queue an IdleJob (returns it); raises RuntimeError if the loop is not running."""
+        if self._stop.is_set() or not self._thread.is_alive():
+            raise RuntimeError('the loop is not running')
+        self._jobs.append(job)
+        return job
 
     def _run(self):
         deadline = time.monotonic()
@@ -63,9 +133,16 @@ class PeriodicLoop:
                     raise
                 self.on_error(err)
             deadline += self.period
+            if self._jobs:
+                self._run_jobs(deadline - (1.0 - self.IDLE_SHARE) * self.period)
             delay = deadline - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
+
+    def _run_jobs(self, t_end):
+        while self._jobs and time.monotonic() < t_end:
+            if self._jobs[0].run_until(t_end):
+                self._jobs.popleft()
 
     def periods(self):
         """Measured start-to-start periods of the kept cycles (s)."""

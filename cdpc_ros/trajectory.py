@@ -134,12 +134,28 @@ def check_plan(crane, plan, period, mode, theta_guess=None):
     ValueError
         Naming the segment, the time and the limit that is violated.
     """
+    steps = iter_check_plan(crane, plan, period, mode, theta_guess)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
+def iter_check_plan(crane, plan, period, mode, theta_guess=None, chunk=4):
+    """Return :func:`check_plan` as a generator: it yields after every chunk samples.
+
+    Its return value (``StopIteration.value``) is the PlanCheck; a violated limit raises the
+    ValueError of check_plan. A control loop runs it in slices (cdpc_ros.loop.IdleJob).
+    """
     n = max(2, int(math.ceil(plan.duration / period)) + 1)
     q_prev = None
     vmax = tmax = thmax = 0.0
     margin = math.inf
     th = theta_guess
     for k in range(n):
+        if k and k % chunk == 0:
+            yield k
         t = min(k * period, plan.duration)
         seg, s, _ = plan.sample(t)
         try:

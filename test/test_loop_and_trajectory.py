@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cdpc_ros import trajectory as tj
-from cdpc_ros.loop import PeriodicLoop
+from cdpc_ros.loop import IdleJob, PeriodicLoop
 from cdpc_ros.model.kinematics import inverse_kinematics
 
 LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
@@ -40,6 +40,55 @@ def test_loop_reports_step_errors():
     assert errors and str(errors[0]) == 'boom'
 
 
+def test_idle_jobs_run_in_slices_between_the_loop_steps():
+    import threading
+
+    starts, slices = [], []
+
+    def work(n):
+        for i in range(n):
+            slices.append((time.monotonic(), threading.current_thread().name))
+            time.sleep(0.0005)   # one slice: a tenth of the period
+            yield i
+        return 'checked'
+
+    loop = PeriodicLoop(200.0, lambda: starts.append(time.monotonic()), name='t-loop').start()
+    try:
+        job = loop.submit(IdleJob(work(200)))     # 0.1 s of work: more than one period
+        assert job.wait(5.0) == 'checked'
+        failing = loop.submit(IdleJob(iter_then_fail()))
+        with pytest.raises(ValueError, match='limit'):
+            failing.wait(5.0)
+    finally:
+        loop.stop()
+    assert {name for _, name in slices} == {'t-loop'}
+    # spread over many cycles, each slice after a step of the loop
+    cycles = {int(np.searchsorted(starts, t)) for t, _ in slices}
+    assert min(cycles) >= 1 and len(cycles) >= 10
+    with pytest.raises(RuntimeError, match='not running'):
+        loop.submit(IdleJob(work(1)))
+
+
+def iter_then_fail():
+    yield 0
+    raise ValueError('a limit is violated')
+
+
+def test_idle_job_is_cancelled_when_the_loop_stops():
+    def forever():
+        while True:
+            time.sleep(0.001)
+            yield
+
+    loop = PeriodicLoop(100.0, lambda: None).start()
+    job = loop.submit(IdleJob(forever()))
+    time.sleep(0.05)
+    assert not job.done
+    loop.stop()
+    with pytest.raises(RuntimeError, match='stopped'):
+        job.wait(1.0)
+
+
 def test_segment_is_jerk_limited_and_reaches_the_target():
     seg = tj.plan_segment('t', [0.0, 2.4, 1.0], [0.6, 2.4, 0.7], 0.0, LIMITS)
     t = np.linspace(0, seg.duration, 2001)
@@ -51,6 +100,22 @@ def test_segment_is_jerk_limited_and_reaches_the_target():
     assert np.all(np.abs(acc) <= np.array(LIMITS.acceleration) * 1.01 + 1e-6)
     jerk = np.diff(acc, axis=0) / np.diff(t)[1:, None]
     assert np.percentile(np.abs(jerk), 99) <= max(LIMITS.jerk) * 1.05
+
+
+def test_sliced_plan_check_equals_the_whole_one(crane):
+    start = inverse_kinematics(crane, (0.0, 1.4), 0.0, 2.4)
+    end = inverse_kinematics(crane, (-0.3, 1.2), 2.0, 2.4)
+    plan = tj.Plan([tj.plan_segment('move', [0.0, 2.4, start.hoist_length],
+                                    [-0.3, 2.4, end.hoist_length], 2.0, LIMITS)])
+    whole = tj.check_plan(crane, plan, 0.005, 'exact')
+    steps = tj.iter_check_plan(crane, plan, 0.005, 'exact', chunk=7)
+    yields = 0
+    with pytest.raises(StopIteration) as stop:
+        while True:
+            next(steps)
+            yields += 1
+    assert stop.value.value == whole
+    assert yields == (whole.samples - 1) // 7
 
 
 def test_plan_check_passes_and_reports(crane):
