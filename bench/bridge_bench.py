@@ -3,12 +3,15 @@
 """Motor bridge on the virtual bus: frames, losses, command-to-RPDO latency, CPU share.
 
 ``python -m bench.bridge_bench [--quick]``. A MotorBridgeNode with three simulated drives runs in
-this process; a commander publishes cdpc/motor_commands at the SYNC rate (a slow ramp, so every
-command carries a new target) and a third device on the bus timestamps every frame. The latency is
-from publishing a command to the RPDO that carries its target; the baseline is one SYNC period.
+this process (as the bridge executable runs them with ``simulate_drives``); a commander in its own
+process (bench/commander.py, as the kinematics node is) publishes cdpc/motor_commands at the SYNC
+rate, a slow ramp so that every command carries a new target. The latency is from publishing a
+command to the arrival of the RPDO that carries its target at drive 1; the baseline is one SYNC
+period. The CPU share is this process's: the bridge and its simulated drives.
 """
 
 import argparse
+import os
 import struct
 import subprocess
 import sys
@@ -19,12 +22,10 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 
-from cdpc_ros.conversions import joint_state, WINCH_NAMES
+from cdpc_ros.drives.cia402 import TARGET_POSITION
 from cdpc_ros.drives.sniffer import Sniffer
 from cdpc_ros.motor_bridge_node import MotorBridgeNode
-from cdpc_ros.qos import CONTROL_QOS
 
 UDP_GROUP = '239.74.163.2'   # python-can's default IPv4 group, on loopback here
 
@@ -40,10 +41,16 @@ def _drives_process(crane_counts):
 
 
 def run(rate, seconds, drives_process=False):
-    """One run at rate for seconds; returns a dict of measurements."""
+    """One run at rate for seconds; returns a dict of measurements.
+
+    With the drives in this process, the frames are counted where they are sent and received
+    (master and simulated drives) and a command's latency ends when drive 1 receives its RPDO.
+    With the drives in another process, a listening device on the bus (Sniffer) counts and
+    timestamps the frames.
+    """
     channel = UDP_GROUP if drives_process else f'bench_{int(rate)}'
     interface = 'udp_multicast' if drives_process else 'virtual'
-    sim = None
+    sim = sniffer = None
     if drives_process:
         from cdpc_ros.drives.master import DriveConfig
         from cdpc_ros.model import default_crane
@@ -51,73 +58,95 @@ def run(rate, seconds, drives_process=False):
 
         q0 = inverse_kinematics(default_crane(), (0.0, 1.4), 0.0, 2.4).motor_angles
         sim = _drives_process([DriveConfig(1, 4096, 10.0, 1, 0, 1.0).to_counts(q) for q in q0])
-    sniffer = Sniffer(channel, interface)
+        sniffer = Sniffer(channel, interface)
     node = MotorBridgeNode(parameter_overrides=[
         Parameter('can.interface', value=interface), Parameter('can.channel', value=channel),
         Parameter('simulate_drives', value=not drives_process),
         Parameter('control_rate', value=rate)])
-    client = rclpy.create_node(f'bench_commander_{int(rate)}')
-    pub = client.create_publisher(JointState, 'cdpc/motor_commands', CONTROL_QOS)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    executor.add_node(client)
     spin = threading.Thread(target=executor.spin, daemon=True)
     spin.start()
+    commander = None
     try:
         from rclpy.lifecycle import TransitionCallbackReturn as R
 
         if node.trigger_configure() != R.SUCCESS or node.trigger_activate() != R.SUCCESS:
             raise RuntimeError(f'bridge did not come up: {node.reason}')
         cfg = node.configs
-        q0 = np.array([c.to_rad(node.drives.snapshot()[c.node_id].position) for c in cfg])
-        sent = {}                        # target counts of drive 1 -> publish time
-        period = 1.0 / rate
-        n = int(seconds * rate)
-        sync0 = len([1 for _, m in sniffer.frames if m.arbitration_id == 0x80])
-        tpdo0 = {nid: node.sim[nid].syncs for nid in node.sim.drives} if node.sim else {}
+        first = cfg[0].node_id
+        received = []                    # (arrival time.time(), target counts) of drive 1
+        if node.sim:
+            node.sim[first].rpdo_listeners.append(
+                lambda t, values: received.append((time.time(), values[TARGET_POSITION])))
+        q0 = [cfg_i.to_rad(node.drives.snapshot()[cfg_i.node_id].position) for cfg_i in cfg]
+        here = os.path.dirname(os.path.abspath(__file__))
+        commander = subprocess.Popen(
+            [sys.executable, os.path.join(here, 'commander.py'), str(rate), str(seconds),
+             *(repr(float(v)) for v in q0)], stdout=subprocess.PIPE, text=True)
+        t_end = time.monotonic() + 30.0
+        while node.command is None and time.monotonic() < t_end:
+            time.sleep(0.001)            # until the first command arrives
         cpu0, wall0 = time.process_time(), time.monotonic()
-        deadline = time.monotonic()
-        for k in range(n):
-            q = q0 + 0.5 * k * period * np.array([1.0, -1.0, 0.5])   # 0.5 rad/s: new targets
-            now = time.monotonic()
-            sent[cfg[0].to_counts(q[0])] = now
-            pub.publish(joint_state(client.get_clock().now().to_msg(), WINCH_NAMES, q))
-            deadline += period
-            time.sleep(max(0.0, deadline - time.monotonic()))
+        count1 = _counts(node, sniffer)
+        out, _ = commander.communicate(timeout=seconds + 60)
         cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
-        time.sleep(1.0)   # frames still queued in the receive threads arrive
-        frames = [(t, m.arbitration_id, bytes(m.data)) for t, m in list(sniffer.frames)]
-        syncs = len([f for f in frames if f[1] == 0x80]) - sync0
+        wall = time.monotonic() - wall0
+        syncs = _counts(node, sniffer)['sync_sent'] - count1['sync_sent']
+        mode = node.mode
+        node.trigger_deactivate()        # SYNC stops: every frame sent is now in a queue
+        time.sleep(0.5)                  # ... and reaches its receiver
+        counts = _counts(node, sniffer)
+        if sniffer is not None:   # its arrival times are time.monotonic()
+            to_wall = time.time() - time.monotonic()
+            received = [(t + to_wall, struct.unpack_from('<Hi', bytes(m.data))[1])
+                        for t, m in list(sniffer.frames) if m.arbitration_id == 0x200 + first]
+        sent = {}                        # target counts of drive 1 -> publish time
+        for line in out.splitlines()[:-1]:
+            t, q = line.split()
+            sent.setdefault(cfg[0].to_counts(float(q)), float(t))
         latencies = []
         seen = set()
-        for t, cob, data in frames:
-            if cob == 0x200 + cfg[0].node_id:
-                target = struct.unpack_from('<Hi', data)[1]
-                if target in sent and target not in seen:
-                    seen.add(target)
-                    latencies.append(t - sent[target])
-        tpdo_frames = sum(1 for _, cob, _ in frames
-                          if 0x181 <= cob <= 0x1FF or 0x281 <= cob <= 0x2FF)
-        rpdo_frames = sum(1 for _, cob, _ in frames if 0x201 <= cob <= 0x27F)
-        drive_syncs = {nid: node.sim[nid].syncs - tpdo0[nid] for nid in node.sim.drives} \
-            if node.sim else {}
-        mode = node.mode
-        node.trigger_deactivate()
+        for t, target in received:
+            if target in sent and target not in seen:
+                seen.add(target)
+                latencies.append(t - sent[target])
+        n = len(sent)
         node.trigger_cleanup()
     finally:
+        if commander is not None and commander.poll() is None:
+            commander.kill()
         executor.shutdown()
         spin.join(timeout=5)
         node.destroy_node()
-        client.destroy_node()
-        sniffer.close()
+        if sniffer is not None:
+            sniffer.close()
         if sim is not None:
             sim.terminate()
             sim.wait(timeout=10)
     lat = np.array(latencies) * 1e3
-    return {'rate': rate, 'syncs': syncs, 'rpdo': rpdo_frames, 'tpdo': tpdo_frames,
-            'drive_syncs': drive_syncs, 'commands': n, 'followed': len(seen),
+    return {'rate': rate, **counts, 'sync_rate': syncs / wall, 'commands': n,
+            'followed': len(seen),
             'latency_p50': float(np.median(lat)), 'latency_p99': float(np.percentile(lat, 99)),
             'cpu': cpu, 'mode': mode}
+
+
+def _counts(node, sniffer):
+    """Frames so far: sent by the master and received by the drives, and the other way."""
+    if sniffer is not None:      # drives in another process: what the bus carried
+        cobs = [m.arbitration_id for _, m in list(sniffer.frames)]
+        sync = sum(1 for cob in cobs if cob == 0x80)
+        rpdo = sum(1 for cob in cobs if 0x201 <= cob <= 0x27F or 0x301 <= cob <= 0x37F)
+        tpdo = sum(1 for cob in cobs if 0x181 <= cob <= 0x1FF or 0x281 <= cob <= 0x2FF)
+        return {'sync_sent': sync, 'sync_seen': 3 * sync, 'rpdo_sent': rpdo, 'rpdo_seen': rpdo,
+                'tpdo_sent': tpdo, 'tpdo_seen': tpdo}
+    drives = node.sim.drives.values()
+    return {'sync_sent': node.drives.frames_sent['sync'],
+            'sync_seen': sum(d.syncs for d in drives),
+            'rpdo_sent': node.drives.frames_sent['rpdo'],
+            'rpdo_seen': sum(d.rpdos for d in drives),
+            'tpdo_sent': sum(d.tpdos for d in drives),
+            'tpdo_seen': sum(st.tpdos for st in node.drives.snapshot().values())}
 
 
 def main(argv=None):
@@ -136,20 +165,19 @@ def main(argv=None):
     where = 'udp_multicast, drives in a second process' if args.drives_process else \
         'the virtual bus, drives in this process'
     print(f'\n== motor bridge on {where} (bench/bridge_bench.py) ==')
-    who = 'bridge and commander' if args.drives_process else \
-        'bridge, three simulated drives, commander'
+    who = 'the bridge' if args.drives_process else 'the bridge and three simulated drives'
     for r in results:
-        per_sync_rx = r['tpdo'] / max(r['syncs'], 1)
-        lost = sum(max(0, r['syncs'] - s) for s in r['drive_syncs'].values()) \
-            if r['drive_syncs'] else 'n/a (drives in another process)'
-        print(f"{r['rate']:4.0f} Hz: {r['syncs']} SYNC, {r['rpdo']} RPDO and {r['tpdo']} TPDO "
-              f'frames ({per_sync_rx:.2f} TPDO per SYNC, 6 expected), SYNCs not seen by a drive '
-              f"{lost}; commands {r['commands']}, distinct targets on the bus {r['followed']}; "
-              f"command-to-RPDO latency p50 {r['latency_p50']:.3f} ms p99 "
-              f"{r['latency_p99']:.3f} ms (one period {1e3 / r['rate']:.1f} ms"
-              + ('; goal p99 <= 2 ms' if r['rate'] == 500 else '') + f"); process CPU "
-              f"{100 * r['cpu']:.0f} % of a core ({who}); "
-              f"bridge state {r['mode']}")
+        lost = (3 * r['sync_sent'] - r['sync_seen']) + (r['rpdo_sent'] - r['rpdo_seen']) + \
+            (r['tpdo_sent'] - r['tpdo_seen'])
+        print(f"{r['rate']:4.0f} Hz: sent/received SYNC {r['sync_sent']}/{r['sync_seen'] // 3} "
+              f"(each by 3 drives), RPDO {r['rpdo_sent']}/{r['rpdo_seen']}, TPDO "
+              f"{r['tpdo_sent']}/{r['tpdo_seen']} ({r['tpdo_sent'] / max(r['sync_sent'], 1):.2f}"
+              f" per SYNC, 6 expected): lost {lost}; SYNC rate {r['sync_rate']:.0f} Hz; commands "
+              f"{r['commands']}, distinct targets on the bus {r['followed']}; command-to-RPDO "
+              f"latency p50 {r['latency_p50']:.3f} ms p99 {r['latency_p99']:.3f} ms (one period "
+              f"{1e3 / r['rate']:.1f} ms" + ('; goal p99 <= 2 ms' if r['rate'] == 500 else '')
+              + f"); process CPU {100 * r['cpu']:.0f} % of a core ({who}); bridge state "
+              f"{r['mode']}")
 
 
 if __name__ == '__main__':

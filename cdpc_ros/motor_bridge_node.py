@@ -7,7 +7,8 @@ drives when ``simulate_drives`` (virtual bus only), wait for boot-up or heartbea
 drive by SDO. activate: NMT start, SYNC at ``control_rate``, CiA 402 to OPERATION ENABLED at the
 present position. deactivate: quick stop, then disable. cleanup / shutdown: close the bus.
 
-Topics: subscribes ``cdpc/motor_commands`` and ``cdpc/estop``; publishes ``cdpc/winch_states``
+Topics: subscribes ``cdpc/motor_commands`` (through a hidden helper node with its own thread, see
+_start_command_thread) and ``cdpc/estop``; publishes ``cdpc/winch_states``
 (stamped with the SYNC whose TPDOs they carry) and ``/diagnostics``. Services (std_srvs/Trigger):
 ``motor_bridge/enable``, ``motor_bridge/halt``, ``motor_bridge/recover``.
 
@@ -22,6 +23,9 @@ import time
 
 import can
 import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, ShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -86,8 +90,7 @@ class MotorBridgeNode(LifecycleNode):
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
         self.diagnostics = Diagnostics(self, 'cdpc_winch_drives')
-        self.create_subscription(JointState, 'cdpc/motor_commands', self._on_command,
-                                 CONTROL_QOS)
+        self._start_command_thread()
         self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
         self.create_service(Trigger, 'motor_bridge/enable', self._srv_enable)
         self.create_service(Trigger, 'motor_bridge/halt', self._srv_halt)
@@ -104,6 +107,7 @@ class MotorBridgeNode(LifecycleNode):
         self.command = None             # (time.monotonic(), q rad, qd rad/s, header stamp s)
         self.followed_stamp = None      # header stamp of the last command sent to the drives
         self.targets = {}               # counts last sent per node id
+        self._rpdos_sent = False        # a command's RPDOs went out since the last SYNC
         self.watchdog = False
         self.captured = False           # following a command stream that began at the hold
         self.waiting = False            # commands arrive but do not start at the hold
@@ -287,6 +291,40 @@ class MotorBridgeNode(LifecycleNode):
         return OK
 
     # -- inputs -------------------------------------------------------------------------------
+    def _start_command_thread(self):
+        """Receive cdpc/motor_commands in a thread and executor of their own.
+
+        Every wake of a node's executor walks all of the node's entities (the lifecycle and
+        parameter services, timers, QoS event handlers): 0.1 to 0.4 ms of Python per message, at
+        the command rate. The commands arrive instead through a hidden helper node
+        (``_motor_bridge_commands``: no parameter services, no rosout) whose executor waits on
+        this one subscription; the topic is resolved by this node, so its namespace and remaps
+        apply.
+        """
+        topic = self.resolve_topic_name('cdpc/motor_commands')
+        self._command_node = rclpy.create_node(
+            '_motor_bridge_commands', namespace=self.get_namespace(), context=self.context,
+            use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
+        self._command_node.create_subscription(JointState, topic, self._on_command, CONTROL_QOS)
+        self._command_executor = SingleThreadedExecutor(context=self.context)
+        self._command_executor.add_node(self._command_node)
+        self._command_thread = threading.Thread(target=self._spin_commands,
+                                                name='cdpc-commands', daemon=True)
+        self._command_thread.start()
+
+    def _spin_commands(self):
+        try:
+            self._command_executor.spin()
+        except (ExternalShutdownException, ShutdownException):
+            pass
+
+    def destroy_node(self):
+        """Stop the command thread and its helper node, then destroy this node."""
+        self._command_executor.shutdown(timeout_sec=1.0)
+        self._command_thread.join(timeout=2.0)
+        self._command_node.destroy_node()
+        return super().destroy_node()
+
     def _on_command(self, msg):
         try:
             q = joint_positions(msg, WINCH_NAMES)
@@ -300,6 +338,29 @@ class MotorBridgeNode(LifecycleNode):
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         with self._lock:
             self.command = (time.monotonic(), q, qd, stamp)
+        if self.mode == 'run' and self.drives is not None:
+            with self._cycle_lock:
+                self._send_command_now()
+
+    def _send_command_now(self):
+        """Follow a new command at once: its RPDOs go out now and apply at the next SYNC.
+
+        The same checks as in the cycle (faults, capture, jump, overspeed); the cycle then sends
+        only SYNC, or holds the last targets when no command came.
+        """
+        drives = self.drives
+        if drives is None or self.mode != 'run' or self._check_faults(drives):
+            return
+        before = self.targets
+        self._follow_command()
+        if self.mode == 'run' and self.targets is not before:
+            try:
+                drives.send_rpdos({nid: c.CW_ENABLE_OPERATION for nid in self.targets},
+                                  self.targets)
+                self._rpdos_sent = True
+            except can.CanError as err:
+                with drives._lock:
+                    drives.bus_error = f'CAN bus error on send: {err}'
 
     def _on_estop(self, msg):
         if msg.data and not self.estop:
@@ -338,24 +399,34 @@ class MotorBridgeNode(LifecycleNode):
         snap = drives.snapshot()
         if stamp is not None:
             self._publish_states(stamp, snap)
-        new = drives.check(self.emcy_since)
-        if new and self.mode != 'quick_stop':
-            causes = '; '.join(f'drive {nid}: {cause}' for nid, cause in sorted(new.items()))
-            self._quick_stop(causes, fault=True)
+        if self._check_faults(drives):
             return
         self.cycles += 1
+        sent, self._rpdos_sent = self._rpdos_sent, False
         if self.mode == 'quick_stop':
             cw = c.CW_QUICK_STOP
         elif self.mode == 'halted':
             cw = c.CW_ENABLE_OPERATION | c.CW_HALT_BIT
         else:
             cw = c.CW_ENABLE_OPERATION
-            self._follow_command()
+            if not sent:            # no command since the last SYNC: watchdog, hold
+                self._follow_command()
         try:
-            drives.send_cycle({nid: cw for nid in self.targets}, self.targets)
+            if self.mode != 'run' or not sent:
+                drives.send_rpdos({nid: cw for nid in self.targets}, self.targets)
+            drives.send_sync()
         except can.CanError as err:
             with drives._lock:
                 drives.bus_error = f'CAN bus error on send: {err}'
+
+    def _check_faults(self, drives):
+        """Quick-stop on a new fault (heartbeat, EMCY, FAULT, bus error); True if it did."""
+        new = drives.check(self.emcy_since)
+        if new and self.mode != 'quick_stop':
+            causes = '; '.join(f'drive {nid}: {cause}' for nid, cause in sorted(new.items()))
+            self._quick_stop(causes, fault=True)
+            return True
+        return False
 
     def _follow_command(self):
         with self._lock:

@@ -79,3 +79,30 @@ def test_backends_by_name():
         backend('carrier_pigeon')
     with pytest.raises(BusUnavailable):
         backend('')
+
+
+def test_pdo_layout_packs_what_canopen_encodes():
+    """PdoLayout against canopen's own per-variable encoding of the same mapped PDO."""
+    import canopen
+
+    from cdpc_ros.drives.od import cia402_dictionary
+    from cdpc_ros.drives.pdo import PdoLayout
+
+    node = canopen.LocalNode(5, cia402_dictionary(5))
+    tpdo = node.tpdo[1]
+    tpdo.clear()
+    tpdo.cob_id = 0x185
+    for index in (c.STATUSWORD, c.POSITION_ACTUAL, c.TORQUE_ACTUAL):
+        tpdo.add_variable(index)
+    values = {c.STATUSWORD: 0x1637, c.POSITION_ACTUAL: -123456, c.TORQUE_ACTUAL: -321}
+    for var in tpdo:
+        var.raw = values[var.index]
+    layout = PdoLayout(tpdo)
+    assert layout.pack(values) == bytes(tpdo.data)
+    assert layout.unpack(bytes(tpdo.data)) == values
+    assert layout.cob_id == tpdo.cob_id
+    tpdo.clear()
+    tpdo.add_variable(c.CONTROLWORD)
+    tpdo.map[0].length = 8   # a partial object: not a whole number
+    with pytest.raises(ValueError, match='not a whole byte-aligned number'):
+        PdoLayout(tpdo)

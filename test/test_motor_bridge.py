@@ -212,6 +212,53 @@ def test_command_reaches_the_drives_after_the_next_sync(bridge):
     assert abs(stamp - time.time()) < 0.5
 
 
+def test_a_command_goes_out_on_arrival_and_applies_at_the_next_sync():
+    """At a slow SYNC (5 Hz) the RPDO of a command is on the bus long before the next SYNC."""
+    b = Bridge(control_rate=5.0, command_timeout=1.0)
+    try:
+        b.up()
+        sim = b.node.sim[1]
+        drive = b.node.configs[0]
+        n_sync = len([1 for _, m in b.sniffer.frames if m.arbitration_id == 0x80])
+        assert b.wait(lambda: len([1 for _, m in b.sniffer.frames
+                                   if m.arbitration_id == 0x80]) > n_sync, 1.0)
+        q = b.angles() + np.array([0.01, -0.01, 0.005])
+        before = sim.position
+        t_pub = time.monotonic()
+        b.command(q)
+        counts = drive.to_counts(q[0])
+
+        def rpdo():
+            return next(((t, k) for k, (t, m) in enumerate(b.sniffer.frames)
+                         if m.arbitration_id == 0x201
+                         and struct.unpack_from('<Hi', m.data)[1] == counts), None)
+        assert b.wait(lambda: rpdo() is not None, 1.0)
+        t_rpdo, k = rpdo()
+        assert t_rpdo - t_pub < 0.1                  # a cycle is 0.2 s: sent on arrival
+        syncs_between = [1 for t, m in b.sniffer.frames[:k]
+                         if m.arbitration_id == 0x80 and t > t_pub]
+        assert not syncs_between and sim.position == before   # not applied yet ...
+        assert b.wait(lambda: sim.target == counts and sim.position != before, 1.0)  # ... at SYNC
+    finally:
+        b.close()
+
+
+def test_commands_follow_the_namespace_through_the_hidden_helper_node():
+    node = MotorBridgeNode(namespace='/crane_a', parameter_overrides=[
+        Parameter('can.interface', value='virtual'), Parameter('simulate_drives', value=True)])
+    try:
+        assert node._command_node.get_name().startswith('_')   # hidden in ros2 node list
+        deadline = time.monotonic() + 5.0
+        subs = []
+        while not subs and time.monotonic() < deadline:
+            subs = node.get_subscriptions_info_by_topic('/crane_a/cdpc/motor_commands')
+            time.sleep(0.05)
+        assert [info.node_name for info in subs] == ['_motor_bridge_commands']
+        assert not node.get_subscriptions_info_by_topic('/cdpc/motor_commands')
+    finally:
+        node.destroy_node()
+
+
 FAULTS = [
     ('emcy', lambda sim: sim.inject_emcy(0x4310), 'EMCY 0x4310'),
     ('fault', lambda sim: sim.inject_fault(0x2310), 'EMCY 0x2310'),

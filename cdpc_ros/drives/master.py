@@ -28,6 +28,7 @@ from . import cia402 as c
 from .backends import backend
 from .errors import BusUnavailable, DriveConfigError, DriveNotResponding
 from .od import cia402_dictionary
+from .pdo import PdoLayout
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,7 @@ class DriveState:
     emcy_code: int = 0
     emcy_time: float = 0.0
     tpdo_time: float = 0.0
+    tpdos: int = 0             # TPDO frames received
     fault: str = ''            # latched cause, '' when healthy
 
     @property
@@ -115,8 +117,11 @@ class WinchDrives:
         self.network = None
         self.nodes = {}
         self.states = {cfg.node_id: DriveState() for cfg in configs}
+        self._rpdo = {}            # node id -> (RPDO1, RPDO2) PdoLayout, set by configure()
+        self._booted = {}          # node id -> Event set by a boot-up message
         self.bus_error = ''
         self.sync_stamp = None     # ROS-free wall time of the last SYNC (time.time())
+        self.frames_sent = {'sync': 0, 'rpdo': 0}
         self._lock = threading.Lock()
         self._listener = None
 
@@ -152,6 +157,8 @@ class WinchDrives:
             node.sdo.MAX_RETRIES = 1
             self.network.add_node(node)
             node.emcy.add_callback(self._emcy_callback(cfg.node_id))
+            booted = self._booted[cfg.node_id] = threading.Event()
+            node.nmt.add_heartbeat_callback(lambda state, ev=booted: state == 0 and ev.set())
             self.nodes[cfg.node_id] = node
 
     def _emcy_callback(self, node_id):
@@ -178,10 +185,13 @@ class WinchDrives:
                 continue
             except canopen.nmt.NmtError:
                 pass
-            try:
-                node.nmt.send_command(0x82)   # reset communication: a present drive boots up
-                node.nmt.wait_for_bootup(timeout=self.boot_timeout)
-            except canopen.nmt.NmtError:
+            # reset communication: a present drive boots up. The boot-up is caught by a
+            # callback armed before the reset (NmtMaster.wait_for_bootup starts listening only
+            # after the command, and misses a drive that answers at once).
+            booted = self._booted[nid]
+            booted.clear()
+            node.nmt.send_command(0x82)
+            if not booted.wait(self.boot_timeout):
                 missing.append(nid)
         if missing:
             raise DriveNotResponding(
@@ -242,8 +252,9 @@ class WinchDrives:
                                          f'mapped: {err}') from None
             except SdoAbortedError as err:
                 raise DriveConfigError(f'drive {nid} refused the PDO mapping: {err}') from None
-            node.tpdo[1].add_callback(self._tpdo_callback(nid))
-            node.tpdo[2].add_callback(self._tpdo_callback(nid))
+            self._rpdo[nid] = (PdoLayout(node.rpdo[1]), PdoLayout(node.rpdo[2]))
+            for tpdo in (node.tpdo[1], node.tpdo[2]):
+                tpdo.add_callback(self._tpdo_callback(nid, PdoLayout(tpdo)))
             self._sdo(nid, c.PRODUCER_HEARTBEAT_TIME, int(round(self.heartbeat_period * 1e3)))
             mode = self._sdo(nid, c.MODES_DISPLAY)
             if mode != c.MODE_CSP:
@@ -253,20 +264,19 @@ class WinchDrives:
                 self.states[nid].position = self._sdo(nid, c.POSITION_ACTUAL)
                 self.states[nid].statusword = self._sdo(nid, c.STATUSWORD)
 
-    def _tpdo_callback(self, nid):
+    def _tpdo_callback(self, nid, layout):
+        names = {c.STATUSWORD: 'statusword', c.POSITION_ACTUAL: 'position',
+                 c.VELOCITY_ACTUAL: 'velocity', c.TORQUE_ACTUAL: 'torque'}
+        fields = [names[i] for i in layout.indices]
+
         def cb(pdo_map):
+            values = layout.struct.unpack_from(pdo_map.data)
             with self._lock:
                 st = self.states[nid]
-                for var in pdo_map:
-                    if var.index == c.STATUSWORD:
-                        st.statusword = var.raw
-                    elif var.index == c.POSITION_ACTUAL:
-                        st.position = var.raw
-                    elif var.index == c.VELOCITY_ACTUAL:
-                        st.velocity = var.raw
-                    elif var.index == c.TORQUE_ACTUAL:
-                        st.torque = var.raw
+                for name, value in zip(fields, values):
+                    setattr(st, name, value)
                 st.tpdo_time = time.monotonic()
+                st.tpdos += 1
         return cb
 
     # -- cycle ------------------------------------------------------------------------------------
@@ -275,8 +285,8 @@ class WinchDrives:
         for node in self.nodes.values():
             node.nmt.state = 'OPERATIONAL'
 
-    def send_cycle(self, controlwords, targets, velocity_offsets=None):
-        """Send RPDO1 (and RPDO2) of every drive, then SYNC.
+    def send_rpdos(self, controlwords, targets, velocity_offsets=None):
+        """Send RPDO1 (and RPDO2) of every drive; the drives apply them at the next SYNC.
 
         Parameters
         ----------
@@ -290,16 +300,26 @@ class WinchDrives:
         can.CanError
             If the bus refuses a frame (the caller treats it as a bus error).
         """
-        for nid, node in self.nodes.items():
-            rp1 = node.rpdo[1]
-            rp1[0].raw = controlwords[nid]
-            rp1[1].raw = int(targets[nid])
-            rp1.transmit()
+        send = self.network.send_message
+        for nid in self.nodes:
+            rp1, rp2 = self._rpdo[nid]
+            send(rp1.cob_id, rp1.pack({c.CONTROLWORD: controlwords[nid],
+                                       c.TARGET_POSITION: int(targets[nid])}))
+            self.frames_sent['rpdo'] += 1
             if velocity_offsets is not None:
-                node.rpdo[2][0].raw = int(velocity_offsets[nid])
-                node.rpdo[2].transmit()
+                send(rp2.cob_id, rp2.pack({c.VELOCITY_OFFSET: int(velocity_offsets[nid])}))
+                self.frames_sent['rpdo'] += 1
+
+    def send_sync(self):
+        """Send SYNC: every drive applies its last RPDOs and answers with its TPDOs."""
         self.network.sync.transmit()
+        self.frames_sent['sync'] += 1
         self.sync_stamp = time.time()
+
+    def send_cycle(self, controlwords, targets, velocity_offsets=None):
+        """Send the RPDOs of every drive (see send_rpdos), then SYNC."""
+        self.send_rpdos(controlwords, targets, velocity_offsets)
+        self.send_sync()
 
     def snapshot(self):
         """Copy every drive's state (thread-safe)."""

@@ -22,6 +22,7 @@ import canopen
 
 from . import cia402 as c
 from .od import cia402_dictionary
+from .pdo import PdoLayout
 
 log = logging.getLogger(__name__)
 
@@ -59,8 +60,12 @@ class SimulatedDrive:
         self.last_sync = None
         self.events = []          # (time.monotonic(), state) on every state change
         self.syncs = 0
+        self.rpdos = 0            # RPDO frames received
+        self.tpdos = 0            # TPDO frames sent
+        self.rpdo_listeners = []  # f(time.monotonic(), {index: value}) on every RPDO
         self._lock = threading.Lock()
         self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
+        self._tpdos = []          # PdoLayout of the synchronous TPDOs, read at NMT start
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
         network.subscribe(0x80, self._on_sync)
@@ -113,19 +118,27 @@ class SimulatedDrive:
             self.node.tpdo.read()
             for m in self.node.rpdo.map.values():
                 if m.enabled:
-                    m.add_callback(self._on_rpdo)
+                    m.add_callback(self._rpdo_callback(PdoLayout(m)))
+            self._tpdos = [PdoLayout(m) for m in self.node.tpdo.map.values()
+                           if m.enabled and m.trans_type is not None and 1 <= m.trans_type <= 240]
 
-    def _on_rpdo(self, pdo_map):
-        if not self.connected:
-            return
-        with self._lock:
-            for var in pdo_map:
-                if var.index == c.CONTROLWORD:
-                    self.controlword = var.raw
-                elif var.index == c.TARGET_POSITION:
-                    self.target = var.raw
-                elif var.index == c.VELOCITY_OFFSET:
-                    self.velocity_offset = var.raw
+    def _rpdo_callback(self, layout):
+        names = {c.CONTROLWORD: 'controlword', c.TARGET_POSITION: 'target',
+                 c.VELOCITY_OFFSET: 'velocity_offset'}
+        fields = [names.get(i) for i in layout.indices]   # other mapped objects: ignored
+
+        def cb(pdo_map):
+            if not self.connected:
+                return
+            values = layout.struct.unpack_from(pdo_map.data)
+            with self._lock:
+                self.rpdos += 1
+                for name, value in zip(fields, values):
+                    if name is not None:
+                        setattr(self, name, value)
+            for listener in self.rpdo_listeners:
+                listener(time.monotonic(), dict(zip(layout.indices, values)))
+        return cb
 
     # -- the drive --------------------------------------------------------------------------------
     def statusword(self):
@@ -196,14 +209,13 @@ class SimulatedDrive:
         values = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
                   c.VELOCITY_ACTUAL: int(round(self.velocity)), c.TORQUE_ACTUAL: int(self.torque),
                   c.ERROR_CODE: self.error_code, c.MODES_DISPLAY: self.od_value(c.MODES_DISPLAY)}
-        for m in self.node.tpdo.map.values():
-            if m.enabled and m.trans_type is not None and 1 <= m.trans_type <= 240:
-                for var in m:
-                    var.raw = values.get(var.index, 0)
-                try:
-                    m.transmit()
-                except can.CanError as err:   # pragma: no cover - the virtual bus does not fail
-                    log.warning('drive %d: TPDO not sent: %s', self.id, err)
+        for layout in self._tpdos:
+            try:
+                self.network.send_message(
+                    layout.cob_id, layout.struct.pack(*(values.get(i, 0) for i in layout.indices)))
+                self.tpdos += 1
+            except can.CanError as err:   # pragma: no cover - the virtual bus does not fail
+                log.warning('drive %d: TPDO not sent: %s', self.id, err)
 
     # -- faults -----------------------------------------------------------------------------------
     def inject_heartbeat_loss(self):
