@@ -106,3 +106,19 @@ def test_pdo_layout_packs_what_canopen_encodes():
     tpdo.map[0].length = 8   # a partial object: not a whole number
     with pytest.raises(ValueError, match='not a whole byte-aligned number'):
         PdoLayout(tpdo)
+
+
+def test_frame_deep_copy_is_an_equal_independent_frame():
+    import copy
+
+    import can
+
+    from cdpc_ros.drives.pdo import Frame
+
+    f = Frame(arbitration_id=0x181, data=[1, 2, 3], channel='x', timestamp=12.5)
+    g = copy.deepcopy(f)
+    assert isinstance(g, Frame) and g.equals(f) and g.channel == 'x'
+    assert g.equals(can.Message(arbitration_id=0x181, data=[1, 2, 3], channel='x',
+                                timestamp=12.5))
+    g.data[0] = 9
+    assert f.data[0] == 1

@@ -28,7 +28,7 @@ from . import cia402 as c
 from .backends import backend
 from .errors import BusUnavailable, DriveConfigError, DriveNotResponding
 from .od import cia402_dictionary
-from .pdo import PdoLayout
+from .pdo import PdoLayout, send_frame
 
 
 @dataclass(frozen=True)
@@ -300,19 +300,20 @@ class WinchDrives:
         can.CanError
             If the bus refuses a frame (the caller treats it as a bus error).
         """
-        send = self.network.send_message
+        network = self.network
         for nid in self.nodes:
             rp1, rp2 = self._rpdo[nid]
-            send(rp1.cob_id, rp1.pack({c.CONTROLWORD: controlwords[nid],
-                                       c.TARGET_POSITION: int(targets[nid])}))
+            send_frame(network, rp1.cob_id, rp1.pack({c.CONTROLWORD: controlwords[nid],
+                                                      c.TARGET_POSITION: int(targets[nid])}))
             self.frames_sent['rpdo'] += 1
             if velocity_offsets is not None:
-                send(rp2.cob_id, rp2.pack({c.VELOCITY_OFFSET: int(velocity_offsets[nid])}))
+                send_frame(network, rp2.cob_id,
+                           rp2.pack({c.VELOCITY_OFFSET: int(velocity_offsets[nid])}))
                 self.frames_sent['rpdo'] += 1
 
     def send_sync(self):
         """Send SYNC: every drive applies its last RPDOs and answers with its TPDOs."""
-        self.network.sync.transmit()
+        send_frame(self.network, self.network.sync.cob_id, b'')
         self.frames_sent['sync'] += 1
         self.sync_stamp = time.time()
 

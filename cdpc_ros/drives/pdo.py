@@ -11,6 +11,7 @@ thousands of PDOs a second. A :class:`PdoLayout` is read from a configured canop
 
 import struct
 
+import can
 from canopen.objectdictionary import ODVariable
 
 #: struct codes of the whole-byte CANopen data types a winch PDO maps.
@@ -55,3 +56,30 @@ class PdoLayout:
     def pack(self, values):
         """Frame data for {index: value} (every mapped index must be given)."""
         return self.struct.pack(*(values[i] for i in self.indices))
+
+
+class Frame(can.Message):
+    """A can.Message whose deep copy is cheap.
+
+    python-can's virtual bus deep-copies every frame for every receiver, and
+    ``copy.deepcopy(bytearray)`` goes through the generic reduce protocol; at a 500 Hz SYNC that
+    copy is a tenth of the bridge's time. The frame on the bus is the same.
+    """
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo):
+        return Frame(timestamp=self.timestamp, arbitration_id=self.arbitration_id,
+                     is_extended_id=self.is_extended_id, is_remote_frame=self.is_remote_frame,
+                     is_error_frame=self.is_error_frame, channel=self.channel, dlc=self.dlc,
+                     data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
+                     bitrate_switch=self.bitrate_switch,
+                     error_state_indicator=self.error_state_indicator)
+
+
+def send_frame(network, can_id, data):
+    """Send a data frame on a canopen Network, as ``network.send_message`` does, as a Frame."""
+    msg = Frame(is_extended_id=can_id > 0x7FF, arbitration_id=can_id, data=data)
+    with network.send_lock:
+        network.bus.send(msg)
+    network.check()

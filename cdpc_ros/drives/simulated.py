@@ -22,7 +22,7 @@ import canopen
 
 from . import cia402 as c
 from .od import cia402_dictionary
-from .pdo import PdoLayout
+from .pdo import PdoLayout, send_frame
 
 log = logging.getLogger(__name__)
 
@@ -211,8 +211,8 @@ class SimulatedDrive:
                   c.ERROR_CODE: self.error_code, c.MODES_DISPLAY: self.od_value(c.MODES_DISPLAY)}
         for layout in self._tpdos:
             try:
-                self.network.send_message(
-                    layout.cob_id, layout.struct.pack(*(values.get(i, 0) for i in layout.indices)))
+                send_frame(self.network, layout.cob_id,
+                           layout.struct.pack(*(values.get(i, 0) for i in layout.indices)))
                 self.tpdos += 1
             except can.CanError as err:   # pragma: no cover - the virtual bus does not fail
                 log.warning('drive %d: TPDO not sent: %s', self.id, err)
