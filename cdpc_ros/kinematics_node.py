@@ -37,7 +37,7 @@ from .model import geometry as geo
 from .model.kinematics import forward_kinematics, inverse_kinematics, MODES
 from .model.params import check_finite, check_mass
 from .node_common import declare_crane_parameters, descriptor, Diagnostics, report_loop_error
-from .node_common import run
+from .node_common import REALTIME_PRIORITY_DOC, run, warn_if_not_realtime
 from .qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
 
 
@@ -67,6 +67,8 @@ class KinematicsNode(Node):
         dp('monitor_decimation', 1, descriptor(
             'publish cable lengths, pose, payload target and estimate every N-th cycle (motor '
             'commands go out every cycle)', read_only=True, low=1, high=1000, integer=True))
+        dp('realtime_priority', 50, descriptor(
+            REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
         dp('command_slew', 0.9, descriptor(
             'largest command rate as a fraction of winches.max_velocity', low=0.01, high=1.0))
         dp('plan_check_timeout', 30.0, descriptor(
@@ -121,10 +123,14 @@ class KinematicsNode(Node):
         self._last_q = None
         self._last_cmd_time = time.monotonic()
         self._last_status = 0.0
+        self._markers_job = None
         self._start_time = time.monotonic()
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(1.0, self._request_diagnostics)
         self.loop = PeriodicLoop(self.rate, self._locked_cycle, 'cdpc-kinematics',
-                                 on_error=self._loop_error).start()
+                                 on_error=self._loop_error,
+                                 priority=self.get_parameter('realtime_priority').value)
+        self.loop.start()
+        warn_if_not_realtime(self, self.loop)
         self.get_logger().info(f'kinematics node at {self.rate:.0f} Hz, compensation '
                                f"{self.get_parameter('compensation').value}")
 
@@ -241,9 +247,13 @@ class KinematicsNode(Node):
             if math.isnan(py):
                 py = self.get_parameter('travel_height').value
             py = check_finite('platform height', py)
-            end, ik = self._task_point(target, ml, py)
-            plan = tj.Plan([tj.plan_segment('move', self.task, end, ml, self._limits())])
-            self._accept(plan, 'move_to', ml)
+
+            def build():
+                end, ik = self._task_point(target, ml, py)
+                yield
+                return tj.Plan([tj.plan_segment('move', self.task, end, ml, self._limits())]), ik
+
+            plan, ik = self._accept(build(), 'move_to', ml)
             res.accepted, res.message = True, ''
             res.duration = plan.duration
             res.platform_target = xy_to_point(ik.p)
@@ -268,44 +278,58 @@ class KinematicsNode(Node):
             dwell = self.get_parameter('dwell').value
             lift_y = max(pick[1], place[1]) + clearance
             limits = self._limits()
-            empty = self.payload_mass
-            above_pick_now, _ = self._task_point((self.task[0], lift_y), empty, py)
-            above_pick, _ = self._task_point((pick[0], lift_y), empty, py)
-            at_pick, _ = self._task_point(pick, empty, py)
-            at_pick_loaded, _ = self._task_point(pick, ml, py)
-            above_pick_loaded, _ = self._task_point((pick[0], lift_y), ml, py)
-            above_place, _ = self._task_point((place[0], lift_y), ml, py)
-            at_place, _ = self._task_point(place, ml, py)
-            seg = tj.plan_segment
-            plan = tj.Plan([
-                seg('lift to clearance', self.task, above_pick_now, empty, limits),
-                seg('traverse to pick', above_pick_now, above_pick, empty, limits),
-                seg('lower to pick', above_pick, at_pick, empty, limits),
-                tj.dwell('wait at pick', at_pick, empty, dwell),
-                # the payload is attached: same hook position, the loaded IK's hoist length
-                seg('take up the payload', at_pick, at_pick_loaded, ml, limits),
-                seg('lift the payload', at_pick_loaded, above_pick_loaded, ml, limits),
-                seg('traverse to place', above_pick_loaded, above_place, ml, limits),
-                seg('lower to place', above_place, at_place, ml, limits),
-                tj.dwell('wait at place', at_place, ml, dwell),
-            ])
-            self._accept(plan, 'pick_and_place', ml)
+
+            def build():
+                empty = self.payload_mass
+                points = {}
+                for name, xy, mass in (
+                        ('above_pick_now', (self.task[0], lift_y), empty),
+                        ('above_pick', (pick[0], lift_y), empty), ('at_pick', pick, empty),
+                        ('at_pick_loaded', pick, ml), ('above_pick_loaded', (pick[0], lift_y), ml),
+                        ('above_place', (place[0], lift_y), ml), ('at_place', place, ml)):
+                    points[name], _ = self._task_point(xy, mass, py)
+                    yield
+                pt = points
+                seg = tj.plan_segment
+                return tj.Plan([
+                    seg('lift to clearance', self.task, pt['above_pick_now'], empty, limits),
+                    seg('traverse to pick', pt['above_pick_now'], pt['above_pick'], empty, limits),
+                    seg('lower to pick', pt['above_pick'], pt['at_pick'], empty, limits),
+                    tj.dwell('wait at pick', pt['at_pick'], empty, dwell),
+                    # the payload is attached: same hook position, the loaded IK's hoist length
+                    seg('take up the payload', pt['at_pick'], pt['at_pick_loaded'], ml, limits),
+                    seg('lift the payload', pt['at_pick_loaded'], pt['above_pick_loaded'], ml,
+                        limits),
+                    seg('traverse to place', pt['above_pick_loaded'], pt['above_place'], ml,
+                        limits),
+                    seg('lower to place', pt['above_place'], pt['at_place'], ml, limits),
+                    tj.dwell('wait at place', pt['at_place'], ml, dwell),
+                ]), None
+
+            plan, _ = self._accept(build(), 'pick_and_place', ml)
             res.accepted, res.message, res.duration = True, '', plan.duration
         except ValueError as err:
             res = PickAndPlace.Response(accepted=False, message=str(err))
         return res
 
-    def _accept(self, plan, goal, payload_mass):
-        """Check the whole plan through the IK, then start it (raises ValueError if it fails).
+    def _accept(self, build, goal, payload_mass):
+        """Build a plan, check it through the IK, then start it; return (plan, build's extra).
 
-        The control thread runs the check in the time left after each cycle (an IdleJob), so the
-        command stream keeps its rate; this callback waits for it.
+        ``build`` is a generator that returns ``(plan, extra)``. The control thread builds and
+        checks the plan in the time left after each cycle (an IdleJob), so that no second busy
+        thread contends with it for the GIL and the command stream keeps its rate; this callback
+        waits. Raises ValueError if the plan cannot be built or fails the check.
         """
-        steps = tj.iter_check_plan(self.crane, plan, 1.0 / self.rate, self.mode,
-                                   theta_guess=self.ik.theta)
-        job = IdleJob(steps)
+        def steps():
+            plan, extra = yield from build
+            check = yield from tj.iter_check_plan(self.crane, plan, 1.0 / self.rate, self.mode,
+                                                  theta_guess=self.ik.theta)
+            return plan, extra, check
+
+        job = IdleJob(steps())
         try:
-            check = self.loop.submit(job).wait(self.get_parameter('plan_check_timeout').value)
+            plan, extra, check = self.loop.submit(job).wait(
+                self.get_parameter('plan_check_timeout').value)
         except (RuntimeError, TimeoutError) as err:
             job.cancel(err)
             raise ValueError(f'the plan could not be checked: {err}') from None
@@ -323,6 +347,7 @@ class KinematicsNode(Node):
             f'{check.max_winch_velocity:.1f} rad/s, smallest tension margin '
             f'{check.min_margin:.1f} N')
         self._publish_status(force=True)
+        return plan, extra
 
     def _finish(self, state, detail):
         with self._plan_lock:
@@ -466,9 +491,15 @@ class KinematicsNode(Node):
                            goal=self.goal if self.state == 'moving' else '')
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_status.publish(msg)
-        self._publish_markers()
+        # the markers (RViz) take the better part of a millisecond to build and publish: the
+        # control thread does it in its idle time, one job at a time
+        if self._markers_job is None or self._markers_job.done:
+            try:
+                self._markers_job = self.loop.submit(IdleJob(self._marker_steps()))
+            except RuntimeError:   # the loop is not running (start-up, shutdown)
+                self._markers_job = None
 
-    def _publish_markers(self):
+    def _marker_steps(self):
         if self.ik is None:
             return
         crane, ik = self.crane, self.ik
@@ -490,26 +521,42 @@ class KinematicsNode(Node):
 
         lo, hi = crane.frame_x
         top = float(np.max(crane.a[:, 1]))
-        arr = MarkerArray(markers=[
-            marker(0, Marker.LINE_STRIP, [(lo, 0.0), (lo, top), (hi, top), (hi, 0.0)],
-                   (0.5, 0.5, 0.5), 0.02),
-            marker(1, Marker.LINE_LIST, [pt for i in range(3) for pt in (crane.a[i], anchors[i])],
-                   (0.9, 0.6, 0.1)),
-            marker(2, Marker.LINE_STRIP, [*anchors, ik.p + rot @ crane.c, anchors[0]],
-                   (0.2, 0.4, 0.9), 0.015),
-            marker(3, Marker.LINE_LIST, [hoist, payload], (0.1, 0.1, 0.1)),
-        ])
-        ball = marker(4, Marker.SPHERE, [], (0.8, 0.1, 0.1), 0.08)
-        ball.pose.position = Point(x=float(payload[0]), y=float(payload[1]), z=0.0)
-        arr.markers.append(ball)
+        specs = [
+            (0, Marker.LINE_STRIP, [(lo, 0.0), (lo, top), (hi, top), (hi, 0.0)],
+             (0.5, 0.5, 0.5), 0.02),
+            (1, Marker.LINE_LIST, [pt for i in range(3) for pt in (crane.a[i], anchors[i])],
+             (0.9, 0.6, 0.1), 0.01),
+            (2, Marker.LINE_STRIP, [*anchors, ik.p + rot @ crane.c, anchors[0]],
+             (0.2, 0.4, 0.9), 0.015),
+            (3, Marker.LINE_LIST, [hoist, payload], (0.1, 0.1, 0.1), 0.01),
+            (4, Marker.SPHERE, [], (0.8, 0.1, 0.1), 0.08),
+        ]
+        arr = MarkerArray()
+        for spec in specs:      # one marker per slice of idle time
+            arr.markers.append(marker(*spec))
+            yield
+        arr.markers[-1].pose.position = Point(x=float(payload[0]), y=float(payload[1]), z=0.0)
+        yield
         self.pub_markers.publish(arr)
 
-    def _publish_diagnostics(self):
+    def _request_diagnostics(self):
+        """Have the control thread publish /diagnostics in its idle time (nothing to wait for).
+
+        Built here, in the executor thread, the status would hold the GIL for a millisecond
+        once a second: enough to make a 500 Hz cycle late.
+        """
+        try:
+            self.loop.submit(IdleJob(self._diagnostics_steps()))
+        except RuntimeError:   # the loop has stopped: the node is going down
+            pass
+
+    def _diagnostics_steps(self):
         s = self.cycle_stats
         level = 'ERROR' if self.estop or s['ik_failures'] else 'OK'
-        periods = self.loop.periods()[-int(self.rate):] * 1e3
+        periods = self.loop.periods(last=self.rate) * 1e3
         jitter = f'{np.percentile(np.abs(periods - 1e3 / self.rate), 99):.3f}' \
             if len(periods) else 'n/a'
+        yield
         self.diagnostics.publish([('motion', level, f'{self.state}: {self.detail}', {
             'compensation': self.mode, 'cycles': s['cycles'], 'ik_failures': s['ik_failures'],
             **{k: f'{v:.3f}' for k, v in s.items() if k.startswith('max_')},

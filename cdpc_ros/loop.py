@@ -13,6 +13,7 @@ threads never contend for the GIL (a busy executor thread would delay the loop b
 """
 
 import collections
+import os
 import sys
 import threading
 import time
@@ -75,13 +76,17 @@ class PeriodicLoop:
     #: latency).
     IDLE_SHARE = 0.6
 
-    def __init__(self, rate, step, name='cdpc-loop', on_error=None, keep=20000):
+    def __init__(self, rate, step, name='cdpc-loop', on_error=None, keep=20000, priority=0):
         if not rate > 0:
             raise ValueError(f'loop rate must be > 0 Hz, got {rate}')
         self.period = 1.0 / float(rate)
         self.step = step
         self.on_error = on_error
         self._jobs = collections.deque()
+        self.priority = int(priority)
+        self.name = name
+        self.realtime = None        # after start: whether SCHED_FIFO was granted (None: not asked)
+        self._started = threading.Event()
         self.missed = 0
         self.cycles = 0
         self._starts = np.zeros(keep)
@@ -96,6 +101,7 @@ class PeriodicLoop:
         """Start the thread (returns self); shortens the interpreter's GIL switch interval."""
         sys.setswitchinterval(min(sys.getswitchinterval(), self.SWITCH_INTERVAL))
         self._thread.start()
+        self._started.wait(1.0)
         return self
 
     def stop(self, timeout=2.0):
@@ -116,7 +122,19 @@ class PeriodicLoop:
         self._jobs.append(job)
         return job
 
+    def _set_priority(self):
+        """Ask for SCHED_FIFO at self.priority for this thread (Linux, CAP_SYS_NICE or rtprio)."""
+        if self.priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            self.realtime = True
+        except (AttributeError, OSError):
+            self.realtime = False
+
     def _run(self):
+        self._set_priority()
+        self._started.set()
         deadline = time.monotonic()
         while not self._stop.is_set():
             now = time.monotonic()
@@ -144,12 +162,13 @@ class PeriodicLoop:
             if self._jobs[0].run_until(t_end):
                 self._jobs.popleft()
 
-    def periods(self):
-        """Measured start-to-start periods of the kept cycles (s)."""
+    def periods(self, last=None):
+        """Measured start-to-start periods of the kept cycles (s); only the last ones if given."""
         n = min(self.cycles, len(self._starts))
+        if last is not None:
+            n = min(n, int(last) + 1)
         if n < 2:
             return np.array([])
-        k = self.cycles % len(self._starts)
-        starts = np.concatenate([self._starts[k:n], self._starts[:k]]) if n == len(
-            self._starts) else self._starts[:n]
-        return np.diff(starts)
+        end = self.cycles % len(self._starts)
+        idx = np.arange(end - n, end) % len(self._starts)
+        return np.diff(self._starts[idx])

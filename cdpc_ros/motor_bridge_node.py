@@ -40,7 +40,7 @@ from .drives.simulated import SimulatedDrives
 from .loop import PeriodicLoop
 from .model.kinematics import inverse_kinematics
 from .node_common import declare_crane_parameters, descriptor, Diagnostics, report_loop_error
-from .node_common import run
+from .node_common import REALTIME_PRIORITY_DOC, run, warn_if_not_realtime
 from .qos import CONTROL_QOS, ESTOP_QOS
 
 OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -68,6 +68,8 @@ class MotorBridgeNode(LifecycleNode):
         dp('boot_timeout', 2.0, descriptor('wait for boot-up or heartbeat (s)', low=0.1,
                                            high=60.0))
         dp('command_timeout', 0.1, descriptor('command watchdog (s)', low=0.005, high=10.0))
+        dp('realtime_priority', 50, descriptor(
+            REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
         dp('jump_tolerance', 1.5, descriptor(
             'largest command step, in cycles at winches.max_velocity', low=1.0, high=100.0))
         dp('drives.node_ids', [1, 2, 3], descriptor('CANopen node ids of winch 1, 2, 3'))
@@ -242,7 +244,9 @@ class MotorBridgeNode(LifecycleNode):
     def _start_loop(self):
         """Run the SYNC cycle in its own thread (cdpc_ros.loop), beside the executor."""
         self.loop = PeriodicLoop(self.drives.rate, self._locked_cycle, 'cdpc-sync',
-                                 on_error=self._loop_error).start()
+                                 on_error=self._loop_error,
+                                 priority=self.get_parameter('realtime_priority').value).start()
+        warn_if_not_realtime(self, self.loop)
 
     def _locked_cycle(self):
         with self._cycle_lock:

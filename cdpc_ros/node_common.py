@@ -2,6 +2,7 @@
 # Licensed under the Apache License, Version 2.0.
 """What every cdpc node shares: crane parameters, diagnostics, and the Jazzy main() pattern."""
 
+import gc
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -83,6 +84,20 @@ class Diagnostics:
         self._pub.publish(arr)
 
 
+REALTIME_PRIORITY_DOC = (
+    'SCHED_FIFO priority (1-99) of the control thread, 0 for normal scheduling; needs '
+    'CAP_SYS_NICE or an rtprio limit (/etc/security/limits.conf), else a warning')
+
+
+def warn_if_not_realtime(node, loop):
+    """Log once that a loop asked for SCHED_FIFO and did not get it."""
+    if loop.realtime is False:
+        node.get_logger().warn(
+            f'could not set SCHED_FIFO priority {loop.priority} for the {loop.name} thread '
+            '(grant rtprio in /etc/security/limits.conf, or set realtime_priority: 0): it runs '
+            'at normal priority')
+
+
 def is_finite(*values):
     """Whether every value is a finite float."""
     try:
@@ -113,6 +128,9 @@ def run(node_factory, args=None, threads=1):
     try:
         node = node_factory()
         executor.add_node(node)
+        # the start-up objects (modules, the node) live as long as the process: moved out of the
+        # collector's reach, a full collection no longer stalls a control thread for 10-25 ms
+        gc.freeze()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

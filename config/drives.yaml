@@ -14,6 +14,7 @@ motor_bridge:
     boot_timeout: 2.0            # s
     command_timeout: 0.1         # s: watchdog, then hold position
     jump_tolerance: 1.5          # cycles at winches.max_velocity
+    realtime_priority: 50        # SCHED_FIFO of the SYNC thread (needs rtprio; 0: normal)
     drives:
       node_ids: [1, 2, 3]                  # winch 1 (loop strand 1), winch 2 (strand 2), winch 3
       counts_per_revolution: [4096, 4096, 4096]

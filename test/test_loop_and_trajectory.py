@@ -28,6 +28,24 @@ def test_loop_keeps_its_rate_and_counts_missed_cycles():
     assert slow.missed >= 5
 
 
+def test_loop_priority_is_what_the_kernel_granted():
+    import os
+
+    plain = PeriodicLoop(100.0, lambda: None).start()
+    asked = PeriodicLoop(100.0, lambda: None, priority=10).start()
+    try:
+        assert plain.realtime is None
+        assert os.sched_getscheduler(plain._thread.native_id) == os.SCHED_OTHER
+        policy = os.sched_getscheduler(asked._thread.native_id)
+        assert asked.realtime in (True, False)
+        assert (policy == os.SCHED_FIFO) == asked.realtime   # the flag tells the truth
+        if asked.realtime:
+            assert os.sched_getparam(asked._thread.native_id).sched_priority == 10
+    finally:
+        plain.stop()
+        asked.stop()
+
+
 def test_loop_reports_step_errors():
     errors = []
 
