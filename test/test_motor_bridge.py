@@ -243,18 +243,24 @@ def test_a_command_goes_out_on_arrival_and_applies_at_the_next_sync():
         b.close()
 
 
-def test_commands_follow_the_namespace_through_the_hidden_helper_node():
-    node = MotorBridgeNode(namespace='/crane_a', parameter_overrides=[
+@pytest.mark.parametrize('kwargs, topic', [
+    ({'namespace': '/crane_a'}, '/crane_a/cdpc/motor_commands'),
+    ({'cli_args': ['--ros-args', '-r', 'cdpc/motor_commands:=/planner/winch_cmd']},
+     '/planner/winch_cmd'),
+])
+def test_commands_follow_namespace_and_remap_through_the_hidden_helper_node(kwargs, topic):
+    node = MotorBridgeNode(**kwargs, parameter_overrides=[
         Parameter('can.interface', value='virtual'), Parameter('simulate_drives', value=True)])
     try:
         assert node._command_node.get_name().startswith('_')   # hidden in ros2 node list
+        graph = node._command_node   # no remap rules of its own: asks for the names as given
         deadline = time.monotonic() + 5.0
         subs = []
         while not subs and time.monotonic() < deadline:
-            subs = node.get_subscriptions_info_by_topic('/crane_a/cdpc/motor_commands')
+            subs = graph.get_subscriptions_info_by_topic(topic)
             time.sleep(0.05)
         assert [info.node_name for info in subs] == ['_motor_bridge_commands']
-        assert not node.get_subscriptions_info_by_topic('/cdpc/motor_commands')
+        assert not graph.get_subscriptions_info_by_topic('/cdpc/motor_commands')
     finally:
         node.destroy_node()
 
