@@ -92,7 +92,6 @@ class MotorBridgeNode(LifecycleNode):
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
         self.diagnostics = Diagnostics(self, 'cdpc_winch_drives')
-        self._start_command_thread()
         self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
         self.create_service(Trigger, 'motor_bridge/enable', self._srv_enable)
         self.create_service(Trigger, 'motor_bridge/halt', self._srv_halt)
@@ -101,6 +100,7 @@ class MotorBridgeNode(LifecycleNode):
         self._lock = threading.Lock()          # the latest command
         self._cycle_lock = threading.RLock()   # one cycle (or quick stop) on the bus at a time
         self._reset_runtime()
+        self._start_command_thread()           # last: its callback uses all of the above
 
     def _reset_runtime(self):
         self.mode = 'inactive'          # inactive, run, halted, quick_stop
@@ -317,10 +317,15 @@ class MotorBridgeNode(LifecycleNode):
         self._command_thread.start()
 
     def _spin_commands(self):
-        try:
-            self._command_executor.spin()
-        except (ExternalShutdownException, ShutdownException):
-            pass
+        while True:
+            try:
+                self._command_executor.spin()
+                return
+            except (ExternalShutdownException, ShutdownException):
+                return
+            except Exception as err:  # noqa: B902 - a bad message must not end the thread
+                self.get_logger().error(f'motor command handling failed: '
+                                        f'{type(err).__name__}: {err}')
 
     def destroy_node(self):
         """Stop the command thread and its helper node, then destroy this node."""

@@ -265,6 +265,23 @@ def test_commands_follow_namespace_and_remap_through_the_hidden_helper_node(kwar
         node.destroy_node()
 
 
+def test_malformed_commands_are_ignored_and_the_stream_goes_on(bridge):
+    bridge.up()
+    q0 = bridge.angles()
+    stamp = bridge.client.get_clock().now().to_msg()
+    bad = [joint_state(stamp, ['a', 'b', 'c'], q0),                    # unknown joints
+           joint_state(stamp, WINCH_NAMES, [float('nan'), 0.0, 0.0]),   # not finite
+           JointState(name=list(WINCH_NAMES), position=[1.0])]          # too few positions
+    for msg in bad * 5:
+        bridge.pub_cmd.publish(msg)
+    target = q0 + np.array([0.02, -0.02, 0.01])
+    for _ in range(40):
+        bridge.command(target)
+        time.sleep(0.005)
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), target, atol=2e-4), 2.0)
+    assert bridge.node.mode == 'run' and bridge.node._command_thread.is_alive()
+
+
 FAULTS = [
     ('emcy', lambda sim: sim.inject_emcy(0x4310), 'EMCY 0x4310'),
     ('fault', lambda sim: sim.inject_fault(0x2310), 'EMCY 0x2310'),
