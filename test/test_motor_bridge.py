@@ -282,6 +282,26 @@ def test_malformed_commands_are_ignored_and_the_stream_goes_on(bridge):
     assert bridge.node.mode == 'run' and bridge.node._command_thread.is_alive()
 
 
+def test_deactivate_then_activate_follows_commands_once_per_frame(bridge):
+    bridge.up()
+    assert bridge.node.trigger_deactivate() == SUCCESS
+    assert bridge.node.trigger_activate() == SUCCESS, bridge.node.reason
+    sim = bridge.node.sim[1]
+    assert len(sim.node.rpdo[1].callbacks) == 1    # the second NMT start did not add another
+    q0 = bridge.angles()
+    target = q0 + np.array([0.01, 0.01, -0.01])
+    n0 = len(bridge.sniffer.frames)
+    rx0 = sim.rpdos
+    for _ in range(30):
+        bridge.command(target)
+        time.sleep(0.005)
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), target, atol=2e-4), 2.0)
+    assert bridge.node.trigger_deactivate() == SUCCESS
+    time.sleep(0.1)
+    on_bus = sum(1 for _, m in bridge.sniffer.frames[n0:] if m.arbitration_id == 0x201)
+    assert sim.rpdos - rx0 == on_bus
+
+
 FAULTS = [
     ('emcy', lambda sim: sim.inject_emcy(0x4310), 'EMCY 0x4310'),
     ('fault', lambda sim: sim.inject_fault(0x2310), 'EMCY 0x2310'),

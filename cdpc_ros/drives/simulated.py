@@ -66,6 +66,7 @@ class SimulatedDrive:
         self._lock = threading.Lock()
         self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
         self._tpdos = []          # PdoLayout of the synchronous TPDOs, read at NMT start
+        self._rpdo_hooks = []     # (RPDO map, callback) added at NMT start
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
         network.subscribe(0x80, self._on_sync)
@@ -116,9 +117,15 @@ class SimulatedDrive:
         elif data[0] == 0x01:                             # start: apply the PDO configuration
             self.node.rpdo.read()
             self.node.tpdo.read()
+            for m, cb in self._rpdo_hooks:    # a second start (re-activation) maps afresh
+                if cb in m.callbacks:
+                    m.callbacks.remove(cb)
+            self._rpdo_hooks = []
             for m in self.node.rpdo.map.values():
                 if m.enabled:
-                    m.add_callback(self._rpdo_callback(PdoLayout(m)))
+                    cb = self._rpdo_callback(PdoLayout(m))
+                    m.add_callback(cb)
+                    self._rpdo_hooks.append((m, cb))
             self._tpdos = [PdoLayout(m) for m in self.node.tpdo.map.values()
                            if m.enabled and m.trans_type is not None and 1 <= m.trans_type <= 240]
 
