@@ -132,21 +132,24 @@ def run(rate, seconds, drives_process=False):
 
 
 def _counts(node, sniffer):
-    """Frames so far: sent by the master and received by the drives, and the other way."""
-    if sniffer is not None:      # drives in another process: what the bus carried
+    """Frames so far at both ends: the master's own counters, and at the drives' end the
+    simulated drives' counters (drives in this process) or what a listening device saw on the
+    bus (drives in another process)."""
+    counts = {'sync_sent': node.drives.frames_sent['sync'],
+              'rpdo_sent': node.drives.frames_sent['rpdo'],
+              'tpdo_seen': sum(st.tpdos for st in node.drives.snapshot().values())}
+    if sniffer is None:
+        drives = node.sim.drives.values()
+        counts.update(sync_seen=sum(d.syncs for d in drives),
+                      rpdo_seen=sum(d.rpdos for d in drives),
+                      tpdo_sent=sum(d.tpdos for d in drives))
+    else:
         cobs = [m.arbitration_id for _, m in list(sniffer.frames)]
-        sync = sum(1 for cob in cobs if cob == 0x80)
-        rpdo = sum(1 for cob in cobs if 0x201 <= cob <= 0x27F or 0x301 <= cob <= 0x37F)
-        tpdo = sum(1 for cob in cobs if 0x181 <= cob <= 0x1FF or 0x281 <= cob <= 0x2FF)
-        return {'sync_sent': sync, 'sync_seen': 3 * sync, 'rpdo_sent': rpdo, 'rpdo_seen': rpdo,
-                'tpdo_sent': tpdo, 'tpdo_seen': tpdo}
-    drives = node.sim.drives.values()
-    return {'sync_sent': node.drives.frames_sent['sync'],
-            'sync_seen': sum(d.syncs for d in drives),
-            'rpdo_sent': node.drives.frames_sent['rpdo'],
-            'rpdo_seen': sum(d.rpdos for d in drives),
-            'tpdo_sent': sum(d.tpdos for d in drives),
-            'tpdo_seen': sum(st.tpdos for st in node.drives.snapshot().values())}
+        counts.update(
+            sync_seen=3 * sum(1 for cob in cobs if cob == 0x80),
+            rpdo_seen=sum(1 for cob in cobs if 0x201 <= cob <= 0x27F or 0x301 <= cob <= 0x37F),
+            tpdo_sent=sum(1 for cob in cobs if 0x181 <= cob <= 0x1FF or 0x281 <= cob <= 0x2FF))
+    return counts
 
 
 def main(argv=None):
