@@ -132,9 +132,11 @@ def run(rate, seconds, drives_process=False):
 
 
 def _counts(node, sniffer):
-    """Frames so far at both ends: the master's own counters, and at the drives' end the
-    simulated drives' counters (drives in this process) or what a listening device saw on the
-    bus (drives in another process)."""
+    """Count the frames so far at both ends.
+
+    At the master's end its own counters; at the drives' end the simulated drives' counters
+    (drives in this process) or what a listening device saw on the bus (another process).
+    """
     counts = {'sync_sent': node.drives.frames_sent['sync'],
               'rpdo_sent': node.drives.frames_sent['rpdo'],
               'tpdo_seen': sum(st.tpdos for st in node.drives.snapshot().values())}
