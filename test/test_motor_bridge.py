@@ -2,6 +2,7 @@
 # Licensed under the Apache License, Version 2.0.
 """Motor bridge on the mock CAN backend: the protocol frame by frame, commands, faults, safety."""
 
+import gc
 import itertools
 import struct
 import threading
@@ -34,6 +35,12 @@ class Bridge:
     """A MotorBridgeNode in this process with simulated drives, spun by a thread."""
 
     def __init__(self, **overrides):
+        # the bridge's heartbeat consumer (150 ms) sees the simulated drives' producer threads,
+        # which share this process's GIL, and a full collection of the test process's heap holds
+        # it for up to 75 ms: collect now and freeze what exists (as node_common.run does for a
+        # node), so that a collection during the test scans only what the test creates
+        gc.collect()
+        gc.freeze()
         self.channel = f'bridge_test_{next(_channels)}'
         params = {'can.interface': 'virtual', 'can.channel': self.channel,
                   'simulate_drives': True}
