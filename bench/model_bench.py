@@ -69,6 +69,19 @@ def main(argv=None):
                                                                  poses[i][2], 0.0), len(poses))
     t_all = _median_us(lambda i: statics.equilibria(crane, poses[i][:2], poses[i][2]),
                        len(poses))
+
+    def stable(search, i):
+        try:
+            search(i)
+        except ValueError:   # outside the stable workspace: both searches say so
+            pass
+
+    # the distribute_tensions handler (outward float search) against the same choice made from
+    # every root (vectorised scan, select_equilibrium)
+    t_select = _median_us(lambda i: stable(lambda j: statics.select_equilibrium(
+        statics.equilibria(crane, poses[j][:2], poses[j][2])), i), len(poses))
+    t_stable = _median_us(lambda i: stable(lambda j: statics.stable_equilibrium(
+        crane, poses[j][:2], poses[j][2]), i), len(poses))
     # roots: ours versus a 1e-4 rad scan of the same consistency function
     missed_ours = missed_scipy = total = 0
     grid = np.arange(-math.pi / 2 + 1e-9, math.pi / 2, 1e-4)
@@ -111,12 +124,16 @@ def main(argv=None):
           f'-> {t_scipy / t_local_stab:5.1f}x faster')
     print(f'equilibria (every root):            median {t_all:8.1f} us/pose  '
           f'-> {t_scipy / t_all:5.1f}x faster')
+    print(f'select_equilibrium(equilibria):     median {t_select:8.1f} us/pose  (baseline)')
+    print(f'stable_equilibrium (the service):   median {t_stable:8.1f} us/pose  '
+          f'-> {t_select / t_stable:5.1f}x faster')
     print(f'roots of a 1e-4 rad scan: {total}; missed by equilibria: {missed_ours}, '
           f'by scipy root: {missed_scipy}')
     print(f'workspace {side}x{side}: vectorised {t_grid:6.2f} s ({side * side / t_grid:9.0f} '
           f'poses/s), per-point loop {t_loop:7.1f} s -> {t_loop / t_grid:5.0f}x '
           f'(goal 400x400 <= 2 s)')
     return {'ik_us': ik_us, 'scipy_us': t_scipy, 'local_us': t_local, 'all_us': t_all,
+            'stable_us': t_stable, 'select_us': t_select,
             'missed': missed_ours, 'grid_s': t_grid, 'loop_s': t_loop}
 
 

@@ -93,11 +93,11 @@ class StaticsNode(Node):
     def _distribute_tensions(self, req, res):
         check_mass('payload mass', req.payload_mass, self.crane.max_payload)
         eq = statics.stable_equilibrium(self.crane, (req.x, req.y), req.payload_mass)
-        res.tensions = eq.tensions.tolist()
+        res.tensions = eq.tensions              # float64 arrays of the fields' sizes
         res.theta = eq.theta
         res.delta_t = eq.delta_t
         res.margin, res.feasible = statics.tension_margin(self.crane, eq.tensions)
-        res.stiffness = eq.stiffness.ravel().tolist()
+        res.stiffness = eq.stiffness.ravel()
         res.stable = eq.stable
 
     def _compute_inclination(self, req, res):

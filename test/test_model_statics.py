@@ -2,6 +2,7 @@
 # Licensed under the Apache License, Version 2.0.
 """Geometrico-static model (eqs. 1-13): hand-evaluated values and equilibrium residuals."""
 
+import collections
 import math
 
 from hypothesis import given, settings, strategies as st
@@ -155,6 +156,87 @@ def test_lazy_selection_agrees_with_every_equilibrium(crane):
             assert str(got.value).split()[:2] == str(err).split()[:2]
             continue
         got = statics.stable_equilibrium(crane, p, ml, loaded)
-        assert got.theta == want.theta
-        np.testing.assert_array_equal(got.tensions, want.tensions)
-        np.testing.assert_array_equal(got.stiffness, want.stiffness)
+        # both refine the same root from samples of two kernels (floats, numpy): equal to
+        # the solver's tolerance, not bit for bit
+        assert got.theta == pytest.approx(want.theta, abs=1e-13)
+        np.testing.assert_allclose(got.tensions, want.tensions, rtol=1e-10)
+        np.testing.assert_allclose(got.stiffness, want.stiffness, rtol=1e-10, atol=1e-6)
+
+
+def _synthetic_samples(grid, seed):
+    """Values on the scan grid with close pairs, exact zeros and sign changes at seeded places."""
+    rng = np.random.default_rng(seed)
+    g = np.array(grid)
+    roots = rng.uniform(-1.5, 1.5, 4)
+    close = rng.uniform(-1.4, 1.4)
+    values = np.prod(g[:, None] - roots, 1) * ((g - close) * (g - close - 3e-3) + 1e-7)
+    for j in rng.integers(0, len(g), 2):
+        values[j] = 0.0
+    return values
+
+
+def test_outward_sampling_reveals_the_intervals_of_the_scan(crane):
+    """Sampled outwards from theta = 0 (stable_equilibrium), the same root intervals appear as in
+    the vectorised scan (equilibria); with a limit, every interval closer to 0 than it appears."""
+    table = statics._sample_table(crane)
+    grid = table[0]
+    kernel = statics._Kernel(crane, 0.0, True)   # not used: every sample is given
+    kinds = collections.Counter()
+    for seed in range(60):
+        want = _synthetic_samples(grid, seed)
+        expected = statics._root_intervals(np.array(grid), want)
+        kinds.update(iv[3] for iv in expected)
+        values = want.tolist()   # samples already taken are kept
+        got = list(statics._outward_intervals(kernel, 0.0, 0.0, table, values, [math.inf]))
+        assert sorted((iv[2], iv[3]) for iv in got) == sorted((iv[2], iv[3]) for iv in expected)
+        lim = 0.4
+        near = list(statics._outward_intervals(kernel, 0.0, 0.0, table, values, [lim]))
+        inside = {(iv[2], iv[3]) for iv in expected
+                  if (0.0 if iv[0] <= 0 <= iv[1] else min(abs(iv[0]), abs(iv[1]))) < lim}
+        assert inside <= {(iv[2], iv[3]) for iv in near}
+        assert len(near) < len(got) or not seed % 7   # and it stopped early
+    assert min(kinds['pair'], kinds['zero'], kinds['sign']) >= 10, kinds   # every kind exercised
+
+
+def test_outward_samples_are_the_consistency_function(crane):
+    """The written-out samples of stable_equilibrium's search equal the scalar kernel, and a
+    limit stops the sampling about |limit| from theta = 0."""
+    table = statics._sample_table(crane)
+    grid = np.array(table[0])
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        x, y, ml = rng.uniform(-0.7, 0.7), rng.uniform(0.6, 2.8), rng.uniform(0, 10)
+        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        values = [None] * len(grid)
+        for _ in statics._outward_intervals(k, x, y, table, values, [0.3]):
+            pass
+        taken = np.array([v is not None for v in values])
+        assert np.all(np.abs(grid[taken]) <= 0.3 + 2 * (grid[1] - grid[0]))
+        assert np.all(np.abs(grid[~taken]) > 0.3)
+        np.testing.assert_allclose(
+            [values[j] for j in taken.nonzero()[0]],
+            [statics._consistency(k, x, y, t) for t in grid[taken]], rtol=1e-11, atol=1e-9)
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_brent_finds_the_root_scipy_finds(seed):
+    """statics.brent (Brent's method with known end values) against scipy.optimize.brentq."""
+    from scipy.optimize import brentq
+
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        a, b, c = rng.uniform(-3, 3, 3)
+        r = rng.uniform(-1, 1)
+
+        def f(t):
+            return (t - r) * (1.5 + math.sin(a * t)) + b * (t - r) ** 3 + c * (t - r) ** 2
+
+        lo, hi = r - rng.uniform(0.01, 0.5), r + rng.uniform(0.01, 0.5)
+        if f(lo) * f(hi) >= 0:
+            continue
+        want = brentq(f, lo, hi, xtol=1e-14, rtol=statics._RTOL)
+        got = statics.brent(f, lo, hi, f(lo), f(hi), xtol=1e-14)
+        assert got == pytest.approx(want, abs=2e-14)
+        assert abs(f(got)) < 1e-12
+    with pytest.raises(ValueError, match='different signs'):
+        statics.brent(math.cos, 0.0, 1.0)

@@ -221,6 +221,9 @@ class CraneParams:
             'a': [tuple(map(float, ai)) for ai in self.a],
             'b': [tuple(map(float, bi)) for bi in self.b],
             'c': tuple(map(float, self.c)), 'h': tuple(map(float, self.h)),
+            'k': tuple(map(float, self.k)),
+            # a_1x, a_1y, b_1x, b_1y, ..., b_3y for the float kernels of statics
+            'flat': tuple(float(v) for ai, bi in zip(self.a, self.b) for v in (*ai, *bi)),
             'frame_x': (float(self.a[:, 0].min()), float(self.a[:, 0].max())),
         }
 

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .geometry import cable_vectors, check_pose, rotation
 from .params import check_mass, GRAVITY
@@ -78,9 +77,13 @@ def external_wrench(crane, theta, payload_mass, loaded=True):
 
 
 class _Kernel:
-    """Scalar constants of one crane and payload for the consistency function (pure floats)."""
+    """Scalar constants of one crane and payload for the consistency function (pure floats).
 
-    __slots__ = ('a', 'b', 'cx', 'cy', 'hx', 'hy', 'm', 'ml', 'delta')
+    ``flat`` holds ``a_1x, a_1y, b_1x, b_1y, ..., b_3y`` for the float kernels; ``mc``, ``ms`` are
+    the weights' moment about P as ``mc cos(theta) - ms sin(theta)`` (N m); ``fy`` their force.
+    """
+
+    __slots__ = ('a', 'b', 'cx', 'cy', 'hx', 'hy', 'm', 'ml', 'delta', 'flat', 'mc', 'ms', 'fy')
 
     def __init__(self, crane, payload_mass, loaded):
         sc = crane.scalars
@@ -90,6 +93,10 @@ class _Kernel:
         self.m = float(crane.mass)
         self.ml = float(payload_mass)
         self.delta = float(hoisting_delta_t(crane, payload_mass, loaded))
+        self.flat = sc['flat']
+        self.mc = -GRAVITY * (self.m * self.cx + self.ml * self.hx)
+        self.ms = -GRAVITY * (self.m * self.cy + self.ml * self.hy)
+        self.fy = -(self.m + self.ml) * GRAVITY
 
 
 def _columns(k, px, py, th, xp):
@@ -117,12 +124,37 @@ def _columns(k, px, py, th, xp):
     return c1, c3, c0
 
 
+def _columns_float(k, px, py, th):
+    """:func:`_columns` for one float theta, written out (the root searches' inner loop)."""
+    a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y, a3x, a3y, b3x, b3y = k.flat
+    cs, sn = math.cos(th), math.sin(th)
+    rx, ry = cs * b1x - sn * b1y, sn * b1x + cs * b1y
+    lx, ly = a1x - px - rx, a1y - py - ry
+    inv = 1.0 / math.sqrt(lx * lx + ly * ly)
+    u1x, u1y = lx * inv, ly * inv
+    m1 = rx * u1y - ry * u1x
+    rx, ry = cs * b2x - sn * b2y, sn * b2x + cs * b2y
+    lx, ly = a2x - px - rx, a2y - py - ry
+    inv = 1.0 / math.sqrt(lx * lx + ly * ly)
+    u2x, u2y = lx * inv, ly * inv
+    m2 = rx * u2y - ry * u2x
+    rx, ry = cs * b3x - sn * b3y, sn * b3x + cs * b3y
+    lx, ly = a3x - px - rx, a3y - py - ry
+    inv = 1.0 / math.sqrt(lx * lx + ly * ly)
+    u3x, u3y = lx * inv, ly * inv
+    d = k.delta
+    return (u1x + u2x, u1y + u2y, m1 + m2, u3x, u3y, rx * u3y - ry * u3x,
+            d * u2x, d * u2y + k.fy, d * m2 + k.mc * cs - k.ms * sn)
+
+
 def _consistency(k, px, py, th, xp=math):
     """det[c1 c3 c0] (N): zero exactly where a tension vector balances the wrench at (p, theta)."""
-    c1, c3, c0 = _columns(k, px, py, th, xp)
-    return (c1[0] * (c3[1] * c0[2] - c3[2] * c0[1])
-            - c3[0] * (c1[1] * c0[2] - c1[2] * c0[1])
-            + c0[0] * (c1[1] * c3[2] - c1[2] * c3[1]))
+    if xp is math:
+        c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z = _columns_float(k, px, py, th)
+    else:
+        (c1x, c1y, c1z), (c3x, c3y, c3z), (c0x, c0y, c0z) = _columns(k, px, py, th, xp)
+    return (c1x * (c3y * c0z - c3z * c0y) - c3x * (c1y * c0z - c1z * c0y)
+            + c0x * (c1y * c3z - c1z * c3y))
 
 
 def _tensions(k, px, py, th, xp=math, residual=False):
@@ -131,14 +163,72 @@ def _tensions(k, px, py, th, xp=math, residual=False):
     With ``residual``, also the largest component of the reduced equilibrium
     ``t1 c1 + t3 c3 + c0`` (the drum row holds by t2 = t1 + delta_t).
     """
-    c1, c3, c0 = _columns(k, px, py, th, xp)
-    det = c1[0] * c3[1] - c1[1] * c3[0]
-    t1 = (-c0[0] * c3[1] + c0[1] * c3[0]) / det
-    t3 = (-c1[0] * c0[1] + c1[1] * c0[0]) / det
+    if xp is math:
+        c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z = _columns_float(k, px, py, th)
+    else:
+        (c1x, c1y, c1z), (c3x, c3y, c3z), (c0x, c0y, c0z) = _columns(k, px, py, th, xp)
+    det = c1x * c3y - c1y * c3x
+    t1 = (c0y * c3x - c0x * c3y) / det
+    t3 = (c1y * c0x - c1x * c0y) / det
     if residual:
-        res = max(abs(t1 * c1[j] + t3 * c3[j] + c0[j]) for j in range(3))
+        res = max(abs(t1 * c1x + t3 * c3x + c0x), abs(t1 * c1y + t3 * c3y + c0y),
+                  abs(t1 * c1z + t3 * c3z + c0z))
         return (t1, t1 + k.delta, t3), res
     return t1, t1 + k.delta, t3
+
+
+def brent(f, xa, xb, fa=None, fb=None, xtol=2e-12, rtol=4 * np.finfo(float).eps, maxiter=100):
+    """Root of a scalar f in [xa, xb] by Brent's method, with f(xa), f(xb) given when known.
+
+    The iteration of scipy.optimize.brentq (inverse quadratic interpolation, secant steps and
+    bisection; R. P. Brent, Algorithms for Minimization without Derivatives, 1973, ch. 4),
+    written in Python so that a caller who has already sampled the ends skips two evaluations
+    and scipy's wrapper (a third of the time of one root here). Stops when the bracket is below
+    ``xtol + rtol |x|``.
+
+    Raises
+    ------
+    ValueError
+        If f(xa) and f(xb) have the same sign, or after maxiter steps.
+    """
+    xpre, xcur = float(xa), float(xb)
+    fpre = f(xpre) if fa is None else fa
+    fcur = f(xcur) if fb is None else fb
+    if fpre == 0:
+        return xpre
+    if fcur == 0:
+        return xcur
+    if (fpre > 0) == (fcur > 0):
+        raise ValueError('f(a) and f(b) must have different signs')
+    xblk = fblk = spre = scur = 0.0
+    for _ in range(maxiter):
+        if fpre != 0 and fcur != 0 and (fpre > 0) != (fcur > 0):
+            xblk, fblk = xpre, fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = 0.5 * (xtol + rtol * abs(xcur))
+        sbis = 0.5 * (xblk - xcur)
+        if fcur == 0 or abs(sbis) < delta:
+            return xcur
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)          # secant
+            else:                                                     # inverse quadratic
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):
+                spre, scur = scur, stry
+            else:
+                spre = scur = sbis
+        else:
+            spre = scur = sbis
+        xpre, fpre = xcur, fcur
+        xcur += scur if abs(scur) > delta else (delta if sbis > 0 else -delta)
+        fcur = f(xcur)
+    raise ValueError(f'no convergence in {maxiter} steps')
 
 
 @dataclass(frozen=True)
@@ -238,12 +328,20 @@ def _root_intervals(grid, values):
     low = mag[1:-1]
     minima = (low < mag[:-2]) & (low < mag[2:]) & ~change[:-1] & ~change[1:]
     for i in minima.nonzero()[0] + 1:
-        if values[i - 1] != 0 and values[i] != 0 and values[i + 1] != 0:
-            curv = values[i + 1] - 2 * values[i] + values[i - 1]
-            vertex = values[i] - (values[i + 1] - values[i - 1]) ** 2 / (8 * curv)
-            if abs(vertex) <= 0.5 * abs(values[i]) or (vertex > 0) != pos[i]:
-                out.append((grid[i - 1], grid[i + 1], i, 'pair'))
+        if values[i - 1] != 0 and values[i] != 0 and values[i + 1] != 0 and \
+                _hides_pair(values[i - 1], values[i], values[i + 1]):
+            out.append((grid[i - 1], grid[i + 1], i, 'pair'))
     return out
+
+
+def _hides_pair(v0, v1, v2):
+    """Whether three samples of one sign, |v1| the smallest, may hide two roots between them.
+
+    True when the parabola through them comes closer to zero than half of |v1|, or crosses it.
+    """
+    curv = v2 - 2 * v1 + v0
+    vertex = v1 - (v2 - v0) ** 2 / (8 * curv)
+    return abs(vertex) <= 0.5 * abs(v1) or (vertex > 0) != (v1 > 0)
 
 
 def _roots_in(f, grid, values, interval, xtol=1e-14):
@@ -251,8 +349,8 @@ def _roots_in(f, grid, values, interval, xtol=1e-14):
     lo, hi, i, kind = interval
     if kind == 'zero':
         return [float(lo)]
-    if kind == 'sign':
-        return [brentq(f, lo, hi, xtol=xtol, rtol=_RTOL)]
+    if kind == 'sign':   # the samples bracket the root: Brent starts from their values
+        return [brent(f, lo, hi, float(values[i]), float(values[i + 1]), xtol, _RTOL)]
     # golden-section search for the extremum towards zero
     s = np.sign(values[i])
     gr = (math.sqrt(5) - 1) / 2
@@ -270,10 +368,11 @@ def _roots_in(f, grid, values, interval, xtol=1e-14):
         if min(f1, f2) < 0:
             break
     xm = x1 if f1 < f2 else x2
-    if s * f(xm) >= 0:
+    fm = f(xm)
+    if s * fm >= 0:
         return []
-    return [brentq(f, grid[i - 1], xm, xtol=xtol, rtol=_RTOL),
-            brentq(f, xm, grid[i + 1], xtol=xtol, rtol=_RTOL)]
+    return [brent(f, grid[i - 1], xm, fb=fm, xtol=xtol, rtol=_RTOL),
+            brent(f, xm, grid[i + 1], fa=fm, xtol=xtol, rtol=_RTOL)]
 
 
 def find_roots(f, grid, values, xtol=1e-14):
@@ -336,15 +435,28 @@ def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
             for th in find_roots(lambda t: _consistency(k, px, py, t), grid, values)]
 
 
-def _equilibrium(crane, k, px, py, th, ml, check_stability=True):
-    """Tensions, residual, stiffness and stability at a root theta of the consistency function."""
-    from .stiffness import stiffness_at
+def _equilibrium(crane, k, px, py, th, ml, check_stability=True, tensions=None):
+    """Tensions, residual, stiffness and stability at a root theta of the consistency function.
 
-    t, res = _tensions(k, px, py, th, residual=True)
+    ``tensions``: the ``(t, residual)`` of :func:`_tensions` when the caller has them.
+    """
+    t, res = tensions or _tensions(k, px, py, th, residual=True)
     stable = kmat = None
     if check_stability:
-        kmat, stable = stiffness_at(crane, px, py, th, t, ml)
+        kmat, stable = _stiffness().stiffness_at(crane, px, py, th, t, ml)
     return Equilibrium(float(th), np.array(t), t[1] - t[0], float(res), stable, kmat)
+
+
+def _stiffness():
+    """Return the stiffness module (it imports this one: bound on first use)."""
+    global _STIFFNESS
+    if _STIFFNESS is None:
+        from . import stiffness
+        _STIFFNESS = stiffness
+    return _STIFFNESS
+
+
+_STIFFNESS = None
 
 
 def secant(f, x0, x1, tol=1e-14, maxiter=50, bounds=(-math.pi / 2, math.pi / 2)):
@@ -407,12 +519,91 @@ def select_equilibrium(equilibria_list):
     return min(good, key=lambda e: abs(e.theta))
 
 
+def _sample_table(crane, samples=SCAN_SAMPLES):
+    """Return the scan grid as floats with its tabled rotations (cached per crane).
+
+    Per sample ``cos, sin`` and per cable ``A_i - R b_i`` and ``E R b_i``: what a sample of
+    :func:`_outward_intervals` needs besides P and the payload. Also the order in which it
+    samples: ``(j, old, nb, near, lo, hi, i)`` for sample j next to the sampled ``old`` (and
+    ``nb`` beyond it, -1 if not sampled yet), ``near`` the smallest |theta| of an interval that
+    sample j can reveal, ``(lo, hi, i)`` the interval between j and old. Sample ``mid``
+    (theta = 0) comes first.
+    """
+    key = ('consistency_samples', samples)
+    table = crane.tables.get(key)
+    if table is None:
+        grid, a_rb, perp, _, _ = _scan_table(crane, samples)
+        rows = [(math.cos(th), math.sin(th))
+                + tuple(float(v) for i in range(3)
+                        for v in (a_rb[i, 0, j], a_rb[i, 1, j], perp[i, 0, j], perp[i, 1, j]))
+                for j, th in enumerate(grid.tolist())]
+        grid = grid.tolist()
+        mid = samples // 2
+        order = [(mid, mid, -1, 0.0, 0.0, 0.0, mid)]   # theta = 0 first, then outwards
+        for step in range(1, mid + 1):
+            # the closest interval sample j can reveal: the close pair around its neighbour
+            near = grid[mid + step - 2] if step >= 2 else 0.0
+            j = mid + step
+            order.append((j, j - 1, j - 2 if step >= 2 else -1, near, grid[j - 1], grid[j], j - 1))
+            j = mid - step
+            order.append((j, j + 1, j + 2, near, grid[j], grid[j + 1], j))
+        table = crane.tables[key] = (grid, rows, order)
+    return table
+
+
+def _outward_intervals(k, px, py, table, values, limit):
+    """Yield the root intervals of :func:`_root_intervals` as sampling reveals them outwards.
+
+    Samples :func:`_consistency` at the grid of ``table`` (:func:`_sample_table`) in its order,
+    from theta = 0 outwards, into ``values`` (a list: None where not sampled yet, a sample
+    already there is kept); stops when no unsampled interval can lie closer to theta = 0 than
+    ``limit[0]`` (the caller lowers it as it finds roots), or when every sample is taken. Over
+    the whole grid it yields the intervals that :func:`_root_intervals` finds in the same values.
+    """
+    grid, rows, order = table
+    d, fy, mc, ms, sqrt = k.delta, k.fy, k.mc, k.ms, math.sqrt
+    for j, old, nb, near, lo, hi, i in order:
+        if near >= limit[0]:
+            return
+        v = values[j]
+        if v is None:   # _consistency with the rotations from the table, written out
+            cs, sn, a1x, a1y, e1x, e1y, a2x, a2y, e2x, e2y, a3x, a3y, e3x, e3y = rows[j]
+            lx, ly = a1x - px, a1y - py
+            inv = 1.0 / sqrt(lx * lx + ly * ly)
+            u1x, u1y = lx * inv, ly * inv
+            lx, ly = a2x - px, a2y - py
+            inv = 1.0 / sqrt(lx * lx + ly * ly)
+            u2x, u2y = lx * inv, ly * inv
+            lx, ly = a3x - px, a3y - py
+            inv = 1.0 / sqrt(lx * lx + ly * ly)
+            c3x, c3y = lx * inv, ly * inv
+            c3z = e3x * c3x + e3y * c3y
+            m2 = e2x * u2x + e2y * u2y
+            c1x, c1y, c1z = u1x + u2x, u1y + u2y, e1x * u1x + e1y * u1y + m2
+            c0x, c0y, c0z = d * u2x, d * u2y + fy, d * m2 + mc * cs - ms * sn
+            v = values[j] = (c1x * (c3y * c0z - c3z * c0y) - c3x * (c1y * c0z - c1z * c0y)
+                             + c0x * (c1y * c3z - c1z * c3y))
+        if v == 0:
+            yield grid[j], grid[j], j, 'zero'
+        elif v * values[old] < 0:
+            yield lo, hi, i, 'sign'
+        if nb >= 0:   # old is a minimum of |f| between samples of its sign: a close pair?
+            v1, v2 = values[old], values[nb]
+            if abs(v1) < abs(v) and abs(v1) < abs(v2) and v1 * v > 0 and v1 * v2 > 0 and \
+                    _hides_pair(v, v1, v2):
+                yield grid[min(j, nb)], grid[max(j, nb)], old, 'pair'
+
+
 def stable_equilibrium(crane, p, payload_mass, loaded=True):
     """Return the stable equilibrium at P: ``select_equilibrium(equilibria(...))``, lazily.
 
-    The root intervals of the scan are visited from theta = 0 outwards; the stiffness is computed
-    only for taut roots, and the search ends once no interval can hold a root closer to 0 than
-    the stable one found.
+    The consistency function is sampled on the scan grid of :func:`equilibria` from theta = 0
+    outwards, one float sample at a time, and the same root intervals are found (sign changes,
+    exact zeros, close pairs at minima of |f|); a root's stiffness is computed only if its cables
+    are taut. Sampling ends once no unsampled interval can hold a root closer to 0 than the
+    stable one found: about 2 |theta| / 1 deg samples instead of all 181, in plain floats
+    (a numpy scan of 181 samples costs as much warm and twice as much in a service that wakes
+    from idle, where its code is out of the caches).
 
     Raises
     ------
@@ -422,27 +613,27 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     px, py, _ = check_pose(crane, p)
     ml = check_mass('payload mass', payload_mass)
     k = _Kernel(crane, ml, loaded)
-    grid, values = _scan(crane, k, px, py)
+    table = _sample_table(crane)
+    grid = table[0]
+    values = [None] * len(grid)
+    limit = [math.inf]
+    best, found = None, False
 
     def f(t):
         return _consistency(k, px, py, t)
 
-    def distance(iv):
-        return 0.0 if iv[0] <= 0.0 <= iv[1] else min(abs(iv[0]), abs(iv[1]))
-
-    best, found = None, False
-    for iv in sorted(_root_intervals(grid, values), key=distance):
-        if best is not None and distance(iv) >= abs(best.theta):
-            break
-        for th in _roots_in(f, grid, values, iv):
+    for interval in _outward_intervals(k, px, py, table, values, limit):
+        for th in _roots_in(f, grid, values, interval):
             found = True
             if best is not None and abs(th) >= abs(best.theta):
                 continue
-            if min(_tensions(k, px, py, th)) <= 0:
+            tr = _tensions(k, px, py, th, residual=True)
+            if min(tr[0]) <= 0:
                 continue
-            eq = _equilibrium(crane, k, px, py, th, ml)
+            eq = _equilibrium(crane, k, px, py, th, ml, tensions=tr)
             if eq.stable:
                 best = eq
+                limit[0] = abs(eq.theta)
     if best is None:
         if not found:
             raise ValueError('no equilibrium exists with the platform held at '

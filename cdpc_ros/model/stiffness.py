@@ -104,14 +104,18 @@ def stiffness_at(crane, px, py, theta, tensions, payload_mass):
     k : ndarray, shape (4, 4)
         K_a + K_p.
     stable : bool
-        Whether ``K_a + K_p + K_g`` is positive definite (see :func:`positive_definite`).
+        Whether ``K_a + K_p + K_g`` is positive definite: the same test as
+        :func:`positive_definite` (K_a, K_p and K_g are symmetric here), by an LDL^T
+        factorisation in floats.
     """
     sc = crane.scalars
     cs, sn = math.cos(theta), math.sin(theta)
     rp = crane.r_p
     ka00 = ka01 = ka11 = ka02 = ka12 = ka22 = 0.0
-    w = []
-    for (ax, ay), (bx, by), t, dr in zip(sc['a'], sc['b'], tensions, (-rp, rp, 0.0)):
+    # K_p = sum k_i w_i w_i^T (eq. 21), upper triangle, with w_i = (u_i, (R b_i)^T E^T u_i, dr_i)
+    q00 = q01 = q02 = q03 = q11 = q12 = q13 = q22 = q23 = q33 = 0.0
+    drum = (-rp, rp, 0.0)
+    for (ax, ay), (bx, by), t, dr, ki in zip(sc['a'], sc['b'], tensions, drum, sc['k']):
         rbx, rby = cs * bx - sn * by, sn * bx + cs * by
         lx, ly = ax - px - rbx, ay - py - rby
         length = math.sqrt(lx * lx + ly * ly)
@@ -126,16 +130,46 @@ def stiffness_at(crane, px, py, theta, tensions, payload_mass):
         ka02 += pe0
         ka12 += pe1
         ka22 += t * (rbx * ux + rby * uy) + ex * pe0 + ey * pe1
-        w.append((ux, uy, rbx * uy - rby * ux, dr))
+        w2 = rbx * uy - rby * ux
+        kx, ky, km, kd = ki * ux, ki * uy, ki * w2, ki * dr
+        q00 += kx * ux
+        q01 += kx * uy
+        q02 += kx * w2
+        q03 += kx * dr
+        q11 += ky * uy
+        q12 += ky * w2
+        q13 += ky * dr
+        q22 += km * w2
+        q23 += km * dr
+        q33 += kd * dr
     (cx, cy), (hx, hy) = sc['c'], sc['h']
     kg = -GRAVITY * (crane.mass * (sn * cx + cs * cy) + payload_mass * (sn * hx + cs * hy))
-    w = np.array(w)                                   # rows w_i^T, eq. 11
-    k = (w.T * crane.k) @ w                           # K_p, eq. 21
-    total = k + ((ka00, ka01, ka02, 0.0), (ka01, ka11, ka12, 0.0),
-                 (ka02, ka12, ka22 + kg, 0.0), (0.0, 0.0, 0.0, 0.0))
-    k[:3, :3] = total[:3, :3]
-    k[2, 2] -= kg
-    return k, bool(positive_definite(total))
+    k00, k01, k02, k03 = ka00 + q00, ka01 + q01, ka02 + q02, q03
+    k11, k12, k13 = ka11 + q11, ka12 + q12, q13
+    k22, k23, k33 = ka22 + q22, q23, q33
+    k = np.array(((k00, k01, k02, k03), (k01, k11, k12, k13), (k02, k12, k22, k23),
+                  (k03, k13, k23, k33)))
+    return k, _cholesky_positive(k00, k01, k02, k03, k11, k12, k13, k22 + kg, k23, k33)
+
+
+def _cholesky_positive(a00, a01, a02, a03, a11, a12, a13, a22, a23, a33):
+    """Whether the symmetric 4x4 matrix with this upper triangle is positive definite.
+
+    Its LDL^T factorisation (Cholesky without square roots) has four positive pivots exactly
+    when it is (Sylvester's criterion: the pivots are ratios of leading principal minors).
+    """
+    if not a00 > 0:
+        return False
+    l10, l20, l30 = a01 / a00, a02 / a00, a03 / a00
+    d1 = a11 - l10 * a01
+    if not d1 > 0:
+        return False
+    l21, l31 = (a12 - l20 * a01) / d1, (a13 - l30 * a01) / d1
+    d2 = a22 - l20 * a02 - l21 * l21 * d1
+    if not d2 > 0:
+        return False
+    l32 = (a23 - l30 * a02 - l31 * l21 * d1) / d2
+    return a33 - l30 * a03 - l31 * l31 * d1 - l32 * l32 * d2 > 0
 
 
 def positive_definite(k):
