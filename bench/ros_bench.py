@@ -65,6 +65,28 @@ def service_ratio(node, n, log_dir):
         trig.wait()
 
 
+def machine_stalls(seconds, gap=1e-3):
+    """Gaps of at least ``gap`` s in a busy loop that reads the clock (the machine's own stalls).
+
+    On an otherwise idle machine with a core to spare, a gap here is time this process was not
+    running at all (host steal, kernel work): no thread of a node can be on time through it.
+
+    Returns
+    -------
+    count, longest_ms, total_ms
+    """
+    clock = time.perf_counter
+    gaps = []
+    t_end = clock() + seconds
+    last = clock()
+    while last < t_end:
+        now = clock()
+        if now - last >= gap:
+            gaps.append(now - last)
+        last = now
+    return len(gaps), 1e3 * max(gaps, default=0.0), 1e3 * sum(gaps)
+
+
 def loop_jitter(node, rate, seconds, log_dir):
     """Periods of the kinematics node's commands at rate while it moves for seconds."""
     params = os.path.join(log_dir, f'rate_{int(rate)}.yaml')
@@ -108,8 +130,9 @@ def main(argv=None):
     node = rclpy.create_node('cdpc_bench')
     try:
         trig, dt = service_ratio(node, 200 if args.quick else 2000, log_dir)
-        jitter = {rate: loop_jitter(node, rate, 5.0 if args.quick else 30.0, log_dir)
-                  for rate in (200.0, 500.0)}
+        seconds = 5.0 if args.quick else 30.0
+        stalls = machine_stalls(seconds / 2)
+        jitter = {rate: loop_jitter(node, rate, seconds, log_dir) for rate in (200.0, 500.0)}
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -127,6 +150,9 @@ def main(argv=None):
               f'p50 {np.median(periods):6.3f} ms, jitter p50 {np.median(dev):6.3f} ms p99 '
               f'{np.percentile(dev, 99):6.3f} ms, missed {missed}'
               + ('  (goal at 500 Hz: p99 <= 1 ms, none missed)' if rate == 500 else ''))
+    count, longest, total = stalls
+    print(f'machine, a busy loop alone for {seconds / 2:.0f} s: {count} stalls >= 1 ms, longest '
+          f'{longest:.1f} ms, {total:.0f} ms in all (a cycle cannot be on time through one)')
 
 
 if __name__ == '__main__':
