@@ -65,16 +65,29 @@ def service_ratio(node, n, log_dir):
         trig.wait()
 
 
-def machine_stalls(seconds, gap=1e-3):
+def machine_stalls(seconds, gap=1e-3, loaded=False):
     """Gaps of at least ``gap`` s in a busy loop that reads the clock (the machine's own stalls).
 
-    On an otherwise idle machine with a core to spare, a gap here is time this process was not
-    running at all (host steal, kernel work): no thread of a node can be on time through it.
+    A gap is time this process did not run: host steal, kernel work, or (``loaded``: a second
+    busy process keeps the other core busy, as the nodes do during the jitter runs) a task that
+    took its core. No thread of a node can be on time through one.
 
     Returns
     -------
     count, longest_ms, total_ms
     """
+    other = None
+    if loaded:
+        other = subprocess.Popen([sys.executable, '-c', 'import time\nt = time.monotonic() + '
+                                  f'{seconds + 1.0}\nwhile time.monotonic() < t: pass'])
+    try:
+        return _stalls(seconds, gap)
+    finally:
+        if other is not None:
+            other.wait()
+
+
+def _stalls(seconds, gap):
     clock = time.perf_counter
     gaps = []
     t_end = clock() + seconds
@@ -131,7 +144,7 @@ def main(argv=None):
     try:
         trig, dt = service_ratio(node, 200 if args.quick else 2000, log_dir)
         seconds = 5.0 if args.quick else 30.0
-        stalls = machine_stalls(seconds / 2)
+        stalls = {loaded: machine_stalls(seconds / 2, loaded=loaded) for loaded in (False, True)}
         jitter = {rate: loop_jitter(node, rate, seconds, log_dir) for rate in (200.0, 500.0)}
     finally:
         node.destroy_node()
@@ -150,9 +163,10 @@ def main(argv=None):
               f'p50 {np.median(periods):6.3f} ms, jitter p50 {np.median(dev):6.3f} ms p99 '
               f'{np.percentile(dev, 99):6.3f} ms, missed {missed}'
               + ('  (goal at 500 Hz: p99 <= 1 ms, none missed)' if rate == 500 else ''))
-    count, longest, total = stalls
-    print(f'machine, a busy loop alone for {seconds / 2:.0f} s: {count} stalls >= 1 ms, longest '
-          f'{longest:.1f} ms, {total:.0f} ms in all (a cycle cannot be on time through one)')
+    for loaded, (count, longest, total) in stalls.items():
+        print(f'machine, a busy loop for {seconds / 2:.0f} s, '
+              f'{"the other core busy too" if loaded else "the other core idle"}: {count} stalls '
+              f'>= 1 ms, longest {longest:.1f} ms, {total:.0f} ms in all')
 
 
 if __name__ == '__main__':
