@@ -124,37 +124,53 @@ def _columns(k, px, py, th, xp):
     return c1, c3, c0
 
 
-def _columns_float(k, px, py, th):
-    """:func:`_columns` for one float theta, written out (the root searches' inner loop)."""
-    a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y, a3x, a3y, b3x, b3y = k.flat
+def _rotation_row(flat, th):
+    """``cos, sin`` and per cable ``A_i - R b_i``, ``E R b_i`` at one inclination (floats).
+
+    ``flat`` is ``crane.scalars['flat']``; the rows of :func:`_sample_table` are these on the
+    scan grid.
+    """
+    a1x, a1y, b1x, b1y, a2x, a2y, b2x, b2y, a3x, a3y, b3x, b3y = flat
     cs, sn = math.cos(th), math.sin(th)
-    rx, ry = cs * b1x - sn * b1y, sn * b1x + cs * b1y
-    lx, ly = a1x - px - rx, a1y - py - ry
+    r1x, r1y = cs * b1x - sn * b1y, sn * b1x + cs * b1y
+    r2x, r2y = cs * b2x - sn * b2y, sn * b2x + cs * b2y
+    r3x, r3y = cs * b3x - sn * b3y, sn * b3x + cs * b3y
+    return (cs, sn, a1x - r1x, a1y - r1y, -r1y, r1x, a2x - r2x, a2y - r2y, -r2y, r2x,
+            a3x - r3x, a3y - r3y, -r3y, r3x)
+
+
+def _columns_row(k, row, px, py):
+    """:func:`_columns` in floats, from a :func:`_rotation_row` (the root searches' kernel).
+
+    Returns ``c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z``.
+    """
+    cs, sn, a1x, a1y, e1x, e1y, a2x, a2y, e2x, e2y, a3x, a3y, e3x, e3y = row
+    lx, ly = a1x - px, a1y - py
     inv = 1.0 / math.sqrt(lx * lx + ly * ly)
     u1x, u1y = lx * inv, ly * inv
-    m1 = rx * u1y - ry * u1x
-    rx, ry = cs * b2x - sn * b2y, sn * b2x + cs * b2y
-    lx, ly = a2x - px - rx, a2y - py - ry
+    lx, ly = a2x - px, a2y - py
     inv = 1.0 / math.sqrt(lx * lx + ly * ly)
     u2x, u2y = lx * inv, ly * inv
-    m2 = rx * u2y - ry * u2x
-    rx, ry = cs * b3x - sn * b3y, sn * b3x + cs * b3y
-    lx, ly = a3x - px - rx, a3y - py - ry
+    lx, ly = a3x - px, a3y - py
     inv = 1.0 / math.sqrt(lx * lx + ly * ly)
     u3x, u3y = lx * inv, ly * inv
+    m2 = e2x * u2x + e2y * u2y                 # (R b_2)^T E^T u_2 = (E R b_2) . u_2
     d = k.delta
-    return (u1x + u2x, u1y + u2y, m1 + m2, u3x, u3y, rx * u3y - ry * u3x,
+    return (u1x + u2x, u1y + u2y, e1x * u1x + e1y * u1y + m2, u3x, u3y, e3x * u3x + e3y * u3y,
             d * u2x, d * u2y + k.fy, d * m2 + k.mc * cs - k.ms * sn)
+
+
+def _det(c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z):
+    """det[c1 c3 c0] of the columns of :func:`_columns`."""
+    return (c1x * (c3y * c0z - c3z * c0y) - c3x * (c1y * c0z - c1z * c0y)
+            + c0x * (c1y * c3z - c1z * c3y))
 
 
 def _consistency(k, px, py, th, xp=math):
     """det[c1 c3 c0] (N): zero exactly where a tension vector balances the wrench at (p, theta)."""
     if xp is math:
-        c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z = _columns_float(k, px, py, th)
-    else:
-        (c1x, c1y, c1z), (c3x, c3y, c3z), (c0x, c0y, c0z) = _columns(k, px, py, th, xp)
-    return (c1x * (c3y * c0z - c3z * c0y) - c3x * (c1y * c0z - c1z * c0y)
-            + c0x * (c1y * c3z - c1z * c3y))
+        return _det(*_columns_row(k, _rotation_row(k.flat, th), px, py))
+    return _det(*(c for col in _columns(k, px, py, th, xp) for c in col))
 
 
 def _tensions(k, px, py, th, xp=math, residual=False):
@@ -164,7 +180,8 @@ def _tensions(k, px, py, th, xp=math, residual=False):
     ``t1 c1 + t3 c3 + c0`` (the drum row holds by t2 = t1 + delta_t).
     """
     if xp is math:
-        c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z = _columns_float(k, px, py, th)
+        c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z = _columns_row(k, _rotation_row(k.flat, th),
+                                                                   px, py)
     else:
         (c1x, c1y, c1z), (c3x, c3y, c3z), (c0x, c0y, c0z) = _columns(k, px, py, th, xp)
     det = c1x * c3y - c1y * c3x
@@ -443,20 +460,10 @@ def _equilibrium(crane, k, px, py, th, ml, check_stability=True, tensions=None):
     t, res = tensions or _tensions(k, px, py, th, residual=True)
     stable = kmat = None
     if check_stability:
-        kmat, stable = _stiffness().stiffness_at(crane, px, py, th, t, ml)
+        from .stiffness import stiffness_at   # stiffness imports this module
+
+        kmat, stable = stiffness_at(crane, px, py, th, t, ml)
     return Equilibrium(float(th), np.array(t), t[1] - t[0], float(res), stable, kmat)
-
-
-def _stiffness():
-    """Return the stiffness module (it imports this one: bound on first use)."""
-    global _STIFFNESS
-    if _STIFFNESS is None:
-        from . import stiffness
-        _STIFFNESS = stiffness
-    return _STIFFNESS
-
-
-_STIFFNESS = None
 
 
 def secant(f, x0, x1, tol=1e-14, maxiter=50, bounds=(-math.pi / 2, math.pi / 2)):
@@ -532,12 +539,8 @@ def _sample_table(crane, samples=SCAN_SAMPLES):
     key = ('consistency_samples', samples)
     table = crane.tables.get(key)
     if table is None:
-        grid, a_rb, perp, _, _ = _scan_table(crane, samples)
-        rows = [(math.cos(th), math.sin(th))
-                + tuple(float(v) for i in range(3)
-                        for v in (a_rb[i, 0, j], a_rb[i, 1, j], perp[i, 0, j], perp[i, 1, j]))
-                for j, th in enumerate(grid.tolist())]
-        grid = grid.tolist()
+        grid = _scan_table(crane, samples)[0].tolist()
+        rows = [_rotation_row(crane.scalars['flat'], th) for th in grid]
         mid = samples // 2
         order = [(mid, mid, -1, 0.0, 0.0, 0.0, mid)]   # theta = 0 first, then outwards
         for step in range(1, mid + 1):
@@ -561,28 +564,12 @@ def _outward_intervals(k, px, py, table, values, limit):
     the whole grid it yields the intervals that :func:`_root_intervals` finds in the same values.
     """
     grid, rows, order = table
-    d, fy, mc, ms, sqrt = k.delta, k.fy, k.mc, k.ms, math.sqrt
     for j, old, nb, near, lo, hi, i in order:
         if near >= limit[0]:
             return
         v = values[j]
-        if v is None:   # _consistency with the rotations from the table, written out
-            cs, sn, a1x, a1y, e1x, e1y, a2x, a2y, e2x, e2y, a3x, a3y, e3x, e3y = rows[j]
-            lx, ly = a1x - px, a1y - py
-            inv = 1.0 / sqrt(lx * lx + ly * ly)
-            u1x, u1y = lx * inv, ly * inv
-            lx, ly = a2x - px, a2y - py
-            inv = 1.0 / sqrt(lx * lx + ly * ly)
-            u2x, u2y = lx * inv, ly * inv
-            lx, ly = a3x - px, a3y - py
-            inv = 1.0 / sqrt(lx * lx + ly * ly)
-            c3x, c3y = lx * inv, ly * inv
-            c3z = e3x * c3x + e3y * c3y
-            m2 = e2x * u2x + e2y * u2y
-            c1x, c1y, c1z = u1x + u2x, u1y + u2y, e1x * u1x + e1y * u1y + m2
-            c0x, c0y, c0z = d * u2x, d * u2y + fy, d * m2 + mc * cs - ms * sn
-            v = values[j] = (c1x * (c3y * c0z - c3z * c0y) - c3x * (c1y * c0z - c1z * c0y)
-                             + c0x * (c1y * c3z - c1z * c3y))
+        if v is None:
+            v = values[j] = _det(*_columns_row(k, rows[j], px, py))
         if v == 0:
             yield grid[j], grid[j], j, 'zero'
         elif v * values[old] < 0:
