@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from cdpc_ros.launching import call, NodeProcess, spin_until
+from cdpc_ros.launching import call, NodeProcess, spin_until, stop_process
 from cdpc_ros.model.params import default_config_path
 
 
@@ -61,8 +61,7 @@ def service_ratio(node, n, log_dir):
         return np.concatenate(a), np.concatenate(b)
     finally:
         statics.stop()
-        trig.terminate()
-        trig.wait()
+        stop_process(trig)
 
 
 def machine_stalls(seconds, gap=1e-3, loaded=False):

@@ -57,20 +57,30 @@ class NodeProcess:
 
     def stop(self, timeout=10.0):
         """SIGINT (as Ctrl-C), then SIGKILL after timeout; returns the exit code."""
-        if self.alive():
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        code = stop_process(self.proc, timeout)
         self._log.close()
-        return self.proc.returncode
+        return code
 
     def output(self):
         """Everything the process printed so far."""
         with open(self.log_path, encoding='utf-8', errors='replace') as f:
             return f.read()
+
+
+def stop_process(proc, timeout=10.0):
+    """Stop a node's process with SIGINT (as Ctrl-C), then SIGKILL after timeout.
+
+    SIGINT, not SIGTERM: a node whose DDS threads are busy when SIGTERM arrives has been seen
+    to hang in shutdown here. Returns the exit code.
+    """
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
 
 
 def spin_until(node, predicate, timeout, step=0.01):
