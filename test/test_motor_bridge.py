@@ -292,13 +292,15 @@ def test_malformed_commands_are_ignored_and_the_stream_goes_on(bridge):
 def test_deactivate_then_activate_follows_commands_once_per_frame(bridge):
     bridge.up()
     assert bridge.node.trigger_deactivate() == SUCCESS
-    assert bridge.node.trigger_activate() == SUCCESS, bridge.node.reason
+    time.sleep(0.1)
+    # counted while no RPDO is on the way: every one of the second activation is compared
     sim = bridge.node.sim[1]
+    n0 = len(bridge.sniffer.frames)
+    rx0 = sim.rpdos
+    assert bridge.node.trigger_activate() == SUCCESS, bridge.node.reason
     assert len(sim.node.rpdo[1].callbacks) == 1    # the second NMT start did not add another
     q0 = bridge.angles()
     target = q0 + np.array([0.01, 0.01, -0.01])
-    n0 = len(bridge.sniffer.frames)
-    rx0 = sim.rpdos
     for _ in range(30):
         bridge.command(target)
         time.sleep(0.005)
