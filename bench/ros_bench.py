@@ -9,6 +9,7 @@ forth, from their header stamps (taken at the start of each cycle).
 """
 
 import argparse
+import json
 import math
 import os
 import subprocess
@@ -69,11 +70,14 @@ def machine_stalls(seconds, gap=1e-3, loaded=False):
 
     A gap is time this process did not run: host steal, kernel work, or (``loaded``: a second
     busy process keeps the other core busy, as the nodes do during the jitter runs) a task that
-    took its core. No thread of a node can be on time through one.
+    took its core. No thread of a node can be on time through one. A gap that the kernel
+    counted as the thread's own CPU time (``time.thread_time``) is one where the guest kept the
+    thread on its core and the host took the core away (steal the guest did not see).
 
     Returns
     -------
-    count, longest_ms, total_ms
+    count, longest_ms, total_ms, charged
+        ``charged``: how many gaps were counted (>= 80 %) as the thread's CPU time.
     """
     other = None
     if loaded:
@@ -87,20 +91,27 @@ def machine_stalls(seconds, gap=1e-3, loaded=False):
 
 
 def _stalls(seconds, gap):
-    clock = time.perf_counter
+    clock, cpu = time.perf_counter, time.thread_time
     gaps = []
     t_end = clock() + seconds
-    last = clock()
+    last, last_cpu = clock(), cpu()
     while last < t_end:
-        now = clock()
+        now, now_cpu = clock(), cpu()
         if now - last >= gap:
-            gaps.append(now - last)
-        last = now
-    return len(gaps), 1e3 * max(gaps, default=0.0), 1e3 * sum(gaps)
+            gaps.append((now - last, now_cpu - last_cpu))
+        last, last_cpu = now, now_cpu
+    walls = [w for w, _ in gaps]
+    charged = sum(1 for w, c in gaps if c >= 0.8 * w)
+    return len(gaps), 1e3 * max(walls, default=0.0), 1e3 * sum(walls), charged
 
 
 def loop_jitter(node, rate, seconds, log_dir):
-    """Periods of the kinematics node's commands at rate while it moves for seconds."""
+    """Periods of the kinematics node's commands at rate while it moves for seconds.
+
+    An empty loop at the same rate (bench/witness_loop.py) runs in its own process over the same
+    seconds. Returns the command stamps, the number of moves and the witness's cycle starts
+    (wall-clock seconds both).
+    """
     params = os.path.join(log_dir, f'rate_{int(rate)}.yaml')
     with open(params, 'w', encoding='utf-8') as f:
         f.write(f'kinematics:\n  ros__parameters:\n    control_rate: {rate}\n')
@@ -115,6 +126,9 @@ def loop_jitter(node, rate, seconds, log_dir):
     try:
         spin_until(node, lambda: len(stamps) > rate * 2.5, 30.0)   # started from home
         del stamps[:]
+        witness = subprocess.Popen([sys.executable, '-m', 'bench.witness_loop', str(rate),
+                                    str(seconds)], stdout=subprocess.PIPE, text=True,
+                                   cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         t_end = time.monotonic() + seconds
         k = 0
         while time.monotonic() < t_end:
@@ -123,12 +137,32 @@ def loop_jitter(node, rate, seconds, log_dir):
                                                    platform_height=math.nan), timeout=30.0)
             spin_until(node, lambda: False, min(res.duration + 0.2, t_end - time.monotonic()))
             k += 1
-        periods = np.diff(np.array(stamps)) * 1e3
+        out, _ = witness.communicate(timeout=seconds + 30.0)
+        starts = json.loads(out)['starts']
     finally:
         node.destroy_subscription(sub)
         node.destroy_client(mover)
         proc.stop()
-    return periods, k
+    return np.array(stamps), k, np.array(starts)
+
+
+def late_periods(stamps, rate):
+    """Periods (s) of at least 1.5 nominal, as an array of (start, end) rows."""
+    stamps = np.asarray(stamps, dtype=float)
+    late = np.diff(stamps) >= 1.5 / rate
+    return np.column_stack([stamps[:-1][late], stamps[1:][late]])
+
+
+def shared_late(node_late, witness_late):
+    """How many of the node's late periods overlap a late period of the witness."""
+    w = np.asarray(witness_late).reshape(-1, 2)
+    return sum(bool(np.any((w[:, 0] < b) & (w[:, 1] > a))) for a, b in node_late)
+
+
+def missed_cycles(stamps, rate):
+    """Cycles lost between the stamps: ``round(period / nominal) - 1`` summed."""
+    periods = np.diff(np.asarray(stamps, dtype=float)) * rate
+    return int(np.sum(np.maximum(np.round(periods) - 1, 0)))
 
 
 def main(argv=None):
@@ -154,18 +188,25 @@ def main(argv=None):
     print(f'distribute_tensions call:  p50 {np.median(dt):6.3f} ms  p99 '
           f'{np.percentile(dt, 99):6.3f} ms  -> ratio {np.median(dt) / np.median(trig):4.2f} '
           f'(goal <= 1.5)')
-    for rate, (periods, moves) in jitter.items():
+    for rate, (stamps, moves, witness) in jitter.items():
         nominal = 1e3 / rate
+        periods = np.diff(stamps) * 1e3
         dev = np.abs(periods - nominal)
-        missed = int(np.sum(np.maximum(np.round(periods / nominal) - 1, 0)))
-        print(f'control loop {rate:4.0f} Hz, {len(periods) + 1} cycles, {moves} moves: period '
+        print(f'control loop {rate:4.0f} Hz, {len(stamps)} cycles, {moves} moves: period '
               f'p50 {np.median(periods):6.3f} ms, jitter p50 {np.median(dev):6.3f} ms p99 '
-              f'{np.percentile(dev, 99):6.3f} ms, missed {missed}'
+              f'{np.percentile(dev, 99):6.3f} ms, missed {missed_cycles(stamps, rate)}'
               + ('  (goal at 500 Hz: p99 <= 1 ms, none missed)' if rate == 500 else ''))
-    for loaded, (count, longest, total) in stalls.items():
+        wdev = np.abs(np.diff(witness) * 1e3 - nominal)
+        node_late, witness_late = late_periods(stamps, rate), late_periods(witness, rate)
+        print(f'  an empty loop beside it (baseline, bench/witness_loop.py): jitter p99 '
+              f'{np.percentile(wdev, 99):6.3f} ms, missed {missed_cycles(witness, rate)}; '
+              f'{shared_late(node_late, witness_late)} of the node\'s {len(node_late)} late '
+              f'periods (>= 1.5 nominal) overlap one of the empty loop\'s {len(witness_late)}')
+    for loaded, (count, longest, total, charged) in stalls.items():
         print(f'machine, a busy loop for {seconds / 2:.0f} s, '
               f'{"the other core busy too" if loaded else "the other core idle"}: {count} stalls '
-              f'>= 1 ms, longest {longest:.1f} ms, {total:.0f} ms in all')
+              f'>= 1 ms, longest {longest:.1f} ms, {total:.0f} ms in all; {charged} of them '
+              'counted as the loop\'s own CPU time (the host took the core)')
 
 
 if __name__ == '__main__':
