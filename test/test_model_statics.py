@@ -198,6 +198,142 @@ def test_outward_sampling_reveals_the_intervals_of_the_scan(crane):
     assert min(kinds['pair'], kinds['zero'], kinds['sign']) >= 10, kinds   # every kind exercised
 
 
+def _grid_theta():
+    return np.linspace(-math.pi / 2 + statics._EDGE, math.pi / 2 - statics._EDGE, 20001)
+
+
+def test_slope_bound_holds_for_the_consistency_function(crane):
+    """No secant of f on a 1.6e-4 rad grid is steeper than the bound, which is not loose by more
+    than a small factor; a pose where a cable could shrink to nothing has no bound."""
+    th = _grid_theta()
+    rng = np.random.default_rng(11)
+    looseness = []
+    for _ in range(200):
+        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
+        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        f = statics._consistency(k, x, y, th, xp=np)
+        slope = np.max(np.abs(np.diff(f)) / np.diff(th))
+        bound = statics._slope_bound(crane, k, x, y)
+        assert slope <= bound
+        looseness.append(bound / slope)
+    assert np.median(looseness) < 5.0, np.median(looseness)
+    a1 = crane.a[0]
+    k = statics._Kernel(crane, 1.0, True)
+    assert statics._slope_bound(crane, k, a1[0], a1[1] - 0.5 * np.hypot(*crane.b[0])) == math.inf
+
+
+class _Reads(list):
+    """A list that records which indices were read."""
+
+    def __init__(self, values):
+        super().__init__(values)
+        self.read = set()
+
+    def __getitem__(self, j):
+        self.read.add(j)
+        return super().__getitem__(j)
+
+
+def _polynomial_case(grid, seed):
+    """A degree-4 f with 2 simple roots (one on a grid point if seed % 3 == 0) and a close pair
+    within one step (seed even) or a dip that stays above zero (seed odd); its slope bound."""
+    rng = np.random.default_rng(seed)
+    g = np.array(grid)
+    roots = list(rng.uniform(-1.5, 1.5, 2))
+    if seed % 3 == 0:
+        roots[0] = g[rng.integers(10, len(g) - 10)]
+    c = rng.uniform(-1.4, 1.4)
+    lift = 1e-7 if seed % 2 == 0 else 3e-6       # (t - c)(t - c - 3e-3) has minimum -2.25e-6
+
+    def f(t):
+        t = np.asarray(t, dtype=float)
+        return np.prod(t[..., None] - np.array(roots), -1) * ((t - c) * (t - c - 3e-3) + lift)
+
+    poly = np.polymul(np.poly(roots), np.polyadd(np.poly([c, c + 3e-3]), [lift]))
+    slope = np.max(np.abs(np.polyval(np.polyder(poly), _grid_theta())))
+    return (lambda t: float(f(t))), f(g), 1.05 * slope
+
+
+def _sinusoid_case(grid, seed):
+    """A sum of three sinusoids (a few well separated roots, a flat slope) and its slope bound."""
+    rng = np.random.default_rng(seed)
+    amp, freq, phase = rng.uniform(0.2, 1.0, 3), rng.uniform(0.5, 4.0, 3), rng.uniform(0, 6, 3)
+    offset = rng.uniform(-0.5, 0.5)
+
+    def f(t):
+        t = np.asarray(t, dtype=float)
+        return offset + np.sum(amp * np.sin(freq * t[..., None] + phase), -1)
+
+    return (lambda t: float(f(t))), f(np.array(grid)), float(np.sum(amp * freq))
+
+
+@pytest.mark.parametrize('case', [_polynomial_case, _sinusoid_case])
+def test_outward_sampling_with_a_slope_bound_keeps_every_interval_with_a_root(crane, case,
+                                                                              monkeypatch):
+    """With a true slope bound, the search takes only some samples, each the function's, leaves
+    out only intervals without a root (the scan's false close pairs) and yields every other
+    interval of the scan (whose samples it took)."""
+    table = statics._sample_table(crane)
+    grid = table[0]
+    kernel = statics._Kernel(crane, 0.0, True)   # not used: the samples are f's
+    theta_of = {row[:2]: th for row, th in zip(table[1], grid)}   # (cos, sin) -> theta
+    kinds = collections.Counter()
+    fraction = []
+    for seed in range(60):
+        f, want, lip = case(grid, seed)
+        # the search's samples come from f: its kernel is replaced by f at the row's theta
+        monkeypatch.setattr(statics, '_columns_row', lambda k, row, px, py: (theta_of[row[:2]],))
+        monkeypatch.setattr(statics, '_det', f)
+        values = [None] * len(grid)
+        got = {(iv[2], iv[3]) for iv in statics._outward_intervals(
+            kernel, 0.0, 0.0, table, values, [math.inf], lip)}
+        monkeypatch.undo()
+        taken = [j for j, v in enumerate(values) if v is not None]
+        np.testing.assert_allclose([values[j] for j in taken], want[taken], rtol=1e-12,
+                                   atol=1e-300)
+        fraction.append(len(taken) / len(grid))
+        expected = statics._root_intervals(np.array(grid), want)
+        with_root = {(iv[2], iv[3]) for iv in expected
+                     if statics._roots_in(f, grid, want, iv)}
+        kinds.update(kind for _, kind in with_root)
+        kinds['empty pair'] += sum(iv[3] == 'pair' for iv in expected) - sum(
+            kind == 'pair' for _, kind in with_root)
+        assert with_root <= got <= {(iv[2], iv[3]) for iv in expected}
+        for i, kind in got:    # the samples that the refinement of each interval reads
+            assert values[i] is not None and (kind == 'zero' or values[i + 1] is not None)
+    if case is _polynomial_case:   # close pairs and zeros by construction
+        assert min(kinds['pair'], kinds['zero'], kinds['sign'], kinds['empty pair']) >= 5, kinds
+    else:
+        assert kinds['sign'] >= 60, kinds
+    assert np.median(fraction) < (0.9 if case is _polynomial_case else 0.5), np.median(fraction)
+
+
+def test_outward_sampling_with_the_slope_bound_finds_the_roots_of_the_scan(crane):
+    """On the crane's f, the roots refined from the bounded search's intervals are those of the
+    vectorised scan (find_roots), from half the samples or fewer."""
+    table = statics._sample_table(crane)
+    grid = table[0]
+    rng = np.random.default_rng(12)
+    taken = []
+    for _ in range(100):
+        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
+        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+
+        def f(t):
+            return statics._consistency(k, x, y, t)
+
+        g, v = statics._scan(crane, k, x, y)
+        want = statics.find_roots(f, g, v)
+        values = [None] * len(grid)
+        lip = statics._slope_bound(crane, k, x, y)
+        got = sorted(r for iv in statics._outward_intervals(k, x, y, table, values, [math.inf],
+                                                            lip)
+                     for r in statics._roots_in(f, grid, values, iv))
+        np.testing.assert_allclose(got, want, atol=1e-12)
+        taken.append(sum(s is not None for s in values))
+    assert np.median(taken) <= len(grid) / 2, np.median(taken)
+
+
 def test_outward_samples_are_the_consistency_function(crane):
     """The written-out samples of stable_equilibrium's search equal the scalar kernel, and a
     limit stops the sampling about |limit| from theta = 0."""

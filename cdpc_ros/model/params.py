@@ -225,6 +225,7 @@ class CraneParams:
             # a_1x, a_1y, b_1x, b_1y, ..., b_3y for the float kernels of statics
             'flat': tuple(float(v) for ai, bi in zip(self.a, self.b) for v in (*ai, *bi)),
             'frame_x': (float(self.a[:, 0].min()), float(self.a[:, 0].max())),
+            'b_norm': tuple(float(np.hypot(*bi)) for bi in self.b),   # |b_i| (m)
         }
 
     @cached_property

@@ -531,10 +531,11 @@ def _sample_table(crane, samples=SCAN_SAMPLES):
 
     Per sample ``cos, sin`` and per cable ``A_i - R b_i`` and ``E R b_i``: what a sample of
     :func:`_outward_intervals` needs besides P and the payload. Also the order in which it
-    samples: ``(j, old, nb, near, lo, hi, i)`` for sample j next to the sampled ``old`` (and
-    ``nb`` beyond it, -1 if not sampled yet), ``near`` the smallest |theta| of an interval that
-    sample j can reveal, ``(lo, hi, i)`` the interval between j and old. Sample ``mid``
-    (theta = 0) comes first.
+    samples: ``(j, old, nb, near, lo, hi, i, side, |theta_j|)`` for sample j next to the
+    sampled ``old`` (and ``nb`` beyond it, -1 if not sampled yet), ``near`` the smallest |theta|
+    of an interval that sample j can reveal, ``(lo, hi, i)`` the interval between j and old,
+    ``side`` 1 above theta = 0 and 0 below, and |theta_j|. Sample ``mid`` (theta = 0) comes
+    first.
     """
     key = ('consistency_samples', samples)
     table = crane.tables.get(key)
@@ -542,19 +543,51 @@ def _sample_table(crane, samples=SCAN_SAMPLES):
         grid = _scan_table(crane, samples)[0].tolist()
         rows = [_rotation_row(crane.scalars['flat'], th) for th in grid]
         mid = samples // 2
-        order = [(mid, mid, -1, 0.0, 0.0, 0.0, mid)]   # theta = 0 first, then outwards
+        order = [(mid, mid, -1, 0.0, 0.0, 0.0, mid, 1, 0.0)]   # theta = 0 first, then out
         for step in range(1, mid + 1):
             # the closest interval sample j can reveal: the close pair around its neighbour
             near = grid[mid + step - 2] if step >= 2 else 0.0
             j = mid + step
-            order.append((j, j - 1, j - 2 if step >= 2 else -1, near, grid[j - 1], grid[j], j - 1))
+            order.append((j, j - 1, j - 2 if step >= 2 else -1, near, grid[j - 1], grid[j], j - 1,
+                          1, abs(grid[j])))
             j = mid - step
-            order.append((j, j + 1, j + 2, near, grid[j], grid[j + 1], j))
+            order.append((j, j + 1, j + 2, near, grid[j], grid[j + 1], j, 0, abs(grid[j])))
         table = crane.tables[key] = (grid, rows, order)
     return table
 
 
-def _outward_intervals(k, px, py, table, values, limit):
+def _slope_bound(crane, k, px, py):
+    """Upper bound of ``|d f / d theta|`` over every inclination, f = :func:`_consistency` (N/rad).
+
+    f = det[c1 c3 c0] (eq. 10 reduced as in :func:`_columns`), so by the product rule and
+    Hadamard's inequality ``|f'| <= |c1'||c3||c0| + |c1||c3'||c0| + |c1||c3||c0'|``, with the
+    columns' sizes bounded over theta: ``|u_i| = 1``, ``|u_i'| <= |b_i| / L_i``,
+    ``|m_i| <= |b_i|``, ``|m_i'| <= |b_i| (1 + |b_i| / L_i)`` where ``L_i = |A_i - P| - |b_i|``
+    bounds the cable length from below, and the weights' moment and its derivative by
+    ``sqrt(mc^2 + ms^2)``.
+    Returns inf when a cable could shrink to zero length (``L_i <= 0``). About 2.5 times the
+    largest slope on the scan grid at the median pose.
+    """
+    beta, mu = [], []
+    for (ax, ay), bn in zip(k.a, crane.scalars['b_norm']):
+        shortest = math.hypot(ax - px, ay - py) - bn
+        if shortest <= 0:
+            return math.inf
+        beta.append(bn / shortest)
+        mu.append(bn * (1.0 + bn / shortest))
+    b1, b2, b3 = crane.scalars['b_norm']
+    moment = math.hypot(k.mc, k.ms)
+    d = abs(k.delta)
+    n1 = math.sqrt(4.0 + (b1 + b2) ** 2)
+    d1 = math.hypot(beta[0] + beta[1], mu[0] + mu[1])
+    n3 = math.sqrt(1.0 + b3 * b3)
+    d3 = math.hypot(beta[2], mu[2])
+    n0 = math.hypot(d + abs(k.fy), d * b2 + moment)
+    d0 = math.hypot(d * beta[1], d * mu[1] + moment)
+    return d1 * n3 * n0 + n1 * d3 * n0 + n1 * n3 * d0
+
+
+def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
     """Yield the root intervals of :func:`_root_intervals` as sampling reveals them outwards.
 
     Samples :func:`_consistency` at the grid of ``table`` (:func:`_sample_table`) in its order,
@@ -562,23 +595,63 @@ def _outward_intervals(k, px, py, table, values, limit):
     already there is kept); stops when no unsampled interval can lie closer to theta = 0 than
     ``limit[0]`` (the caller lowers it as it finds roots), or when every sample is taken. Over
     the whole grid it yields the intervals that :func:`_root_intervals` finds in the same values.
+
+    With ``lip`` > 0, a bound on ``|df/dtheta|`` (:func:`_slope_bound`), a sample v proves f
+    root-free within ``|v| / lip`` of it: grid steps wholly inside are not sampled (a sign
+    change or a close pair cannot lie there), and the tests of the scan run, with the samples
+    they need taken then, only where a step is not proven root-free. Every interval that can
+    hold a root is still yielded; only intervals proven empty are left out.
     """
     grid, rows, order = table
-    for j, old, nb, near, lo, hi, i in order:
+    inv = 1.0 / lip if lip > 0 else 0.0
+    reach = [0.0, 0.0]         # |theta| below which the - and + side are proven root-free
+    proof = [0.0, 0.0]         # the sample that proved it, per side (its sign is f's there)
+    for j, old, nb, near, lo, hi, i, side, at in order:
         if near >= limit[0]:
             return
+        if at < reach[side]:
+            # no root from old to j. The proving sample is old or lies inside of it, so its
+            # radius covers the step from nb to old as well (for old itself: a radius over one
+            # step): no close pair around old either, nothing to test here
+            continue
         v = values[j]
         if v is None:
             v = values[j] = _det(*_columns_row(k, rows[j], px, py))
+        v1 = values[old]
+        if v1 is None:
+            # old was proven root-free, not sampled: f there has the proving sample's sign and
+            # |f| >= lip (reach - |theta_old|); the scan's tests need it only for a sign change
+            # or if |f(old)| could be below |v| (a minimum of |f| at old)
+            sgn = v * proof[side]
+            if sgn < 0 or (sgn > 0 and nb >= 0 and lip * (reach[side] - abs(grid[old])) < abs(v)):
+                v1 = _sample_at(k, rows, values, old, px, py)
+        if inv:
+            r = at + abs(v) * inv
+            if r > reach[side]:
+                reach[side], proof[side] = r, v
+                if j == old:     # theta = 0 proves both sides
+                    reach[0], proof[0] = r, v
         if v == 0:
             yield grid[j], grid[j], j, 'zero'
-        elif v * values[old] < 0:
+        if v1 is None:
+            continue             # same sign as old, and |f(old)| >= |v|: no interval here
+        if v * v1 < 0:
             yield lo, hi, i, 'sign'
-        if nb >= 0:   # old is a minimum of |f| between samples of its sign: a close pair?
-            v1, v2 = values[old], values[nb]
-            if abs(v1) < abs(v) and abs(v1) < abs(v2) and v1 * v > 0 and v1 * v2 > 0 and \
-                    _hides_pair(v, v1, v2):
+        if nb >= 0 and abs(v1) < abs(v) and v1 * v > 0:
+            # old is a minimum of |f| between samples of its sign: a close pair?
+            v2 = values[nb]
+            if v2 is None:
+                v2 = _sample_at(k, rows, values, nb, px, py)
+            if abs(v1) < abs(v2) and v1 * v2 > 0 and _hides_pair(v, v1, v2):
                 yield grid[min(j, nb)], grid[max(j, nb)], old, 'pair'
+
+
+def _sample_at(k, rows, values, j, px, py):
+    """Sample j of the outward search, taken when a test needs it (kept in values)."""
+    v = values[j]
+    if v is None:
+        v = values[j] = _det(*_columns_row(k, rows[j], px, py))
+    return v
 
 
 def stable_equilibrium(crane, p, payload_mass, loaded=True):
@@ -588,9 +661,11 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     outwards, one float sample at a time, and the same root intervals are found (sign changes,
     exact zeros, close pairs at minima of |f|); a root's stiffness is computed only if its cables
     are taut. Sampling ends once no unsampled interval can hold a root closer to 0 than the
-    stable one found: about 2 |theta| / 1 deg samples instead of all 181, in plain floats
-    (a numpy scan of 181 samples costs as much warm and twice as much in a service that wakes
-    from idle, where its code is out of the caches).
+    stable one found, and grid steps that a sample proves root-free through a bound on the
+    slope of f (:func:`_slope_bound`) are not sampled: 15 samples at the median pose instead of
+    all 181 (27 without the bound), in plain floats (a numpy scan of 181 samples costs as much
+    warm and twice as much in a service that wakes from idle, where its code is out of the
+    caches). The roots found are those :func:`equilibria` finds within that range.
 
     Raises
     ------
@@ -609,7 +684,8 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     def f(t):
         return _consistency(k, px, py, t)
 
-    for interval in _outward_intervals(k, px, py, table, values, limit):
+    lip = _slope_bound(crane, k, px, py)
+    for interval in _outward_intervals(k, px, py, table, values, limit, lip):
         for th in _roots_in(f, grid, values, interval):
             found = True
             if best is not None and abs(th) >= abs(best.theta):
