@@ -5,7 +5,8 @@
 ``python -m bench.ros_bench [--quick]``. The statics node, the kinematics node and a Trigger server
 run as separate processes (rmw_fastrtps_cpp); calls are driven by spin_once (see ENVIRONMENT.md).
 The jitter is measured on the kinematics node's motor commands while it moves the payload back and
-forth, from their header stamps (taken at the start of each cycle).
+forth, from their header stamps (taken at the start of each cycle), next to an empty loop of the
+same class at the same rate in its own process (bench/witness_loop.py): the machine's floor.
 """
 
 import argparse
@@ -123,6 +124,7 @@ def loop_jitter(node, rate, seconds, log_dir):
         lambda m: stamps.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec),
         QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
     mover = node.create_client(MoveTo, 'cdpc/move_to')
+    witness = None
     try:
         spin_until(node, lambda: len(stamps) > rate * 2.5, 30.0)   # started from home
         del stamps[:]
@@ -140,6 +142,9 @@ def loop_jitter(node, rate, seconds, log_dir):
         out, _ = witness.communicate(timeout=seconds + 30.0)
         starts = json.loads(out)['starts']
     finally:
+        if witness is not None and witness.poll() is None:
+            witness.kill()
+            witness.wait()
         node.destroy_subscription(sub)
         node.destroy_client(mover)
         proc.stop()
