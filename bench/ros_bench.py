@@ -18,6 +18,7 @@ import sys
 import time
 
 from cdpc_interfaces.srv import DistributeTensions, MoveTo
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point
 import numpy as np
 import rclpy
@@ -40,30 +41,60 @@ def _calls(node, client, make, n):
 
 
 def service_ratio(node, n, log_dir):
-    """Median and p99 of both calls, interleaved in blocks so that drift hits both."""
+    """Time three calls (ms), interleaved in blocks so that drift hits all of them.
+
+    An empty Trigger call (the baseline), a DistributeTensions call to a server that does no
+    work (bench/trigger_server.py --tensions: the larger messages alone) and the statics node's
+    distribute_tensions at random poses. Also returns the statics node's own handler time
+    (``handler_ms_p50``, ``handler_ms_p99`` of its /diagnostics: None if none came).
+    """
     here = os.path.dirname(os.path.abspath(__file__))
-    trig = subprocess.Popen([sys.executable, os.path.join(here, 'trigger_server.py')],
-                            stdout=subprocess.PIPE, text=True)
+    servers = [subprocess.Popen([sys.executable, os.path.join(here, 'trigger_server.py'), *flag],
+                                stdout=subprocess.PIPE, text=True)
+               for flag in ([], ['--tensions'])]
     statics = NodeProcess('statics_node', default_config_path(), [], log_dir=log_dir)
+    status = []
+    sub = node.create_subscription(DiagnosticArray, '/diagnostics', status.append, 10)
     try:
-        trig.stdout.readline()
+        for server in servers:
+            server.stdout.readline()
         c_trig = node.create_client(Trigger, 'bench/trigger')
+        c_empty = node.create_client(DistributeTensions, 'bench/distribute_tensions')
         c_dt = node.create_client(DistributeTensions, 'cdpc/distribute_tensions')
-        for c in (c_trig, c_dt):
+        for c in (c_trig, c_empty, c_dt):
             c.wait_for_service(timeout_sec=20)
         rng = np.random.default_rng(1)
         poses = [(rng.uniform(-0.6, 0.6), rng.uniform(1.0, 2.8), rng.uniform(0, 10))
                  for _ in range(n)]
-        a, b = [], []
+
+        def request(i):
+            return DistributeTensions.Request(x=poses[i][0], y=poses[i][1],
+                                              payload_mass=poses[i][2])
+
+        a, e, b = [], [], []
+        k = n // 10
         for block in range(10):
-            k = n // 10
             a.append(_calls(node, c_trig, lambda i: Trigger.Request(), k))
-            b.append(_calls(node, c_dt, lambda i: DistributeTensions.Request(
-                x=poses[i][0], y=poses[i][1], payload_mass=poses[i][2]), k))
-        return np.concatenate(a), np.concatenate(b)
+            e.append(_calls(node, c_empty, request, k))
+            b.append(_calls(node, c_dt, lambda i: request(block * k + i), k))
+        del status[:]
+        spin_until(node, lambda: _handler_ms(status), 5.0)
+        return np.concatenate(a), np.concatenate(e), np.concatenate(b), _handler_ms(status)
     finally:
+        node.destroy_subscription(sub)
         statics.stop()
-        stop_process(trig)
+        for server in servers:
+            stop_process(server)
+
+
+def _handler_ms(status):
+    """(p50, p99) of the statics node's handler from its /diagnostics messages, or None."""
+    for msg in reversed(status):
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if 'handler_ms_p50' in values and values['served'] != '0':
+                return float(values['handler_ms_p50']), float(values['handler_ms_p99'])
+    return None
 
 
 def machine_stalls(seconds, gap=1e-3, loaded=False):
@@ -180,7 +211,7 @@ def main(argv=None):
     rclpy.init()
     node = rclpy.create_node('cdpc_bench')
     try:
-        trig, dt = service_ratio(node, 200 if args.quick else 2000, log_dir)
+        trig, empty, dt, handler = service_ratio(node, 200 if args.quick else 2000, log_dir)
         seconds = 5.0 if args.quick else 30.0
         stalls = {loaded: machine_stalls(seconds / 2, loaded=loaded) for loaded in (False, True)}
         jitter = {rate: loop_jitter(node, rate, seconds, log_dir) for rate in (200.0, 500.0)}
@@ -190,9 +221,15 @@ def main(argv=None):
     print('\n== nodes over DDS (bench/ros_bench.py) ==')
     print(f'empty Trigger call:        p50 {np.median(trig):6.3f} ms  p99 '
           f'{np.percentile(trig, 99):6.3f} ms  (baseline)')
+    print(f'empty tensions server:     p50 {np.median(empty):6.3f} ms  p99 '
+          f'{np.percentile(empty, 99):6.3f} ms  -> ratio '
+          f'{np.median(empty) / np.median(trig):4.2f} (its messages, no work)')
     print(f'distribute_tensions call:  p50 {np.median(dt):6.3f} ms  p99 '
           f'{np.percentile(dt, 99):6.3f} ms  -> ratio {np.median(dt) / np.median(trig):4.2f} '
           f'(goal <= 1.5)')
+    if handler is not None:
+        print(f'  its handler inside the statics node (/diagnostics, last 1000 requests): p50 '
+              f'{handler[0]:.3f} ms  p99 {handler[1]:.3f} ms')
     for rate, (stamps, moves, witness) in jitter.items():
         nominal = 1e3 / rate
         periods = np.diff(stamps) * 1e3

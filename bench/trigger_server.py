@@ -1,23 +1,48 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""An empty std_srvs/Trigger service in its own process: the baseline of a service call."""
+"""Baseline servers in their own process: an empty std_srvs/Trigger, or an empty tensions call.
 
+``python bench/trigger_server.py`` serves ``bench/trigger`` (Trigger: the baseline of a service
+call). With ``--tensions`` it serves ``bench/distribute_tensions`` instead, a DistributeTensions
+server that does no work and answers a fixed response of the real one's sizes: what the larger
+messages alone cost.
+"""
+
+import sys
+
+from cdpc_interfaces.srv import DistributeTensions
+import numpy as np
 import rclpy
 from std_srvs.srv import Trigger
 
 from cdpc_ros.node_common import run
 
+#: The fixed answer of the empty tensions server (the sizes of a real one).
+TENSIONS = np.array([100.0, 120.0, 90.0])
+STIFFNESS = np.zeros(16)
 
-def main():
-    """Serve bench/trigger until interrupted."""
+
+def main(argv=None):
+    """Serve bench/trigger (or bench/distribute_tensions with --tensions) until interrupted."""
+    tensions = '--tensions' in (sys.argv[1:] if argv is None else argv)
+
     def node_factory():
-        node = rclpy.create_node('bench_trigger')
+        node = rclpy.create_node('bench_tensions' if tensions else 'bench_trigger')
 
-        def cb(req, res):
+        def trigger(req, res):
             res.success = True
             return res
 
-        node.create_service(Trigger, 'bench/trigger', cb)
+        def distribute(req, res):
+            res.tensions, res.theta, res.delta_t = TENSIONS, 0.1, 20.0
+            res.feasible, res.margin, res.stiffness, res.stable = True, 50.0, STIFFNESS, True
+            res.success = True
+            return res
+
+        if tensions:
+            node.create_service(DistributeTensions, 'bench/distribute_tensions', distribute)
+        else:
+            node.create_service(Trigger, 'bench/trigger', trigger)
         print('ready', flush=True)
         return node
 

@@ -79,3 +79,20 @@ def test_stall_probe_sees_a_thread_that_holds_the_core_and_tells_it_from_run_tim
     # waiting for the GIL is time the probe's thread did not run, and not its CPU time
     assert count - charged >= 3
     assert 3.0 <= longest <= 250.0 and total >= 3 * 1.0
+
+
+def test_handler_time_is_read_from_the_statics_diagnostics():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    def status(served, p50, p99):
+        return DiagnosticArray(status=[DiagnosticStatus(name='statics: services', values=[
+            KeyValue(key='served', value=str(served)), KeyValue(key='handler_ms_p50', value=p50),
+            KeyValue(key='handler_ms_p99', value=p99)])])
+
+    other = DiagnosticArray(status=[DiagnosticStatus(name='kinematics: motion', values=[
+        KeyValue(key='state', value='idle')])])
+    assert ros_bench._handler_ms([]) is None
+    assert ros_bench._handler_ms([other, status(0, 'n/a', 'n/a')]) is None
+    # the newest status with requests served counts
+    msgs = [status(10, '0.200', '0.500'), status(20, '0.091', '0.233'), other]
+    assert ros_bench._handler_ms(msgs) == (0.091, 0.233)
