@@ -222,18 +222,6 @@ def test_slope_bound_holds_for_the_consistency_function(crane):
     assert statics._slope_bound(crane, k, a1[0], a1[1] - 0.5 * np.hypot(*crane.b[0])) == math.inf
 
 
-class _Reads(list):
-    """A list that records which indices were read."""
-
-    def __init__(self, values):
-        super().__init__(values)
-        self.read = set()
-
-    def __getitem__(self, j):
-        self.read.add(j)
-        return super().__getitem__(j)
-
-
 def _polynomial_case(grid, seed):
     """A degree-4 f with 2 simple roots (one on a grid point if seed % 3 == 0) and a close pair
     within one step (seed even) or a dip that stays above zero (seed odd); its slope bound."""

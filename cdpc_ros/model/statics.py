@@ -614,9 +614,7 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
             # radius covers the step from nb to old as well (for old itself: a radius over one
             # step): no close pair around old either, nothing to test here
             continue
-        v = values[j]
-        if v is None:
-            v = values[j] = _det(*_columns_row(k, rows[j], px, py))
+        v = _sample_at(k, rows, values, j, px, py)
         v1 = values[old]
         if v1 is None:
             # old was proven root-free, not sampled: f there has the proving sample's sign and
@@ -647,7 +645,7 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
 
 
 def _sample_at(k, rows, values, j, px, py):
-    """Sample j of the outward search, taken when a test needs it (kept in values)."""
+    """Sample j of the outward search into values (a sample already there is kept)."""
     v = values[j]
     if v is None:
         v = values[j] = _det(*_columns_row(k, rows[j], px, py))
@@ -663,7 +661,7 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     are taut. Sampling ends once no unsampled interval can hold a root closer to 0 than the
     stable one found, and grid steps that a sample proves root-free through a bound on the
     slope of f (:func:`_slope_bound`) are not sampled: 15 samples at the median pose instead of
-    all 181 (27 without the bound), in plain floats (a numpy scan of 181 samples costs as much
+    all 181 (25 without the bound), in plain floats (a numpy scan of 181 samples costs as much
     warm and twice as much in a service that wakes from idle, where its code is out of the
     caches). The roots found are those :func:`equilibria` finds within that range.
 
