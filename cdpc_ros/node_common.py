@@ -15,6 +15,9 @@ from rclpy.executors import SingleThreadedExecutor
 from .model.params import CraneParams, default_config_path, load_yaml, PARAMETERS
 from .qos import DIAGNOSTICS_QOS
 
+#: Longest time run() waits before it checks again whether its context was shut down (s).
+SHUTDOWN_POLL_S = 0.25
+
 _POSITIVE = {'geometry.loop_drum_radius', 'geometry.hoist_drum_radius', 'geometry.gear_ratio',
              'platform.mass', 'winches.drum_radius', 'winches.max_velocity',
              'winches.max_acceleration'}
@@ -131,7 +134,12 @@ def run(node_factory, args=None, threads=1):
         # the start-up objects (modules, the node) live as long as the process: moved out of the
         # collector's reach, a full collection no longer stalls a control thread for 10-25 ms
         gc.freeze()
-        executor.spin()
+        # not executor.spin(), which waits without a timeout: on SIGTERM rclpy's handler shuts
+        # the context down and wakes the executor through a guard condition, and that wake can
+        # be lost (about 1 exit in 40 stayed in rcl_wait with the context already shut down,
+        # Jazzy rclpy 7.1.6 with fastrtps); waking every SHUTDOWN_POLL_S re-checks the context
+        while executor.context.ok():
+            executor.spin_once(timeout_sec=SHUTDOWN_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
