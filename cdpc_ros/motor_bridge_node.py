@@ -71,7 +71,12 @@ class MotorBridgeNode(LifecycleNode):
         dp('realtime_priority', 50, descriptor(
             REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
         dp('jump_tolerance', 1.5, descriptor(
-            'largest command step, in cycles at winches.max_velocity', low=1.0, high=100.0))
+            'largest command rate between two commands, by their stamps (at least one cycle '
+            'and at most command_timeout apart), as a multiple of winches.max_velocity; a '
+            'faster command halts', low=1.0, high=100.0))
+        dp('max_lag', 0.25, descriptor(
+            'farthest the drive targets may trail the commands, in seconds of motion at '
+            'winches.max_velocity; further halts', low=0.0, high=10.0))
         dp('drives.node_ids', [1, 2, 3], descriptor('CANopen node ids of winch 1, 2, 3'))
         dp('drives.counts_per_revolution', [4096, 4096, 4096], descriptor(
             'encoder counts per motor revolution'))
@@ -107,8 +112,12 @@ class MotorBridgeNode(LifecycleNode):
         self.reason = 'not active'
         self.estop = False
         self.command = None             # (time.monotonic(), q rad, qd rad/s, header stamp s)
-        self.followed_stamp = None      # header stamp of the last command sent to the drives
+        self.followed = None            # (q rad, header stamp s) of the last command followed
         self.targets = {}               # counts last sent per node id
+        self.synced = {}                # counts the drives took at the last SYNC
+        self.lag = 0.0                  # rad the targets trail the last command (largest winch)
+        self.max_lag_seen = 0.0
+        self.catch_up_cycles = 0        # SYNC cycles whose target step was limited
         self._rpdos_sent = False        # a command's RPDOs went out since the last SYNC
         self.watchdog = False
         self.captured = False           # following a command stream that began at the hold
@@ -208,6 +217,7 @@ class MotorBridgeNode(LifecycleNode):
                 bad = {nid: st.cia402_state for nid, st in snap.items() if st.cia402_state != want}
                 raise DriveError(f'drives did not reach {want}: {bad}')
         self.targets = {nid: st.position for nid, st in self.drives.snapshot().items()}
+        self.synced, self.lag = self.targets, 0.0
 
     def on_activate(self, state):
         """NMT start, CiA 402 to OPERATION ENABLED holding the present position, start SYNC."""
@@ -398,6 +408,7 @@ class MotorBridgeNode(LifecycleNode):
         self.mode, self.reason = 'halted', reason
         self.get_logger().error(f'halted: {reason}')
         self.targets = {nid: st.position for nid, st in self.drives.snapshot().items()}
+        self.lag = 0.0
 
     # -- the cycle ----------------------------------------------------------------------------
     def _cycle(self):
@@ -427,6 +438,10 @@ class MotorBridgeNode(LifecycleNode):
         except can.CanError as err:
             with drives._lock:
                 drives.bus_error = f'CAN bus error on send: {err}'
+            return
+        self.synced = self.targets     # what the drives now track: the next step starts here
+        if self.lag > 0.0:
+            self.catch_up_cycles += 1
 
     def _check_faults(self, drives):
         """Quick-stop on a new fault (heartbeat, EMCY, FAULT, bus error); True if it did."""
@@ -438,6 +453,22 @@ class MotorBridgeNode(LifecycleNode):
         return False
 
     def _follow_command(self):
+        """Move the drive targets toward the latest command (one SYNC's step; see below).
+
+        Two checks and one limit, all in winch radians:
+
+        - a command must not move faster than ``jump_tolerance`` x winches.max_velocity from the
+          last one, over the commander's own time between them (its stamps; at least one cycle,
+          at most ``command_timeout``): a commander that publishes late moves further per
+          message, not faster. A faster command is a jump and halts.
+        - the targets move from where the drives were at the last SYNC toward the command by at
+          most one cycle at winches.max_velocity, the three winches scaled together (along the
+          joint-space chord). Commands that arrive in a burst, or after a gap in the stream (a
+          stalled process, dropped messages), are caught up at the winch limit instead of
+          reaching the drives as one step.
+        - the targets may trail the command by at most ``max_lag`` s at winches.max_velocity;
+          further halts (the drives cannot keep up with the commander).
+        """
         with self._lock:
             command = self.command
         timeout = self.get_parameter('command_timeout').value
@@ -445,21 +476,20 @@ class MotorBridgeNode(LifecycleNode):
             if not self.watchdog and command is not None:
                 self.get_logger().warn(f'no motor command for {timeout * 1e3:.0f} ms: holding')
             self.watchdog = command is not None
+            self.lag = 0.0
             return   # hold the last targets
         self.watchdog = False
         _, q, qd, stamp = command
         vmax = self.crane.winch_max_velocity
-        # one cycle's reach at the winch limit, over the commander's own time step (its stamps):
-        # a commander that publishes late moves further per message, not faster
-        step = 1.0 / self.drives.rate
-        if self.captured and self.followed_stamp is not None:
-            step = max(step, min(stamp - self.followed_stamp, 4.0 * step))
-        reach = self.get_parameter('jump_tolerance').value * vmax * step
+        cycle = 1.0 / self.drives.rate
+        tolerance = self.get_parameter('jump_tolerance').value
+        base = self.synced if self.synced.keys() == self.targets.keys() else self.targets
+        held = np.array([cfg.to_rad(base[cfg.node_id]) for cfg in self.configs])
         if not self.captured:
             # after activate, enable or recover the bridge follows only a command stream that
             # starts at the held position; a far command is ignored (never approached)
-            far = [cfg.node_id for cfg, qi in zip(self.configs, q)
-                   if abs(qi - cfg.to_rad(self.targets[cfg.node_id])) > reach]
+            far = [cfg.node_id for cfg, qi, hi in zip(self.configs, q, held)
+                   if abs(qi - hi) > tolerance * vmax * cycle]
             if far:
                 if not self.waiting:
                     self.get_logger().warn(f'ignoring motor commands that do not start at the '
@@ -467,20 +497,42 @@ class MotorBridgeNode(LifecycleNode):
                 self.waiting = True
                 return
             self.captured, self.waiting = True, False
-        new = {}
-        for cfg, qi, qdi in zip(self.configs, q, qd):
-            last = cfg.to_rad(self.targets[cfg.node_id])
+            self.followed = None
+        for cfg, qdi in zip(self.configs, qd):
             if abs(qdi) > vmax * 1.001:
                 self._halt(f'winch {cfg.node_id}: commanded velocity {qdi:.2f} rad/s exceeds '
                            f'winches.max_velocity {vmax} rad/s')
                 return
-            if abs(qi - last) > reach:
-                self._halt(f'winch {cfg.node_id}: command jumps {qi - last:+.4f} rad, more than '
-                           f'one cycle reaches ({reach:.4f} rad)')
-                return
-            new[cfg.node_id] = cfg.to_counts(qi)
-        self.targets = new
-        self.followed_stamp = stamp
+        if self.followed is not None:
+            last_q, last_stamp = self.followed
+            span = min(max(cycle, stamp - last_stamp), timeout)
+            reach = tolerance * vmax * span
+            for cfg, qi, li in zip(self.configs, q, last_q):
+                if abs(qi - li) > reach:
+                    self._halt(f'winch {cfg.node_id}: command jumps {qi - li:+.4f} rad in '
+                               f'{span * 1e3:.1f} ms of the commander\'s time, more than '
+                               f'jump_tolerance x winches.max_velocity allows ({reach:.4f} rad)')
+                    return
+        delta = q - held
+        far = float(np.max(np.abs(delta)))
+        step = vmax * cycle
+        scale = 1.0 if far <= step else step / far
+        lag = far - step if scale < 1.0 else 0.0
+        limit = self.get_parameter('max_lag').value * vmax
+        if lag > limit:
+            self._halt(f'the drive targets trail the commands by {lag:.3f} rad, more than '
+                       f'max_lag x winches.max_velocity ({limit:.3f} rad): the drives cannot '
+                       f'keep up with the commander')
+            return
+        if lag > step and self.lag <= step:
+            self.get_logger().warn(f'the drive targets trail the commands by {lag:.3f} rad (a '
+                                   f'gap in the command stream): catching up at '
+                                   f'winches.max_velocity', throttle_duration_sec=2.0)
+        self.lag = lag
+        self.max_lag_seen = max(self.max_lag_seen, lag)
+        self.targets = {cfg.node_id: cfg.to_counts(hi + scale * di)
+                        for cfg, hi, di in zip(self.configs, held, delta)}
+        self.followed = (q, stamp)
 
     def _publish_states(self, stamp, snap):
         q, qd, eff = [], [], []
@@ -555,6 +607,8 @@ class MotorBridgeNode(LifecycleNode):
             'cycles': self.cycles, 'watchdog': self.watchdog, 'estop': self.estop,
             'missed_cycles': self.loop.missed if self.loop is not None else 0,
             'waiting_for_command_at_hold': self.waiting,
+            'lag_rad': round(self.lag, 6), 'max_lag_rad': round(self.max_lag_seen, 6),
+            'catch_up_cycles': self.catch_up_cycles,
             'interface': self.get_parameter('can.interface').value,
             'simulated': self.sim is not None}))
         if self.drives is not None and self.drives.nodes:

@@ -13,7 +13,8 @@ motor_bridge:
     heartbeat_timeout: 0.15      # s: consumer time, three producer periods
     boot_timeout: 2.0            # s
     command_timeout: 0.1         # s: watchdog, then hold position
-    jump_tolerance: 1.5          # cycles at winches.max_velocity
+    jump_tolerance: 1.5          # x winches.max_velocity between two commands (their stamps)
+    max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
     realtime_priority: 50        # SCHED_FIFO of the SYNC thread (needs rtprio; 0: normal)
     drives:
       node_ids: [1, 2, 3]                  # winch 1 (loop strand 1), winch 2 (strand 2), winch 3

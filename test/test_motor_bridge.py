@@ -73,9 +73,11 @@ class Bridge:
         return np.array([cfg.to_rad(self.node.drives.snapshot()[cfg.node_id].position)
                          for cfg in self.node.configs])
 
-    def command(self, q, qd=(0.0, 0.0, 0.0)):
-        self.pub_cmd.publish(joint_state(self.client.get_clock().now().to_msg(), WINCH_NAMES,
-                                         q, qd))
+    def command(self, q, qd=(0.0, 0.0, 0.0), stamp=None):
+        """Publish a motor command, stamped now or at ``stamp`` (s, the commander's time)."""
+        when = self.client.get_clock().now() if stamp is None else \
+            rclpy.time.Time(nanoseconds=int(round(stamp * 1e9)))
+        self.pub_cmd.publish(joint_state(when.to_msg(), WINCH_NAMES, q, qd))
 
     def call(self, name):
         client = self.srv[name]
@@ -399,11 +401,40 @@ def test_watchdog_holds_position(bridge):
 
 
 def _capture(bridge, q):
-    """Stream commands at the held position until the bridge follows them."""
+    """Stream commands at the held position until the bridge follows them; the last stamp."""
     for _ in range(10):
-        bridge.command(q)
+        stamp = time.time()
+        bridge.command(q, stamp=stamp)
         time.sleep(0.005)
     assert bridge.wait(lambda: bridge.node.captured, 1.0)
+    return stamp
+
+
+def _targets_at_syncs(frames, drive):
+    """The target position (counts) each SYNC applied to a drive: its last RPDO1 before it."""
+    target, applied = None, []
+    for _, m in frames:
+        if m.arbitration_id == 0x200 + drive.node_id:
+            target = struct.unpack_from('<Hi', m.data)[1]
+        elif m.arbitration_id == 0x80 and target is not None:
+            applied.append(target)
+    return np.array(applied)
+
+
+def _stream(bridge, q_of_t, stamps, pause=0.005):
+    """Publish q_of_t(t - stamps[0]) stamped t for every t in stamps, at the given pace."""
+    for t in stamps:
+        bridge.command(q_of_t(t - stamps[0]), stamp=t)
+        time.sleep(pause)
+
+
+def _assert_per_sync_steps_within_the_winch_limit(bridge, frames):
+    vmax, rate = bridge.node.crane.winch_max_velocity, bridge.node.drives.rate
+    for drive in bridge.node.configs:
+        steps = np.abs(np.diff(_targets_at_syncs(frames, drive)))
+        assert len(steps) > 20
+        # one cycle at the winch limit, plus a count of rounding
+        assert steps.max() <= vmax / rate * abs(drive.counts_per_rad) + 1, drive.node_id
 
 
 def test_first_command_far_from_the_hold_is_ignored(bridge):
@@ -421,8 +452,8 @@ def test_first_command_far_from_the_hold_is_ignored(bridge):
 def test_jump_and_overspeed_halt(bridge):
     bridge.up()
     q = bridge.angles()
-    _capture(bridge, q)
-    bridge.command(q + 1.0)              # 1 rad in one cycle: 200 rad/s
+    stamp = _capture(bridge, q)
+    bridge.command(q + 1.0, stamp=stamp + 0.005)   # 1 rad in 5 ms: 200 rad/s
     assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
     assert 'jumps' in bridge.node.reason
     assert np.allclose(bridge.angles(), q, atol=1e-3)
@@ -481,5 +512,66 @@ def test_socketcan_absent_fails_clearly_then_virtual_configures():
                                Parameter('simulate_drives', value=True)])
         assert b.node.trigger_configure() == SUCCESS
         assert b.node.trigger_activate() == SUCCESS
+    finally:
+        b.close()
+
+
+def test_a_gap_in_the_commands_is_caught_up_at_the_winch_limit(bridge):
+    """Lost commands (a stalled process) do not halt, and do not reach the drives as a step.
+
+    The commander moves 30 rad/s; 65 ms of its commands never arrive (1.95 rad on winch 1,
+    more than six cycles at the 40 rad/s limit). The drive targets trail, close up at the
+    winch limit, and end on the last command.
+    """
+    bridge.up()
+    q0 = bridge.angles()
+    t0 = _capture(bridge, q0) + 0.005
+    v = np.array([30.0, -20.0, 10.0])
+    n0 = len(bridge.sniffer.frames)
+    before = [t0 + 0.005 * k for k in range(20)]
+    after = [before[-1] + 0.065 + 0.005 * k for k in range(20)]
+    _stream(bridge, lambda t: q0 + v * t, before)
+    _stream(bridge, lambda t: q0 + v * (t + after[0] - t0), after)
+    end = q0 + v * (after[-1] - t0)
+    _stream(bridge, lambda t: end, [after[-1] + 0.005 * k for k in range(1, 40)])
+    assert bridge.node.mode == 'run', bridge.node.reason
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), end, atol=2e-4), 2.0)
+    assert bridge.node.max_lag_seen > 1.0 and bridge.node.catch_up_cycles >= 6
+    assert bridge.node.lag == 0.0
+    _assert_per_sync_steps_within_the_winch_limit(bridge, bridge.sniffer.frames[n0:])
+
+
+def test_a_burst_of_commands_reaches_the_drives_one_cycle_at_a_time(bridge):
+    """Twelve queued commands handled at once (1.8 rad): no single SYNC applies them all."""
+    bridge.up()
+    q0 = bridge.angles()
+    t0 = _capture(bridge, q0) + 0.005
+    v = np.array([30.0, 0.0, -30.0])
+    n0 = len(bridge.sniffer.frames)
+    stamps = [t0 + 0.005 * k for k in range(1, 13)]
+    _stream(bridge, lambda t: q0 + v * (t + 0.005), stamps, pause=0.0)
+    end = q0 + v * 0.06
+    _stream(bridge, lambda t: end, [stamps[-1] + 0.005 * k for k in range(1, 40)])
+    assert bridge.node.mode == 'run', bridge.node.reason
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), end, atol=2e-4), 2.0)
+    _assert_per_sync_steps_within_the_winch_limit(bridge, bridge.sniffer.frames[n0:])
+
+
+def test_a_commander_faster_than_the_winches_halts_at_max_lag():
+    """Commands at 1.3 x max_velocity pass the jump check (1.5 x) but the drives fall behind."""
+    b = Bridge(max_lag=0.05)                # 2 rad at 40 rad/s
+    try:
+        b.up()
+        q0 = b.angles()
+        t0 = _capture(b, q0)
+        v = 1.3 * b.node.crane.winch_max_velocity
+        for k in range(1, 400):
+            b.command(q0 + np.array([v, 0.0, 0.0]) * 0.005 * k, stamp=t0 + 0.005 * k)
+            time.sleep(0.004)
+            if b.node.mode != 'run':
+                break
+        assert b.node.mode == 'halted'
+        assert 'trail the commands' in b.node.reason and 'max_lag' in b.node.reason
+        assert b.node.max_lag_seen <= 2.0 + 1e-9
     finally:
         b.close()
