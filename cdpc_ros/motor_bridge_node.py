@@ -72,8 +72,8 @@ class MotorBridgeNode(LifecycleNode):
             REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
         dp('jump_tolerance', 1.5, descriptor(
             'largest command rate between two commands, by their stamps (at least one cycle '
-            'and at most command_timeout apart), as a multiple of winches.max_velocity; a '
-            'faster command halts', low=1.0, high=100.0))
+            'apart), as a multiple of winches.max_velocity; a faster command halts',
+            low=1.0, high=100.0))
         dp('max_lag', 0.25, descriptor(
             'farthest the drive targets may trail the commands, in seconds of motion at '
             'winches.max_velocity; further halts', low=0.0, high=10.0))
@@ -458,16 +458,17 @@ class MotorBridgeNode(LifecycleNode):
         Two checks and one limit, all in winch radians:
 
         - a command must not move faster than ``jump_tolerance`` x winches.max_velocity from the
-          last one, over the commander's own time between them (its stamps; at least one cycle,
-          at most ``command_timeout``): a commander that publishes late moves further per
-          message, not faster. A faster command is a jump and halts.
+          last one, over the commander's own time between them (its stamps, at least one
+          cycle): a commander that publishes late, or whose commands were lost or delayed, moves
+          further per message, not faster. A faster command is a jump and halts.
         - the targets move from where the drives were at the last SYNC toward the command by at
           most one cycle at winches.max_velocity, the three winches scaled together (along the
           joint-space chord). Commands that arrive in a burst, or after a gap in the stream (a
           stalled process, dropped messages), are caught up at the winch limit instead of
           reaching the drives as one step.
         - the targets may trail the command by at most ``max_lag`` s at winches.max_velocity;
-          further halts (the drives cannot keep up with the commander).
+          further halts. This bounds every catch-up, also after the watchdog held the drives
+          while the commander went on, and a commander faster than the winches.
         """
         with self._lock:
             command = self.command
@@ -505,7 +506,7 @@ class MotorBridgeNode(LifecycleNode):
                 return
         if self.followed is not None:
             last_q, last_stamp = self.followed
-            span = min(max(cycle, stamp - last_stamp), timeout)
+            span = max(cycle, stamp - last_stamp)
             reach = tolerance * vmax * span
             for cfg, qi, li in zip(self.configs, q, last_q):
                 if abs(qi - li) > reach:
@@ -521,8 +522,8 @@ class MotorBridgeNode(LifecycleNode):
         limit = self.get_parameter('max_lag').value * vmax
         if lag > limit:
             self._halt(f'the drive targets trail the commands by {lag:.3f} rad, more than '
-                       f'max_lag x winches.max_velocity ({limit:.3f} rad): the drives cannot '
-                       f'keep up with the commander')
+                       f'max_lag x winches.max_velocity ({limit:.3f} rad): a gap in the command '
+                       f'stream, or a commander faster than the winches')
             return
         if lag > step and self.lag <= step:
             self.get_logger().warn(f'the drive targets trail the commands by {lag:.3f} rad (a '

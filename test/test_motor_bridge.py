@@ -541,6 +541,28 @@ def test_a_gap_in_the_commands_is_caught_up_at_the_winch_limit(bridge):
     _assert_per_sync_steps_within_the_winch_limit(bridge, bridge.sniffer.frames[n0:])
 
 
+def test_the_stream_resuming_after_the_watchdog_is_caught_up(bridge):
+    """The bridge hears nothing for 0.25 s (its watchdog holds) while the commander goes on.
+
+    The next command is 7.5 rad further on winch 1: within the commander's stamps (30 rad/s)
+    and within max_lag (10 rad), so the drives catch up instead of halting.
+    """
+    bridge.up()
+    q0 = bridge.angles()
+    t0 = _capture(bridge, q0) + 0.005
+    v = np.array([30.0, 15.0, -30.0])
+    stamps = [t0 + 0.005 * k for k in range(20)]
+    _stream(bridge, lambda t: q0 + v * t, stamps)
+    assert bridge.wait(lambda: bridge.node.watchdog, 1.0)       # held after command_timeout
+    held = bridge.angles()
+    resume = [stamps[-1] + 0.25 + 0.005 * k for k in range(40)]
+    end = q0 + v * (resume[0] - t0)
+    _stream(bridge, lambda t: end, resume)
+    assert bridge.node.mode == 'run', bridge.node.reason
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), end, atol=2e-4), 2.0)
+    assert bridge.node.max_lag_seen > np.max(np.abs(end - held)) - 2 * 0.2
+
+
 def test_a_burst_of_commands_reaches_the_drives_one_cycle_at_a_time(bridge):
     """Twelve queued commands handled at once (1.8 rad): no single SYNC applies them all."""
     bridge.up()
