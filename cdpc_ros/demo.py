@@ -88,6 +88,13 @@ class Demo:
             msg = self.bridge.message if self.bridge is not None else 'no diagnostics'
             raise StageError(f'the motor bridge is not following commands {when}: {msg}')
 
+    def bridge_stats(self):
+        """Return the bridge's SYNC cycles, the ones that caught up a command, the largest lag."""
+        values = {kv.key: kv.value for kv in self.bridge.values} if self.bridge else {}
+        return {'cycles': int(values.get('cycles', 0)),
+                'catch_up_cycles': int(values.get('catch_up_cycles', 0)),
+                'max_lag_rad': float(values.get('max_lag_rad', 0.0))}
+
     # -- processes ----------------------------------------------------------------------------
     def start(self):
         from .launching import NodeProcess
@@ -309,6 +316,7 @@ def main(argv=None):
             stage(f'pick-and-place of {args.mass} kg from {tuple(args.pick)} to '
                   f'{tuple(args.place)}, compensation {mode}')
             runs.append(demo.run_mode(mode))
+        bridge = demo.bridge_stats()
         stage('stopping every node')
         codes = demo.stop()
         bad = {k: v for k, v in codes.items() if v not in (0, -2)}
@@ -337,15 +345,16 @@ def main(argv=None):
             demo.node.destroy_node()
         rclpy.try_shutdown()
     elapsed = time.monotonic() - t_start
-    _print_table(results, counts, demo, run_png, ws_png, elapsed)
+    _print_table(results, counts, demo, run_png, ws_png, elapsed, bridge)
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as f:
             json.dump({'results': results, 'bag': demo.bag, 'bag_counts': counts,
-                       'plots': [run_png, ws_png], 'elapsed_s': elapsed}, f, indent=2)
+                       'plots': [run_png, ws_png], 'elapsed_s': elapsed, 'bridge': bridge},
+                      f, indent=2)
     return 0
 
 
-def _print_table(results, counts, demo, run_png, ws_png, elapsed):
+def _print_table(results, counts, demo, run_png, ws_png, elapsed, bridge):
     print('\n[demo] results (payload error from the forward model of the measured winch angles)')
     head = (f'{"compensation":>12} | {"error at place":>14} | {"max tension":>11} | '
             f'{"min margin":>10} | {"max parasitic":>13} | {"cycle":>7} | {"period p50/p99":>15}')
@@ -355,7 +364,10 @@ def _print_table(results, counts, demo, run_png, ws_png, elapsed):
         print(f'{r["mode"]:>12} | {r["error_mm"]:11.4f} mm | {r["max_tension_N"]:9.1f} N | '
               f'{r["min_margin_N"]:8.1f} N | {r["max_parasitic_deg"]:9.3f} deg | '
               f'{r["cycle_s"]:5.1f} s | {r["period_ms_median"]:5.2f}/{r["period_ms_p99"]:5.2f} ms')
-    print(f'\n[demo] bag: {demo.bag} ({sum(counts.values())} messages on {len(counts)} topics)')
+    print(f'\n[demo] motor bridge: {bridge["catch_up_cycles"]} of {bridge["cycles"]} SYNC cycles '
+          f'caught up a trailing command (late or lost commands), largest lag '
+          f'{bridge["max_lag_rad"]:.3f} rad')
+    print(f'[demo] bag: {demo.bag} ({sum(counts.values())} messages on {len(counts)} topics)')
     print(f'[demo] plots: {run_png}, {ws_png}')
     print(f'[demo] logs: {os.path.join(demo.out, "logs")}')
     print(f'[demo] finished in {elapsed:.0f} s')

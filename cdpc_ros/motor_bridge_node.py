@@ -525,7 +525,7 @@ class MotorBridgeNode(LifecycleNode):
                        f'max_lag x winches.max_velocity ({limit:.3f} rad): a gap in the command '
                        f'stream, or a commander faster than the winches')
             return
-        if lag > step and self.lag <= step:
+        if lag > 3 * step and self.lag <= 3 * step:   # more than two commands' jitter
             self.get_logger().warn(f'the drive targets trail the commands by {lag:.3f} rad (a '
                                    f'gap in the command stream): catching up at '
                                    f'winches.max_velocity', throttle_duration_sec=2.0)

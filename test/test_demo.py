@@ -35,6 +35,12 @@ def test_table_values(demo):
         assert 0 < r['max_parasitic_deg'] < 5
         assert abs(r['period_ms_median'] - 5.0) < 0.5
     assert 'compensation | error at place' in stdout
+    # the bridge followed all three runs; any catch-up stayed within max_lag (0.25 s x 40 rad/s)
+    bridge = results['bridge']
+    assert bridge['cycles'] > 200 * 3 * 15
+    assert 0 <= bridge['catch_up_cycles'] < bridge['cycles']
+    assert 0.0 <= bridge['max_lag_rad'] <= 0.25 * 40.0
+    assert f"{bridge['catch_up_cycles']} of {bridge['cycles']} SYNC cycles" in stdout
 
 
 def test_bag_holds_every_topic(demo):
