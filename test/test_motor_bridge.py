@@ -390,12 +390,14 @@ def test_watchdog_holds_position(bridge):
     q = bridge.angles()
     for k in range(40):                  # a moving command stream ...
         bridge.command(q + 0.002 * k)
+        t_last = time.monotonic()
         time.sleep(0.005)
-    time.sleep(0.25)                     # ... that stops: the watchdog holds
-    assert bridge.node.watchdog
+    # ... that stops: the watchdog holds, not before command_timeout (less the publish call)
+    assert bridge.wait(lambda: bridge.node.watchdog, 2.0), (bridge.node.mode, bridge.node.reason)
+    assert time.monotonic() - t_last > bridge.node.get_parameter('command_timeout').value - 2e-3
     held = bridge.angles()
     time.sleep(0.1)
-    assert np.allclose(bridge.angles(), held, atol=1e-9)
+    assert np.allclose(bridge.angles(), held, atol=1e-9), bridge.angles() - held
     assert bridge.wait(lambda: any(s.level == DiagnosticStatus.WARN and 'run' in s.message
                                    for d in bridge.diags[-2:] for s in d.status), 2.0)
 
