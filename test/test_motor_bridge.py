@@ -395,6 +395,7 @@ def test_watchdog_holds_position(bridge):
     # ... that stops: the watchdog holds, not before command_timeout (less the publish call)
     assert bridge.wait(lambda: bridge.node.watchdog, 2.0), (bridge.node.mode, bridge.node.reason)
     assert time.monotonic() - t_last > bridge.node.get_parameter('command_timeout').value - 2e-3
+    time.sleep(0.05)                     # the drives settle on the last target
     held = bridge.angles()
     time.sleep(0.1)
     assert np.allclose(bridge.angles(), held, atol=1e-9), bridge.angles() - held
