@@ -358,7 +358,7 @@ def test_fault_quick_stops_every_drive_and_latches(bridge, name, inject, words):
         res = bridge.call('recover')
         assert not res.success and 'heartbeat' in res.message
         sim[2].reconnect()
-        time.sleep(0.2)
+        assert bridge.wait(lambda: bridge.node.drives.heartbeat_age(2) < 0.5 * timeout, 2.0)
     res = bridge.call('recover')
     assert res.success, res.message
     assert bridge.node.mode == 'run'
@@ -381,7 +381,7 @@ def test_estop_quick_stops_all_drives(bridge):
     assert 'emergency stop' in bridge.node.reason
     assert not bridge.call('recover').success        # estop still active
     bridge.pub_estop.publish(Bool(data=False))
-    time.sleep(0.1)
+    assert bridge.wait(lambda: not bridge.node.estop, 2.0)
     assert bridge.call('recover').success
 
 
