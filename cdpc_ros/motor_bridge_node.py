@@ -392,6 +392,7 @@ class MotorBridgeNode(LifecycleNode):
     def _quick_stop(self, reason, fault=False):
         self.mode = 'quick_stop'
         self.reason = reason
+        self.lag = 0.0
         (self.get_logger().error if fault else self.get_logger().warn)(f'quick stop: {reason}')
         if self.drives is not None:
             # send the quick stop now, not at the next tick
@@ -440,7 +441,7 @@ class MotorBridgeNode(LifecycleNode):
                 drives.bus_error = f'CAN bus error on send: {err}'
             return
         self.synced = self.targets     # what the drives now track: the next step starts here
-        if self.lag > 0.0:
+        if self.lag > 0.0 and self.mode == 'run':
             self.catch_up_cycles += 1
 
     def _check_faults(self, drives):

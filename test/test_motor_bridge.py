@@ -566,6 +566,22 @@ def test_the_stream_resuming_after_the_watchdog_is_caught_up(bridge):
     assert bridge.node.max_lag_seen > np.max(np.abs(end - held)) - 2 * 0.2
 
 
+def test_an_estop_during_a_catch_up_ends_it(bridge):
+    """The drives trail a command by ~8 rad (0.2 s to close) when the emergency stop comes."""
+    bridge.up()
+    q0 = bridge.angles()
+    t0 = _capture(bridge, q0)
+    bridge.command(q0 + np.array([8.0, -4.0, 2.0]), stamp=t0 + 0.25)   # 32 rad/s by the stamps
+    assert bridge.wait(lambda: bridge.node.lag > 1.0, 1.0), bridge.node.reason
+    bridge.pub_estop.publish(Bool(data=True))
+    assert bridge.wait(lambda: bridge.node.mode == 'quick_stop', 1.0)
+    assert bridge.node.lag == 0.0
+    n = bridge.node.catch_up_cycles
+    time.sleep(0.1)
+    assert bridge.node.catch_up_cycles == n
+    bridge.pub_estop.publish(Bool(data=False))
+
+
 def test_a_burst_of_commands_reaches_the_drives_one_cycle_at_a_time(bridge):
     """Twelve queued commands handled at once (1.8 rad): no single SYNC applies them all."""
     bridge.up()
