@@ -12,9 +12,12 @@ _start_command_thread) and ``cdpc/estop``; publishes ``cdpc/winch_states``
 (stamped with the SYNC whose TPDOs they carry) and ``/diagnostics``. Services (std_srvs/Trigger):
 ``motor_bridge/enable``, ``motor_bridge/halt``, ``motor_bridge/recover``.
 
-Safety: the command watchdog holds position after ``command_timeout``; a command beyond one
-cycle's reach or above the winch velocity is not sent and the bridge halts; heartbeat loss, EMCY,
-FAULT, CAN error frames and bus errors quick-stop all drives and latch until ``recover``.
+Safety: the command watchdog holds position after ``command_timeout``; a command above the winch
+velocity, or faster than ``jump_tolerance`` x that velocity from the one before (their stamps), is
+not sent and the bridge halts; the drive targets move at most one cycle at the winch velocity per
+SYNC, and the bridge halts when they trail the commands by more than ``max_lag`` (see
+_follow_command); heartbeat loss, EMCY, FAULT, CAN error frames and bus errors quick-stop all
+drives and latch until ``recover``.
 """
 
 import math
@@ -364,8 +367,9 @@ class MotorBridgeNode(LifecycleNode):
     def _send_command_now(self):
         """Follow a new command at once: its RPDOs go out now and apply at the next SYNC.
 
-        The same checks as in the cycle (faults, capture, jump, overspeed); the cycle then sends
-        only SYNC, or holds the last targets when no command came.
+        The same checks and limits as in the cycle (faults, capture, overspeed, jump, one
+        cycle's step, max_lag); the cycle then sends only SYNC, or re-follows the last command
+        (a catch-up goes on, the watchdog holds) when no command came.
         """
         drives = self.drives
         if drives is None or self.mode != 'run' or self._check_faults(drives):
@@ -485,8 +489,7 @@ class MotorBridgeNode(LifecycleNode):
         vmax = self.crane.winch_max_velocity
         cycle = 1.0 / self.drives.rate
         tolerance = self.get_parameter('jump_tolerance').value
-        base = self.synced if self.synced.keys() == self.targets.keys() else self.targets
-        held = np.array([cfg.to_rad(base[cfg.node_id]) for cfg in self.configs])
+        held = np.array([cfg.to_rad(self.synced[cfg.node_id]) for cfg in self.configs])
         if not self.captured:
             # after activate, enable or recover the bridge follows only a command stream that
             # starts at the held position; a far command is ignored (never approached)
@@ -516,10 +519,10 @@ class MotorBridgeNode(LifecycleNode):
                                f'jump_tolerance x winches.max_velocity allows ({reach:.4f} rad)')
                     return
         delta = q - held
-        far = float(np.max(np.abs(delta)))
+        farthest = float(np.max(np.abs(delta)))
         step = vmax * cycle
-        scale = 1.0 if far <= step else step / far
-        lag = far - step if scale < 1.0 else 0.0
+        scale = 1.0 if farthest <= step else step / farthest
+        lag = max(0.0, farthest - step)
         limit = self.get_parameter('max_lag').value * vmax
         if lag > limit:
             self._halt(f'the drive targets trail the commands by {lag:.3f} rad, more than '

@@ -11,10 +11,10 @@ from conftest import ROOT
 
 # A node whose context is shut down at the rcl level, as rclpy's SIGTERM handler does, without
 # the guard-condition wake that normally follows: a bare executor.spin() then waits forever
-# (1 exit in ~40 under SIGTERM did so in CI); run() must still return and clean up.
+# (a SIGTERM's wake was lost once in CI and in 2 of ~45 exits here); run() must still return
+# and clean up.
 SCRIPT = textwrap.dedent('''
     import threading, time
-    import rclpy
     import rclpy.node
     from cdpc_ros.node_common import run
 
