@@ -82,6 +82,19 @@ def main(argv=None):
         statics.equilibria(crane, poses[j][:2], poses[j][2])), i), len(poses))
     t_stable = _median_us(lambda i: stable(lambda j: statics.stable_equilibrium(
         crane, poses[j][:2], poses[j][2]), i), len(poses))
+    # its two paths: how often the certified Newton root answers, and the grid search alone
+    table_grid = statics._sample_table(crane)[0]
+    certified = 0
+    for x, y, m in poses:
+        k = statics._Kernel(crane, m, True)
+        curv = statics._curvature_bound(crane, k, x, y)
+        certified += statics._certified_root(k, x, y, curv, table_grid) is not None
+    certify, statics._certified_root = statics._certified_root, lambda *args: None
+    try:
+        t_grid_search = _median_us(lambda i: stable(lambda j: statics.stable_equilibrium(
+            crane, poses[j][:2], poses[j][2]), i), len(poses))
+    finally:
+        statics._certified_root = certify
     # roots: ours versus a 1e-4 rad scan of the same consistency function
     missed_ours = missed_scipy = total = 0
     grid = np.arange(-math.pi / 2 + 1e-9, math.pi / 2, 1e-4)
@@ -126,14 +139,18 @@ def main(argv=None):
           f'-> {t_scipy / t_all:5.1f}x faster')
     print(f'select_equilibrium(equilibria):     median {t_select:8.1f} us/pose  (baseline)')
     print(f'stable_equilibrium (the service):   median {t_stable:8.1f} us/pose  '
-          f'-> {t_select / t_stable:5.1f}x faster')
+          f'-> {t_select / t_stable:5.1f}x faster; certified Newton root at {certified} of '
+          f'{len(poses)} poses')
+    print(f'  ... its grid search alone:         median {t_grid_search:8.1f} us/pose  '
+          f'-> {t_select / t_grid_search:5.1f}x faster')
     print(f'roots of a 1e-4 rad scan: {total}; missed by equilibria: {missed_ours}, '
           f'by scipy root: {missed_scipy}')
     print(f'workspace {side}x{side}: vectorised {t_grid:6.2f} s ({side * side / t_grid:9.0f} '
           f'poses/s), per-point loop {t_loop:7.1f} s -> {t_loop / t_grid:5.0f}x '
           f'(goal 400x400 <= 2 s)')
     return {'ik_us': ik_us, 'scipy_us': t_scipy, 'local_us': t_local, 'all_us': t_all,
-            'stable_us': t_stable, 'select_us': t_select,
+            'stable_us': t_stable, 'select_us': t_select, 'grid_search_us': t_grid_search,
+            'certified': certified,
             'missed': missed_ours, 'grid_s': t_grid, 'loop_s': t_loop}
 
 

@@ -142,8 +142,12 @@ def test_find_roots_sees_a_close_pair_between_samples():
                                atol=1e-13)
 
 
-def test_lazy_selection_agrees_with_every_equilibrium(crane):
-    """stable_equilibrium visits roots outwards from 0; it must pick what the full list picks."""
+@pytest.mark.parametrize('path', ['certified', 'grid search'])
+def test_lazy_selection_agrees_with_every_equilibrium(crane, path, monkeypatch):
+    """stable_equilibrium visits roots outwards from 0; it must pick what the full list picks,
+    by its certified Newton root and by the grid search that it falls back on."""
+    if path == 'grid search':
+        monkeypatch.setattr(statics, '_certified_root', lambda *args: None)
     rng = np.random.default_rng(7)
     for _ in range(300):
         p, ml = (rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95)), rng.uniform(0, 10)
@@ -270,8 +274,7 @@ def test_outward_sampling_with_a_slope_bound_keeps_every_interval_with_a_root(cr
     for seed in range(60):
         f, want, lip = case(grid, seed)
         # the search's samples come from f: its kernel is replaced by f at the row's theta
-        monkeypatch.setattr(statics, '_columns_row', lambda k, row, px, py: (theta_of[row[:2]],))
-        monkeypatch.setattr(statics, '_det', f)
+        monkeypatch.setattr(statics, '_row_consistency', lambda row, *_: f(theta_of[row[:2]]))
         values = [None] * len(grid)
         got = {(iv[2], iv[3]) for iv in statics._outward_intervals(
             kernel, 0.0, 0.0, table, values, [math.inf], lip)}
@@ -340,6 +343,101 @@ def test_outward_samples_are_the_consistency_function(crane):
         np.testing.assert_allclose(
             [values[j] for j in taken.nonzero()[0]],
             [statics._consistency(k, x, y, t) for t in grid[taken]], rtol=1e-11, atol=1e-9)
+
+
+def test_consistency_slope_is_the_derivative(crane):
+    """_consistency_slope: f as the scalar kernel computes it, f' as a central difference."""
+    rng = np.random.default_rng(21)
+    for _ in range(300):
+        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
+        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        th, h = rng.uniform(-1.5, 1.5), 1e-6
+        f, slope = statics._consistency_slope(k, x, y, th)
+        assert f == pytest.approx(statics._consistency(k, x, y, th), rel=1e-12, abs=1e-12)
+        diff = (statics._consistency(k, x, y, th + h) - statics._consistency(k, x, y, th - h)) / (
+            2 * h)
+        assert slope == pytest.approx(diff, rel=1e-6, abs=1e-6)
+
+
+def test_curvature_bound_holds_for_the_consistency_function(crane):
+    """No secant of f' (the analytic slope) on a 1.6e-3 rad grid is steeper than the bound, which
+    is not loose by more than a small factor; a pose where a cable could vanish has no bound."""
+    th = _grid_theta()[::10]
+    rng = np.random.default_rng(13)
+    looseness = []
+    for _ in range(100):
+        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
+        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        slope = np.array([statics._consistency_slope(k, x, y, t)[1] for t in th])
+        curvature = np.max(np.abs(np.diff(slope)) / np.diff(th))
+        bound = statics._curvature_bound(crane, k, x, y)
+        assert curvature <= bound
+        looseness.append(bound / curvature)
+    assert np.median(looseness) < 10.0, np.median(looseness)
+    a1 = crane.a[0]
+    k = statics._Kernel(crane, 1.0, True)
+    assert statics._curvature_bound(crane, k, a1[0], a1[1] - 0.5 * np.hypot(*crane.b[0])) == \
+        math.inf
+
+
+def test_certified_root_is_the_nearest_root_of_a_fine_scan(crane):
+    """Where _certified_root answers, a 1.6e-4 rad scan of f finds no root closer to 0 and the
+    same root; a bound too loose to prove anything gives None (the grid search then)."""
+    grid = statics._sample_table(crane)[0]
+    fine = _grid_theta()
+    rng = np.random.default_rng(17)
+    answered = 0
+    for _ in range(300):
+        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
+        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        curv = statics._curvature_bound(crane, k, x, y)
+        root = statics._certified_root(k, x, y, curv, grid)
+        if root is None:
+            continue
+        answered += 1
+        roots = statics.find_roots(lambda t: statics._consistency(k, x, y, t), fine,
+                                   statics._consistency(k, x, y, fine, xp=np))
+        nearest = min(roots, key=abs)
+        assert root == pytest.approx(nearest, abs=1e-13)
+        assert all(abs(r) > abs(root) or r == nearest for r in roots)
+        assert statics._certified_root(k, x, y, 1e6 * curv, grid) is None
+    assert answered >= 250, answered
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_newton_in_a_bracket_finds_the_root_brent_finds(seed, monkeypatch):
+    """newton_in against scipy's brentq, on smooth functions and on a steep one whose Newton
+    steps leave the bracket (the Brent fallback)."""
+    from scipy.optimize import brentq
+
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        a, b, r = rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-1, 1)
+
+        def fs(t):
+            return ((t - r) * (1.5 + math.sin(a * t)) + b * (t - r) ** 3,
+                    1.5 + math.sin(a * t) + (t - r) * a * math.cos(a * t) + 3 * b * (t - r) ** 2)
+
+        lo, hi = r - rng.uniform(0.01, 0.5), r + rng.uniform(0.01, 0.5)
+        flo, fhi = fs(lo)[0], fs(hi)[0]
+        if flo * fhi >= 0:
+            continue
+        want = brentq(lambda t: fs(t)[0], lo, hi, xtol=1e-14, rtol=statics._RTOL)
+        assert statics.newton_in(fs, lo, hi, flo, fhi) == pytest.approx(want, abs=2e-14)
+
+    def steep(t):   # Newton from the secant point overshoots out of [-1, 3]
+        return math.atan(20 * (t - 0.3)), 20 / (1 + (20 * (t - 0.3)) ** 2)
+
+    calls = []
+    real_brent = statics.brent
+
+    def spy(*args, **kwargs):
+        calls.append(args)
+        return real_brent(*args, **kwargs)
+
+    monkeypatch.setattr(statics, 'brent', spy)
+    got = statics.newton_in(steep, -1.0, 3.0, steep(-1.0)[0], steep(3.0)[0])
+    assert calls and got == pytest.approx(0.3, abs=1e-13)
 
 
 @pytest.mark.parametrize('seed', range(5))

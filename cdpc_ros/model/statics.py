@@ -11,6 +11,7 @@ the hoisting torque ``m_fr = -m_l g r_h / ratio`` that the loop balances with ``
 
 from dataclasses import dataclass
 import math
+from math import sqrt
 
 import numpy as np
 
@@ -166,10 +167,98 @@ def _det(c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z):
             + c0x * (c1y * c3z - c1z * c3y))
 
 
+def _row_consistency(row, px, py, d, fy, mc, ms):
+    """``_det(*_columns_row(k, row, px, py))`` written out in one function (the same operations).
+
+    The sample of the outward search (:func:`_outward_intervals`), with the kernel's constants
+    ``d = k.delta``, ``fy = k.fy``, ``mc = k.mc``, ``ms = k.ms`` passed in: two calls and two
+    tuples fewer per sample.
+    """
+    cs, sn, a1x, a1y, e1x, e1y, a2x, a2y, e2x, e2y, a3x, a3y, e3x, e3y = row
+    lx, ly = a1x - px, a1y - py
+    inv = 1.0 / sqrt(lx * lx + ly * ly)
+    u1x, u1y = lx * inv, ly * inv
+    lx, ly = a2x - px, a2y - py
+    inv = 1.0 / sqrt(lx * lx + ly * ly)
+    u2x, u2y = lx * inv, ly * inv
+    lx, ly = a3x - px, a3y - py
+    inv = 1.0 / sqrt(lx * lx + ly * ly)
+    u3x, u3y = lx * inv, ly * inv
+    m2 = e2x * u2x + e2y * u2y
+    c1x, c1y, c1z = u1x + u2x, u1y + u2y, e1x * u1x + e1y * u1y + m2
+    c3z = e3x * u3x + e3y * u3y
+    c0x, c0y, c0z = d * u2x, d * u2y + fy, d * m2 + mc * cs - ms * sn
+    return (c1x * (u3y * c0z - c3z * c0y) - u3x * (c1y * c0z - c1z * c0y)
+            + c0x * (c1y * c3z - c1z * u3y))
+
+
+def _consistency_slope(k, px, py, th):
+    """Return the consistency function f = det[c1 c3 c0] and df/dtheta at one inclination.
+
+    Returns ``(f, df/dtheta)`` (N, N/rad), floats. Per cable, with ``l_i = A_i - P - R b_i``
+    (``dl_i/dtheta = -e_i``, ``e_i = E R b_i``, ``de_i/dtheta = -R b_i``) and
+    ``u_i = l_i / |l_i|``:
+    ``du_i = (u_i (u_i . e_i) - e_i) / |l_i|`` and the moment ``m_i = e_i . u_i`` has
+    ``dm_i = (E e_i) . u_i + ((u_i . e_i)^2 - |e_i|^2) / |l_i|``; the weights' moment
+    ``mc cos - ms sin`` has ``-mc sin - ms cos``. With ``X = c3 x c0``, ``Y = c0 x c1``,
+    ``Z = c1 x c3``: ``f = c1 . X`` and ``f' = c1' . X + c3' . Y + c0' . Z``.
+    """
+    cs, sn, a1x, a1y, e1x, e1y, a2x, a2y, e2x, e2y, a3x, a3y, e3x, e3y = _rotation_row(k.flat, th)
+    out = []
+    for ax, ay, ex, ey in ((a1x, a1y, e1x, e1y), (a2x, a2y, e2x, e2y), (a3x, a3y, e3x, e3y)):
+        lx, ly = ax - px, ay - py
+        r = sqrt(lx * lx + ly * ly)
+        ux, uy = lx / r, ly / r
+        w = ux * ex + uy * ey
+        out.append((ux, uy, w, (ux * w - ex) / r, (uy * w - ey) / r,
+                    ex * uy - ey * ux + (w * w - ex * ex - ey * ey) / r))
+    (u1x, u1y, m1, v1x, v1y, n1), (u2x, u2y, m2, v2x, v2y, n2), (u3x, u3y, m3, v3x, v3y, n3) = out
+    d = k.delta
+    c1x, c1y, c1z = u1x + u2x, u1y + u2y, m1 + m2
+    c0x, c0y, c0z = d * u2x, d * u2y + k.fy, d * m2 + k.mc * cs - k.ms * sn
+    xx, xy, xz = u3y * c0z - m3 * c0y, m3 * c0x - u3x * c0z, u3x * c0y - u3y * c0x   # c3 x c0
+    yx, yy, yz = c0y * c1z - c0z * c1y, c0z * c1x - c0x * c1z, c0x * c1y - c0y * c1x  # c0 x c1
+    zx, zy, zz = c1y * m3 - c1z * u3y, c1z * u3x - c1x * m3, c1x * u3y - c1y * u3x    # c1 x c3
+    f = c1x * xx + c1y * xy + c1z * xz
+    slope = ((v1x + v2x) * xx + (v1y + v2y) * xy + (n1 + n2) * xz
+             + v3x * yx + v3y * yy + n3 * yz
+             + d * v2x * zx + d * v2y * zy + (d * n2 - k.mc * sn - k.ms * cs) * zz)
+    return f, slope
+
+
+def newton_in(fs, lo, hi, flo, fhi, step_tol=1e-7, maxiter=8):
+    """Root of f in the bracket [lo, hi] (f(lo), f(hi) of opposite signs) by safeguarded Newton.
+
+    ``fs(x)`` returns ``(f(x), f'(x))``. Starts from the secant point of the bracket, keeps the
+    bracket updated and returns ``x - f/f'`` once that step is below ``step_tol`` (quadratic
+    convergence: the root is then within about ``|f''/(2 f')| step_tol^2``). Falls back to
+    :func:`brent` on the current bracket if a step leaves it, f' vanishes, or maxiter steps pass.
+    """
+    x = lo - flo * (hi - lo) / (fhi - flo)
+    for _ in range(maxiter):
+        fx, gx = fs(x)
+        if fx == 0:
+            return x
+        if (fx > 0) == (flo > 0):
+            lo, flo = x, fx
+        else:
+            hi, fhi = x, fx
+        if gx == 0:
+            break
+        step = fx / gx
+        xn = x - step
+        if not lo < xn < hi:
+            break
+        if abs(step) < step_tol:
+            return xn
+        x = xn
+    return brent(lambda t: fs(t)[0], lo, hi, flo, fhi, 1e-14, _RTOL)
+
+
 def _consistency(k, px, py, th, xp=math):
     """det[c1 c3 c0] (N): zero exactly where a tension vector balances the wrench at (p, theta)."""
     if xp is math:
-        return _det(*_columns_row(k, _rotation_row(k.flat, th), px, py))
+        return _row_consistency(_rotation_row(k.flat, th), px, py, k.delta, k.fy, k.mc, k.ms)
     return _det(*(c for col in _columns(k, px, py, th, xp) for c in col))
 
 
@@ -587,6 +676,113 @@ def _slope_bound(crane, k, px, py):
     return d1 * n3 * n0 + n1 * d3 * n0 + n1 * n3 * d0
 
 
+def _curvature_bound(crane, k, px, py):
+    """Upper bound of ``|d^2 f / d theta^2|`` over every inclination, f = :func:`_consistency`.
+
+    As :func:`_slope_bound`, one order up (N/rad^2). With ``f = det[c1 c3 c0]``,
+    ``f'' = det[c1'' c3 c0] + det[c1 c3'' c0] + det[c1 c3 c0''] + 2 (det[c1' c3' c0] +
+    det[c1' c3 c0'] + det[c1 c3' c0'])``, each bounded by Hadamard's inequality. Per cable, with
+    ``r_i = |l_i| >= L_i = |A_i - P| - |b_i|`` and ``beta_i = |b_i| / L_i`` (``|e_i| = |e_i'| =
+    |e_i''| = |b_i|``, ``r_i' = -u_i . e_i``): ``|u_i''| <= beta_i (2 + 3 beta_i)`` and
+    ``|m_i''| <= |b_i| (1 + 4 beta_i + 3 beta_i^2)`` (from ``u_i'' = (u_i' w_i + u_i w_i' -
+    e_i') / r_i + (u_i w_i - e_i) w_i / r_i^2``, ``w_i = u_i . e_i``, and ``m_i'' = e_i'' . u_i
+    + 2 e_i' . u_i' + e_i . u_i''``); the weights' moment's second derivative is bounded by
+    ``sqrt(mc^2 + ms^2)`` like the moment itself. Returns inf when a cable could shrink to zero
+    length. About 5 times the largest curvature on a fine grid at the median pose.
+    """
+    beta, mu, gam, nu = [], [], [], []
+    for (ax, ay), bn in zip(k.a, crane.scalars['b_norm']):
+        shortest = math.hypot(ax - px, ay - py) - bn
+        if shortest <= 0:
+            return math.inf
+        be = bn / shortest
+        beta.append(be)
+        mu.append(bn * (1.0 + be))
+        gam.append(be * (2.0 + 3.0 * be))
+        nu.append(bn * (1.0 + be * (4.0 + 3.0 * be)))
+    b1, b2, b3 = crane.scalars['b_norm']
+    moment = math.hypot(k.mc, k.ms)
+    d = abs(k.delta)
+    n1 = math.sqrt(4.0 + (b1 + b2) ** 2)                 # |c1|, |c1'|, |c1''|
+    d1 = math.hypot(beta[0] + beta[1], mu[0] + mu[1])
+    s1 = math.hypot(gam[0] + gam[1], nu[0] + nu[1])
+    n3 = math.sqrt(1.0 + b3 * b3)                         # |c3|, |c3'|, |c3''|
+    d3 = math.hypot(beta[2], mu[2])
+    s3 = math.hypot(gam[2], nu[2])
+    n0 = math.hypot(d + abs(k.fy), d * b2 + moment)       # |c0|, |c0'|, |c0''|
+    d0 = math.hypot(d * beta[1], d * mu[1] + moment)
+    s0 = math.hypot(d * gam[1], d * nu[1] + moment)
+    return (s1 * n3 * n0 + n1 * s3 * n0 + n1 * n3 * s0
+            + 2.0 * (d1 * d3 * n0 + d1 * n3 * d0 + n1 * d3 * d0))
+
+
+def _free_radius(f, slope, direction, curv):
+    """How far from a sample (f, f') f certainly has no root in ``direction`` (+1 or -1) (rad).
+
+    Taylor with ``|f''| <= curv``: ``|f(t + s h)| >= |f| + q h - curv h^2 / 2`` where ``q = s f'
+    sign(f)``, positive up to the larger root of that quadratic.
+    """
+    q = slope * direction if f > 0 else -slope * direction
+    return (q + sqrt(q * q + 2.0 * curv * abs(f))) / curv
+
+
+def _certified_root(k, px, py, curv, grid, maxiter=12, extends=3):
+    """Return the root of f closest to theta = 0 if Newton's method and a bound prove it is.
+
+    Newton's method from theta = 0 on :func:`_consistency_slope` finds a root theta*; with
+    ``|f''| <= curv`` (:func:`_curvature_bound`) f has no other root within ``2 |f'(theta*)| /
+    curv`` of it (``|f(theta* + h)| >= |f'(theta*)| |h| - curv h^2 / 2``). The rest of
+    ``[-|theta*|, |theta*|]`` is proven root-free by :func:`_free_radius` from theta = 0, extended
+    from the end of each radius at most ``extends`` times per side. The grid step of the scan
+    (``grid``) that holds theta* must lie inside the root's own interval too, so that the scan of
+    :func:`equilibria` sees it as one sign change: then theta* is the root closest to 0 that
+    :func:`equilibria` finds as well.
+
+    Returns
+    -------
+    float or None
+        theta* (rad), or None if Newton left (-1.5, 1.5) rad or did not converge, or the proof
+        did not close (the caller then searches the scan's grid).
+    """
+    f0, g0 = _consistency_slope(k, px, py, 0.0)
+    x, fx, gx = 0.0, f0, g0
+    for _ in range(maxiter):
+        if gx == 0:
+            return None
+        step = fx / gx
+        root = x - step
+        if not -1.5 < root < 1.5:
+            return None
+        # Newton's error after the step is about curv step^2 / (2 |f'|): converged below 1e-15
+        if curv * step * step <= 2e-15 * abs(gx):
+            break
+        x = root
+        fx, gx = _consistency_slope(k, px, py, x)
+    else:
+        return None
+    ball = 2.0 * (abs(gx) - curv * abs(step)) / curv * (1.0 - 1e-9)
+    j = int((root - grid[0]) // (grid[1] - grid[0]))
+    if not (0 <= j < len(grid) - 1 and root - ball < grid[j] and grid[j + 1] < root + ball):
+        return None
+    near = abs(root)
+    for side in (1.0, -1.0):
+        # [0, near] on this side outside the root's interval: up to near - ball towards the
+        # root; all of it on the other side, unless the interval reaches past 0 that far
+        need = near - ball if side * root > 0 else (near if ball < 2.0 * near else 0.0)
+        t, ft, gt = 0.0, f0, g0
+        for _ in range(extends + 1):
+            if ft == 0:
+                return None
+            reach = abs(t) + _free_radius(ft, gt, side, curv)
+            if reach >= need:
+                break
+            t = side * reach * (1.0 - 1e-12)
+            ft, gt = _consistency_slope(k, px, py, t)
+        else:
+            return None
+    return root
+
+
 def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
     """Yield the root intervals of :func:`_root_intervals` as sampling reveals them outwards.
 
@@ -603,6 +799,8 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
     hold a root is still yielded; only intervals proven empty are left out.
     """
     grid, rows, order = table
+    kern = _row_consistency
+    d, fy, mc, ms = k.delta, k.fy, k.mc, k.ms
     inv = 1.0 / lip if lip > 0 else 0.0
     reach = [0.0, 0.0]         # |theta| below which the - and + side are proven root-free
     proof = [0.0, 0.0]         # the sample that proved it, per side (its sign is f's there)
@@ -614,7 +812,9 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
             # radius covers the step from nb to old as well (for old itself: a radius over one
             # step): no close pair around old either, nothing to test here
             continue
-        v = _sample_at(k, rows, values, j, px, py)
+        v = values[j]
+        if v is None:
+            v = values[j] = kern(rows[j], px, py, d, fy, mc, ms)
         v1 = values[old]
         if v1 is None:
             # old was proven root-free, not sampled: f there has the proving sample's sign and
@@ -622,7 +822,7 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
             # or if |f(old)| could be below |v| (a minimum of |f| at old)
             sgn = v * proof[side]
             if sgn < 0 or (sgn > 0 and nb >= 0 and lip * (reach[side] - abs(grid[old])) < abs(v)):
-                v1 = _sample_at(k, rows, values, old, px, py)
+                v1 = values[old] = kern(rows[old], px, py, d, fy, mc, ms)
         if inv:
             r = at + abs(v) * inv
             if r > reach[side]:
@@ -639,31 +839,29 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
             # old is a minimum of |f| between samples of its sign: a close pair?
             v2 = values[nb]
             if v2 is None:
-                v2 = _sample_at(k, rows, values, nb, px, py)
+                v2 = values[nb] = kern(rows[nb], px, py, d, fy, mc, ms)
             if abs(v1) < abs(v2) and v1 * v2 > 0 and _hides_pair(v, v1, v2):
                 yield grid[min(j, nb)], grid[max(j, nb)], old, 'pair'
-
-
-def _sample_at(k, rows, values, j, px, py):
-    """Sample j of the outward search into values (a sample already there is kept)."""
-    v = values[j]
-    if v is None:
-        v = values[j] = _det(*_columns_row(k, rows[j], px, py))
-    return v
 
 
 def stable_equilibrium(crane, p, payload_mass, loaded=True):
     """Return the stable equilibrium at P: ``select_equilibrium(equilibria(...))``, lazily.
 
-    The consistency function is sampled on the scan grid of :func:`equilibria` from theta = 0
-    outwards, one float sample at a time, and the same root intervals are found (sign changes,
-    exact zeros, close pairs at minima of |f|); a root's stiffness is computed only if its cables
-    are taut. Sampling ends once no unsampled interval can hold a root closer to 0 than the
-    stable one found, and grid steps that a sample proves root-free through a bound on the
-    slope of f (:func:`_slope_bound`) are not sampled: 15 samples at the median pose instead of
-    all 181 (25 without the bound), in plain floats (a numpy scan of 181 samples costs as much
-    warm and twice as much in a service that wakes from idle, where its code is out of the
-    caches). The roots found are those :func:`equilibria` finds within that range.
+    First :func:`_certified_root`: Newton's method from theta = 0 on f and its slope, with a bound
+    on f'' (:func:`_curvature_bound`) proving that no root lies closer to 0 and that the scan's
+    grid step around the root holds no other (at every one of 3000 random poses of the bench's
+    range, 2990 of 3000 over the whole frame; about 4 evaluations of f and f'). If that root is
+    taut and stable it is the answer. Otherwise the grid search below runs.
+
+    The grid search: the consistency function is sampled on the scan grid of
+    :func:`equilibria` from theta = 0 outwards, one float sample at a time, and the same root
+    intervals are found (sign changes, exact zeros, close pairs at minima of |f|); a root's
+    stiffness is computed only if its cables are taut. Sampling ends once no unsampled interval
+    can hold a root closer to 0 than the stable one found, and grid steps that a sample proves
+    root-free through a bound on the slope of f (:func:`_slope_bound`) are not sampled: 15
+    samples at the median pose instead of all 181 (25 without the bound), in plain floats. The
+    roots found are those :func:`equilibria` finds within that range; a sign change is refined
+    by Newton's method (:func:`newton_in`) from the two samples.
 
     Raises
     ------
@@ -675,6 +873,13 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     k = _Kernel(crane, ml, loaded)
     table = _sample_table(crane)
     grid = table[0]
+    th = _certified_root(k, px, py, _curvature_bound(crane, k, px, py), grid)
+    if th is not None:   # no other root is closer to 0: the answer if it is taut and stable
+        tr = _tensions(k, px, py, th, residual=True)
+        if min(tr[0]) > 0:
+            eq = _equilibrium(crane, k, px, py, th, ml, tensions=tr)
+            if eq.stable:
+                return eq
     values = [None] * len(grid)
     limit = [math.inf]
     best, found = None, False
@@ -682,9 +887,17 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     def f(t):
         return _consistency(k, px, py, t)
 
+    def fs(t):
+        return _consistency_slope(k, px, py, t)
+
     lip = _slope_bound(crane, k, px, py)
     for interval in _outward_intervals(k, px, py, table, values, limit, lip):
-        for th in _roots_in(f, grid, values, interval):
+        lo, hi, i, kind = interval
+        if kind == 'sign':   # Newton from the bracket's samples (Brent in _roots_in)
+            roots = (newton_in(fs, lo, hi, values[i], values[i + 1]),)
+        else:
+            roots = _roots_in(f, grid, values, interval)
+        for th in roots:
             found = True
             if best is not None and abs(th) >= abs(best.theta):
                 continue
