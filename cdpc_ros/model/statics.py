@@ -226,7 +226,7 @@ def _consistency_slope(k, px, py, th):
     return f, slope
 
 
-def newton_in(fs, lo, hi, flo, fhi, step_tol=1e-7, maxiter=8):
+def newton_in(fs, lo, hi, flo, fhi, step_tol=1e-8, maxiter=8):
     """Root of f in the bracket [lo, hi] (f(lo), f(hi) of opposite signs) by safeguarded Newton.
 
     ``fs(x)`` returns ``(f(x), f'(x))``. Starts from the secant point of the bracket, keeps the
@@ -769,6 +769,8 @@ def _certified_root(k, px, py, curv, grid, maxiter=12, extends=3):
         # [0, near] on this side outside the root's interval: up to near - ball towards the
         # root; all of it on the other side, unless the interval reaches past 0 that far
         need = near - ball if side * root > 0 else (near if ball < 2.0 * near else 0.0)
+        if need <= 0:
+            continue
         t, ft, gt = 0.0, f0, g0
         for _ in range(extends + 1):
             if ft == 0:
@@ -850,8 +852,8 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     First :func:`_certified_root`: Newton's method from theta = 0 on f and its slope, with a bound
     on f'' (:func:`_curvature_bound`) proving that no root lies closer to 0 and that the scan's
     grid step around the root holds no other (at every one of 3000 random poses of the bench's
-    range, 2990 of 3000 over the whole frame; about 4 evaluations of f and f'). If that root is
-    taut and stable it is the answer. Otherwise the grid search below runs.
+    range, 2990 of 3000 with |x| <= 0.8 m, 0.3 <= y <= 2.95 m; about 4 evaluations of f and
+    f'). If that root is taut and stable it is the answer. Otherwise the grid search below runs.
 
     The grid search: the consistency function is sampled on the scan grid of
     :func:`equilibria` from theta = 0 outwards, one float sample at a time, and the same root
@@ -929,5 +931,7 @@ def tension_margin(crane, tensions):
     margin : float
     feasible : bool
     """
-    margin = min(min(t - crane.t_min, crane.t_max - t) for t in map(float, tensions))
+    lo, hi = crane.t_min, crane.t_max
+    t1, t2, t3 = (float(t) for t in tensions)
+    margin = min(t1 - lo, t2 - lo, t3 - lo, hi - t1, hi - t2, hi - t3)
     return margin, margin >= 0

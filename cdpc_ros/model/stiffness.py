@@ -147,8 +147,8 @@ def stiffness_at(crane, px, py, theta, tensions, payload_mass):
     k00, k01, k02, k03 = ka00 + q00, ka01 + q01, ka02 + q02, q03
     k11, k12, k13 = ka11 + q11, ka12 + q12, q13
     k22, k23, k33 = ka22 + q22, q23, q33
-    k = np.array(((k00, k01, k02, k03), (k01, k11, k12, k13), (k02, k12, k22, k23),
-                  (k03, k13, k23, k33)))
+    k = np.array((k00, k01, k02, k03, k01, k11, k12, k13, k02, k12, k22, k23,
+                  k03, k13, k23, k33)).reshape(4, 4)
     return k, _cholesky_positive(k00, k01, k02, k03, k11, k12, k13, k22 + kg, k23, k33)
 
 
