@@ -206,24 +206,32 @@ def _grid_theta():
     return np.linspace(-math.pi / 2 + statics._EDGE, math.pi / 2 - statics._EDGE, 20001)
 
 
+def _bound_looseness(crane, seed, poses, th, values, bound):
+    """Check ``bound(crane, k, x, y)`` against the steepest secant of ``values(k, x, y, th)`` at
+    random poses, and that it is inf where a cable could shrink to nothing; return
+    bound / steepest per pose."""
+    rng = np.random.default_rng(seed)
+    looseness = []
+    for _ in range(poses):
+        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
+        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        steepest = np.max(np.abs(np.diff(values(k, x, y, th))) / np.diff(th))
+        b = bound(crane, k, x, y)
+        assert steepest <= b
+        looseness.append(b / steepest)
+    a1 = crane.a[0]
+    k = statics._Kernel(crane, 1.0, True)
+    assert bound(crane, k, a1[0], a1[1] - 0.5 * np.hypot(*crane.b[0])) == math.inf
+    return looseness
+
+
 def test_slope_bound_holds_for_the_consistency_function(crane):
     """No secant of f on a 1.6e-4 rad grid is steeper than the bound, which is not loose by more
     than a small factor; a pose where a cable could shrink to nothing has no bound."""
-    th = _grid_theta()
-    rng = np.random.default_rng(11)
-    looseness = []
-    for _ in range(200):
-        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
-        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
-        f = statics._consistency(k, x, y, th, xp=np)
-        slope = np.max(np.abs(np.diff(f)) / np.diff(th))
-        bound = statics._slope_bound(crane, k, x, y)
-        assert slope <= bound
-        looseness.append(bound / slope)
+    looseness = _bound_looseness(crane, 11, 200, _grid_theta(),
+                                 lambda k, x, y, th: statics._consistency(k, x, y, th, xp=np),
+                                 statics._slope_bound)
     assert np.median(looseness) < 5.0, np.median(looseness)
-    a1 = crane.a[0]
-    k = statics._Kernel(crane, 1.0, True)
-    assert statics._slope_bound(crane, k, a1[0], a1[1] - 0.5 * np.hypot(*crane.b[0])) == math.inf
 
 
 def _polynomial_case(grid, seed):
@@ -362,22 +370,12 @@ def test_consistency_slope_is_the_derivative(crane):
 def test_curvature_bound_holds_for_the_consistency_function(crane):
     """No secant of f' (the analytic slope) on a 1.6e-3 rad grid is steeper than the bound, which
     is not loose by more than a small factor; a pose where a cable could vanish has no bound."""
-    th = _grid_theta()[::10]
-    rng = np.random.default_rng(13)
-    looseness = []
-    for _ in range(100):
-        x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
-        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
-        slope = np.array([statics._consistency_slope(k, x, y, t)[1] for t in th])
-        curvature = np.max(np.abs(np.diff(slope)) / np.diff(th))
-        bound = statics._curvature_bound(crane, k, x, y)
-        assert curvature <= bound
-        looseness.append(bound / curvature)
+    def slopes(k, x, y, th):
+        return np.array([statics._consistency_slope(k, x, y, t)[1] for t in th])
+
+    looseness = _bound_looseness(crane, 13, 100, _grid_theta()[::10], slopes,
+                                 statics._curvature_bound)
     assert np.median(looseness) < 10.0, np.median(looseness)
-    a1 = crane.a[0]
-    k = statics._Kernel(crane, 1.0, True)
-    assert statics._curvature_bound(crane, k, a1[0], a1[1] - 0.5 * np.hypot(*crane.b[0])) == \
-        math.inf
 
 
 def test_certified_root_is_the_nearest_root_of_a_fine_scan(crane):
