@@ -400,6 +400,11 @@ def test_certified_root_is_the_nearest_root_of_a_fine_scan(crane):
         assert all(abs(r) > abs(root) or r == nearest for r in roots)
         assert statics._certified_root(k, x, y, 1e6 * curv, grid) is None
     assert answered >= 250, answered
+    # the mirror-symmetric pose: f(0) = 0 exactly, a root on a grid point, is proven too
+    k = statics._Kernel(crane, 0.0, True)
+    assert grid[len(grid) // 2] == 0.0
+    assert statics._certified_root(k, 0.0, 2.0, statics._curvature_bound(crane, k, 0.0, 2.0),
+                                   grid) == 0.0
 
 
 @pytest.mark.parametrize('seed', range(3))

@@ -771,8 +771,13 @@ def _certified_root(k, px, py, curv, grid, maxiter=12, extends=3):
     else:
         return None
     ball = 2.0 * (abs(gx) - curv * abs(step)) / curv * (1.0 - 1e-9)
-    j = int((root - grid[0]) // (grid[1] - grid[0]))
-    if not (0 <= j < len(grid) - 1 and root - ball < grid[j] and grid[j + 1] < root + ball):
+    last = len(grid) - 2
+    j = min(max(int((root - grid[0]) // (grid[1] - grid[0])), 0), last)
+    while j > 0 and grid[j] > root:          # the rounding of the division, either way
+        j -= 1
+    while j < last and grid[j + 1] <= root:
+        j += 1
+    if not root - ball < grid[j] <= root < grid[j + 1] < root + ball:
         return None
     near = abs(root)
     for side in (1.0, -1.0):
