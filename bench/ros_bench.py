@@ -2,8 +2,10 @@
 # Licensed under the Apache License, Version 2.0.
 """Nodes over DDS: a distribute_tensions call against an empty Trigger call; control-loop jitter.
 
-``python -m bench.ros_bench [--quick]``. The statics node, the kinematics node and a Trigger server
-run as separate processes (rmw_fastrtps_cpp); calls are driven by spin_once (see ENVIRONMENT.md).
+``python -m bench.ros_bench [--quick]``. The statics node, the kinematics node and the Trigger
+servers (on rclpy's SingleThreadedExecutor, the baseline, and on its EventsExecutor, the statics
+node's) run as separate processes (rmw_fastrtps_cpp); calls are driven by spin_once (see
+ENVIRONMENT.md).
 The jitter is measured on the kinematics node's motor commands while it moves the payload back and
 forth, from their header stamps (taken at the start of each cycle), next to an empty loop of the
 same class at the same rate in its own process (bench/witness_loop.py): the machine's floor.
@@ -41,17 +43,19 @@ def _calls(node, client, make, n):
 
 
 def service_ratio(node, n, log_dir):
-    """Time three calls (ms), interleaved in blocks so that drift hits all of them.
+    """Time four calls (ms), interleaved in blocks so that drift hits all of them.
 
-    An empty Trigger call (the baseline), a DistributeTensions call to a server that does no
-    work (bench/trigger_server.py --tensions: the larger messages alone) and the statics node's
-    distribute_tensions at random poses. Also returns the statics node's own handler time
-    (``handler_ms_p50``, ``handler_ms_p99`` of its /diagnostics: None if none came).
+    An empty Trigger call (the baseline: rclpy's SingleThreadedExecutor, as ``rclpy.spin``), an
+    empty Trigger call to a server on rclpy's EventsExecutor (the statics node's executor), a
+    DistributeTensions call to a server that does no work (bench/trigger_server.py --tensions:
+    the larger messages alone) and the statics node's distribute_tensions at random poses. Also
+    returns the statics node's own handler time (``handler_ms_p50``, ``handler_ms_p99`` of its
+    /diagnostics: None if none came).
     """
     here = os.path.dirname(os.path.abspath(__file__))
     servers = [subprocess.Popen([sys.executable, os.path.join(here, 'trigger_server.py'), *flag],
                                 stdout=subprocess.PIPE, text=True)
-               for flag in ([], ['--tensions'])]
+               for flag in ([], ['--events'], ['--tensions'])]
     statics = NodeProcess('statics_node', default_config_path(), [], log_dir=log_dir)
     status = []
     sub = node.create_subscription(DiagnosticArray, '/diagnostics', status.append, 10)
@@ -59,9 +63,10 @@ def service_ratio(node, n, log_dir):
         for server in servers:
             server.stdout.readline()
         c_trig = node.create_client(Trigger, 'bench/trigger')
+        c_trig_events = node.create_client(Trigger, 'bench/trigger_events')
         c_empty = node.create_client(DistributeTensions, 'bench/distribute_tensions')
         c_dt = node.create_client(DistributeTensions, 'cdpc/distribute_tensions')
-        for c in (c_trig, c_empty, c_dt):
+        for c in (c_trig, c_trig_events, c_empty, c_dt):
             c.wait_for_service(timeout_sec=20)
         rng = np.random.default_rng(1)
         poses = [(rng.uniform(-0.6, 0.6), rng.uniform(1.0, 2.8), rng.uniform(0, 10))
@@ -71,15 +76,17 @@ def service_ratio(node, n, log_dir):
             return DistributeTensions.Request(x=poses[i][0], y=poses[i][1],
                                               payload_mass=poses[i][2])
 
-        a, e, b = [], [], []
+        a, v, e, b = [], [], [], []
         k = n // 10
         for block in range(10):
             a.append(_calls(node, c_trig, lambda i: Trigger.Request(), k))
+            v.append(_calls(node, c_trig_events, lambda i: Trigger.Request(), k))
             e.append(_calls(node, c_empty, request, k))
             b.append(_calls(node, c_dt, lambda i: request(block * k + i), k))
         del status[:]
         spin_until(node, lambda: _handler_ms(status), 5.0)
-        return np.concatenate(a), np.concatenate(e), np.concatenate(b), _handler_ms(status)
+        return (np.concatenate(a), np.concatenate(v), np.concatenate(e), np.concatenate(b),
+                _handler_ms(status))
     finally:
         node.destroy_subscription(sub)
         statics.stop()
@@ -211,7 +218,8 @@ def main(argv=None):
     rclpy.init()
     node = rclpy.create_node('cdpc_bench')
     try:
-        trig, empty, dt, handler = service_ratio(node, 200 if args.quick else 2000, log_dir)
+        trig, trig_events, empty, dt, handler = service_ratio(node, 200 if args.quick else 2000,
+                                                              log_dir)
         seconds = 5.0 if args.quick else 30.0
         stalls = {loaded: machine_stalls(seconds / 2, loaded=loaded) for loaded in (False, True)}
         jitter = {rate: loop_jitter(node, rate, seconds, log_dir) for rate in (200.0, 500.0)}
@@ -220,13 +228,17 @@ def main(argv=None):
         rclpy.try_shutdown()
     print('\n== nodes over DDS (bench/ros_bench.py) ==')
     print(f'empty Trigger call:        p50 {np.median(trig):6.3f} ms  p99 '
-          f'{np.percentile(trig, 99):6.3f} ms  (baseline)')
+          f'{np.percentile(trig, 99):6.3f} ms  (baseline: SingleThreadedExecutor, as rclpy.spin)')
+    print(f'  ... on the EventsExecutor: p50 {np.median(trig_events):6.3f} ms  p99 '
+          f'{np.percentile(trig_events, 99):6.3f} ms  -> ratio '
+          f'{np.median(trig_events) / np.median(trig):4.2f} (the statics node\'s executor)')
     print(f'empty tensions server:     p50 {np.median(empty):6.3f} ms  p99 '
           f'{np.percentile(empty, 99):6.3f} ms  -> ratio '
           f'{np.median(empty) / np.median(trig):4.2f} (its messages, no work)')
     print(f'distribute_tensions call:  p50 {np.median(dt):6.3f} ms  p99 '
           f'{np.percentile(dt, 99):6.3f} ms  -> ratio {np.median(dt) / np.median(trig):4.2f} '
-          f'(goal <= 1.5)')
+          f'(goal <= 1.5); {np.median(dt) / np.median(trig_events):4.2f} against the Trigger '
+          'server on its executor')
     if handler is not None:
         print(f'  its handler inside the statics node (/diagnostics, last 1000 requests): p50 '
               f'{handler[0]:.3f} ms  p99 {handler[1]:.3f} ms')

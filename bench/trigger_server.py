@@ -5,7 +5,9 @@
 ``python bench/trigger_server.py`` serves ``bench/trigger`` (Trigger: the baseline of a service
 call). With ``--tensions`` it serves ``bench/distribute_tensions`` instead, a DistributeTensions
 server that does no work and answers a fixed response of the real one's sizes: what the larger
-messages alone cost.
+messages alone cost. Both spin rclpy's SingleThreadedExecutor (as ``rclpy.spin`` does); with
+``--events`` the Trigger server spins rclpy's EventsExecutor, as the statics node does, and
+serves ``bench/trigger_events``.
 """
 
 import sys
@@ -15,7 +17,7 @@ import numpy as np
 import rclpy
 from std_srvs.srv import Trigger
 
-from cdpc_ros.node_common import run
+from cdpc_ros.node_common import declare_executor_parameter, run
 
 #: The fixed answer of the empty tensions server (the sizes of a real one).
 TENSIONS = np.array([100.0, 120.0, 90.0])
@@ -24,10 +26,13 @@ STIFFNESS = np.zeros(16)
 
 def main(argv=None):
     """Serve bench/trigger (or bench/distribute_tensions with --tensions) until interrupted."""
-    tensions = '--tensions' in (sys.argv[1:] if argv is None else argv)
+    flags = sys.argv[1:] if argv is None else argv
+    tensions, events = '--tensions' in flags, '--events' in flags
 
     def node_factory():
-        node = rclpy.create_node('bench_tensions' if tensions else 'bench_trigger')
+        node = rclpy.create_node('bench_tensions' if tensions else 'bench_trigger'
+                                 + ('_events' if events else ''))
+        declare_executor_parameter(node, 'events' if events else 'single')
 
         def trigger(req, res):
             res.success = True
@@ -42,7 +47,8 @@ def main(argv=None):
         if tensions:
             node.create_service(DistributeTensions, 'bench/distribute_tensions', distribute)
         else:
-            node.create_service(Trigger, 'bench/trigger', trigger)
+            node.create_service(Trigger, 'bench/trigger_events' if events else 'bench/trigger',
+                                trigger)
         print('ready', flush=True)
         return node
 

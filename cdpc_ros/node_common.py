@@ -11,6 +11,7 @@ from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 
 from .model.params import CraneParams, default_config_path, load_yaml, PARAMETERS
 from .qos import DIAGNOSTICS_QOS
@@ -118,18 +119,56 @@ def report_loop_error(node, loop, what, err):
                             throttle_duration_sec=1.0)
 
 
+#: Executors a node can choose with its read-only ``executor`` parameter
+#: (:func:`declare_executor_parameter`): rclpy's SingleThreadedExecutor, or rclpy's
+#: EventsExecutor (rclpy.experimental, in Jazzy since rclpy 7.1.4), which dispatches from C++
+#: instead of rebuilding a wait set of every entity in Python at each wake.
+EXECUTORS = {'single': 'SingleThreadedExecutor', 'events': 'EventsExecutor'}
+
+
+def declare_executor_parameter(node, default):
+    """Declare the read-only ``executor`` parameter that :func:`run` spins the node with.
+
+    Returns its value (a key of :data:`EXECUTORS` unless the user gave another).
+    """
+    return node.declare_parameter('executor', default, descriptor(
+        "executor that spins this node: 'single' (rclpy's SingleThreadedExecutor) or 'events' "
+        '(rclpy.experimental.EventsExecutor: less Python per wake)', read_only=True,
+        values=tuple(EXECUTORS))).value
+
+
+def make_executor(node, threads=1):
+    """Return the executor for a node: its ``executor`` parameter, or threads > 1.
+
+    Raises
+    ------
+    ValueError
+        If the parameter names no executor of :data:`EXECUTORS`.
+    """
+    context = node.context
+    if threads > 1:
+        return MultiThreadedExecutor(threads, context=context)
+    kind = node.get_parameter('executor').value if node.has_parameter('executor') else 'single'
+    if kind not in EXECUTORS:
+        raise ValueError(f'executor must be one of {tuple(EXECUTORS)}, got {kind!r}')
+    if kind == 'events':
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
 def run(node_factory, args=None, threads=1):
     """Spin a node until Ctrl-C or an external shutdown, then clean up (the Jazzy pattern).
 
     rclpy.init returns None on Jazzy, so try/finally with try_shutdown; the executor is shut down
     before rclpy so no thread is left inside spin(). ``threads`` > 1 spins a
-    MultiThreadedExecutor (for nodes whose callback groups must run side by side).
+    MultiThreadedExecutor (for nodes whose callback groups must run side by side); otherwise
+    the node's ``executor`` parameter chooses (:func:`make_executor`).
     """
     rclpy.init(args=args)
-    node = None
-    executor = SingleThreadedExecutor() if threads == 1 else MultiThreadedExecutor(threads)
+    node = executor = None
     try:
         node = node_factory()
+        executor = make_executor(node, threads)
         executor.add_node(node)
         # the start-up objects (modules, the node) live as long as the process: moved out of the
         # collector's reach, a full collection no longer stalls a control thread for 10-25 ms
@@ -138,7 +177,7 @@ def run(node_factory, args=None, threads=1):
         # the context down and wakes the executor through a guard condition, and that wake can
         # be lost (about 1 exit in 40 stayed in rcl_wait with the context already shut down,
         # Jazzy rclpy 7.1.6 with fastrtps); waking every SHUTDOWN_POLL_S re-checks the context
-        while executor.context.ok():
+        while node.context.ok():
             executor.spin_once(timeout_sec=SHUTDOWN_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -147,7 +186,8 @@ def run(node_factory, args=None, threads=1):
             raise
         # SIGTERM: rclpy's handler shut the context down while the executor waited
     finally:
-        executor.shutdown()
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             close = getattr(node, 'close_on_exit', None)
             if close is not None:   # e.g. the bridge stops its drives and closes the bus

@@ -22,7 +22,8 @@ from .model import inclination as inc
 from .model import statics
 from .model import workspace as ws
 from .model.params import check_finite, check_mass
-from .node_common import declare_crane_parameters, descriptor, Diagnostics, run
+from .node_common import declare_crane_parameters, declare_executor_parameter, descriptor
+from .node_common import Diagnostics, EXECUTORS, run
 
 METHODS = ('exact', 'icr')
 
@@ -42,6 +43,10 @@ class StaticsNode(Node):
             'lowest platform height of the workspace grid (m): the floor'))
         self.declare_parameter('diagnostics_period', 1.0, descriptor(
             'period of the /diagnostics status (s)', read_only=True, low=0.01, high=60.0))
+        # rclpy's EventsExecutor: about 0.06 ms less per call than the SingleThreadedExecutor,
+        # which visits all 19 of this node's entities in Python at every wake (README,
+        # Benchmarks); 'single' falls back on it
+        executor = declare_executor_parameter(self, 'events')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._stats = {'served': 0, 'failed': 0, 'last_error': ''}
         self._started = time.monotonic()
@@ -54,8 +59,9 @@ class StaticsNode(Node):
                             self._guard(self._compute_workspace))
         self._diagnostics = Diagnostics(self)
         self.create_timer(self.get_parameter('diagnostics_period').value, self._publish_status)
-        self.get_logger().info('statics node serving cdpc/distribute_tensions, '
-                               'cdpc/compute_inclination, cdpc/compute_workspace')
+        self.get_logger().info(
+            'statics node serving cdpc/distribute_tensions, cdpc/compute_inclination, '
+            f"cdpc/compute_workspace, spun by rclpy's {EXECUTORS.get(executor, executor)}")
 
     def _on_set_parameters(self, params):
         for p in params:

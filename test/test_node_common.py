@@ -8,15 +8,21 @@ import textwrap
 import time
 
 from conftest import ROOT
+import pytest
+import rclpy
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from cdpc_ros.node_common import declare_executor_parameter, make_executor
 
 # A node whose context is shut down at the rcl level, as rclpy's SIGTERM handler does, without
 # the guard-condition wake that normally follows: a bare executor.spin() then waits forever
 # (a SIGTERM's wake was lost once in CI and in 2 of ~45 exits here); run() must still return
 # and clean up.
 SCRIPT = textwrap.dedent('''
-    import threading, time
+    import sys, threading, time
     import rclpy.node
-    from cdpc_ros.node_common import run
+    from cdpc_ros.node_common import declare_executor_parameter, run
 
     class Node(rclpy.node.Node):
         def close_on_exit(self):
@@ -24,6 +30,7 @@ SCRIPT = textwrap.dedent('''
 
     def factory():
         node = Node('run_exit_test')
+        declare_executor_parameter(node, sys.argv[1])
         ctx = node.context
 
         def shut():
@@ -39,11 +46,45 @@ SCRIPT = textwrap.dedent('''
 ''')
 
 
-def test_run_returns_when_the_context_is_shut_down_without_a_wake():
+@pytest.mark.parametrize('executor', ['single', 'events'])
+def test_run_returns_when_the_context_is_shut_down_without_a_wake(executor):
     t0 = time.monotonic()
-    res = subprocess.run([sys.executable, '-c', SCRIPT], cwd=ROOT,
+    res = subprocess.run([sys.executable, '-c', SCRIPT, executor], cwd=ROOT,
                          capture_output=True, text=True, timeout=30)
     elapsed = time.monotonic() - t0
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.split() == ['shut', 'down', 'closed', 'returned'], res.stdout
     assert elapsed < 20, elapsed   # a lost wake would wait until the 30 s timeout above
+
+
+def test_make_executor_follows_the_executor_parameter():
+    """'single' and 'events' name rclpy's executors, threads > 1 a MultiThreadedExecutor, no
+    parameter the SingleThreadedExecutor; another name is a ValueError that says what is
+    allowed."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        made, executors = [], []
+        for value in ('single', 'events', 'threads', None):
+            overrides = [] if value is None else [Parameter('executor', value=value)]
+            node = rclpy.create_node('make_executor_test', context=context,
+                                     parameter_overrides=overrides)
+            if value is not None:
+                assert declare_executor_parameter(node, 'events') == value
+            try:
+                executors.append(make_executor(node))
+                made.append(type(executors[-1]))
+            except ValueError as err:
+                made.append(str(err))
+            if value is None:
+                executors.append(make_executor(node, threads=2))
+                made.append(type(executors[-1]))
+            node.destroy_node()
+        assert made[0] is SingleThreadedExecutor and made[3] is SingleThreadedExecutor
+        assert made[1].__name__ == 'EventsExecutor'   # rclpy.experimental's, a C++ class
+        assert made[2] == "executor must be one of ('single', 'events'), got 'threads'"
+        assert made[4] is MultiThreadedExecutor
+        for executor in executors:
+            executor.shutdown()
+    finally:
+        rclpy.try_shutdown(context=context)

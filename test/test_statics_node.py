@@ -3,13 +3,14 @@
 """statics_node started as ``ros2 run`` does, every service called through DDS."""
 
 import math
+import subprocess
 
 from cdpc_interfaces.srv import ComputeInclination, ComputeWorkspace, DistributeTensions
-from helpers.ros_fixtures import running_nodes
+from helpers.ros_fixtures import CONFIG, running_nodes
 import numpy as np
 import pytest
 
-from cdpc_ros.launching import call
+from cdpc_ros.launching import call, executable, NodeProcess
 from cdpc_ros.model import inclination as inc
 from cdpc_ros.model import statics
 from cdpc_ros.model import workspace as ws
@@ -43,6 +44,29 @@ def test_distribute_tensions_matches_the_model(statics_node, crane):
     np.testing.assert_allclose(np.reshape(res.stiffness, (4, 4)),
                                stiffness(crane, (0.3, 2.0), eq.theta, eq.tensions), rtol=1e-12)
     assert res.stable
+
+
+def test_statics_node_serves_on_the_single_threaded_executor_too(statics_node, tmp_path, crane):
+    """executor:=single (rclpy's SingleThreadedExecutor instead of the EventsExecutor) serves
+    the same answers; an unknown executor stops the node at start-up with a message."""
+    node = statics_node[0]
+    proc = NodeProcess('statics_node', CONFIG, ['-p', 'executor:=single', '-r', '__ns:=/single'],
+                       log_dir=str(tmp_path))
+    try:
+        client = node.create_client(DistributeTensions, '/single/cdpc/distribute_tensions')
+        assert client.wait_for_service(timeout_sec=30.0), proc.output()
+        res = call(node, client, DistributeTensions.Request(x=-0.2, y=1.6, payload_mass=7.0))
+        assert res.success, res.message
+        eq = statics.stable_equilibrium(crane, (-0.2, 1.6), 7.0)
+        np.testing.assert_allclose(res.tensions, eq.tensions, rtol=1e-12)
+        assert "spun by rclpy's SingleThreadedExecutor" in proc.output()
+        assert "spun by rclpy's EventsExecutor" in statics_node[2].output()
+    finally:
+        assert proc.stop() in (0, -2), proc.output()[-3000:]
+    bad = subprocess.run([executable('statics_node'), '--ros-args', '--params-file', CONFIG,
+                          '-p', 'executor:=threads'], capture_output=True, text=True, timeout=30)
+    assert bad.returncode != 0
+    assert "executor must be one of ('single', 'events'), got 'threads'" in bad.stderr
 
 
 @pytest.mark.parametrize('method', ['exact', 'icr', ''])
