@@ -11,7 +11,10 @@ from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
+try:
+    from rclpy.experimental import EventsExecutor
+except ImportError:          # rclpy < 7.1.4: Jazzy installations from before April 2025
+    EventsExecutor = None
 
 from .model.params import CraneParams, default_config_path, load_yaml, PARAMETERS
 from .qos import DIAGNOSTICS_QOS
@@ -140,6 +143,10 @@ def declare_executor_parameter(node, default):
 def make_executor(node, threads=1):
     """Return the executor for a node: its ``executor`` parameter, or threads > 1.
 
+    A node that declares the parameter logs which executor spins it. 'events' on an rclpy
+    without the EventsExecutor (before 7.1.4) falls back on the SingleThreadedExecutor with a
+    warning.
+
     Raises
     ------
     ValueError
@@ -148,12 +155,19 @@ def make_executor(node, threads=1):
     context = node.context
     if threads > 1:
         return MultiThreadedExecutor(threads, context=context)
-    kind = node.get_parameter('executor').value if node.has_parameter('executor') else 'single'
+    if not node.has_parameter('executor'):
+        return SingleThreadedExecutor(context=context)
+    kind = node.get_parameter('executor').value
     if kind not in EXECUTORS:
         raise ValueError(f'executor must be one of {tuple(EXECUTORS)}, got {kind!r}')
-    if kind == 'events':
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
+    if kind == 'events' and EventsExecutor is None:
+        node.get_logger().warning('this rclpy has no rclpy.experimental.EventsExecutor (before '
+                                  '7.1.4): the SingleThreadedExecutor spins this node instead')
+        kind = 'single'
+    executor = EventsExecutor(context=context) if kind == 'events' else \
+        SingleThreadedExecutor(context=context)
+    node.get_logger().info(f"spun by rclpy's {EXECUTORS[kind]}")
+    return executor
 
 
 def run(node_factory, args=None, threads=1):

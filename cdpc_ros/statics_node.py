@@ -23,7 +23,7 @@ from .model import statics
 from .model import workspace as ws
 from .model.params import check_finite, check_mass
 from .node_common import declare_crane_parameters, declare_executor_parameter, descriptor
-from .node_common import Diagnostics, EXECUTORS, run
+from .node_common import Diagnostics, run
 
 METHODS = ('exact', 'icr')
 
@@ -46,7 +46,7 @@ class StaticsNode(Node):
         # rclpy's EventsExecutor: about 0.06 ms less per call than the SingleThreadedExecutor,
         # which visits all 19 of this node's entities in Python at every wake (README,
         # Benchmarks); 'single' falls back on it
-        executor = declare_executor_parameter(self, 'events')
+        declare_executor_parameter(self, 'events')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._stats = {'served': 0, 'failed': 0, 'last_error': ''}
         self._started = time.monotonic()
@@ -59,9 +59,8 @@ class StaticsNode(Node):
                             self._guard(self._compute_workspace))
         self._diagnostics = Diagnostics(self)
         self.create_timer(self.get_parameter('diagnostics_period').value, self._publish_status)
-        self.get_logger().info(
-            'statics node serving cdpc/distribute_tensions, cdpc/compute_inclination, '
-            f"cdpc/compute_workspace, spun by rclpy's {EXECUTORS.get(executor, executor)}")
+        self.get_logger().info('statics node serving cdpc/distribute_tensions, '
+                               'cdpc/compute_inclination, cdpc/compute_workspace')
 
     def _on_set_parameters(self, params):
         for p in params:

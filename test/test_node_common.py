@@ -13,6 +13,7 @@ import rclpy
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from cdpc_ros import node_common
 from cdpc_ros.node_common import declare_executor_parameter, make_executor
 
 # A node whose context is shut down at the rcl level, as rclpy's SIGTERM handler does, without
@@ -57,7 +58,7 @@ def test_run_returns_when_the_context_is_shut_down_without_a_wake(executor):
     assert elapsed < 20, elapsed   # a lost wake would wait until the 30 s timeout above
 
 
-def test_make_executor_follows_the_executor_parameter():
+def test_make_executor_follows_the_executor_parameter(monkeypatch):
     """'single' and 'events' name rclpy's executors, threads > 1 a MultiThreadedExecutor, no
     parameter the SingleThreadedExecutor; another name is a ValueError that says what is
     allowed."""
@@ -84,6 +85,14 @@ def test_make_executor_follows_the_executor_parameter():
         assert made[1].__name__ == 'EventsExecutor'   # rclpy.experimental's, a C++ class
         assert made[2] == "executor must be one of ('single', 'events'), got 'threads'"
         assert made[4] is MultiThreadedExecutor
+        # an rclpy before 7.1.4 has no EventsExecutor: 'events' falls back, with a warning
+        monkeypatch.setattr(node_common, 'EventsExecutor', None)
+        node = rclpy.create_node('make_executor_test', context=context,
+                                 parameter_overrides=[Parameter('executor', value='events')])
+        declare_executor_parameter(node, 'events')
+        executors.append(make_executor(node))
+        assert type(executors[-1]) is SingleThreadedExecutor
+        node.destroy_node()
         for executor in executors:
             executor.shutdown()
     finally:
