@@ -204,25 +204,15 @@ def _consistency_slope(k, px, py, th):
     ``Z = c1 x c3``: ``f = c1 . X`` and ``f' = c1' . X + c3' . Y + c0' . Z``.
     """
     cs, sn, a1x, a1y, e1x, e1y, a2x, a2y, e2x, e2y, a3x, a3y, e3x, e3y = _rotation_row(k.flat, th)
-    # per cable: u = l / r, m = u . e, u' = (v_x, v_y), m' = n (written out three times)
-    lx, ly = a1x - px, a1y - py
-    r = sqrt(lx * lx + ly * ly)
-    u1x, u1y = lx / r, ly / r
-    m1 = u1x * e1x + u1y * e1y
-    v1x, v1y = (u1x * m1 - e1x) / r, (u1y * m1 - e1y) / r
-    n1 = e1x * u1y - e1y * u1x + (m1 * m1 - e1x * e1x - e1y * e1y) / r
-    lx, ly = a2x - px, a2y - py
-    r = sqrt(lx * lx + ly * ly)
-    u2x, u2y = lx / r, ly / r
-    m2 = u2x * e2x + u2y * e2y
-    v2x, v2y = (u2x * m2 - e2x) / r, (u2y * m2 - e2y) / r
-    n2 = e2x * u2y - e2y * u2x + (m2 * m2 - e2x * e2x - e2y * e2y) / r
-    lx, ly = a3x - px, a3y - py
-    r = sqrt(lx * lx + ly * ly)
-    u3x, u3y = lx / r, ly / r
-    m3 = u3x * e3x + u3y * e3y
-    v3x, v3y = (u3x * m3 - e3x) / r, (u3y * m3 - e3y) / r
-    n3 = e3x * u3y - e3y * u3x + (m3 * m3 - e3x * e3x - e3y * e3y) / r
+    out = []   # per cable: u = l / r, m = u . e, u' = (v_x, v_y), m' = n
+    for ax, ay, ex, ey in ((a1x, a1y, e1x, e1y), (a2x, a2y, e2x, e2y), (a3x, a3y, e3x, e3y)):
+        lx, ly = ax - px, ay - py
+        r = sqrt(lx * lx + ly * ly)
+        ux, uy = lx / r, ly / r
+        w = ux * ex + uy * ey
+        out.append((ux, uy, w, (ux * w - ex) / r, (uy * w - ey) / r,
+                    ex * uy - ey * ux + (w * w - ex * ex - ey * ey) / r))
+    (u1x, u1y, m1, v1x, v1y, n1), (u2x, u2y, m2, v2x, v2y, n2), (u3x, u3y, m3, v3x, v3y, n3) = out
     d = k.delta
     c1x, c1y, c1z = u1x + u2x, u1y + u2y, m1 + m2
     c0x, c0y, c0z = d * u2x, d * u2y + k.fy, d * m2 + k.mc * cs - k.ms * sn
