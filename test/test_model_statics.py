@@ -282,7 +282,8 @@ def test_outward_sampling_with_a_slope_bound_keeps_every_interval_with_a_root(cr
     for seed in range(60):
         f, want, lip = case(grid, seed)
         # the search's samples come from f: its kernel is replaced by f at the row's theta
-        monkeypatch.setattr(statics, '_row_consistency', lambda row, *_: f(theta_of[row[:2]]))
+        monkeypatch.setattr(statics, '_columns_row', lambda k, row, px, py: (theta_of[row[:2]],))
+        monkeypatch.setattr(statics, '_det', f)
         values = [None] * len(grid)
         got = {(iv[2], iv[3]) for iv in statics._outward_intervals(
             kernel, 0.0, 0.0, table, values, [math.inf], lip)}

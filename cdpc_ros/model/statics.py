@@ -167,31 +167,6 @@ def _det(c1x, c1y, c1z, c3x, c3y, c3z, c0x, c0y, c0z):
             + c0x * (c1y * c3z - c1z * c3y))
 
 
-def _row_consistency(row, px, py, d, fy, mc, ms):
-    """``_det(*_columns_row(k, row, px, py))`` written out in one function (the same operations).
-
-    The sample of the outward search (:func:`_outward_intervals`), with the kernel's constants
-    ``d = k.delta``, ``fy = k.fy``, ``mc = k.mc``, ``ms = k.ms`` passed in: two calls and two
-    tuples fewer per sample.
-    """
-    cs, sn, a1x, a1y, e1x, e1y, a2x, a2y, e2x, e2y, a3x, a3y, e3x, e3y = row
-    lx, ly = a1x - px, a1y - py
-    inv = 1.0 / sqrt(lx * lx + ly * ly)
-    u1x, u1y = lx * inv, ly * inv
-    lx, ly = a2x - px, a2y - py
-    inv = 1.0 / sqrt(lx * lx + ly * ly)
-    u2x, u2y = lx * inv, ly * inv
-    lx, ly = a3x - px, a3y - py
-    inv = 1.0 / sqrt(lx * lx + ly * ly)
-    u3x, u3y = lx * inv, ly * inv
-    m2 = e2x * u2x + e2y * u2y
-    c1x, c1y, c1z = u1x + u2x, u1y + u2y, e1x * u1x + e1y * u1y + m2
-    c3z = e3x * u3x + e3y * u3y
-    c0x, c0y, c0z = d * u2x, d * u2y + fy, d * m2 + mc * cs - ms * sn
-    return (c1x * (u3y * c0z - c3z * c0y) - u3x * (c1y * c0z - c1z * c0y)
-            + c0x * (c1y * c3z - c1z * u3y))
-
-
 def _consistency_slope(k, px, py, th):
     """Return the consistency function f = det[c1 c3 c0] and df/dtheta at one inclination.
 
@@ -258,7 +233,7 @@ def newton_in(fs, lo, hi, flo, fhi, step_tol=1e-8, maxiter=8):
 def _consistency(k, px, py, th, xp=math):
     """det[c1 c3 c0] (N): zero exactly where a tension vector balances the wrench at (p, theta)."""
     if xp is math:
-        return _row_consistency(_rotation_row(k.flat, th), px, py, k.delta, k.fy, k.mc, k.ms)
+        return _det(*_columns_row(k, _rotation_row(k.flat, th), px, py))
     return _det(*(c for col in _columns(k, px, py, th, xp) for c in col))
 
 
@@ -645,56 +620,23 @@ def _sample_table(crane, samples=SCAN_SAMPLES):
     return table
 
 
-def _slope_bound(crane, k, px, py):
-    """Upper bound of ``|d f / d theta|`` over every inclination, f = :func:`_consistency` (N/rad).
+def _column_bounds(crane, k, px, py):
+    """Bounds over every inclination of the columns of det[c1 c3 c0] and of their derivatives.
 
-    f = det[c1 c3 c0] (eq. 10 reduced as in :func:`_columns`), so by the product rule and
-    Hadamard's inequality ``|f'| <= |c1'||c3||c0| + |c1||c3'||c0| + |c1||c3||c0'|``, with the
-    columns' sizes bounded over theta: ``|u_i| = 1``, ``|u_i'| <= |b_i| / L_i``,
-    ``|m_i| <= |b_i|``, ``|m_i'| <= |b_i| (1 + |b_i| / L_i)`` where ``L_i = |A_i - P| - |b_i|``
-    bounds the cable length from below, and the weights' moment and its derivative by
-    ``sqrt(mc^2 + ms^2)``.
-    Returns inf when a cable could shrink to zero length (``L_i <= 0``). About 2.5 times the
-    largest slope on the scan grid at the median pose.
-    """
-    beta, mu = [], []
-    for (ax, ay), bn in zip(k.a, crane.scalars['b_norm']):
-        shortest = math.hypot(ax - px, ay - py) - bn
-        if shortest <= 0:
-            return math.inf
-        beta.append(bn / shortest)
-        mu.append(bn * (1.0 + bn / shortest))
-    b1, b2, b3 = crane.scalars['b_norm']
-    moment = math.hypot(k.mc, k.ms)
-    d = abs(k.delta)
-    n1 = math.sqrt(4.0 + (b1 + b2) ** 2)
-    d1 = math.hypot(beta[0] + beta[1], mu[0] + mu[1])
-    n3 = math.sqrt(1.0 + b3 * b3)
-    d3 = math.hypot(beta[2], mu[2])
-    n0 = math.hypot(d + abs(k.fy), d * b2 + moment)
-    d0 = math.hypot(d * beta[1], d * mu[1] + moment)
-    return d1 * n3 * n0 + n1 * d3 * n0 + n1 * n3 * d0
-
-
-def _curvature_bound(crane, k, px, py):
-    """Upper bound of ``|d^2 f / d theta^2|`` over every inclination, f = :func:`_consistency`.
-
-    As :func:`_slope_bound`, one order up (N/rad^2). With ``f = det[c1 c3 c0]``,
-    ``f'' = det[c1'' c3 c0] + det[c1 c3'' c0] + det[c1 c3 c0''] + 2 (det[c1' c3' c0] +
-    det[c1' c3 c0'] + det[c1 c3' c0'])``, each bounded by Hadamard's inequality. Per cable, with
-    ``r_i = |l_i| >= L_i = |A_i - P| - |b_i|`` and ``beta_i = |b_i| / L_i`` (``|e_i| = |e_i'| =
-    |e_i''| = |b_i|``, ``r_i' = -u_i . e_i``): ``|u_i''| <= beta_i (2 + 3 beta_i)`` and
-    ``|m_i''| <= |b_i| (1 + 4 beta_i + 3 beta_i^2)`` (from ``u_i'' = (u_i' w_i + u_i w_i' -
-    e_i') / r_i + (u_i w_i - e_i) w_i / r_i^2``, ``w_i = u_i . e_i``, and ``m_i'' = e_i'' . u_i
-    + 2 e_i' . u_i' + e_i . u_i''``); the weights' moment's second derivative is bounded by
-    ``sqrt(mc^2 + ms^2)`` like the moment itself. Returns inf when a cable could shrink to zero
-    length. About 5 times the largest curvature on a fine grid at the median pose.
+    Returns ``((|c1|, |c1'|, |c1''|), (|c3|, ...), (|c0|, ...))`` or None when a cable could
+    shrink to zero length. Per cable, with ``L_i = |A_i - P| - |b_i|`` bounding the cable length
+    from below and ``beta_i = |b_i| / L_i`` (``|e_i| = |e_i'| = |e_i''| = |b_i|``, ``r_i' = -u_i .
+    e_i``): ``|u_i| = 1``, ``|u_i'| <= beta_i``, ``|u_i''| <= beta_i (2 + 3 beta_i)`` (from
+    ``u_i'' = (u_i' w_i + u_i w_i' - e_i') / r_i + (u_i w_i - e_i) w_i / r_i^2``, ``w_i = u_i .
+    e_i``); ``|m_i| <= |b_i|``, ``|m_i'| <= |b_i| (1 + beta_i)``, ``|m_i''| <= |b_i| (1 + 4
+    beta_i + 3 beta_i^2)`` (from ``m_i'' = e_i'' . u_i + 2 e_i' . u_i' + e_i . u_i''``); the
+    weights' moment and its derivatives by ``sqrt(mc^2 + ms^2)``.
     """
     beta, mu, gam, nu = [], [], [], []
     for (ax, ay), bn in zip(k.a, crane.scalars['b_norm']):
         shortest = math.hypot(ax - px, ay - py) - bn
         if shortest <= 0:
-            return math.inf
+            return None
         be = bn / shortest
         beta.append(be)
         mu.append(bn * (1.0 + be))
@@ -703,15 +645,43 @@ def _curvature_bound(crane, k, px, py):
     b1, b2, b3 = crane.scalars['b_norm']
     moment = math.hypot(k.mc, k.ms)
     d = abs(k.delta)
-    n1 = math.sqrt(4.0 + (b1 + b2) ** 2)                 # |c1|, |c1'|, |c1''|
-    d1 = math.hypot(beta[0] + beta[1], mu[0] + mu[1])
-    s1 = math.hypot(gam[0] + gam[1], nu[0] + nu[1])
-    n3 = math.sqrt(1.0 + b3 * b3)                         # |c3|, |c3'|, |c3''|
-    d3 = math.hypot(beta[2], mu[2])
-    s3 = math.hypot(gam[2], nu[2])
-    n0 = math.hypot(d + abs(k.fy), d * b2 + moment)       # |c0|, |c0'|, |c0''|
-    d0 = math.hypot(d * beta[1], d * mu[1] + moment)
-    s0 = math.hypot(d * gam[1], d * nu[1] + moment)
+    c1 = (math.sqrt(4.0 + (b1 + b2) ** 2), math.hypot(beta[0] + beta[1], mu[0] + mu[1]),
+          math.hypot(gam[0] + gam[1], nu[0] + nu[1]))
+    c3 = (math.sqrt(1.0 + b3 * b3), math.hypot(beta[2], mu[2]), math.hypot(gam[2], nu[2]))
+    c0 = (math.hypot(d + abs(k.fy), d * b2 + moment), math.hypot(d * beta[1], d * mu[1] + moment),
+          math.hypot(d * gam[1], d * nu[1] + moment))
+    return c1, c3, c0
+
+
+def _slope_bound(crane, k, px, py):
+    """Upper bound of ``|d f / d theta|`` over every inclination, f = :func:`_consistency` (N/rad).
+
+    f = det[c1 c3 c0] (eq. 10 reduced as in :func:`_columns`), so by the product rule and
+    Hadamard's inequality ``|f'| <= |c1'||c3||c0| + |c1||c3'||c0| + |c1||c3||c0'|``, with the
+    columns' sizes bounded over theta (:func:`_column_bounds`).
+    Returns inf when a cable could shrink to zero length (``L_i <= 0``). About 2.5 times the
+    largest slope on the scan grid at the median pose.
+    """
+    bounds = _column_bounds(crane, k, px, py)
+    if bounds is None:
+        return math.inf
+    (n1, d1, _), (n3, d3, _), (n0, d0, _) = bounds
+    return d1 * n3 * n0 + n1 * d3 * n0 + n1 * n3 * d0
+
+
+def _curvature_bound(crane, k, px, py):
+    """Upper bound of ``|d^2 f / d theta^2|`` over every inclination, f = :func:`_consistency`.
+
+    As :func:`_slope_bound`, one order up (N/rad^2). With ``f = det[c1 c3 c0]``,
+    ``f'' = det[c1'' c3 c0] + det[c1 c3'' c0] + det[c1 c3 c0''] + 2 (det[c1' c3' c0] +
+    det[c1' c3 c0'] + det[c1 c3' c0'])``, each bounded by Hadamard's inequality with the
+    columns' bounds of :func:`_column_bounds`. Returns inf when a cable could shrink to zero
+    length. About 5 times the largest curvature on a fine grid at the median pose.
+    """
+    bounds = _column_bounds(crane, k, px, py)
+    if bounds is None:
+        return math.inf
+    (n1, d1, s1), (n3, d3, s3), (n0, d0, s0) = bounds
     return (s1 * n3 * n0 + n1 * s3 * n0 + n1 * n3 * s0
             + 2.0 * (d1 * d3 * n0 + d1 * n3 * d0 + n1 * d3 * d0))
 
@@ -806,8 +776,13 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
     hold a root is still yielded; only intervals proven empty are left out.
     """
     grid, rows, order = table
-    kern = _row_consistency
-    d, fy, mc, ms = k.delta, k.fy, k.mc, k.ms
+
+    def sample(j):   # into values: a sample already there is kept
+        v = values[j]
+        if v is None:
+            v = values[j] = _det(*_columns_row(k, rows[j], px, py))
+        return v
+
     inv = 1.0 / lip if lip > 0 else 0.0
     reach = [0.0, 0.0]         # |theta| below which the - and + side are proven root-free
     proof = [0.0, 0.0]         # the sample that proved it, per side (its sign is f's there)
@@ -819,9 +794,7 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
             # radius covers the step from nb to old as well (for old itself: a radius over one
             # step): no close pair around old either, nothing to test here
             continue
-        v = values[j]
-        if v is None:
-            v = values[j] = kern(rows[j], px, py, d, fy, mc, ms)
+        v = sample(j)
         v1 = values[old]
         if v1 is None:
             # old was proven root-free, not sampled: f there has the proving sample's sign and
@@ -829,7 +802,7 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
             # or if |f(old)| could be below |v| (a minimum of |f| at old)
             sgn = v * proof[side]
             if sgn < 0 or (sgn > 0 and nb >= 0 and lip * (reach[side] - abs(grid[old])) < abs(v)):
-                v1 = values[old] = kern(rows[old], px, py, d, fy, mc, ms)
+                v1 = sample(old)
         if inv:
             r = at + abs(v) * inv
             if r > reach[side]:
@@ -844,11 +817,21 @@ def _outward_intervals(k, px, py, table, values, limit, lip=0.0):
             yield lo, hi, i, 'sign'
         if nb >= 0 and abs(v1) < abs(v) and v1 * v > 0:
             # old is a minimum of |f| between samples of its sign: a close pair?
-            v2 = values[nb]
-            if v2 is None:
-                v2 = values[nb] = kern(rows[nb], px, py, d, fy, mc, ms)
+            v2 = sample(nb)
             if abs(v1) < abs(v2) and v1 * v2 > 0 and _hides_pair(v, v1, v2):
                 yield grid[min(j, nb)], grid[max(j, nb)], old, 'pair'
+
+
+def _taut_stable(crane, k, px, py, th, ml):
+    """Return the equilibrium at a root theta if its cables are taut and it is stable, or None.
+
+    The stiffness is computed only for taut cables.
+    """
+    tr = _tensions(k, px, py, th, residual=True)
+    if min(tr[0]) <= 0:
+        return None
+    eq = _equilibrium(crane, k, px, py, th, ml, tensions=tr)
+    return eq if eq.stable else None
 
 
 def stable_equilibrium(crane, p, payload_mass, loaded=True):
@@ -882,11 +865,9 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     grid = table[0]
     th = _certified_root(k, px, py, _curvature_bound(crane, k, px, py), grid)
     if th is not None:   # no other root is closer to 0: the answer if it is taut and stable
-        tr = _tensions(k, px, py, th, residual=True)
-        if min(tr[0]) > 0:
-            eq = _equilibrium(crane, k, px, py, th, ml, tensions=tr)
-            if eq.stable:
-                return eq
+        eq = _taut_stable(crane, k, px, py, th, ml)
+        if eq is not None:
+            return eq
     values = [None] * len(grid)
     limit = [math.inf]
     best, found = None, False
@@ -908,11 +889,8 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
             found = True
             if best is not None and abs(th) >= abs(best.theta):
                 continue
-            tr = _tensions(k, px, py, th, residual=True)
-            if min(tr[0]) <= 0:
-                continue
-            eq = _equilibrium(crane, k, px, py, th, ml, tensions=tr)
-            if eq.stable:
+            eq = _taut_stable(crane, k, px, py, th, ml)
+            if eq is not None:
                 best = eq
                 limit[0] = abs(eq.theta)
     if best is None:
