@@ -80,8 +80,12 @@ def main(argv=None):
     # every root (vectorised scan, select_equilibrium)
     t_select = _median_us(lambda i: stable(lambda j: statics.select_equilibrium(
         statics.equilibria(crane, poses[j][:2], poses[j][2])), i), len(poses))
-    t_stable = _median_us(lambda i: stable(lambda j: statics.stable_equilibrium(
-        crane, poses[j][:2], poses[j][2]), i), len(poses))
+
+    def time_stable():
+        return _median_us(lambda i: stable(lambda j: statics.stable_equilibrium(
+            crane, poses[j][:2], poses[j][2]), i), len(poses))
+
+    t_stable = time_stable()
     # its two paths: how often the certified Newton root answers, and the grid search alone
     table_grid = statics._sample_table(crane)[0]
     certified = 0
@@ -91,8 +95,7 @@ def main(argv=None):
         certified += statics._certified_root(k, x, y, curv, table_grid) is not None
     certify, statics._certified_root = statics._certified_root, lambda *args: None
     try:
-        t_grid_search = _median_us(lambda i: stable(lambda j: statics.stable_equilibrium(
-            crane, poses[j][:2], poses[j][2]), i), len(poses))
+        t_grid_search = time_stable()
     finally:
         statics._certified_root = certify
     # roots: ours versus a 1e-4 rad scan of the same consistency function
