@@ -7,10 +7,9 @@ import math
 from cdpc_interfaces.msg import MotionStatus
 from cdpc_interfaces.srv import MoveTo, PickAndPlace
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
-from helpers.ros_fixtures import running_nodes
+from helpers.ros_fixtures import running_nodes, set_parameter
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -64,10 +63,7 @@ class Harness:
         return spin_until(self.node, idle, timeout)
 
     def set_compensation(self, mode):
-        p = Parameter(name='compensation', value=ParameterValue(
-            type=ParameterType.PARAMETER_STRING, string_value=mode))
-        res = call(self.node, self.params, SetParameters.Request(parameters=[p]))
-        return res.results[0]
+        return set_parameter(self.node, self.params, 'compensation', mode)
 
     def final_command(self):
         return joint_positions(self.msgs['cmd'][-1], WINCH_NAMES)

@@ -6,10 +6,9 @@ import math
 import subprocess
 
 from cdpc_interfaces.srv import ComputeInclination, ComputeWorkspace, DistributeTensions
-from helpers.ros_fixtures import CONFIG, running_nodes
+from helpers.ros_fixtures import CONFIG, running_nodes, set_parameter
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
 from cdpc_ros.launching import call, executable, NodeProcess
@@ -71,15 +70,6 @@ def test_statics_node_serves_on_the_single_threaded_executor_too(statics_node, t
     assert "executor must be one of ('single', 'events'), got 'threads'" in bad.stderr
 
 
-def _set(node, client, name, value):
-    if isinstance(value, str):
-        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
-    else:
-        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-    res = call(node, client, SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
-    return res.results[0]
-
-
 def test_parameter_changes_are_validated(statics_node, crane):
     """Through statics/set_parameters: an unknown inclination_method, a non-finite
     workspace.y_min and a change of the read-only executor are refused with a reason; a valid
@@ -87,15 +77,15 @@ def test_parameter_changes_are_validated(statics_node, crane):
     node, clients, _ = statics_node
     params = node.create_client(SetParameters, 'statics/set_parameters')
     assert params.wait_for_service(timeout_sec=10.0)
-    bad = _set(node, params, 'inclination_method', 'newton')
+    bad = set_parameter(node, params, 'inclination_method', 'newton')
     assert not bad.successful and "inclination_method must be one of ('exact', 'icr')" in \
         bad.reason
-    bad = _set(node, params, 'workspace.y_min', math.nan)
+    bad = set_parameter(node, params, 'workspace.y_min', math.nan)
     assert not bad.successful and 'workspace.y_min must be finite' in bad.reason
-    bad = _set(node, params, 'executor', 'single')
+    bad = set_parameter(node, params, 'executor', 'single')
     assert not bad.successful and 'read-only' in bad.reason
     try:
-        assert _set(node, params, 'inclination_method', 'icr').successful
+        assert set_parameter(node, params, 'inclination_method', 'icr').successful
         req = ComputeInclination.Request(x=0.2, y=2.1, payload_mass=3.0, hoist_length=0.9,
                                          method='')
         res = call(node, clients['inclination'], req)
@@ -105,7 +95,7 @@ def test_parameter_changes_are_validated(statics_node, crane):
         assert res.theta_loaded != pytest.approx(
             inc.inclination(crane, (0.2, 2.1), 3.0, 0.9, 'exact').theta_loaded, abs=1e-9)
     finally:
-        assert _set(node, params, 'inclination_method', 'exact').successful
+        assert set_parameter(node, params, 'inclination_method', 'exact').successful
 
 
 @pytest.mark.parametrize('method', ['exact', 'icr', ''])

@@ -5,9 +5,11 @@
 import contextlib
 import os
 
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 import rclpy
 
-from cdpc_ros.launching import NodeProcess
+from cdpc_ros.launching import call, NodeProcess
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CONFIG = os.path.join(ROOT, 'config', 'crane.yaml')
@@ -27,3 +29,14 @@ def running_nodes(log_dir, *specs):
         for p in procs:
             code = p.stop()
             assert code in (0, -2), f'{p.name} exited with {code}:\n{p.output()[-3000:]}'
+
+
+def set_parameter(node, client, name, value):
+    """Set one string or float parameter through a node's set_parameters service (a client of
+    ``SetParameters``); return its SetParametersResult."""
+    if isinstance(value, str):
+        pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    else:
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+    res = call(node, client, SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+    return res.results[0]
