@@ -1,0 +1,304 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The bridge's command follower with time passed in: every rule, deterministic, no sleeps.
+
+Velocities and accelerations are finite differences of the targets the follower returns at each
+SYNC, not its own bookkeeping.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from cdpc_ros.drives.follower import (braking_speed, CommandFollower, FollowerLimits,
+                                      stopping_distance)
+
+T = 0.005
+VMAX, AMAX = 40.0, 400.0
+LIMITS = FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX, min_angle=-400.0,
+                        max_angle=400.0)
+
+
+class Run:
+    """Drive a follower with timed commands; record the targets of every SYNC."""
+
+    def __init__(self, limits=LIMITS, start=(0.0, 0.0, 0.0)):
+        self.f = CommandFollower(limits, start)
+        self.k = 0
+        self.targets = [np.array(start, float)]
+        self.halts = []
+
+    def command(self, t, q, qd=None):
+        """A command arrives at t: SYNCs due before it go out first."""
+        self.until(t)
+        reason = self.f.on_command(t, q, qd)
+        if reason:
+            self.halts.append((t, reason))
+        self.f.next_targets(t)
+        return reason
+
+    def until(self, t):
+        """Every SYNC at k T <= t."""
+        while (self.k + 1) * T <= t + 1e-12:
+            self.k += 1
+            x, _ = self.f.sync(self.k * T)
+            self.targets.append(x.copy())
+
+    @property
+    def x(self):
+        return np.array(self.targets)
+
+    def velocity(self):
+        return np.diff(self.x, axis=0) / T
+
+    def acceleration(self):
+        return np.diff(self.velocity(), axis=0) / T
+
+    def assert_within_limits(self):
+        assert np.max(np.abs(self.velocity())) <= VMAX * (1 + 1e-9)
+        if len(self.targets) > 2:
+            assert np.max(np.abs(self.acceleration())) <= AMAX * (1 + 1e-9)
+
+
+def trapezoid(t, dist=18.0, v=30.0, a=300.0):
+    """Position and velocity of a rest-to-rest move (a planned command within the limits)."""
+    ta = v / a
+    tc = dist / v - ta
+    if t <= 0:
+        return 0.0, 0.0
+    if t < ta:
+        return 0.5 * a * t * t, a * t
+    if t < ta + tc:
+        return 0.5 * a * ta * ta + v * (t - ta), v
+    if t < 2 * ta + tc:
+        s = t - ta - tc
+        return 0.5 * a * ta * ta + v * tc + v * s - 0.5 * a * s * s, v - a * s
+    return dist, 0.0
+
+
+def stream(run, times, with_velocity=True, direction=(1.0, -1.0, 0.5)):
+    """The trapezoid sampled one cycle ahead, arriving at the given times."""
+    d = np.array(direction)
+    for k, t in enumerate(times):
+        p, v = trapezoid((k + 1) * T)
+        run.command(t, p * d, v * d if with_velocity else None)
+
+
+def jittered(n, seed=1, first=0.001):
+    rng = np.random.default_rng(seed)
+    return [first + k * T + rng.uniform(0.0, 0.003) for k in range(n)]
+
+
+@pytest.mark.parametrize('with_velocity', [True, False])
+def test_a_planned_stream_with_jitter_is_followed_exactly(with_velocity):
+    r = Run()
+    stream(r, jittered(200), with_velocity)
+    r.until(1.2)
+    assert not r.halts
+    r.assert_within_limits()
+    assert np.allclose(r.x[-1], [18.0, -18.0, 9.0], atol=1e-9)
+    if with_velocity:
+        # every SYNC applied the command that arrived before it: no lag, no catch-up
+        assert r.f.max_lag_seen == 0.0 and r.f.catch_up_cycles == 0
+
+
+@pytest.mark.parametrize('gap', [(0.30, 0.365), (0.64, 0.70)], ids=['cruise', 'braking'])
+@pytest.mark.parametrize('with_velocity', [True, False])
+def test_a_gap_is_caught_up_within_the_limits_without_overshoot(gap, with_velocity):
+    """65 ms of commands lost in the bridge's own time (cruise at 30 rad/s, or braking)."""
+    r = Run()
+    times = [t for t in jittered(200) if not gap[0] < t < gap[1]]
+    d = np.array([1.0, -1.0, 0.5])
+    for t in times:
+        k = round((t - 0.001) / T)       # the command's own sample, not its arrival
+        p, v = trapezoid((k + 1) * T)
+        r.command(t, p * d, v * d if with_velocity else None)
+    r.until(1.5)
+    assert not r.halts, r.halts
+    r.assert_within_limits()
+    assert np.allclose(r.x[-1], 18.0 * d, atol=1e-9)
+    # past the stop: at most 0.5 mm of cable with the velocity field, 7.5 mm with the velocity
+    # estimated from the positions' arrivals
+    assert np.max(r.x[:, 0]) <= 18.0 + (0.01 if with_velocity else 0.15)
+    assert r.f.catch_up_cycles > 0
+
+
+def test_a_burst_reaches_the_drives_within_the_limits():
+    """Twelve commands held up (a stalled receiver) and handled at once."""
+    r = Run()
+    times = [0.36 if 0.30 < t < 0.36 else t for t in jittered(200)]
+    stream(r, times)
+    r.until(1.5)
+    assert not r.halts
+    r.assert_within_limits()
+    assert np.allclose(r.x[-1], [18.0, -18.0, 9.0], atol=1e-9)
+    assert np.max(r.x[:, 0]) <= 18.0 + 1e-9
+
+
+def test_a_step_after_silence_is_caught_up_at_the_limits_and_stops_on_it():
+    """8 rad at once after 0.2 s of silence (finding 1): reached, no overshoot (was +2.08)."""
+    r = Run()
+    for k in range(10):
+        r.command(0.001 + k * T, [0.0, 0.0, 0.0])
+    t0 = 0.25
+    for k in range(60):
+        r.command(t0 + k * T, [8.0, 0.0, 0.0])
+    r.until(1.0)
+    assert not r.halts
+    r.assert_within_limits()
+    assert r.x[-1, 0] == pytest.approx(8.0, abs=1e-9)
+    assert np.max(r.x[:, 0]) <= 8.0 + 1e-9
+    # it took the time a 40 rad/s, 400 rad/s^2 profile needs: 0.3 s for 8 rad (in steps of T)
+    arrived = next(k for k, x in enumerate(r.x) if abs(x[0] - 8.0) < 1e-9) * T
+    assert 0.3 - 2 * T <= arrived - t0 <= 0.3 + 2 * T
+
+
+def test_a_command_far_ahead_of_the_last_by_the_bridge_clock_is_a_jump():
+    """Finding 1: +8 rad one cycle after the last command (whatever its stamp said)."""
+    r = Run()
+    for k in range(10):
+        r.command(0.001 + k * T, [0.0, 0.0, 0.0])
+    reason = r.command(0.001 + 10 * T, [8.0, 0.0, 0.0])
+    assert 'jumps' in reason and 'bridge' in reason and '0.6 rad' in reason
+    for k in range(20):   # a stream at the jump target afterwards changes nothing
+        r.command(0.06 + k * T, [8.0, 0.0, 0.0])
+    r.until(0.3)
+    assert np.all(r.x == 0.0)           # at rest: stayed put
+    assert r.f.halted == reason
+
+
+def test_a_halt_while_moving_decelerates_and_never_moves_toward_the_command():
+    r = Run()
+    times = jittered(60)                # cruising at 30 rad/s on winch 1 after 0.3 s
+    stream(r, times)
+    r.until(times[-1])
+    x0, v0 = r.x[-1].copy(), r.velocity()[-1].copy()
+    assert v0[0] == pytest.approx(30.0)
+    reason = r.command(times[-1] + 0.001, x0 - 5.0)     # a jump backwards
+    assert reason
+    r.until(times[-1] + 0.3)
+    r.assert_within_limits()
+    v = r.velocity()[len(times):]
+    assert np.all(v[:, 0] >= -1e-12)    # never reverses toward the jump
+    assert np.all(np.diff(np.abs(v[:, 0])) <= 1e-12)     # only slows down
+    assert v[-1, 0] == 0.0
+    # decelerating at the limit, all winches together: stops after v^2 / (2 a) + v T / 2
+    stop = r.x[-1] - x0
+    assert stop[0] == pytest.approx(stopping_distance(30.0, AMAX, T) - 30.0 * T, abs=1e-9)
+    assert stop[1] / stop[0] == pytest.approx(v0[1] / v0[0])
+
+
+def test_chatter_halts_and_a_planned_stream_with_reversals_does_not():
+    """Finding 3: two targets 0.28 rad apart alternating at 200 Hz."""
+    r = Run()
+    for k in range(40):
+        r.command(0.001 + k * T, [0.28 * (k % 2), 0.0, 0.0])
+    assert r.halts and 'reversed 5 times' in r.halts[0][1]
+    assert r.halts[0][0] < 0.04            # within 8 commands
+    r.until(0.3)
+    r.assert_within_limits()
+    # a winch that goes back and forth twice, rest to rest, within a second: not chatter
+    r = Run()
+    t = 0.001
+    for sign in (1, -1, 1, -1):
+        for k in range(40):
+            p, v = trapezoid((k + 1) * T, dist=2.0, v=10.0, a=100.0)
+            start = 0.0 if sign > 0 else 2.0
+            r.command(t, [start + sign * p, 0.0, 0.0], [sign * v, 0.0, 0.0])
+            t += T
+    assert not r.halts
+
+
+def test_a_command_outside_the_winch_range_halts():
+    limits = FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX, min_angle=-1.0,
+                            max_angle=1.0)
+    r = Run(limits)
+    r.command(0.001, [0.0, 0.0, 0.0])
+    reason = r.command(0.006, [0.0, 1.05, 0.0])
+    assert 'winch 2' in reason and 'outside the winch range [-1, 1]' in reason
+
+
+@pytest.mark.parametrize('qd, words', [
+    ([0.0, 99.0, 0.0], 'winch 2: commanded velocity 99 rad/s exceeds'),
+    ([math.nan, 0.0, 0.0], 'not 3 finite numbers'),
+    ([1e300, 0.0, 0.0], 'velocity 1e+300 rad/s'),      # a number, not 300 digits
+])
+def test_bad_velocity_fields_halt_with_a_readable_message(qd, words):
+    r = Run()
+    r.command(0.001, [0.0, 0.0, 0.0])
+    reason = r.command(0.006, [0.0, 0.0, 0.0], qd)
+    assert words in reason and len(reason) < 200
+
+
+def test_the_watchdog_stops_within_the_limits_and_a_resumed_stream_is_judged_anew():
+    r = Run()
+    times = jittered(80)
+    stream(r, times)                       # cruising at 30 rad/s, then silence
+    r.until(times[-1] + 0.5)
+    assert r.f.watchdog and not r.f.halted
+    r.assert_within_limits()
+    assert np.all(r.velocity()[-10:] == 0.0)
+    held = r.x[-1].copy()
+    # 7.5 rad further after the silence: within max_lag (10 rad), caught up
+    t = times[-1] + 0.5
+    end = held + np.array([7.5, -7.5, 3.75])
+    for k in range(100):
+        r.command(t + k * T, end)
+    assert not r.halts and not r.f.watchdog
+    assert np.allclose(r.x[-1], end, atol=1e-9)
+    r.assert_within_limits()
+
+
+def test_the_lag_is_bounded_by_max_lag():
+    """A commander at 1.3 x max_velocity passes the jump check but falls behind."""
+    limits = FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX, max_lag=0.05)
+    r = Run(limits)
+    r.command(0.001, [0.0, 0.0, 0.0])
+    for k in range(1, 200):
+        if r.command(0.001 + k * T, [1.3 * VMAX * k * T, 0.0, 0.0]):
+            break
+    assert r.halts and 'max_lag' in r.halts[0][1]
+    assert r.f.max_lag_seen <= 0.05 * VMAX + VMAX * T
+
+
+def test_capture_ignores_a_stream_that_does_not_start_at_the_targets():
+    r = Run(start=(1.0, 2.0, 3.0))
+    for k in range(10):
+        r.command(0.001 + k * T, [1.4, 2.0, 3.0])    # 0.4 rad: more than 1.5 x 0.2 rad
+    assert r.f.waiting and not r.f.captured
+    r.until(0.1)
+    assert np.all(r.x == [1.0, 2.0, 3.0])
+    r.command(0.101, [1.0, 2.0, 3.0])
+    assert r.f.captured and not r.f.waiting
+
+
+def test_hold_after_a_quick_stop_latches_and_reset_clears():
+    r = Run()
+    stream(r, jittered(40))
+    r.f.hold([0.7, -0.7, 0.35])
+    assert r.f.halted == 'quick stop' and r.f.lag == 0.0
+    r.until(0.5)
+    assert np.all(r.x[-1] == [0.7, -0.7, 0.35])
+    r.f.reset([0.7, -0.7, 0.35])
+    assert not r.f.halted and not r.f.captured
+
+
+def test_braking_speed_and_stopping_distance_are_inverse_and_exact_for_discrete_steps():
+    for v in (0.0, 1.0, 13.7, 40.0):
+        d = stopping_distance(v, AMAX, T)
+        assert braking_speed(d, AMAX, T) == pytest.approx(v, abs=1e-9)
+    # by hand: from 10 rad/s lowering by a T = 2 rad/s per step: 10 + 8 + 6 + 4 + 2 = 30 rad/s T
+    assert stopping_distance(10.0, AMAX, T) == pytest.approx(30.0 * T)
+
+
+@pytest.mark.parametrize('kwargs, words', [
+    (dict(cycle=0.0), 'cycle'), (dict(max_velocity=-1.0), 'max_velocity'),
+    (dict(jump_tolerance=0.5), 'jump_tolerance'), (dict(max_lag=math.nan), 'max_lag'),
+    (dict(min_angle=1.0, max_angle=0.0), 'min_angle'), (dict(chatter_reversals=0), 'chatter'),
+])
+def test_bad_limits_are_refused(kwargs, words):
+    args = dict(cycle=T, max_velocity=VMAX, max_acceleration=AMAX)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=words):
+        FollowerLimits(**args)
