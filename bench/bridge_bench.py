@@ -53,7 +53,7 @@ def run(rate, seconds, drives_process=False):
     sim = sniffer = None
     if drives_process:
         from cdpc_ros.drives.master import DriveConfig
-        from cdpc_ros.model import default_crane
+        from cdpc_ros.paths import default_crane
         from cdpc_ros.model.kinematics import inverse_kinematics
 
         q0 = inverse_kinematics(default_crane(), (0.0, 1.4), 0.0, 2.4).motor_angles

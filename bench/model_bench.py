@@ -14,7 +14,7 @@ import time
 import numpy as np
 from scipy.optimize import root
 
-from cdpc_ros.model import default_crane
+from cdpc_ros.paths import default_crane
 from cdpc_ros.model import statics
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.model.workspace import workspace_grid

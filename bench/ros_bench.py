@@ -29,7 +29,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from cdpc_ros.launching import call, NodeProcess, spin_until, stop_process
-from cdpc_ros.model.params import default_config_path
+from cdpc_ros.paths import config_path as default_config_path
 
 
 def _calls(node, client, make, n):

@@ -33,22 +33,56 @@ def joint_state(stamp, names, position, velocity=None, effort=None):
     return msg
 
 
+def _index(msg, names):
+    """{name: index} of a JointState, checked against the names it must hold."""
+    got = list(msg.name)
+    if len(set(got)) != len(got):
+        dup = sorted({n for n in got if got.count(n) > 1})
+        raise ValueError(f'joint state names {dup} more than once: each joint once')
+    if len(msg.position) != len(got):
+        raise ValueError(f'joint state has {len(got)} names but {len(msg.position)} positions: '
+                         'one position per name')
+    missing = [n for n in names if n not in got]
+    if missing:
+        raise ValueError(f'joint state lacks {missing}: expected {list(names)}, has {got}')
+    return {n: i for i, n in enumerate(got)}
+
+
 def joint_positions(msg, names):
     """Positions of a JointState in the order of names.
 
     Raises
     ------
     ValueError
-        If a name is missing or a value is not finite.
+        If a name is missing or repeated, the positions do not match the names, or a value is
+        not finite; the message says which.
     """
-    index = {n: i for i, n in enumerate(msg.name)}
-    try:
-        out = np.array([msg.position[index[n]] for n in names], dtype=float)
-    except (KeyError, IndexError):
-        raise ValueError(f'joint state lacks one of {list(names)}: has {list(msg.name)}') from None
+    index = _index(msg, names)
+    out = np.array([msg.position[index[n]] for n in names], dtype=float)
     if not np.all(np.isfinite(out)):
         raise ValueError(f'joint state has non-finite positions {out.tolist()}')
     return out
+
+
+def joint_command(msg, names):
+    """Positions and velocities of a command JointState; velocities None when it has none.
+
+    Raises
+    ------
+    ValueError
+        As :func:`joint_positions`, and for velocities that are not one finite number per name.
+    """
+    q = joint_positions(msg, names)
+    if not len(msg.velocity):
+        return q, None
+    if len(msg.velocity) != len(msg.name):
+        raise ValueError(f'joint state has {len(msg.name)} names but {len(msg.velocity)} '
+                         'velocities: none, or one per name')
+    index = {n: i for i, n in enumerate(msg.name)}
+    qd = np.array([msg.velocity[index[n]] for n in names], dtype=float)
+    if not np.all(np.isfinite(qd)):
+        raise ValueError(f'joint state has non-finite velocities {qd.tolist()}')
+    return q, qd
 
 
 def planar_pose(stamp, frame_id, p, theta):

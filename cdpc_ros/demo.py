@@ -44,7 +44,7 @@ class Demo:
     def __init__(self, args):
         import rclpy
 
-        from .model import default_crane
+        from .paths import default_crane
 
         self.args = args
         self.crane = default_crane()
@@ -98,7 +98,7 @@ class Demo:
     # -- processes ----------------------------------------------------------------------------
     def start(self):
         from .launching import NodeProcess
-        from .model.params import default_config_path
+        from .paths import config_path as default_config_path
 
         crane_yaml = default_config_path()
         drives_yaml = default_config_path('drives.yaml')

@@ -2,22 +2,15 @@
 # Licensed under the Apache License, Version 2.0.
 """motor_bridge_node: the three CiA 402 winch drives over CAN, as a managed lifecycle node.
 
-configure: open the bus (``can.interface``, ``can.channel``, ``can.bitrate``), start the simulated
-drives when ``simulate_drives`` (virtual bus only), wait for boot-up or heartbeat, configure every
-drive by SDO. activate: NMT start, SYNC at ``control_rate``, CiA 402 to OPERATION ENABLED at the
-present position. deactivate: quick stop, then disable. cleanup / shutdown: close the bus.
+configure: the drives' EDS checked, the bus opened, the master's heartbeat started, every drive
+found and configured by SDO (cdpc_ros.drives). activate: OPERATION ENABLED at the present
+position, SYNC at ``control_rate``. deactivate: quick stop, disable (the heartbeat goes on).
+cleanup, shutdown and every exit of the process: the goodbye (quick stop, disable, the drives'
+master supervision cleared, NMT pre-operational, the heartbeat ends), then the bus is closed.
 
-Topics: subscribes ``cdpc/motor_commands`` (through a hidden helper node with its own thread, see
-_start_command_thread) and ``cdpc/estop``; publishes ``cdpc/winch_states``
-(stamped with the SYNC whose TPDOs they carry) and ``/diagnostics``. Services (std_srvs/Trigger):
-``motor_bridge/enable``, ``motor_bridge/halt``, ``motor_bridge/recover``.
-
-Safety: the command watchdog holds position after ``command_timeout``; a command above the winch
-velocity, or faster than ``jump_tolerance`` x that velocity from the one before (their stamps), is
-not sent and the bridge halts; the drive targets move at most one cycle at the winch velocity per
-SYNC, and the bridge halts when they trail the commands by more than ``max_lag`` (see
-_follow_command); heartbeat loss, EMCY, FAULT, CAN error frames and bus errors quick-stop all
-drives and latch until ``recover``.
+Commands on ``cdpc/motor_commands`` are judged by the command follower (cdpc_ros.drives.follower)
+by the bridge's own clock and limits; the drive group quick-stops on every fault. This node wires
+them to ROS: parameters (cdpc_ros.bridge_parameters), topics, services, the state topic.
 """
 
 import math
@@ -26,6 +19,7 @@ import time
 
 import can
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException, ShutdownException
 from rclpy.executors import SingleThreadedExecutor
@@ -35,18 +29,21 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from .conversions import joint_positions, joint_state, WINCH_NAMES
-from .drives import backend, cia402 as c
+from . import bridge_parameters as bp
+from .bridge_status import BridgeStatus
+from .conversions import joint_command, joint_state, WINCH_NAMES
+from .drives import cia402 as c
 from .drives.errors import DriveError
-from .drives.master import DriveConfig, WinchDrives
+from .drives.follower import CommandFollower
+from .drives.master import WinchDrives
 from .drives.simulated import SimulatedDrives
 from .loop import PeriodicLoop
-from .model.kinematics import inverse_kinematics
-from .node_common import declare_crane_parameters, descriptor, Diagnostics, report_loop_error
-from .node_common import REALTIME_PRIORITY_DOC, run, warn_if_not_realtime
+from .node_common import declare_crane_parameters, descriptor, guard_lifecycle
+from .node_common import report_loop_error, run, warn_if_not_realtime, REALTIME_PRIORITY_DOC
 from .qos import CONTROL_QOS, ESTOP_QOS
 
 OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+ENABLED = ('run', 'halted', 'quick_stop')
 
 
 class MotorBridgeNode(LifecycleNode):
@@ -54,260 +51,271 @@ class MotorBridgeNode(LifecycleNode):
 
     def __init__(self, **kwargs):
         super().__init__('motor_bridge', **kwargs)
+        guard_lifecycle(self)
         self.crane = declare_crane_parameters(self)
-        dp = self.declare_parameter
-        dp('can.interface', 'socketcan', descriptor(
-            'python-can interface: socketcan (hardware), virtual (simulation), udp_multicast'))
-        dp('can.channel', 'can0', descriptor('CAN channel'))
-        dp('can.bitrate', 1000000, descriptor('CAN bitrate (bit/s)', low=10000, high=1000000,
-                                              integer=True))
-        dp('simulate_drives', False, descriptor(
-            'run simulated CiA 402 drives on the virtual bus inside this process'))
-        dp('control_rate', 200.0, descriptor('SYNC and command rate (Hz)', low=1.0, high=1000.0))
-        dp('heartbeat_period', 0.05, descriptor('drive heartbeat producer time (s)', low=0.01,
-                                                high=10.0))
-        dp('heartbeat_timeout', 0.15, descriptor(
-            'heartbeat consumer time: a drive silent this long is lost (s)', low=0.01, high=30.0))
-        dp('boot_timeout', 2.0, descriptor('wait for boot-up or heartbeat (s)', low=0.1,
-                                           high=60.0))
-        dp('command_timeout', 0.1, descriptor('command watchdog (s)', low=0.005, high=10.0))
-        dp('realtime_priority', 50, descriptor(
+        bp.declare(self)
+        self.declare_parameter('realtime_priority', 50, descriptor(
             REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
-        dp('jump_tolerance', 1.5, descriptor(
-            'largest command rate between two commands, by their stamps (at least one cycle '
-            'apart), as a multiple of winches.max_velocity; a faster command halts',
-            low=1.0, high=100.0))
-        dp('max_lag', 0.25, descriptor(
-            'farthest the drive targets may trail the commands, in seconds of motion at '
-            'winches.max_velocity; further halts', low=0.0, high=10.0))
-        dp('drives.node_ids', [1, 2, 3], descriptor('CANopen node ids of winch 1, 2, 3'))
-        dp('drives.counts_per_revolution', [4096, 4096, 4096], descriptor(
-            'encoder counts per motor revolution'))
-        dp('drives.gear_ratio', [10.0, 10.0, 10.0], descriptor('motor revolutions per winch '
-                                                               'revolution'))
-        dp('drives.sign', [1, 1, 1], descriptor('+1 or -1: direction of a positive winch angle'))
-        dp('drives.offset', [0, 0, 0], descriptor('drive counts at zero winch angle'))
-        dp('drives.rated_torque', [1.0, 1.0, 1.0], descriptor('motor rated torque (N m)'))
-        dp('simulation.initial_angles', [0.0], descriptor(
-            'winch angles of the simulated drives at power-on (rad); [0.0]: the pose of '
-            'simulation.home'))
-        dp('simulation.home', [0.0, 1.4, 2.4], descriptor(
-            'payload x, y and platform height of the simulated crane at power-on (m)'))
-        self.drives = None
-        self.sim = None
+        self._values()   # refuse a start with parameters that make no drive chain
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.drives = self.sim = self.loop = self.follower = None
         self.configs = []
-        self.loop = None
-        self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
-                                                          CONTROL_QOS)
-        self.diagnostics = Diagnostics(self, 'cdpc_winch_drives')
-        self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
-        self.create_service(Trigger, 'motor_bridge/enable', self._srv_enable)
-        self.create_service(Trigger, 'motor_bridge/halt', self._srv_halt)
-        self.create_service(Trigger, 'motor_bridge/recover', self._srv_recover)
-        self.create_timer(0.5, self._publish_diagnostics)
-        self._lock = threading.Lock()          # the latest command
-        self._cycle_lock = threading.RLock()   # one cycle (or quick stop) on the bus at a time
-        self._reset_runtime()
-        self._start_command_thread()           # last: its callback uses all of the above
-
-    def _reset_runtime(self):
-        self.mode = 'inactive'          # inactive, run, halted, quick_stop
-        self.reason = 'not active'
+        self.mode, self.reason = 'unconfigured', 'not configured'
         self.estop = False
-        self.command = None             # (time.monotonic(), q rad, qd rad/s, header stamp s)
-        self.followed = None            # (q rad, header stamp s) of the last command followed
-        self.targets = {}               # counts last sent per node id
-        self.synced = {}                # counts the drives took at the last SYNC
-        self.lag = 0.0                  # rad the targets trail the last command (largest winch)
-        self.max_lag_seen = 0.0
-        self.catch_up_cycles = 0        # SYNC cycles whose target step was limited
-        self._rpdos_sent = False        # a command's RPDOs went out since the last SYNC
-        self.watchdog = False
-        self.captured = False           # following a command stream that began at the hold
-        self.waiting = False            # commands arrive but do not start at the hold
         self.cycles = 0
         self.emcy_since = time.monotonic()
+        self._last_cycle = None
+        self._lock = threading.RLock()     # mode, follower, targets: every change holds it
+        self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
+                                                          CONTROL_QOS)
+        self.status = BridgeStatus(self)
+        self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
+        for name in ('enable', 'halt', 'recover'):
+            self.create_service(Trigger, f'motor_bridge/{name}', getattr(self, f'_srv_{name}'))
+        self.create_timer(0.5, self.status.publish_diagnostics)
+        self.create_timer(0.2, self._check_commanders)
+        self._start_command_thread()
+
+    def _values(self):
+        names = [n for n, *_ in bp.PARAMETERS]
+        values = {n: self.get_parameter(n).value for n in names}
+        return bp.validate(values, self.crane)
+
+    def _on_set_parameters(self, params):
+        changed = {p.name for p in params}
+        locked = sorted(changed & set(bp.SAFETY))
+        if locked and self.mode in ENABLED:
+            return SetParametersResult(successful=False, reason=(
+                f'{", ".join(locked)}: safety parameters cannot change while the drives are '
+                'enabled (deactivate the bridge first)'))
+        names = [n for n, *_ in bp.PARAMETERS]
+        values = {n: self.get_parameter(n).value for n in names}
+        values.update({p.name: p.value for p in params if p.name in values})
+        try:
+            bp.validate(values, self.crane)
+        except (DriveError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def set_mode(self, mode, reason):
+        """Change the bridge's mode (under the lock) and publish the state."""
+        with self._lock:
+            self.mode, self.reason = mode, reason
+        self.status.publish_state()
 
     # -- lifecycle ----------------------------------------------------------------------------
-    def _drive_configs(self):
-        g = lambda name: list(self.get_parameter(name).value)  # noqa: E731
-        ids = g('drives.node_ids')
-        keys = ('counts_per_revolution', 'gear_ratio', 'sign', 'offset', 'rated_torque')
-        lists = {k: g(f'drives.{k}') for k in keys}
-        if len(ids) != 3:
-            raise DriveError(f'drives.node_ids must name 3 drives, got {ids}')
-        for k, v in lists.items():
-            if len(v) != 3:
-                raise DriveError(f'drives.{k} must have 3 values, got {v}')
-        return [DriveConfig(int(ids[i]), int(lists['counts_per_revolution'][i]),
-                            float(lists['gear_ratio'][i]), int(lists['sign'][i]),
-                            int(lists['offset'][i]), float(lists['rated_torque'][i]))
-                for i in range(3)]
-
-    def _initial_angles(self):
-        q = list(self.get_parameter('simulation.initial_angles').value)
-        if len(q) == 3:
-            return np.array(q, dtype=float)
-        ex, ey, py = self.get_parameter('simulation.home').value
-        return inverse_kinematics(self.crane, (ex, ey), 0.0, py).motor_angles
-
     def on_configure(self, state):
-        """Open the bus, find and configure the drives; FAILURE with the reason otherwise."""
+        """Check the EDS, open the bus, start the heartbeat, find and configure the drives."""
         g = self.get_parameter
         try:
-            self.configs = self._drive_configs()
-            rate = float(g('control_rate').value)
-            self.drives = WinchDrives(
-                self.configs, g('can.interface').value, g('can.channel').value,
-                int(g('can.bitrate').value), rate, g('heartbeat_period').value,
-                g('heartbeat_timeout').value, g('boot_timeout').value)
+            self.configs, master, self.limits = self._values()
+            self.drives = WinchDrives(self.configs, master, self.get_logger().warning)
             self.drives.open()
+            self._start_loop()
             if g('simulate_drives').value:
-                if not backend(g('can.interface').value).can_simulate:
+                if not g('can.interface').value == 'virtual':
                     raise DriveError('simulate_drives needs can.interface virtual (the simulated '
                                      'drives live in this process)')
-                q0 = self._initial_angles()
-                vmax = self.crane.winch_max_velocity * 1.05
-                amax = self.crane.winch_max_acceleration
-                self.sim = SimulatedDrives(
-                    g('can.channel').value, [cfg.node_id for cfg in self.configs],
-                    [cfg.to_counts(q) for cfg, q in zip(self.configs, q0)],
-                    max_velocity=abs(self.configs[0].counts_per_rad) * vmax,
-                    max_acceleration=abs(self.configs[0].counts_per_rad) * amax)
+                self.sim = SimulatedDrives.for_crane(
+                    self.crane, self.configs, g('can.channel').value,
+                    g('simulation.initial_angles').value, g('simulation.home').value)
                 self.sim.boot()
             self.drives.wait_for_drives()
             self.drives.configure()
         except (DriveError, can.CanError, OSError, ValueError) as err:
             self.get_logger().error(f'configure failed: {err}')
-            self.reason = f'configure failed: {err}'
             self._close()
+            self.set_mode('unconfigured', f'configure failed: {err}')
             return FAIL
-        self.reason = 'configured'
+        self.set_mode('inactive', 'configured')
         self.get_logger().info(
             f"configured {len(self.configs)} drives on {g('can.interface').value}:"
             f"{g('can.channel').value}" + (' (simulated)' if self.sim else ''))
         return OK
 
-    def _run_cycles(self, controlword, until=None, timeout=1.0, targets=None):
-        """Send cycles synchronously (outside the timer) until predicate(snapshot) or timeout."""
-        period = 1.0 / self.drives.rate
-        deadline = time.monotonic() + timeout
-        while True:
-            snap = self.drives.snapshot()
-            if until is not None and until(snap):
-                return True
-            if time.monotonic() > deadline:
-                return until is None
-            tg = targets or {nid: st.position for nid, st in snap.items()}
-            self.drives.send_cycle({nid: controlword for nid in tg}, tg)
-            time.sleep(period)
-
-    def _enable_sequence(self):
-        """Fault reset, disable, shutdown, switch on, enable operation at the present position."""
-        def all_in(*states):
-            return lambda snap: all(st.cia402_state in states for st in snap.values())
-
-        hold = {nid: st.position for nid, st in self.drives.snapshot().items()}
-        reset = all_in(c.SWITCH_ON_DISABLED, c.READY, c.SWITCHED_ON, c.OPERATION_ENABLED)
-        self._run_cycles(c.CW_FAULT_RESET, reset, 0.5, hold)
-        self._run_cycles(c.CW_DISABLE_VOLTAGE, all_in(c.SWITCH_ON_DISABLED), 0.5, hold)
-        steps = ((c.CW_SHUTDOWN, c.READY), (c.CW_SWITCH_ON, c.SWITCHED_ON),
-                 (c.CW_ENABLE_OPERATION, c.OPERATION_ENABLED))
-        for cw, want in steps:
-            hold = {nid: st.position for nid, st in self.drives.snapshot().items()}
-            if not self._run_cycles(cw, all_in(want), 1.0, hold):
-                snap = self.drives.snapshot()
-                bad = {nid: st.cia402_state for nid, st in snap.items() if st.cia402_state != want}
-                raise DriveError(f'drives did not reach {want}: {bad}')
-        self.targets = {nid: st.position for nid, st in self.drives.snapshot().items()}
-        self.synced, self.lag = self.targets, 0.0
+    def _enable(self, why):
+        """OPERATION ENABLED at the present position; the follower holds there."""
+        self.set_mode('busy', why)
+        self.drives.clear_faults()
+        held = self.drives.enable()
+        with self._lock:
+            self.follower = CommandFollower(self.limits, self._to_rad(held))
+            self.emcy_since = time.monotonic()
+            self._last_cycle = None
+        if self.estop:
+            self._quick_stop('emergency stop (cdpc/estop)')
+        else:
+            self.set_mode('run', why)
 
     def on_activate(self, state):
-        """NMT start, CiA 402 to OPERATION ENABLED holding the present position, start SYNC."""
+        """OPERATION ENABLED holding the present position, then SYNC and commands."""
         try:
-            self.drives.start()
-            self._run_cycles(c.CW_DISABLE_VOLTAGE, timeout=0.05)   # first TPDOs
-            self._enable_sequence()
+            self._enable('activated')
         except (DriveError, can.CanError) as err:
             self.get_logger().error(f'activate failed: {err}')
-            self.reason = f'activate failed: {err}'
+            self._disable()
+            self.set_mode('inactive', f'activate failed: {err}')
             return FAIL
-        self.drives.clear_faults()
-        self.command = None
-        self.captured = self.waiting = False
-        self.mode, self.reason = 'run', 'operation enabled'
-        self.emcy_since = time.monotonic()
-        self._start_loop()
         self.get_logger().info('drives in OPERATION ENABLED, holding the present position')
         return super().on_activate(state)
 
+    def _disable(self):
+        self.set_mode('busy', 'stopping')
+        with self._lock:
+            targets = self._counts(self.follower.targets) if self.follower else None
+        left = self.drives.quick_stop(targets)
+        left += self.drives.disable(targets)
+        if left:
+            self.get_logger().error(f'drive(s) {sorted(set(left))} did not stop and disable')
+
     def on_deactivate(self, state):
-        """Quick stop, then disable voltage."""
-        self._stop_timer()
-        try:
-            self._run_cycles(c.CW_QUICK_STOP, lambda s: all(
-                st.cia402_state != c.OPERATION_ENABLED and abs(st.velocity) == 0
-                for st in s.values()), 1.0, self.targets or None)
-            self._run_cycles(c.CW_DISABLE_VOLTAGE, timeout=0.05, targets=self.targets or None)
-        except can.CanError as err:
-            self.get_logger().error(f'deactivate: bus error {err}')
-        self.mode, self.reason = 'inactive', 'deactivated'
+        """Quick stop, then disable voltage; the heartbeat goes on."""
+        self._disable()
+        self.set_mode('inactive', 'deactivated')
         return super().on_deactivate(state)
 
-    def _start_loop(self):
-        """Run the SYNC cycle in its own thread (cdpc_ros.loop), beside the executor."""
-        self.loop = PeriodicLoop(self.drives.rate, self._locked_cycle, 'cdpc-sync',
-                                 on_error=self._loop_error,
-                                 priority=self.get_parameter('realtime_priority').value).start()
-        warn_if_not_realtime(self, self.loop)
+    def _goodbye(self):
+        """Say goodbye to the drives, then close the bus (every exit).
 
-    def _locked_cycle(self):
-        with self._cycle_lock:
-            self._cycle()
+        Quick stop, disable, clear 0x1016, NMT pre-operational, end the heartbeat.
+        """
+        if self.drives is not None and self.drives.network is not None:
+            self.set_mode('busy', 'goodbye')
+            targets = self._counts(self.follower.targets) if self.follower else None
+            for problem in self.drives.goodbye(targets):
+                self.get_logger().error(f'goodbye: {problem}')
+        self._close()
 
-    def _loop_error(self, err):
-        report_loop_error(self, self.loop, 'SYNC cycle', err)
-
-    def _stop_timer(self):
+    def _close(self):
         if self.loop is not None:
             self.loop.stop()
             self.loop = None
-
-    def _close(self):
-        self._stop_timer()
         if self.drives is not None:
             self.drives.close()
             self.drives = None
         if self.sim is not None:
             self.sim.close()
             self.sim = None
+        self.follower = None
 
     def on_cleanup(self, state):
-        """Stop SYNC and close the bus."""
-        self._close()
-        self._reset_runtime()
+        """Say goodbye to the drives, then close the bus."""
+        self._goodbye()
+        self.set_mode('unconfigured', 'cleaned up')
         return OK
 
     def on_shutdown(self, state):
-        """Close the bus from any state."""
-        if self.loop is not None and self.drives is not None:
-            try:
-                self._run_cycles(c.CW_QUICK_STOP, timeout=0.05, targets=self.targets or None)
-            except can.CanError:
-                pass
-        self._close()
+        """Say goodbye to the drives from any state."""
+        self._goodbye()
+        self.set_mode('unconfigured', 'shut down')
+        return OK
+
+    def on_error(self, state):
+        """Say goodbye to the drives; the node can be configured again."""
+        self._goodbye()
+        self.set_mode('unconfigured', 'error')
         return OK
 
     def close_on_exit(self):
-        """Quick-stop the drives and close the bus when the process ends (Ctrl-C, SIGTERM)."""
-        self.on_shutdown(None)
+        """SIGINT, SIGTERM: the goodbye before the process ends (node_common.run)."""
+        self._goodbye()
 
-    def on_error(self, state):
-        """Close the bus; the node can be configured again."""
-        self._close()
-        return OK
+    # -- the cycle (its own thread, from configure to the goodbye) -------------------------------
+    def _start_loop(self):
+        self.loop = PeriodicLoop(self.drives.rate, self._cycle, 'cdpc-sync',
+                                 on_error=lambda err: report_loop_error(
+                                     self, self.loop, 'SYNC cycle', err),
+                                 priority=self.get_parameter('realtime_priority').value).start()
+        warn_if_not_realtime(self, self.loop)
 
-    # -- inputs -------------------------------------------------------------------------------
+    def _cycle(self):
+        drives = self.drives
+        if drives is None:
+            return
+        with drives.bus_lock:
+            drives.heartbeat()
+        with self._lock:
+            if self.mode not in ENABLED or self.follower is None:
+                return
+            now = time.monotonic()
+            late, self._last_cycle = (now - self._last_cycle if self._last_cycle else 0.0), now
+            snap = drives.snapshot()
+            if drives.sync_stamp is not None:
+                self._publish_states(drives.sync_stamp, snap)
+            if late > 0.5 * drives.master.consumer_time and self.mode != 'quick_stop':
+                self._quick_stop(f'the bridge stalled for {late * 1e3:.0f} ms (more than half of '
+                                 'master.consumer_time): the drives may have stopped by '
+                                 'themselves')
+            if self._check_faults():
+                return
+            self.cycles += 1
+            if self.mode == 'quick_stop':
+                cw, targets, fresh = c.CW_QUICK_STOP, self.follower.targets, True
+            else:
+                watchdog = self.follower.watchdog
+                targets, fresh = self.follower.sync(now)
+                if watchdog != self.follower.watchdog:
+                    self.status.publish_state()
+                cw = c.CW_ENABLE_OPERATION
+                if self.follower.halted and self.follower.stopped:
+                    cw |= c.CW_HALT_BIT
+            try:
+                with drives.bus_lock:
+                    if fresh:
+                        drives.send_rpdos({n: cw for n in drives.nodes}, self._counts(targets))
+                    drives.send_sync()
+            except can.CanError as err:
+                drives.report_bus_error(f'CAN bus error on send: {err}')
+
+    def _check_faults(self):
+        """Quick-stop on a new fault (heartbeat, EMCY, FAULT, left OE, bus error)."""
+        new = self.drives.check(self.emcy_since, enabled=self.mode in ('run', 'halted'))
+        if new and self.mode != 'quick_stop':
+            self._quick_stop('; '.join(f'drive {n}: {why}' for n, why in sorted(new.items())),
+                             fault=True)
+            return True
+        return False
+
+    def _quick_stop(self, reason, fault=False):
+        with self._lock:
+            snap = self.drives.snapshot()
+            self.follower.hold(self._to_rad({n: st.position for n, st in snap.items()}))
+            self.mode, self.reason = 'quick_stop', reason
+            try:   # now, not at the next cycle
+                with self.drives.bus_lock:
+                    self.drives.send_cycle({n: c.CW_QUICK_STOP for n in snap},
+                                           self._counts(self.follower.targets))
+            except can.CanError as err:
+                self.get_logger().error(f'quick stop not sent: {err}')
+        (self.get_logger().error if fault else self.get_logger().warning)(f'quick stop: {reason}')
+        self.status.publish_state()
+
+    def _halted(self, reason):
+        self.mode, self.reason = 'halted', reason
+        self.get_logger().error(f'halted: {reason}', throttle_duration_sec=1.0)
+        self.status.publish_state()
+
+    # -- units ----------------------------------------------------------------------------------
+    def _to_rad(self, counts):
+        return np.array([cfg.to_rad(counts[cfg.node_id]) for cfg in self.configs])
+
+    def _counts(self, q):
+        return {cfg.node_id: cfg.to_counts(qi) for cfg, qi in zip(self.configs, q)}
+
+    def _publish_states(self, stamp, snap):
+        q, qd, eff = [], [], []
+        for cfg in self.configs:
+            st = snap[cfg.node_id]
+            q.append(cfg.to_rad(st.position))
+            qd.append(st.velocity / cfg.counts_per_rad if self.drives.has_velocity[cfg.node_id]
+                      else math.nan)
+            eff.append(cfg.effort(st.torque))
+        if not all(self.drives.has_torque.values()):
+            eff = None
+        self.pub_states.publish(joint_state(Time(seconds=stamp).to_msg(), WINCH_NAMES, q, qd,
+                                            eff))
+
+    # -- inputs ---------------------------------------------------------------------------------
     def _start_command_thread(self):
         """Receive cdpc/motor_commands in a thread and executor of their own.
 
@@ -318,11 +326,12 @@ class MotorBridgeNode(LifecycleNode):
         this one subscription; the topic is resolved by this node, so its namespace and remaps
         apply.
         """
-        topic = self.resolve_topic_name('cdpc/motor_commands')
+        self.command_topic = self.resolve_topic_name('cdpc/motor_commands')
         self._command_node = rclpy.create_node(
             '_motor_bridge_commands', namespace=self.get_namespace(), context=self.context,
             use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
-        self._command_node.create_subscription(JointState, topic, self._on_command, CONTROL_QOS)
+        self._command_node.create_subscription(JointState, self.command_topic, self._on_command,
+                                               CONTROL_QOS)
         self._command_executor = SingleThreadedExecutor(context=self.context)
         self._command_executor.add_node(self._command_node)
         self._command_thread = threading.Thread(target=self._spin_commands,
@@ -338,7 +347,7 @@ class MotorBridgeNode(LifecycleNode):
                 return
             except Exception as err:  # noqa: B902 - a bad message must not end the thread
                 self.get_logger().error(f'motor command handling failed: '
-                                        f'{type(err).__name__}: {err}')
+                                        f'{type(err).__name__}: {err}', throttle_duration_sec=1.0)
 
     def destroy_node(self):
         """Stop the command thread and its helper node, then destroy this node."""
@@ -348,42 +357,42 @@ class MotorBridgeNode(LifecycleNode):
         return super().destroy_node()
 
     def _on_command(self, msg):
+        now = time.monotonic()
         try:
-            q = joint_positions(msg, WINCH_NAMES)
+            q, qd = joint_command(msg, WINCH_NAMES)
         except ValueError as err:
-            self.get_logger().warn(f'ignoring motor command: {err}', throttle_duration_sec=2.0)
+            self.get_logger().warning(f'ignoring motor command: {err}', throttle_duration_sec=2.0)
             return
-        qd = np.zeros(3)
-        if len(msg.velocity) == len(msg.name):
-            index = {n: i for i, n in enumerate(msg.name)}
-            qd = np.array([msg.velocity[index[n]] for n in WINCH_NAMES])
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         with self._lock:
-            self.command = (time.monotonic(), q, qd, stamp)
-        if self.mode == 'run' and self.drives is not None:
-            with self._cycle_lock:
-                self._send_command_now()
-
-    def _send_command_now(self):
-        """Follow a new command at once: its RPDOs go out now and apply at the next SYNC.
-
-        The same checks and limits as in the cycle (faults, capture, overspeed, jump, one
-        cycle's step, max_lag); the cycle then sends only SYNC, or re-follows the last command
-        (a catch-up goes on, the watchdog holds) when no command came.
-        """
-        drives = self.drives
-        if drives is None or self.mode != 'run' or self._check_faults(drives):
-            return
-        before = self.targets
-        self._follow_command()
-        if self.mode == 'run' and self.targets is not before:
-            try:
-                drives.send_rpdos({nid: c.CW_ENABLE_OPERATION for nid in self.targets},
-                                  self.targets)
-                self._rpdos_sent = True
+            follower, drives = self.follower, self.drives
+            if self.mode != 'run' or follower is None or drives is None:
+                return
+            seen = (follower.captured, follower.waiting, follower.watchdog)
+            reason = follower.on_command(now, q, qd)
+            if reason:
+                self._halted(reason)
+            elif seen != (follower.captured, follower.waiting, follower.watchdog):
+                self.status.publish_state()
+            targets = follower.next_targets(now)
+            try:   # the RPDOs go out now; the drives apply them at the next SYNC
+                with drives.bus_lock:
+                    drives.send_rpdos({n: c.CW_ENABLE_OPERATION for n in drives.nodes},
+                                      self._counts(targets))
             except can.CanError as err:
-                with drives._lock:
-                    drives.bus_error = f'CAN bus error on send: {err}'
+                drives.report_bus_error(f'CAN bus error on send: {err}')
+
+    def _check_commanders(self):
+        """Halt on a second publisher on cdpc/motor_commands (two commanders)."""
+        if self.mode != 'run':
+            return
+        pubs = self._command_node.get_publishers_info_by_topic(self.command_topic)
+        if len(pubs) > 1:
+            who = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs))
+            with self._lock:
+                if self.follower is not None:
+                    self.follower.halt(f'{len(pubs)} publishers on {self.command_topic} ({who}): '
+                                       'only one commander may drive the winches')
+                    self._halted(self.follower.halted)
 
     def _on_estop(self, msg):
         if msg.data and not self.estop:
@@ -392,249 +401,54 @@ class MotorBridgeNode(LifecycleNode):
                 self._quick_stop('emergency stop (cdpc/estop)')
         elif not msg.data:
             self.estop = False
-
-    def _quick_stop(self, reason, fault=False):
-        self.mode = 'quick_stop'
-        self.reason = reason
-        self.lag = 0.0
-        (self.get_logger().error if fault else self.get_logger().warn)(f'quick stop: {reason}')
-        if self.drives is not None:
-            # send the quick stop now, not at the next tick
-            with self._cycle_lock:
-                snap = self.drives.snapshot()
-                try:
-                    self.drives.send_cycle({nid: c.CW_QUICK_STOP for nid in snap},
-                                           {nid: self.targets.get(nid, st.position)
-                                            for nid, st in snap.items()})
-                except can.CanError as err:
-                    self.get_logger().error(f'quick stop not sent: {err}')
-
-    def _halt(self, reason):
-        self.mode, self.reason = 'halted', reason
-        self.get_logger().error(f'halted: {reason}')
-        self.targets = {nid: st.position for nid, st in self.drives.snapshot().items()}
-        self.lag = 0.0
-
-    # -- the cycle ----------------------------------------------------------------------------
-    def _cycle(self):
-        drives = self.drives
-        if drives is None:
-            return
-        stamp = drives.sync_stamp
-        snap = drives.snapshot()
-        if stamp is not None:
-            self._publish_states(stamp, snap)
-        if self._check_faults(drives):
-            return
-        self.cycles += 1
-        sent, self._rpdos_sent = self._rpdos_sent, False
-        if self.mode == 'quick_stop':
-            cw = c.CW_QUICK_STOP
-        elif self.mode == 'halted':
-            cw = c.CW_ENABLE_OPERATION | c.CW_HALT_BIT
-        else:
-            cw = c.CW_ENABLE_OPERATION
-            if not sent:            # no command since the last SYNC: watchdog, hold
-                self._follow_command()
-        try:
-            if self.mode != 'run' or not sent:
-                drives.send_rpdos({nid: cw for nid in self.targets}, self.targets)
-            drives.send_sync()
-        except can.CanError as err:
-            with drives._lock:
-                drives.bus_error = f'CAN bus error on send: {err}'
-            return
-        self.synced = self.targets     # what the drives now track: the next step starts here
-        if self.lag > 0.0 and self.mode == 'run':
-            self.catch_up_cycles += 1
-
-    def _check_faults(self, drives):
-        """Quick-stop on a new fault (heartbeat, EMCY, FAULT, bus error); True if it did."""
-        new = drives.check(self.emcy_since)
-        if new and self.mode != 'quick_stop':
-            causes = '; '.join(f'drive {nid}: {cause}' for nid, cause in sorted(new.items()))
-            self._quick_stop(causes, fault=True)
-            return True
-        return False
-
-    def _follow_command(self):
-        """Move the drive targets toward the latest command (one SYNC's step; see below).
-
-        Two checks and one limit, all in winch radians:
-
-        - a command must not move faster than ``jump_tolerance`` x winches.max_velocity from the
-          last one, over the commander's own time between them (its stamps, at least one
-          cycle): a commander that publishes late, or whose commands were lost or delayed, moves
-          further per message, not faster. A faster command is a jump and halts.
-        - the targets move from where the drives were at the last SYNC toward the command by at
-          most one cycle at winches.max_velocity, the three winches scaled together (along the
-          joint-space chord). Commands that arrive in a burst, or after a gap in the stream (a
-          stalled process, dropped messages), are caught up at the winch limit instead of
-          reaching the drives as one step.
-        - the targets may trail the command by at most ``max_lag`` s at winches.max_velocity;
-          further halts. This bounds every catch-up, also after the watchdog held the drives
-          while the commander went on, and a commander faster than the winches.
-        """
-        with self._lock:
-            command = self.command
-        timeout = self.get_parameter('command_timeout').value
-        if command is None or time.monotonic() - command[0] > timeout:
-            if not self.watchdog and command is not None:
-                self.get_logger().warn(f'no motor command for {timeout * 1e3:.0f} ms: holding')
-            self.watchdog = command is not None
-            self.lag = 0.0
-            return   # hold the last targets
-        self.watchdog = False
-        _, q, qd, stamp = command
-        vmax = self.crane.winch_max_velocity
-        cycle = 1.0 / self.drives.rate
-        tolerance = self.get_parameter('jump_tolerance').value
-        held = np.array([cfg.to_rad(self.synced[cfg.node_id]) for cfg in self.configs])
-        if not self.captured:
-            # after activate, enable or recover the bridge follows only a command stream that
-            # starts at the held position; a far command is ignored (never approached)
-            far = [cfg.node_id for cfg, qi, hi in zip(self.configs, q, held)
-                   if abs(qi - hi) > tolerance * vmax * cycle]
-            if far:
-                if not self.waiting:
-                    self.get_logger().warn(f'ignoring motor commands that do not start at the '
-                                           f'present position (winch {far}); holding')
-                self.waiting = True
-                return
-            self.captured, self.waiting = True, False
-            self.followed = None
-        for cfg, qdi in zip(self.configs, qd):
-            if abs(qdi) > vmax * 1.001:
-                self._halt(f'winch {cfg.node_id}: commanded velocity {qdi:.2f} rad/s exceeds '
-                           f'winches.max_velocity {vmax} rad/s')
-                return
-        if self.followed is not None:
-            last_q, last_stamp = self.followed
-            span = max(cycle, stamp - last_stamp)
-            reach = tolerance * vmax * span
-            for cfg, qi, li in zip(self.configs, q, last_q):
-                if abs(qi - li) > reach:
-                    self._halt(f'winch {cfg.node_id}: command jumps {qi - li:+.4f} rad in '
-                               f'{span * 1e3:.1f} ms of the commander\'s time, more than '
-                               f'jump_tolerance x winches.max_velocity allows ({reach:.4f} rad)')
-                    return
-        delta = q - held
-        farthest = float(np.max(np.abs(delta)))
-        step = vmax * cycle
-        scale = 1.0 if farthest <= step else step / farthest
-        lag = max(0.0, farthest - step)
-        limit = self.get_parameter('max_lag').value * vmax
-        if lag > limit:
-            self._halt(f'the drive targets trail the commands by {lag:.3f} rad, more than '
-                       f'max_lag x winches.max_velocity ({limit:.3f} rad): a gap in the command '
-                       f'stream, or a commander faster than the winches')
-            return
-        if lag > 3 * step and self.lag <= 3 * step:   # more than two commands' jitter
-            self.get_logger().warn(f'the drive targets trail the commands by {lag:.3f} rad (a '
-                                   f'gap in the command stream): catching up at '
-                                   f'winches.max_velocity', throttle_duration_sec=2.0)
-        self.lag = lag
-        self.max_lag_seen = max(self.max_lag_seen, lag)
-        self.targets = {cfg.node_id: cfg.to_counts(hi + scale * di)
-                        for cfg, hi, di in zip(self.configs, held, delta)}
-        self.followed = (q, stamp)
-
-    def _publish_states(self, stamp, snap):
-        q, qd, eff = [], [], []
-        for cfg in self.configs:
-            st = snap[cfg.node_id]
-            q.append(cfg.to_rad(st.position))
-            qd.append(st.velocity / cfg.counts_per_rad)
-            eff.append(cfg.effort(st.torque))
-        self.pub_states.publish(joint_state(Time(seconds=stamp).to_msg(), WINCH_NAMES, q, qd,
-                                            eff))
+        self.status.publish_state()
 
     # -- services -----------------------------------------------------------------------------
     def _srv_enable(self, req, res):
-        if self.drives is None or self.loop is None:
-            res.success, res.message = False, 'not active: configure and activate the bridge'
-        elif self.mode == 'quick_stop':
-            res.success, res.message = False, f'stopped ({self.reason}): call motor_bridge/recover'
-        else:
-            with self._lock:
-                self.command = None   # a fresh command must start from the held position
-            self.captured = self.waiting = False
+        with self._lock:
+            if self.mode not in ('run', 'halted'):
+                res.success = False
+                res.message = (f'stopped ({self.reason}): call motor_bridge/recover'
+                               if self.mode == 'quick_stop' else
+                               f'not active ({self.mode}): configure and activate the bridge')
+                return res
+            self.follower.reset(self.follower.targets)   # a fresh stream must start here
             self.mode, self.reason = 'run', 'enabled'
-            res.success, res.message = True, 'following motor commands'
+        self.status.publish_state()
+        res.success, res.message = True, 'following motor commands that start at the drives'
         return res
 
     def _srv_halt(self, req, res):
-        if self.drives is None or self.loop is None:
-            res.success, res.message = False, 'not active'
-        else:
-            self._halt('halt requested (motor_bridge/halt)')
-            res.success, res.message = True, 'holding the present position'
+        with self._lock:
+            if self.mode not in ('run', 'halted'):
+                res.success, res.message = False, f'not following commands ({self.mode})'
+                return res
+            self.follower.halt('halt requested (motor_bridge/halt)')
+            self._halted(self.follower.halted)
+        res.success, res.message = True, 'stopping at the acceleration limit, then holding'
         return res
 
     def _srv_recover(self, req, res):
-        if self.drives is None or self.loop is None:
-            res.success, res.message = False, 'not active: configure and activate the bridge'
-            return res
-        if self.estop:
+        if self.mode not in ENABLED:
+            res.success, res.message = False, f'not active ({self.mode}): configure and activate'
+        elif self.estop:
             res.success, res.message = False, 'emergency stop is still active'
-            return res
-        lost = [nid for nid in self.drives.nodes
-                if self.drives.heartbeat_age(nid) > self.drives.heartbeat_timeout]
-        if lost:
+        elif len(self.drives.alive()) < len(self.configs):
+            lost = sorted(set(self.drives.nodes) - set(self.drives.alive()))
             res.success, res.message = False, f'drive(s) {lost} still send no heartbeat'
-            return res
-        self._stop_timer()
-        try:
-            self.drives.clear_faults()
-            self._enable_sequence()
-            new = self.drives.check(time.monotonic())
-            if new:
-                raise DriveError(f'faults persist: {new}')
-        except (DriveError, can.CanError) as err:
-            res.success, res.message = False, f'recovery failed: {err}'
-            self._start_loop()
-            return res
-        self.emcy_since = time.monotonic()
-        with self._lock:
-            self.command = None
-        self.captured = self.waiting = False
-        self.mode, self.reason = 'run', 'recovered'
-        self._start_loop()
-        res.success, res.message = True, 'drives re-enabled at the present position'
+        else:
+            try:
+                self._enable('recovered')
+                res.success, res.message = True, 'drives re-enabled at the present position'
+            except (DriveError, can.CanError) as err:
+                self._quick_stop(f'recovery failed: {err}', fault=True)
+                res.success, res.message = False, f'recovery failed: {err}'
         return res
-
-    # -- diagnostics --------------------------------------------------------------------------
-    def _publish_diagnostics(self):
-        statuses = []
-        level = {'run': 'WARN' if self.watchdog or self.waiting else 'OK', 'halted': 'WARN',
-                 'quick_stop': 'ERROR', 'inactive': 'STALE'}[self.mode]
-        statuses.append(('bridge', level, f'{self.mode}: {self.reason}', {
-            'cycles': self.cycles, 'watchdog': self.watchdog, 'estop': self.estop,
-            'missed_cycles': self.loop.missed if self.loop is not None else 0,
-            'waiting_for_command_at_hold': self.waiting,
-            'lag_rad': round(self.lag, 6), 'max_lag_rad': round(self.max_lag_seen, 6),
-            'catch_up_cycles': self.catch_up_cycles,
-            'interface': self.get_parameter('can.interface').value,
-            'simulated': self.sim is not None}))
-        if self.drives is not None and self.drives.nodes:
-            snap = self.drives.snapshot()
-            for cfg in self.configs:
-                st = snap[cfg.node_id]
-                age = self.drives.heartbeat_age(cfg.node_id)
-                lvl = 'ERROR' if st.fault else level
-                statuses.append((f'drive {cfg.node_id}', lvl, st.fault or st.cia402_state, {
-                    'nmt_state': self.drives.nmt_state(cfg.node_id),
-                    'cia402_state': st.cia402_state,
-                    'mode': 'cyclic synchronous position (8), verified at configure',
-                    'last_emcy': f'0x{st.emcy_code:04X}',
-                    'heartbeat_age_ms': 'none' if math.isinf(age) else f'{age * 1e3:.0f}',
-                    'statusword': f'0x{st.statusword:04X}'}))
-        self.diagnostics.publish(statuses)
 
 
 def main(args=None):
     """Run the motor bridge (``ros2 run cdpc_ros motor_bridge_node``); it starts unconfigured."""
-    run(MotorBridgeNode, args)
+    raise SystemExit(run(MotorBridgeNode, args))
 
 
 if __name__ == '__main__':

@@ -16,7 +16,8 @@ try:
 except ImportError:          # rclpy < 7.1.4: Jazzy installations from before April 2025
     EventsExecutor = None
 
-from .model.params import CraneParams, default_config_path, load_yaml, PARAMETERS
+from .model.params import CraneParams, load_yaml, PARAMETERS
+from .paths import config_path
 from .qos import DIAGNOSTICS_QOS
 
 #: Longest time run() waits before it checks again whether its context was shut down (s).
@@ -52,7 +53,7 @@ def declare_crane_parameters(node):
     ValueError
         If the parameters do not describe a physical crane (the message names the parameter).
     """
-    defaults = load_yaml(default_config_path()).to_parameters()
+    defaults = load_yaml(config_path()).to_parameters()
     values = {}
     for name, (length, doc) in PARAMETERS.items():
         value = defaults[name]
@@ -170,16 +171,74 @@ def make_executor(node, threads=1):
     return executor
 
 
-def run(node_factory, args=None, threads=1):
-    """Spin a node until Ctrl-C or an external shutdown, then clean up (the Jazzy pattern).
+def guard_lifecycle(node):
+    """Make a LifecycleNode's change_state refuse, not crash on, a transition it cannot take.
 
-    rclpy.init returns None on Jazzy, so try/finally with try_shutdown; the executor is shut down
-    before rclpy so no thread is left inside spin(). ``threads`` > 1 spins a
-    MultiThreadedExecutor (for nodes whose callback groups must run side by side); otherwise
-    the node's ``executor`` parameter chooses (:func:`make_executor`).
+    rclpy 7.1.6 raises out of its change_state service when the transition is not valid in the
+    present state (``RCLError: ... Transition is not registered``), which ends the process
+    (rclpy#1209, fixed upstream by rclpy PR #1319, not in this release). This wraps the service's
+    callback: a transition that is not among the present state's available transitions (by id,
+    or by label when one is given) answers ``success: false`` and logs one line, changing
+    nothing; any other error of the transition also answers ``success: false``.
     """
-    rclpy.init(args=args)
+    service = node._service_change_state
+    original = service.callback
+    machine = node._state_machine
+
+    def change_state(request, response):
+        state = machine.current_state[1]
+        allowed = {t[0]: t[1] for t in machine.available_transitions}
+        tid, label = request.transition.id, request.transition.label
+        ok = label in allowed.values() if label else tid in allowed
+        if not ok:
+            names = ', '.join(f'{k} ({v})' for k, v in sorted(allowed.items())) or 'none'
+            node.get_logger().warning(
+                f"refused lifecycle transition {label or tid!r} in state '{state}': the "
+                f'transitions from there are {names}', throttle_duration_sec=1.0)
+            response.success = False
+            return response
+        try:
+            return original(request, response)
+        except Exception as err:  # noqa: B902 - a request must never end the node
+            node.get_logger().error(f'lifecycle transition {label or tid!r} failed: '
+                                    f'{type(err).__name__}: {err}')
+            response.success = False
+            return response
+
+    service.callback = change_state
+
+
+#: Exit status of a node that could not start (a parameter that is not physical, ...).
+EXIT_BAD_START = 1
+
+
+def run(node_factory, args=None, threads=1):
+    """Spin a node until SIGINT or SIGTERM, clean up, and return the exit status.
+
+    The Jazzy pattern, with the signals handled here.
+
+    rclpy.init returns None on Jazzy, so try/finally with try_shutdown. rclpy's own signal
+    handlers are not installed: SIGINT and SIGTERM only set a flag that the spin loop checks
+    every SHUTDOWN_POLL_S, so the node's ``close_on_exit`` (the bridge's goodbye to its drives)
+    runs with the context still up, and a second signal (ros2 launch and a terminal both send
+    SIGINT) cannot interrupt it. The executor is shut down before rclpy so no thread is left
+    inside spin(). A node that cannot start (ValueError or DriveError from its constructor)
+    logs why and returns EXIT_BAD_START without a traceback.
+    """
+    import signal
+    import threading
+
+    from rclpy.logging import get_logger
+    from rclpy.signals import SignalHandlerOptions
+
+    from .drives.errors import DriveError
+
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = executor = None
+    status = 0
     try:
         node = node_factory()
         executor = make_executor(node, threads)
@@ -187,24 +246,32 @@ def run(node_factory, args=None, threads=1):
         # the start-up objects (modules, the node) live as long as the process: moved out of the
         # collector's reach, a full collection no longer stalls a control thread for 10-25 ms
         gc.freeze()
-        # not executor.spin(), which waits without a timeout: on SIGTERM rclpy's handler shuts
-        # the context down and wakes the executor through a guard condition, and that wake can
-        # be lost (about 1 exit in 40 stayed in rcl_wait with the context already shut down,
-        # Jazzy rclpy 7.1.6 with fastrtps); waking every SHUTDOWN_POLL_S re-checks the context
-        while node.context.ok():
+        while not stop.is_set() and node.context.ok():
             executor.spin_once(timeout_sec=SHUTDOWN_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception:
-        if rclpy.ok():
+    except (ValueError, DriveError) as err:
+        if node is not None:
             raise
-        # SIGTERM: rclpy's handler shut the context down while the executor waited
+        get_logger('cdpc_ros').fatal(f'cannot start: {err}')
+        status = EXIT_BAD_START
     finally:
-        if executor is not None:
-            executor.shutdown()
+        for sig in previous:        # the goodbye below is not to be interrupted
+            signal.signal(sig, lambda *_: None)
         if node is not None:
             close = getattr(node, 'close_on_exit', None)
             if close is not None:   # e.g. the bridge stops its drives and closes the bus
                 close()
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        # what the node held (ruckig trajectories of a plan, ...) goes before the interpreter:
+        # nanobind reports instances that are still alive at exit as leaks
+        node = executor = None
+        gc.unfreeze()
+        gc.collect()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return status

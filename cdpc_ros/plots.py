@@ -9,7 +9,8 @@ import sys
 import numpy as np
 
 from .conversions import joint_positions, pose_theta, WINCH_NAMES
-from .model import default_crane, load_yaml
+from .model import load_yaml
+from .paths import default_crane
 from .model import workspace as ws
 from .model.kinematics import forward_kinematics
 

@@ -12,7 +12,7 @@ import re
 
 import numpy as np
 
-from cdpc_ros.model import default_crane
+from cdpc_ros.paths import default_crane
 from cdpc_ros.model.inclination import inclination
 from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics
 

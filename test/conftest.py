@@ -14,7 +14,7 @@ if ROOT not in sys.path:
 
 @pytest.fixture(scope='session')
 def crane():
-    from cdpc_ros.model import default_crane
+    from cdpc_ros.paths import default_crane
 
     return default_crane()
 

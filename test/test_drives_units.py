@@ -85,10 +85,10 @@ def test_pdo_layout_packs_what_canopen_encodes():
     """PdoLayout against canopen's own per-variable encoding of the same mapped PDO."""
     import canopen
 
-    from cdpc_ros.drives.od import cia402_dictionary
+    from cdpc_ros.drives.od import sim_dictionary
     from cdpc_ros.drives.pdo import PdoLayout
 
-    node = canopen.LocalNode(5, cia402_dictionary(5))
+    node = canopen.LocalNode(5, sim_dictionary(5))
     tpdo = node.tpdo[1]
     tpdo.clear()
     tpdo.cob_id = 0x185

@@ -80,13 +80,47 @@ class Virtual(Backend):
 
 
 class UdpMulticast(Backend):
-    """python-can's UDP multicast bus: links processes on one machine (loopback)."""
+    """python-can's UDP multicast bus: links processes on one machine (loopback).
+
+    The channel is the multicast group, optionally with a port: ``239.74.163.2:43120`` or
+    ``[ff15::1]:43120``. Every bus of one port receives the frames of every group on the host
+    (the socket binds the port on any address): runs that must not hear each other use
+    different ports.
+    """
 
     name = 'udp_multicast'
 
-    def options(self, bitrate):
-        """No bitrate on UDP."""
-        return {}
+    def open(self, channel, bitrate):
+        """Open the bus on the group and port of the channel."""
+        group, port = split_udp_channel(channel)
+        try:
+            return can.Bus(interface=self.name, channel=group, port=port)
+        except (OSError, can.CanError, ValueError, ImportError) as err:
+            raise BusUnavailable(self.explain(channel, err)) from err
+
+
+#: python-can's default port of the udp_multicast interface.
+UDP_PORT = 43113
+
+
+def split_udp_channel(channel):
+    """(group, port) of a udp_multicast channel ``group``, ``group:port`` or ``[v6]:port``."""
+    text = str(channel)
+    if text.startswith('['):
+        group, _, rest = text[1:].partition(']')
+        port = rest[1:] if rest.startswith(':') else ''
+    elif text.count(':') == 1:
+        group, port = text.split(':')
+    else:
+        group, port = text, ''
+    try:
+        port = int(port) if port else UDP_PORT
+    except ValueError:
+        raise BusUnavailable(f'udp_multicast channel {channel!r}: the port must be a number') \
+            from None
+    if not 1 <= port <= 65535:
+        raise BusUnavailable(f'udp_multicast channel {channel!r}: port {port} is not in 1..65535')
+    return group, port
 
 
 REGISTRY = {b.name: b for b in (SocketCan, Virtual, UdpMulticast)}

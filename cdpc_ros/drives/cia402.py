@@ -6,12 +6,15 @@
 DEVICE_TYPE = 0x1000
 ERROR_REGISTER = 0x1001
 COMM_CYCLE_PERIOD = 0x1006          # us
+CONSUMER_HEARTBEAT_TIME = 0x1016    # :01 = node id << 16 | ms
 PRODUCER_HEARTBEAT_TIME = 0x1017    # ms
+ERROR_BEHAVIOR = 0x1029             # :01 on a communication error: 0 pre-operational, 1 none
 IDENTITY = 0x1018
 RPDO_COMM, RPDO_MAP = 0x1400, 0x1600
 TPDO_COMM, TPDO_MAP = 0x1800, 0x1A00
 
 # Drive profile (CiA 402)
+ABORT_CONNECTION_OPTION = 0x6007    # 0 none, 1 fault, 2 disable voltage, 3 quick stop
 ERROR_CODE = 0x603F
 CONTROLWORD = 0x6040
 STATUSWORD = 0x6041
@@ -27,7 +30,11 @@ PROFILE_ACCELERATION = 0x6083
 QUICK_STOP_DECELERATION = 0x6085
 MAX_MOTOR_SPEED = 0x6080
 VELOCITY_OFFSET = 0x60B1
+INTERPOLATION_PERIOD = 0x60C2       # :01 value (UNSIGNED8), :02 index (INTEGER8): value 10^index s
 SUPPORTED_MODES = 0x6502
+
+#: 0x6007 abort connection option codes (CiA 402).
+ABORT_ACTIONS = {0: 'no action', 1: 'fault signal', 2: 'disable voltage', 3: 'quick stop'}
 
 MODE_CSP = 8
 DEVICE_TYPE_402 = 0x00020192        # drive profile 402, servo drive
@@ -117,4 +124,5 @@ EMCY_NAMES = {
     0x3210: 'DC link over-voltage', 0x4310: 'drive over-temperature',
     0x7305: 'incremental sensor fault', 0x8130: 'heartbeat / life guard error',
     0x8611: 'following error', 0x8140: 'recovered from bus off',
+    0x8100: 'communication error', 0x8120: 'CAN in error passive mode',
 }

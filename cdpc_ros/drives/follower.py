@@ -3,9 +3,9 @@
 """The motor bridge's command follower: motor commands in, drive targets or a halt out.
 
 Pure logic (no ROS, no threads, no bus): time is passed in, in seconds of the bridge's own
-monotonic clock, and winch angles are in rad. The motor bridge calls :meth:`CommandFollower.on_command`
-when a command arrives and :meth:`CommandFollower.sync` at every SYNC, and sends the targets
-these return.
+monotonic clock, and winch angles are in rad. The motor bridge calls
+:meth:`CommandFollower.on_command` when a command arrives and :meth:`CommandFollower.sync` at
+every SYNC, and sends the targets these return.
 
 The rules, all judged by the bridge's clock and limits, never by the sender's stamps:
 
@@ -107,7 +107,7 @@ class FollowerLimits:
 
 
 def _fmt(x):
-    """A number for a message: 4 significant digits, never hundreds of digits."""
+    """Format a number for a message: 4 significant digits, never hundreds of digits."""
     return f'{x:.4g}' if math.isfinite(x) else str(x)
 
 
@@ -235,7 +235,7 @@ class CommandFollower:
         return self.halted
 
     def hold(self, position):
-        """The drives stopped by themselves (quick stop): targets at ``position``, at rest.
+        """Hold ``position`` at rest: the drives stopped by themselves (quick stop).
 
         Latches a halt (``'quick stop'``) unless one is latched already.
         """
@@ -352,7 +352,7 @@ class CommandFollower:
         return self._pending[0]
 
     def sync(self, now):
-        """A SYNC goes out at ``now``: commit the targets it applies.
+        """Commit the targets that the SYNC going out at ``now`` applies.
 
         Returns
         -------

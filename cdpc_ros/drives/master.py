@@ -1,18 +1,21 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""CANopen master of the three winch drives (canopen on python-can), without ROS.
+"""CANopen master of the winch drives (canopen on python-can), without ROS: the drive group.
 
-Sequence (see docs/hardware.md): open the bus; per drive wait for a boot-up or heartbeat (an NMT
-reset communication if it is silent), check the device type by SDO, then configure by SDO: mode
-8 (cyclic synchronous position), the PDO mapping (RPDO1 controlword + target position, RPDO2
-velocity offset, TPDO1 statusword + position actual, TPDO2 velocity actual + torque actual, all
-synchronous), the communication cycle period, the heartbeat producer time. Activation starts the
-nodes (NMT), then runs the cycle (RPDOs, then SYNC) while the CiA 402 state machine goes to
-OPERATION ENABLED with the target held at the present position.
+Sequence (docs/hardware.md): :meth:`WinchDrives.open` the bus, checking each drive's EDS first;
+:meth:`~WinchDrives.wait_for_drives` (boot-up or heartbeat; an NMT reset communication if one
+is silent); :meth:`~WinchDrives.configure` each by SDO (cdpc_ros.drives.configure); then
+:meth:`~WinchDrives.enable` (NMT start, the CiA 402 state machine to OPERATION ENABLED at the
+present position), the cycle (:meth:`~WinchDrives.send_rpdos`, :meth:`~WinchDrives.send_sync`),
+and :meth:`~WinchDrives.quick_stop`, :meth:`~WinchDrives.disable`, :meth:`~WinchDrives.goodbye`
+(cdpc_ros.drives.sequences).
 
-The heartbeat consumer is here: canopen records the time of every heartbeat; :meth:`check` compares
-their ages with ``heartbeat_timeout`` each cycle, together with EMCY frames, FAULT statuswords and
-CAN error frames, and latches the first fault per drive.
+The master produces its own heartbeat (:meth:`~WinchDrives.heartbeat`, called from the bridge's
+cycle thread) from configure to the goodbye; the drives consume it (0x1016) and stop by
+themselves when it ends (0x6007). The master consumes the drives' heartbeats: canopen records
+their times and :meth:`~WinchDrives.check` compares their ages with ``heartbeat_timeout``, with
+EMCY frames, FAULT statuswords, drives that left OPERATION ENABLED and CAN error frames, and
+latches the first fault per drive. Every change of the group's state holds its lock.
 """
 
 from dataclasses import dataclass
@@ -22,60 +25,17 @@ import time
 
 import can
 import canopen
-from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
-from . import cia402 as c
+from . import cia402 as c, od as odm, sequences
 from .backends import backend
-from .errors import BusUnavailable, DriveConfigError, DriveNotResponding
-from .od import cia402_dictionary
-from .pdo import PdoLayout, send_frame
+from .can_errors import decode
+from .config import DriveConfig, MasterConfig
+from .configure import configure_drive, DriveSdo
+from .errors import DriveConfigError, DriveNotResponding
+from .pdo import send_frame
 
-
-@dataclass(frozen=True)
-class DriveConfig:
-    """Units of one drive: winch angle (rad) <-> drive counts.
-
-    ``counts = sign * q * gear_ratio * counts_per_revolution / (2 pi) + offset``, with q the winch
-    angle and offset in counts; torque actual is per mille of ``rated_torque`` (N m at the motor).
-    """
-
-    node_id: int
-    counts_per_revolution: int
-    gear_ratio: float
-    sign: int
-    offset: int
-    rated_torque: float
-
-    def __post_init__(self):
-        if not 1 <= int(self.node_id) <= 127:
-            raise DriveConfigError(f'drive node id {self.node_id} is not in 1..127')
-        if not self.counts_per_revolution > 0:
-            raise DriveConfigError(f'drive {self.node_id}: counts_per_revolution must be > 0, '
-                                   f'got {self.counts_per_revolution}')
-        if not (math.isfinite(self.gear_ratio) and self.gear_ratio > 0):
-            raise DriveConfigError(f'drive {self.node_id}: gear_ratio must be > 0, '
-                                   f'got {self.gear_ratio}')
-        if self.sign not in (1, -1):
-            raise DriveConfigError(f'drive {self.node_id}: sign must be 1 or -1, got {self.sign}')
-        if not (math.isfinite(self.rated_torque) and self.rated_torque > 0):
-            raise DriveConfigError(f'drive {self.node_id}: rated_torque must be > 0')
-
-    @property
-    def counts_per_rad(self):
-        """Drive counts per winch radian (signed)."""
-        return self.sign * self.gear_ratio * self.counts_per_revolution / (2 * math.pi)
-
-    def to_counts(self, q):
-        """Winch angle (rad) to drive position (counts)."""
-        return int(round(q * self.counts_per_rad + self.offset))
-
-    def to_rad(self, counts):
-        """Drive position (counts) to winch angle (rad)."""
-        return (counts - self.offset) / self.counts_per_rad
-
-    def effort(self, torque_per_mille):
-        """Torque actual (per mille of rated) to winch torque (N m)."""
-        return self.sign * torque_per_mille * 1e-3 * self.rated_torque * self.gear_ratio
+#: Longest wait of the receive thread for a frame (s): what closing the bus may wait for it.
+NOTIFIER_CYCLE = 0.05
 
 
 @dataclass
@@ -99,67 +59,92 @@ class DriveState:
 
 
 class WinchDrives:
-    """The master side of the drive chain (see the module docstring)."""
+    """The master side of the drive chain (see the module docstring).
 
-    def __init__(self, configs, interface='socketcan', channel='can0', bitrate=1_000_000,
-                 rate=200.0, heartbeat_period=0.05, heartbeat_timeout=0.1, boot_timeout=2.0,
-                 sdo_timeout=0.3):
-        if len({cfg.node_id for cfg in configs}) != len(configs):
-            ids = [cfg.node_id for cfg in configs]
+    Parameters
+    ----------
+    configs : list of DriveConfig
+    master : MasterConfig
+    warn : callable, optional
+        Takes warning texts (the bridge's logger); they are also kept in ``warnings``.
+    """
+
+    def __init__(self, configs, master=None, warn=None):
+        ids = [cfg.node_id for cfg in configs]
+        if len(set(ids)) != len(ids):
             raise DriveConfigError(f'drive node ids must differ, got {ids}')
+        self.master = master or MasterConfig()
+        if self.master.node_id in ids:
+            raise DriveConfigError(f'master.node_id {self.master.node_id} is also a drive\'s')
         self.configs = list(configs)
-        self.interface, self.channel, self.bitrate = interface, channel, bitrate
-        self.rate = float(rate)
-        self.heartbeat_period = float(heartbeat_period)
-        self.heartbeat_timeout = float(heartbeat_timeout)
-        self.boot_timeout = float(boot_timeout)
-        self.sdo_timeout = float(sdo_timeout)
+        self.rate = float(self.master.rate)
+        self.heartbeat_timeout = float(self.master.heartbeat_timeout)
         self.network = None
         self.nodes = {}
         self.states = {cfg.node_id: DriveState() for cfg in configs}
-        self._rpdo = {}            # node id -> (RPDO1, RPDO2) PdoLayout, set by configure()
+        self.dictionaries = {}
+        self.has_velocity = {nid: False for nid in ids}
+        self.has_torque = {nid: False for nid in ids}
+        self.warnings = []
+        self._warn = warn
+        self._rpdo = {}            # node id -> RPDO1 PdoLayout, set by configure()
         self._booted = {}          # node id -> Event set by a boot-up message
-        self.bus_error = ''
-        self.sync_stamp = None     # ROS-free wall time of the last SYNC (time.time())
-        self.frames_sent = {'sync': 0, 'rpdo': 0}
-        self._lock = threading.Lock()
-        self._listener = None
+        self.bus_error = ''        # latched bus fault that stops the drives
+        self.controller_state = 'error-active'
+        self.last_bus_error = ''
+        self.sync_stamp = None     # wall time of the last SYNC (time.time())
+        self.frames_sent = {'sync': 0, 'rpdo': 0, 'heartbeat': 0}
+        self.producing = False     # the master's heartbeat goes out
+        self._next_heartbeat = 0.0
+        self._lock = threading.Lock()       # the drives' states and the bus state
+        self.bus_lock = threading.RLock()   # one cycle or sequence on the bus at a time
+
+    def warn(self, text):
+        """Keep and pass on a warning."""
+        self.warnings.append(text)
+        if self._warn is not None:
+            self._warn(text)
 
     # -- configure --------------------------------------------------------------------------------
-    def open(self):
-        """Open the bus and start the canopen network (its own python-can Notifier).
+    def load_dictionaries(self):
+        """Each drive's dictionary from its EDS (or the built-in one), checked before the bus.
 
         Raises
         ------
-        BusUnavailable
+        DriveConfigError
+            Naming what a drive's EDS lacks.
         """
-        bus = backend(self.interface).open(self.channel, self.bitrate)
+        for k, cfg in enumerate(self.configs):
+            path = self.master.eds_for(k, len(self.configs))
+            od = odm.load(path, cfg.node_id) if path else odm.sim_dictionary(cfg.node_id)
+            for text in odm.check_dictionary(od, cfg.node_id, self.master.allow_unsupervised):
+                if path:
+                    self.warn(f'drive {cfg.node_id} ({path}) lacks optional object {text}')
+            self.dictionaries[cfg.node_id] = od
+
+    def open(self):
+        """Check the dictionaries, open the bus and start the canopen network.
+
+        Raises
+        ------
+        BusUnavailable, DriveConfigError
+        """
+        self.load_dictionaries()
+        bus = backend(self.master.interface).open(self.master.channel, self.master.bitrate)
         self.network = canopen.Network(bus)
+        self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE   # bounds the wait at disconnect
         self.network.connect()
-
-        drives = self
-
-        class ErrorFrames(can.Listener):
-            def on_message_received(self, msg):
-                if msg.is_error_frame:
-                    with drives._lock:
-                        drives.bus_error = f'CAN error frame 0x{msg.arbitration_id:08X}'
-
-            def on_error(self, exc):
-                with drives._lock:
-                    drives.bus_error = f'CAN bus error: {exc}'
-
-        self._listener = ErrorFrames()
-        self.network.notifier.add_listener(self._listener)
+        self.network.notifier.add_listener(_ErrorFrames(self))
         for cfg in self.configs:
-            node = canopen.RemoteNode(cfg.node_id, cia402_dictionary(cfg.node_id))
-            node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout
+            node = canopen.RemoteNode(cfg.node_id, self.dictionaries[cfg.node_id])
+            node.sdo.RESPONSE_TIMEOUT = self.master.sdo_timeout
             node.sdo.MAX_RETRIES = 1
             self.network.add_node(node)
             node.emcy.add_callback(self._emcy_callback(cfg.node_id))
             booted = self._booted[cfg.node_id] = threading.Event()
             node.nmt.add_heartbeat_callback(lambda state, ev=booted: state == 0 and ev.set())
             self.nodes[cfg.node_id] = node
+        self.producing = True     # the drives see their master from now on
 
     def _emcy_callback(self, node_id):
         def cb(err):
@@ -177,92 +162,52 @@ class WinchDrives:
             Naming the drives that sent nothing.
         """
         missing = []
+        boot = self.master.boot_timeout
         for nid, node in self.nodes.items():
             if node.nmt.timestamp is not None:   # boot-up or heartbeat seen since open()
                 continue
             try:
-                node.nmt.wait_for_heartbeat(timeout=min(self.boot_timeout, 0.5))
+                node.nmt.wait_for_heartbeat(timeout=min(boot, 0.5))
                 continue
             except canopen.nmt.NmtError:
                 pass
             # reset communication: a present drive boots up. The boot-up is caught by a
             # callback armed before the reset (NmtMaster.wait_for_bootup starts listening only
-            # after the command, and misses a drive that answers at once).
+            # after the command, and misses a drive that answers at once)
             booted = self._booted[nid]
             booted.clear()
             node.nmt.send_command(0x82)
-            if not booted.wait(self.boot_timeout):
+            if not booted.wait(boot):
                 missing.append(nid)
         if missing:
             raise DriveNotResponding(
-                f'no boot-up or heartbeat from drive node id(s) {missing} within '
-                f'{self.boot_timeout} s on {self.interface}:{self.channel} (check power, wiring, '
+                f'no boot-up or heartbeat from drive node id(s) {missing} within {boot} s on '
+                f'{self.master.interface}:{self.master.channel} (check power, wiring, '
                 'termination, node ids and bitrate)')
 
-    def _sdo(self, nid, index, value=None):
-        node = self.nodes[nid]
-        try:
-            if value is None:
-                return node.sdo[index].raw
-            node.sdo[index].raw = value
-        except SdoCommunicationError as err:
-            raise DriveNotResponding(f'drive {nid} does not answer SDO 0x{index:04X}: {err}') \
-                from None
-        except SdoAbortedError as err:
-            raise DriveConfigError(f'drive {nid} refused SDO 0x{index:04X}: {err}') from None
-
     def configure(self):
-        """Configure every drive by SDO (mode, PDO mapping, cycle period, heartbeat).
+        """Configure every drive by SDO (cdpc_ros.drives.configure).
 
         Raises
         ------
         DriveNotResponding, DriveConfigError
         """
+        if self.master.allow_unsupervised:
+            self.warn('drives.allow_unsupervised is set: drives without a heartbeat consumer '
+                      'keep moving if the bridge dies')
         for cfg in self.configs:
             nid = cfg.node_id
-            node = self.nodes[nid]
-            dtype = self._sdo(nid, c.DEVICE_TYPE)
-            if dtype & 0xFFFF != 402:
-                raise DriveConfigError(f'drive {nid} is not a CiA 402 drive (device type '
-                                       f'0x{dtype:08X})')
-            node.nmt.state = 'PRE-OPERATIONAL'
-            self._sdo(nid, c.MODES_OF_OPERATION, c.MODE_CSP)
-            self._sdo(nid, c.COMM_CYCLE_PERIOD, int(round(1e6 / self.rate)))
-            try:
-                node.rpdo.read()
-                node.tpdo.read()
-                mapping = (
-                    (node.rpdo[1], (c.CONTROLWORD, c.TARGET_POSITION)),
-                    (node.rpdo[2], (c.VELOCITY_OFFSET,)),
-                    (node.tpdo[1], (c.STATUSWORD, c.POSITION_ACTUAL)),
-                    (node.tpdo[2], (c.VELOCITY_ACTUAL, c.TORQUE_ACTUAL)),
-                )
-                for pdo_map in (*node.rpdo.map.values(), *node.tpdo.map.values()):
-                    pdo_map.clear()
-                    pdo_map.enabled = False
-                for pdo_map, indices in mapping:
-                    for index in indices:
-                        pdo_map.add_variable(index)
-                    pdo_map.trans_type = 1
-                    pdo_map.enabled = True
-                node.rpdo.save()
-                node.tpdo.save()
-            except SdoCommunicationError as err:
-                raise DriveNotResponding(f'drive {nid} stopped answering while its PDOs were '
-                                         f'mapped: {err}') from None
-            except SdoAbortedError as err:
-                raise DriveConfigError(f'drive {nid} refused the PDO mapping: {err}') from None
-            self._rpdo[nid] = (PdoLayout(node.rpdo[1]), PdoLayout(node.rpdo[2]))
-            for tpdo in (node.tpdo[1], node.tpdo[2]):
-                tpdo.add_callback(self._tpdo_callback(nid, PdoLayout(tpdo)))
-            self._sdo(nid, c.PRODUCER_HEARTBEAT_TIME, int(round(self.heartbeat_period * 1e3)))
-            mode = self._sdo(nid, c.MODES_DISPLAY)
-            if mode != c.MODE_CSP:
-                raise DriveConfigError(f'drive {nid} reports mode {mode}, not cyclic synchronous '
-                                       'position (8)')
+            rpdo, tpdos, vel, torque = configure_drive(
+                self.nodes[nid], nid, self.master, self.dictionaries[nid], self.warn)
+            self._rpdo[nid] = rpdo
+            self.has_velocity[nid], self.has_torque[nid] = vel, torque
+            for pdo_map, layout in zip((self.nodes[nid].tpdo[1], self.nodes[nid].tpdo[2]),
+                                       tpdos):
+                pdo_map.add_callback(self._tpdo_callback(nid, layout))
+            sdo = DriveSdo(self.nodes[nid], nid)
+            position, statusword = sdo.read(c.POSITION_ACTUAL), sdo.read(c.STATUSWORD)
             with self._lock:
-                self.states[nid].position = self._sdo(nid, c.POSITION_ACTUAL)
-                self.states[nid].statusword = self._sdo(nid, c.STATUSWORD)
+                self.states[nid].position, self.states[nid].statusword = position, statusword
 
     def _tpdo_callback(self, nid, layout):
         names = {c.STATUSWORD: 'statusword', c.POSITION_ACTUAL: 'position',
@@ -279,37 +224,46 @@ class WinchDrives:
                 st.tpdos += 1
         return cb
 
+    # -- the master's heartbeat -------------------------------------------------------------------
+    def heartbeat(self, now=None):
+        """Send the master's heartbeat if it is due (call at least every cycle).
+
+        Returns whether one went out. It is sent from the caller's thread (the bridge's cycle),
+        not by a kernel timer, so that it stops when the bridge process stops.
+        """
+        now = time.monotonic() if now is None else now
+        if not self.producing or self.network is None or now < self._next_heartbeat:
+            return False
+        period = self.master.master_heartbeat_period
+        self._next_heartbeat = max(self._next_heartbeat + period, now)
+        try:
+            send_frame(self.network, 0x700 + self.master.node_id, b'\x05')  # OPERATIONAL
+        except can.CanError as err:
+            self.report_bus_error(f'CAN bus error on send: {err}')
+            return False
+        self.frames_sent['heartbeat'] += 1
+        return True
+
     # -- cycle ------------------------------------------------------------------------------------
     def start(self):
         """NMT start every drive (PDOs begin with the next SYNC)."""
         for node in self.nodes.values():
             node.nmt.state = 'OPERATIONAL'
 
-    def send_rpdos(self, controlwords, targets, velocity_offsets=None):
-        """Send RPDO1 (and RPDO2) of every drive; the drives apply them at the next SYNC.
-
-        Parameters
-        ----------
-        controlwords, targets : dict of node id -> int
-            Controlword and target position (counts).
-        velocity_offsets : dict of node id -> int, optional
-            Velocity feed-forward (counts/s).
+    def send_rpdos(self, controlwords, targets):
+        """Send RPDO1 of every drive (controlword, target counts); applied at the next SYNC.
 
         Raises
         ------
         can.CanError
-            If the bus refuses a frame (the caller treats it as a bus error).
+            If the bus refuses a frame (the caller reports it with :meth:`report_bus_error`).
         """
         network = self.network
         for nid in self.nodes:
-            rp1, rp2 = self._rpdo[nid]
+            rp1 = self._rpdo[nid]
             send_frame(network, rp1.cob_id, rp1.pack({c.CONTROLWORD: controlwords[nid],
                                                       c.TARGET_POSITION: int(targets[nid])}))
             self.frames_sent['rpdo'] += 1
-            if velocity_offsets is not None:
-                send_frame(network, rp2.cob_id,
-                           rp2.pack({c.VELOCITY_OFFSET: int(velocity_offsets[nid])}))
-                self.frames_sent['rpdo'] += 1
 
     def send_sync(self):
         """Send SYNC: every drive applies its last RPDOs and answers with its TPDOs."""
@@ -317,15 +271,40 @@ class WinchDrives:
         self.frames_sent['sync'] += 1
         self.sync_stamp = time.time()
 
-    def send_cycle(self, controlwords, targets, velocity_offsets=None):
+    def send_cycle(self, controlwords, targets):
         """Send the RPDOs of every drive (see send_rpdos), then SYNC."""
-        self.send_rpdos(controlwords, targets, velocity_offsets)
+        self.send_rpdos(controlwords, targets)
         self.send_sync()
 
+    # -- the CiA 402 sequences (cdpc_ros.drives.sequences) ----------------------------------------
+    def enable(self):
+        """NMT start and OPERATION ENABLED at the present position; returns the held counts."""
+        return sequences.enable(self)
+
+    def quick_stop(self, targets=None, timeout=1.0):
+        """Quick stop every drive until it is at rest; returns the drives that did not stop."""
+        return sequences.quick_stop(self, targets, timeout)
+
+    def disable(self, targets=None):
+        """Disable voltage on every drive (from quick stop: the brakes hold)."""
+        return sequences.disable(self, targets)
+
+    def goodbye(self, targets=None):
+        """Quick stop, disable, clear 0x1016, NMT pre-operational, end the heartbeat.
+
+        Returns the problems met (each names the drive); never raises.
+        """
+        return sequences.goodbye(self, targets)
+
+    # -- state ------------------------------------------------------------------------------------
     def snapshot(self):
         """Copy every drive's state (thread-safe)."""
         with self._lock:
             return {nid: DriveState(**vars(st)) for nid, st in self.states.items()}
+
+    def positions(self):
+        """Position actual of every drive (counts)."""
+        return {nid: st.position for nid, st in self.snapshot().items()}
 
     def heartbeat_age(self, nid):
         """Seconds since the last heartbeat of a drive (inf if none)."""
@@ -336,10 +315,32 @@ class WinchDrives:
         """NMT state of a drive as its heartbeat reports it."""
         return self.nodes[nid].nmt.state
 
-    def check(self, since=0.0):
+    def alive(self):
+        """Node ids whose heartbeat is within heartbeat_timeout."""
+        return [nid for nid in self.nodes if self.heartbeat_age(nid) <= self.heartbeat_timeout]
+
+    def report_bus_error(self, error):
+        """Record a bus problem: a decoded error frame (BusError) or a text (a send failure).
+
+        An error that stops the drives is latched until :meth:`clear_faults`.
+        """
+        with self._lock:
+            if isinstance(error, str):
+                self.last_bus_error = error
+                self.bus_error = self.bus_error or error
+                return
+            self.last_bus_error = error.text
+            if error.state is not None:
+                self.controller_state = error.state
+            if error.stop and not self.bus_error:
+                state = f', controller {error.state}' if error.state else ''
+                self.bus_error = f'CAN {error.text}{state}'
+
+    def check(self, since=0.0, enabled=False):
         """Detect faults; latch the first cause per drive. Returns {node id: new cause}.
 
         since : EMCY frames before this time.monotonic() are ignored (already handled).
+        enabled : the drives should be in OPERATION ENABLED: one that left it is a fault.
         """
         new = {}
         with self._lock:
@@ -347,14 +348,17 @@ class WinchDrives:
             for nid, st in self.states.items():
                 if st.fault:
                     continue
+                age = self.heartbeat_age(nid)
                 cause = ''
-                if self.heartbeat_age(nid) > self.heartbeat_timeout:
-                    cause = (f'heartbeat lost ({self.heartbeat_age(nid) * 1e3:.0f} ms > '
+                if age > self.heartbeat_timeout:
+                    cause = (f'heartbeat lost ({age * 1e3:.0f} ms > '
                              f'{self.heartbeat_timeout * 1e3:.0f} ms)')
                 elif st.emcy_code and st.emcy_time > since:
                     cause = f'EMCY 0x{st.emcy_code:04X} ({c.EMCY_NAMES.get(st.emcy_code, "?")})'
                 elif st.cia402_state in (c.FAULT, c.FAULT_REACTION):
                     cause = 'drive in FAULT'
+                elif enabled and st.cia402_state != c.OPERATION_ENABLED:
+                    cause = f'left OPERATION ENABLED by itself ({st.cia402_state})'
                 elif bus_error:
                     cause = bus_error
                 if cause:
@@ -371,18 +375,28 @@ class WinchDrives:
             self.bus_error = ''
 
     def close(self):
-        """Stop the network and close the bus (idempotent)."""
+        """Stop the heartbeat and the network, close the bus (idempotent)."""
+        self.producing = False
         if self.network is not None:
             try:
-                for node in self.nodes.values():
-                    try:
-                        node.nmt.state = 'PRE-OPERATIONAL'
-                    except Exception:  # noqa: B902 - closing a broken bus must not raise
-                        pass
                 self.network.disconnect()
             finally:
                 self.network = None
                 self.nodes = {}
 
 
-__all__ = ['BusUnavailable', 'DriveConfig', 'DriveState', 'WinchDrives']
+class _ErrorFrames(can.Listener):
+    """Error frames and receive failures of the bus, to the group."""
+
+    def __init__(self, group):
+        self.group = group
+
+    def on_message_received(self, msg):
+        if msg.is_error_frame:
+            self.group.report_bus_error(decode(msg))
+
+    def on_error(self, exc):
+        self.group.report_bus_error(f'CAN bus error: {exc}')
+
+
+__all__ = ['DriveConfig', 'DriveState', 'MasterConfig', 'WinchDrives']

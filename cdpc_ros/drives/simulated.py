@@ -2,14 +2,20 @@
 # Licensed under the Apache License, Version 2.0.
 """Simulated CiA 402 servo drives behind the real CANopen protocol (canopen LocalNode).
 
-Each drive is a canopen ``LocalNode`` on its own canopen ``Network``, on the same python-can
-virtual channel as the master, so every exchange crosses the bus as frames: boot-up, heartbeat
-(producer time 0x1017), SDO access to the object dictionary, NMT, the PDO mapping the master
-writes, SYNC, RPDOs and TPDOs, EMCY. On every SYNC a drive applies the received controlword (CiA
-402 power state machine, quick stop option code 6: decelerate, stay in QUICK STOP ACTIVE) and, in
-cyclic synchronous position mode, tracks the target position under velocity and acceleration
-limits, faulting when the following error leaves its window. The ``inject_*`` methods raise each
-fault the bridge must handle.
+Each drive is a canopen ``LocalNode`` with the object dictionary of an EDS (the shipped
+``config/eds/cdpc_sim_drive.eds`` unless told otherwise), on a python-can bus shared with the
+master, so every exchange crosses the bus as frames: boot-up, heartbeat (0x1017), SDO, NMT, the
+PDO mapping the master writes, SYNC, RPDOs and TPDOs, EMCY. On every SYNC a drive applies the
+received controlword (CiA 402 power state machine, quick stop option code 6: decelerate, stay in
+QUICK STOP ACTIVE) and, in cyclic synchronous position mode, tracks the target under velocity and
+acceleration limits over the CSP cycle (0x60C2, else 0x1006, else the SYNC interval), faulting
+when the following error leaves its window (0x6065).
+
+Like a real drive it consumes the master's heartbeat (0x1016:01): monitoring starts at the first
+heartbeat; when the master falls silent for the consumer time the drive sends EMCY 0x8130, goes
+NMT pre-operational (0x1029:01 = 0, CiA 301's default, so no RPDO is applied until the master
+starts it again) and applies 0x6007 (1 fault, 2 disable voltage, 3 quick stop). The ``inject_*``
+methods raise each fault the bridge must handle.
 """
 
 import logging
@@ -21,10 +27,15 @@ import can
 import canopen
 
 from . import cia402 as c
-from .od import cia402_dictionary
+from .backends import backend
+from .od import load, sim_dictionary
 from .pdo import PdoLayout, send_frame
 
 log = logging.getLogger(__name__)
+
+#: Drive states after which it is no longer enabled (for quick_stop_time).
+_STOPPED = (c.QUICK_STOP_ACTIVE, c.SWITCH_ON_DISABLED, c.READY, c.SWITCHED_ON,
+            c.FAULT_REACTION, c.FAULT)
 
 
 class SimulatedDrive:
@@ -39,12 +50,18 @@ class SimulatedDrive:
         Initial position actual value (counts).
     max_velocity, max_acceleration : float
         Tracking limits (counts/s, counts/s^2).
+    eds : str, optional
+        EDS file of its object dictionary (default: the shipped one).
+    on_event : callable, optional
+        Called with ``(time.monotonic(), node id, event)`` on every state change and fault.
     """
 
-    def __init__(self, network, node_id, position=0, max_velocity=1e9, max_acceleration=1e12):
+    def __init__(self, network, node_id, position=0, max_velocity=1e9, max_acceleration=1e12,
+                 eds=None, on_event=None):
         self.id = node_id
         self.network = network
-        self.node = canopen.LocalNode(node_id, cia402_dictionary(node_id))
+        od = load(eds, node_id) if eds else sim_dictionary(node_id)
+        self.node = canopen.LocalNode(node_id, od)
         network.add_node(self.node)
         self.max_velocity = float(max_velocity)
         self.max_acceleration = float(max_acceleration)
@@ -53,16 +70,19 @@ class SimulatedDrive:
         self.state = c.NOT_READY
         self.controlword = 0
         self.target = int(position)
-        self.velocity_offset = 0
         self.error_code = 0
         self.torque = 0
+        self.torque_source = None  # f(drive) -> per mille of rated torque (a plant), else servo
         self.connected = True
         self.last_sync = None
-        self.events = []          # (time.monotonic(), state) on every state change
+        self.on_event = on_event
+        self.events = []          # (time.monotonic(), state or event)
         self.syncs = 0
         self.rpdos = 0            # RPDO frames received
         self.tpdos = 0            # TPDO frames sent
         self.rpdo_listeners = []  # f(time.monotonic(), {index: value}) on every RPDO
+        self.master_seen = None   # time.monotonic() of the master's last heartbeat
+        self.master_lost = False
         self._lock = threading.Lock()
         self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
         self._tpdos = []          # PdoLayout of the synchronous TPDOs, read at NMT start
@@ -71,13 +91,27 @@ class SimulatedDrive:
         self.node.add_read_callback(self._on_read)
         network.subscribe(0x80, self._on_sync)
         network.subscribe(0, self._on_nmt)
+        self._master_cob = None
+        self._arm_consumer()
         self._set_od(c.MODES_DISPLAY, 0)
 
     # -- object dictionary ---------------------------------------------------------------------
-    def _set_od(self, index, value):
-        self.node.data_store.setdefault(index, {})[0] = self.node.object_dictionary[index] \
-            .encode_raw(value)
-        self._od_cache.pop(index, None)
+    def has(self, index, subindex=0):
+        """Whether the drive's dictionary has the object."""
+        try:
+            obj = self.node.object_dictionary[index]
+            return subindex == 0 or subindex in obj
+        except KeyError:
+            return False
+
+    def _set_od(self, index, value, subindex=0):
+        if not self.has(index, subindex):
+            return
+        var = self.node.object_dictionary[index]
+        if subindex:
+            var = var[subindex]
+        self.node.data_store.setdefault(index, {})[subindex] = var.encode_raw(value)
+        self._od_cache.pop((index, subindex), None)
 
     def _on_read(self, index, subindex, od):
         live = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
@@ -86,21 +120,79 @@ class SimulatedDrive:
         return live.get(index)
 
     def _on_write(self, index, subindex, od, data):
-        self._od_cache.pop(index, None)   # the SDO server stores data after this callback
+        self._od_cache.pop((index, subindex), None)   # the server stores data after this
         if index == c.MODES_OF_OPERATION:
             mode, = struct.unpack('<b', data)
             self._set_od(c.MODES_DISPLAY, mode)
         elif index == c.CONTROLWORD:
             self.controlword, = struct.unpack('<H', data)
             self._apply_controlword()
+        elif index == c.CONSUMER_HEARTBEAT_TIME and subindex == 1:
+            value, = struct.unpack('<I', data)
+            self._arm_consumer(value)
 
-    def od_value(self, index):
-        """Value of an object as the drive holds it (what the master configured)."""
+    def od_value(self, index, subindex=0):
+        """Return an object's value as the drive holds it (what the master configured).
+
+        None if the drive has no such object.
+        """
+        key = (index, subindex)
         try:
-            return self._od_cache[index]
+            return self._od_cache[key]
         except KeyError:
-            value = self._od_cache[index] = self.node.sdo[index].raw
-            return value
+            pass
+        if not self.has(index, subindex):
+            value = None
+        else:
+            var = self.node.sdo[index] if not subindex else self.node.sdo[index][subindex]
+            value = var.raw
+        self._od_cache[key] = value
+        return value
+
+    # -- the master's heartbeat (consumer, 0x1016) ------------------------------------------------
+    def _arm_consumer(self, entry=None):
+        """Watch the master named by 0x1016:01 (``id << 16 | ms``); 0 stops watching."""
+        if entry is None:
+            entry = self.od_value(c.CONSUMER_HEARTBEAT_TIME, 1) or 0
+        if self._master_cob is not None:
+            self.network.unsubscribe(self._master_cob, self._on_master_heartbeat)
+            self._master_cob = None
+        self.master_seen, self.master_lost = None, False
+        master, ms = (entry >> 16) & 0x7F, entry & 0xFFFF
+        self.consumer_time = ms * 1e-3 if master and ms else None
+        if self.consumer_time is not None:
+            self._master_cob = 0x700 + master
+            self.network.subscribe(self._master_cob, self._on_master_heartbeat)
+
+    def _on_master_heartbeat(self, can_id, data, timestamp):
+        if self.connected:
+            self.master_seen = time.monotonic()   # monitoring starts at the first one
+            self.master_lost = False              # watched again; nothing is re-enabled
+
+    def watch_master(self, now):
+        """Act on a lost master (called by the drives' monitor thread); True when it did."""
+        if self.consumer_time is None or self.master_seen is None or self.master_lost \
+                or now - self.master_seen <= self.consumer_time:
+            return False
+        self.master_lost = True      # a drive cut off the bus loses its master too
+        self._event(now, 'MASTER HEARTBEAT LOST')
+        with self._lock:
+            self.error_code = 0x8130
+            self._set_od(c.ERROR_REGISTER, 0x11)       # generic + communication
+            if self.connected:
+                self.node.emcy.send(0x8130, 0x11)
+            behaviour = self.od_value(c.ERROR_BEHAVIOR, 1)
+            if behaviour in (None, 0) and self.node.nmt.state == 'OPERATIONAL':
+                self.node.nmt.state = 'PRE-OPERATIONAL'
+            action = self.od_value(c.ABORT_CONNECTION_OPTION)
+            if action == 1:
+                self._set_state(c.FAULT_REACTION)
+                self._set_state(c.FAULT)
+            elif action == 2:
+                self._set_state(c.SWITCH_ON_DISABLED)
+            elif action == 3 and self.state == c.OPERATION_ENABLED:
+                self._set_state(c.QUICK_STOP_ACTIVE)
+        return True
 
     # -- NMT, PDO -------------------------------------------------------------------------------
     def boot(self):
@@ -130,12 +222,11 @@ class SimulatedDrive:
                            if m.enabled and m.trans_type is not None and 1 <= m.trans_type <= 240]
 
     def _rpdo_callback(self, layout):
-        names = {c.CONTROLWORD: 'controlword', c.TARGET_POSITION: 'target',
-                 c.VELOCITY_OFFSET: 'velocity_offset'}
+        names = {c.CONTROLWORD: 'controlword', c.TARGET_POSITION: 'target'}
         fields = [names.get(i) for i in layout.indices]   # other mapped objects: ignored
 
         def cb(pdo_map):
-            if not self.connected:
+            if not self.connected or self.node.nmt.state != 'OPERATIONAL':
                 return
             values = layout.struct.unpack_from(pdo_map.data)
             with self._lock:
@@ -157,10 +248,15 @@ class SimulatedDrive:
             sw |= c.SW_FOLLOWING_ERROR
         return sw
 
+    def _event(self, t, what):
+        self.events.append((t, what))
+        if self.on_event is not None:
+            self.on_event(t, self.id, what)
+
     def _set_state(self, state):
         if state != self.state:
             self.state = state
-            self.events.append((time.monotonic(), state))
+            self._event(time.monotonic(), state)
 
     def _apply_controlword(self):
         self._set_state(c.next_transition(self.state, self.controlword))
@@ -175,12 +271,22 @@ class SimulatedDrive:
         self.node.emcy.send(code, 0x01)
         self._set_state(c.FAULT)
 
+    def cycle_time(self, now):
+        """Return the CSP cycle (s): 0x60C2, else 0x1006, else the time since the last SYNC."""
+        value = self.od_value(c.INTERPOLATION_PERIOD, 1)
+        index = self.od_value(c.INTERPOLATION_PERIOD, 2)
+        if value and index is not None:
+            return value * 10.0 ** index
+        period_us = self.od_value(c.COMM_CYCLE_PERIOD)
+        if period_us:
+            return period_us * 1e-6
+        return now - self.last_sync if self.last_sync else 0.0
+
     def _on_sync(self, can_id, data, timestamp):
         if not self.connected or self.node.nmt.state != 'OPERATIONAL':
             return
         now = time.monotonic()
-        period_us = self.od_value(c.COMM_CYCLE_PERIOD)
-        dt = period_us * 1e-6 if period_us else (now - self.last_sync if self.last_sync else 0.0)
+        dt = self.cycle_time(now)
         self.last_sync = now
         self.syncs += 1
         with self._lock:
@@ -190,15 +296,15 @@ class SimulatedDrive:
 
     def _track(self, dt):
         """Cyclic synchronous position tracking with velocity and acceleration limits."""
-        mode = self.od_value(c.MODES_DISPLAY)
         if dt <= 0:
             return
-        if self.state == c.OPERATION_ENABLED and mode == c.MODE_CSP:
+        if self.state == c.OPERATION_ENABLED and self.od_value(c.MODES_DISPLAY) == c.MODE_CSP:
             want = (self.target - self.position) / dt
         elif self.state == c.QUICK_STOP_ACTIVE:
             want = 0.0
         else:
             self.velocity = 0.0    # brake engaged
+            self._update_torque(0.0, dt)
             return
         dec = self.od_value(c.QUICK_STOP_DECELERATION) or self.max_acceleration
         acc = dec if self.state == c.QUICK_STOP_ACTIVE else self.max_acceleration
@@ -209,8 +315,17 @@ class SimulatedDrive:
         if self.state == c.OPERATION_ENABLED and window and \
                 abs(self.target - self.position) > window:
             self._fault(0x8611)
-        # servo effort: proportional to the acceleration demand, per mille of rated torque
-        self.torque = int(max(-3000, min(3000, 1000 * dv / max(acc * dt, 1e-9) * 0.1)))
+        self._update_torque(dv / max(acc * dt, 1e-9), dt)
+
+    def _update_torque(self, demand, dt):
+        """Set torque actual (per mille): the plant's load, or the servo's effort.
+
+        Without a plant attached the effort is proportional to the acceleration demand.
+        """
+        if self.torque_source is not None:
+            self.torque = int(max(-32768, min(32767, round(self.torque_source(self)))))
+        else:
+            self.torque = int(max(-3000, min(3000, 100.0 * demand)))
 
     def _send_tpdos(self):
         values = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
@@ -230,56 +345,104 @@ class SimulatedDrive:
         self.connected = False
         self.node.nmt.stop_heartbeat()
         self.network.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
-        self.events.append((time.monotonic(), 'SILENT'))
+        self._event(time.monotonic(), 'SILENT')
 
     def reconnect(self):
         """Undo inject_heartbeat_loss: the drive answers again and resumes its heartbeat."""
         self.network.subscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
         self.connected = True
         self.node.nmt.start_heartbeat(self.od_value(c.PRODUCER_HEARTBEAT_TIME))
-        self.events.append((time.monotonic(), 'RECONNECTED'))
+        self._event(time.monotonic(), 'RECONNECTED')
 
     def inject_emcy(self, code=0x4310):
         """Send an EMCY frame (e.g. over-temperature) without changing state."""
         self.node.emcy.send(code, 0x01)
-        self.events.append((time.monotonic(), f'EMCY {code:#06x}'))
+        self._event(time.monotonic(), f'EMCY {code:#06x}')
 
     def inject_fault(self, code=0x2310):
         """Go to FAULT with an EMCY (e.g. over-current)."""
         with self._lock:
             self._fault(code)
 
-    def inject_bus_error(self):
-        """Put an error frame on the bus (as a controller reports a bus error)."""
-        self.network.bus.send(can.Message(is_error_frame=True, arbitration_id=0x20000080,
-                                          is_extended_id=True, data=bytes(8)))
-        self.events.append((time.monotonic(), 'ERROR FRAME'))
+    def inject_bus_error(self, arbitration_id=0x080, data=bytes(8)):
+        """Put an error frame on the bus, as a controller reports a bus error.
+
+        Default: a bus error, class 0x80 (cdpc_ros.drives.can_errors has the others).
+        """
+        self.network.bus.send(can.Message(is_error_frame=True, arbitration_id=arbitration_id,
+                                          is_extended_id=True, data=data))
+        self._event(time.monotonic(), f'ERROR FRAME 0x{arbitration_id:X}')
 
     def quick_stop_time(self, since):
         """First time after since at which the drive left OPERATION ENABLED (or None)."""
         for t, state in self.events:
-            if t >= since and state in (c.QUICK_STOP_ACTIVE, c.SWITCH_ON_DISABLED, c.READY,
-                                        c.SWITCHED_ON, c.FAULT_REACTION, c.FAULT):
+            if t >= since and state in _STOPPED:
                 return t
         return None
 
 
 class SimulatedDrives:
-    """Three (or more) simulated drives on one bus of their own.
+    """Three (or more) simulated drives on one bus of their own, with a master-loss monitor.
 
     ``interface='virtual'`` (default) shares a python-can virtual channel with the master in this
     process; ``udp_multicast`` puts them in another process (``python -m
     cdpc_ros.drives.simulated``).
     """
 
+    #: How often the monitor thread looks at the master's heartbeat age (s).
+    MONITOR_PERIOD = 0.005
+
     def __init__(self, channel, node_ids, positions=None, max_velocity=1e9,
-                 max_acceleration=1e12, interface='virtual'):
-        self.network = canopen.Network()
-        options = {'receive_own_messages': False} if interface == 'virtual' else {}
-        self.network.connect(interface=interface, channel=channel, **options)
+                 max_acceleration=1e12, interface='virtual', eds=None, on_event=None):
+        self.network = canopen.Network(backend(interface).open(channel, 1_000_000))
+        self.network.NOTIFIER_CYCLE = 0.05   # closing waits at most this for the receive thread
+        self.network.connect()
         positions = positions or [0] * len(node_ids)
-        self.drives = {nid: SimulatedDrive(self.network, nid, pos, max_velocity, max_acceleration)
+        self.drives = {nid: SimulatedDrive(self.network, nid, pos, max_velocity, max_acceleration,
+                                           eds, on_event)
                        for nid, pos in zip(node_ids, positions)}
+        self._stop = threading.Event()
+        self._monitor = threading.Thread(target=self._watch, name='sim-drives-monitor',
+                                         daemon=True)
+        self._monitor.start()
+
+    @classmethod
+    def for_crane(cls, crane, configs, channel, initial_angles=None, home=(0.0, 1.4, 2.4),
+                  interface='virtual', eds=None, on_event=None):
+        """Drives for a crane: positions of its pose at power-on, its winch limits in counts.
+
+        Parameters
+        ----------
+        crane : CraneParams
+        configs : list of DriveConfig
+            Units of each drive (node id, counts, gear, sign, offset).
+        initial_angles : array_like, shape (3,), optional
+            Winch angles at power-on (rad); default the IK of ``home``.
+        home : (float, float, float)
+            Payload x, y and platform height (m) of the pose at power-on.
+        """
+        import numpy as np
+
+        from ..model.kinematics import inverse_kinematics
+
+        if initial_angles is None or len(initial_angles) != len(configs):
+            ex, ey, py = home
+            initial_angles = inverse_kinematics(crane, (ex, ey), 0.0, py).motor_angles
+        scale = min(abs(cfg.counts_per_rad) for cfg in configs)
+        return cls(channel, [cfg.node_id for cfg in configs],
+                   [cfg.to_counts(q) for cfg, q in zip(configs, np.asarray(initial_angles))],
+                   max_velocity=scale * crane.winch_max_velocity * 1.05,
+                   max_acceleration=scale * crane.winch_max_acceleration,
+                   interface=interface, eds=eds, on_event=on_event)
+
+    def _watch(self):
+        while not self._stop.wait(self.MONITOR_PERIOD):
+            now = time.monotonic()
+            for d in list(self.drives.values()):
+                try:
+                    d.watch_master(now)
+                except Exception as err:  # noqa: B902 - the monitor must go on
+                    log.warning('drive %d: master monitor: %s', d.id, err)
 
     def boot(self):
         """Power every drive on (boot-up messages)."""
@@ -290,16 +453,20 @@ class SimulatedDrives:
         return self.drives[node_id]
 
     def close(self):
-        """Stop heartbeats and disconnect."""
+        """Stop the monitor and the heartbeats, and disconnect."""
+        self._stop.set()
+        self._monitor.join(timeout=1.0)
         for d in self.drives.values():
             d.node.nmt.stop_heartbeat()
         self.network.disconnect()
 
 
 def main(argv=None):
-    """Run simulated drives in their own process until Ctrl-C (for benches, bring-up tests).
+    """Run simulated drives in their own process until SIGINT or SIGTERM (benches, tests).
 
-    ``python -m cdpc_ros.drives.simulated --interface udp_multicast --ids 1 2 3 --counts 0 0 0``
+    ``python -m cdpc_ros.drives.simulated --interface udp_multicast --ids 1 2 3 --counts 0 0 0``.
+    Prints ``ready`` once they are on the bus, and with ``--events`` one line per state change
+    or fault: ``event <time.monotonic()> <node id> <what>``.
     """
     import argparse
     import signal
@@ -311,9 +478,18 @@ def main(argv=None):
     p.add_argument('--counts', type=int, nargs='+', default=None, help='initial positions')
     p.add_argument('--max-velocity', type=float, default=1e9, help='counts/s')
     p.add_argument('--max-acceleration', type=float, default=1e12, help='counts/s^2')
+    p.add_argument('--eds', default=None, help='EDS of the drives (default: the shipped one)')
+    p.add_argument('--events', action='store_true', help='print state changes and faults')
     args = p.parse_args(argv)
+    lock = threading.Lock()
+
+    def event(t, nid, what):
+        with lock:
+            print(f'event {t:.6f} {nid} {what}', flush=True)
+
     drives = SimulatedDrives(args.channel, args.ids, args.counts, args.max_velocity,
-                             args.max_acceleration, interface=args.interface)
+                             args.max_acceleration, interface=args.interface, eds=args.eds,
+                             on_event=event if args.events else None)
     drives.boot()
     print('ready', flush=True)
     stop = threading.Event()
@@ -325,3 +501,6 @@ def main(argv=None):
 
 if __name__ == '__main__':
     main()
+
+
+__all__ = ['SimulatedDrive', 'SimulatedDrives']

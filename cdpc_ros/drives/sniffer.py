@@ -14,8 +14,9 @@ class Sniffer(can.Listener):
     """
 
     def __init__(self, channel, interface='virtual'):
-        options = {'receive_own_messages': False} if interface == 'virtual' else {}
-        self.bus = can.Bus(interface=interface, channel=channel, **options)
+        from .backends import backend
+
+        self.bus = backend(interface).open(channel, 1_000_000)
         self.frames = []
         self.notifier = can.Notifier(self.bus, [self])
 

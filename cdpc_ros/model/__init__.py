@@ -6,4 +6,4 @@ Lessanibahri, Cardou, Caro, "Kinetostatic Analysis of a Simple Cable-Driven Para
 IDETC 2018. Units are SI, angles in radians; conventions are in docs/model.md.
 """
 
-from .params import CraneParams, default_crane, GRAVITY, load_yaml  # noqa: F401
+from .params import CraneParams, GRAVITY, load_yaml  # noqa: F401

@@ -282,27 +282,6 @@ def load_yaml(path, node_name=None):
     return CraneParams.from_parameters(crane_params)
 
 
-def default_config_path(name='crane.yaml'):
-    """Path of a configuration file shipped with the package (source tree or installed share)."""
-    import os
-
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidate = os.path.join(here, '..', '..', 'config', name)
-    if os.path.exists(candidate):
-        return os.path.normpath(candidate)
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return os.path.join(get_package_share_directory('cdpc_ros'), 'config', name)
-    except Exception:  # pragma: no cover - neither a source tree nor an install
-        raise FileNotFoundError(f'cannot find config/{name} of cdpc_ros') from None
-
-
-def default_crane():
-    """Load the crane of ``config/crane.yaml``."""
-    return load_yaml(default_config_path())
-
-
 def check_finite(name, value):
     """Raise a ValueError naming ``name`` unless ``value`` is a finite number."""
     try:
