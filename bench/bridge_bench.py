@@ -27,7 +27,7 @@ from cdpc_ros.drives.cia402 import TARGET_POSITION
 from cdpc_ros.drives.sniffer import Sniffer
 from cdpc_ros.motor_bridge_node import MotorBridgeNode
 
-UDP_GROUP = '239.74.163.2'   # python-can's default IPv4 group, on loopback here
+UDP_GROUP = '239.74.163.2:43190'   # python-can's default IPv4 group, a port of the bench's
 
 
 def _drives_process(crane_counts):
@@ -85,8 +85,8 @@ def run(rate, seconds, drives_process=False):
             [sys.executable, os.path.join(here, 'commander.py'), str(rate), str(seconds),
              *(repr(float(v)) for v in q0)], stdout=subprocess.PIPE, text=True)
         t_end = time.monotonic() + 30.0
-        while node.command is None and time.monotonic() < t_end:
-            time.sleep(0.001)            # until the first command arrives
+        while not (node.follower and node.follower.captured) and time.monotonic() < t_end:
+            time.sleep(0.001)            # until the bridge follows the commander
         cpu0, wall0 = time.process_time(), time.monotonic()
         count1 = _counts(node, sniffer)
         out, _ = commander.communicate(timeout=seconds + 60)
@@ -154,22 +154,89 @@ def _counts(node, sniffer):
     return counts
 
 
+def master_loss(runs, log_dir):
+    """SIGKILL the bridge process while its drives (another process) are enabled, runs times.
+
+    Returns the times (s) from the signal to the last drive out of OPERATION ENABLED, as the
+    drives' own events (their monotonic clock, shared with this process) report them, and the
+    consumer time the drives were given.
+    """
+    import random
+    import signal
+
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    from cdpc_ros.drives import cia402 as c
+    from cdpc_ros.launching import call, NodeProcess
+    from cdpc_ros.paths import config_path
+
+    channel = '239.74.163.2:43191'
+    drives = subprocess.Popen([sys.executable, '-m', 'cdpc_ros.drives.simulated', '--interface',
+                               'udp_multicast', '--channel', channel, '--events'],
+                              stdout=subprocess.PIPE, text=True)
+    events = []
+    threading.Thread(target=lambda: [events.append(line.split()) for line in drives.stdout],
+                     daemon=True).start()
+    client = rclpy.create_node('master_loss_bench')
+    times = []
+    try:
+        for k in range(runs):
+            # a namespace per run: a killed bridge's services linger in discovery for a while
+            bridge = NodeProcess('motor_bridge_node', config_path(), [
+                '-r', f'__ns:=/loss_{k}', '-p', 'can.interface:=udp_multicast',
+                '-p', f'can.channel:={channel}', '-p', 'boot_timeout:=5.0'], log_dir=log_dir)
+            cli = client.create_client(ChangeState, f'/loss_{k}/motor_bridge/change_state')
+            for tid in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+                if not call(client, cli, ChangeState.Request(transition=Transition(id=tid)),
+                            30.0).success:
+                    raise RuntimeError(f'the bridge did not come up:\n{bridge.output()[-2000:]}')
+            time.sleep(0.3 + random.uniform(0.0, 0.05))     # any phase of the heartbeat
+            t0 = time.monotonic()
+            bridge.proc.send_signal(signal.SIGKILL)
+            bridge.stop()
+            deadline = time.monotonic() + 3.0
+            while time.monotonic() < deadline:
+                stops = {e[2]: float(e[1]) for e in list(events)
+                         if len(e) >= 4 and float(e[1]) >= t0 and ' '.join(e[3:]) in (
+                             c.QUICK_STOP_ACTIVE, c.FAULT, c.SWITCH_ON_DISABLED)}
+                if len(stops) == 3:
+                    times.append(max(stops.values()) - t0)
+                    break
+                time.sleep(0.005)
+            else:
+                raise RuntimeError(f'run {k}: the drives did not all stop by themselves')
+    finally:
+        client.destroy_node()
+        drives.send_signal(signal.SIGINT)
+        drives.wait(timeout=10)
+    return times
+
+
 def main(argv=None):
-    """Run at 200 and 500 Hz and print the table."""
+    """Run at 200 and 500 Hz and the master-loss runs, and print the tables."""
+    import tempfile
+
     p = argparse.ArgumentParser()
     p.add_argument('--quick', action='store_true')
     p.add_argument('--drives-process', action='store_true',
                    help='simulated drives in a second process over udp_multicast')
+    p.add_argument('--master-loss', type=int, default=None, metavar='RUNS',
+                   help='only the master-loss runs (default 20, 5 with --quick)')
     args = p.parse_args(argv)
+    runs = args.master_loss or (5 if args.quick else 20)
     rclpy.init()
     try:
-        results = [run(rate, 5.0 if args.quick else 60.0, args.drives_process)
-                   for rate in (200.0, 500.0)]
+        results = [] if args.master_loss else \
+            [run(rate, 5.0 if args.quick else 60.0, args.drives_process) for rate in (200.0, 500.0)]
+        with tempfile.TemporaryDirectory() as logs:
+            loss = master_loss(runs, logs)
     finally:
         rclpy.try_shutdown()
     where = 'udp_multicast, drives in a second process' if args.drives_process else \
         'the virtual bus, drives in this process'
-    print(f'\n== motor bridge on {where} (bench/bridge_bench.py) ==')
+    if results:
+        print(f'\n== motor bridge on {where} (bench/bridge_bench.py) ==')
     who = 'the bridge' if args.drives_process else 'the bridge and three simulated drives'
     for r in results:
         lost = (3 * r['sync_sent'] - r['sync_seen']) + (r['rpdo_sent'] - r['rpdo_seen']) + \
@@ -183,6 +250,13 @@ def main(argv=None):
               f"{1e3 / r['rate']:.1f} ms" + ('; goal p99 <= 2 ms' if r['rate'] == 500 else '')
               + f"); process CPU {100 * r['cpu']:.0f} % of a core ({who}); bridge state "
               f"{r['mode']}")
+    consumer, sync = 0.15, 0.005
+    t = np.array(loss) * 1e3
+    print(f'master loss, SIGKILL of the bridge process, {len(t)} runs: last drive out of '
+          f'OPERATION ENABLED after min {t.min():.0f} / median {np.median(t):.0f} / max '
+          f'{t.max():.0f} ms; consumer time {consumer * 1e3:.0f} ms (baseline): max/consumer '
+          f'{t.max() / (consumer * 1e3):.2f} (goal max <= consumer + 2 SYNC periods = '
+          f'{(consumer + 2 * sync) * 1e3:.0f} ms: {"met" if t.max() <= (consumer + 2 * sync) * 1e3 else "NOT met"})')
 
 
 if __name__ == '__main__':

@@ -1,22 +1,35 @@
-# cdpc_ros: the winch drives of the motor bridge (ros2 run cdpc_ros motor_bridge_node --ros-args
-# --params-file config/crane.yaml --params-file config/drives.yaml). Hardware defaults: SocketCAN
-# on can0 at 1 Mbit/s. For the simulation: -p can.interface:=virtual -p simulate_drives:=true.
-motor_bridge:
+# cdpc_ros: the winch drives of the motor bridge. Hardware defaults: SocketCAN on can0 at 1 Mbit/s.
+#   ros2 run cdpc_ros motor_bridge_node --ros-args --params-file $(ros2 pkg prefix --share cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share cdpc_ros)/config/drives.yaml
+# The simulation instead (simulated drives in the bridge's process), -p after the file wins:
+#   ros2 run cdpc_ros motor_bridge_node --ros-args --params-file $(ros2 pkg prefix --share cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share cdpc_ros)/config/drives.yaml -p can.interface:=virtual -p simulate_drives:=true
+# Only the motor bridge reads this file (its parameters are under /** so that -p overrides them).
+/**:
   ros__parameters:
     can:
       interface: socketcan
       channel: can0
       bitrate: 1000000
     simulate_drives: false
-    control_rate: 200.0          # Hz: SYNC period 5 ms
-    heartbeat_period: 0.05       # s: written to 0x1017 of every drive
-    heartbeat_timeout: 0.15      # s: consumer time, three producer periods
+    control_rate: 200.0          # Hz: SYNC period 5 ms (0x60C2 = 5 x 10^-3 s)
+    heartbeat_period: 0.05       # s: the drives' heartbeat, written to their 0x1017
+    heartbeat_timeout: 0.15      # s: the bridge's consumer time of the drives' heartbeats
     boot_timeout: 2.0            # s
-    command_timeout: 0.1         # s: watchdog, then hold position
-    jump_tolerance: 1.5          # x winches.max_velocity between two commands (their stamps)
+    master:
+      node_id: 127               # the bridge's heartbeat: COB-ID 0x77F
+      heartbeat_period: 0.05     # s
+      consumer_time: 0.15        # s, written to every drive's 0x1016:01 (3 heartbeat periods)
+      abort_option: 3            # the drives' 0x6007 when the bridge is lost: quick stop
+    command_timeout: 0.1         # s: watchdog, then the drives stop and hold
+    jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
     max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
+    chatter:
+      max_reversals: 4           # per winch within the window; more halts
+      window: 1.0                # s
+      min_amplitude: 0.01        # rad: smaller swings are not counted
     realtime_priority: 50        # SCHED_FIFO of the SYNC thread (needs rtprio; 0: normal)
     drives:
+      eds: ['']                            # the drives' EDS file(s); [''] the built-in dictionary
+      allow_unsupervised: false            # true accepts drives without 0x1016 / 0x6007
       node_ids: [1, 2, 3]                  # winch 1 (loop strand 1), winch 2 (strand 2), winch 3
       counts_per_revolution: [4096, 4096, 4096]
       gear_ratio: [10.0, 10.0, 10.0]       # motor revolutions per winch revolution

@@ -7,6 +7,7 @@ The drives' own events (their monotonic clock, the same clock as this process's)
 left OPERATION ENABLED.
 """
 
+import itertools
 import os
 import signal
 import time
@@ -62,19 +63,23 @@ def test_master_configures_and_enables_drives_of_another_process():
 class BridgeProcess:
     """The installed motor bridge on udp_multicast, configured and activated by this test."""
 
+    _runs = itertools.count()
+
     def __init__(self, channel, log_dir):
+        # a namespace of its own: a killed bridge's services linger in discovery for a while
+        self.ns = f'/bridge_{os.getpid()}_{next(self._runs)}'
         self.node_proc = NodeProcess('motor_bridge_node', CONFIG, [
-            '-p', 'can.interface:=udp_multicast', '-p', f'can.channel:={channel}',
-            '-p', 'boot_timeout:=5.0'], log_dir=str(log_dir))
+            '-r', f'__ns:={self.ns}', '-p', 'can.interface:=udp_multicast',
+            '-p', f'can.channel:={channel}', '-p', 'boot_timeout:=5.0'], log_dir=str(log_dir))
         self.client = rclpy.create_node('bridge_process_test')
 
     def transition(self, tid):
-        cli = self.client.create_client(ChangeState, 'motor_bridge/change_state')
+        cli = self.client.create_client(ChangeState, f'{self.ns}/motor_bridge/change_state')
         res = call(self.client, cli, ChangeState.Request(transition=Transition(id=tid)), 20.0)
         assert res.success, self.node_proc.output()[-2000:]
 
     def trigger(self, name):
-        cli = self.client.create_client(Trigger, f'motor_bridge/{name}')
+        cli = self.client.create_client(Trigger, f'{self.ns}/motor_bridge/{name}')
         return call(self.client, cli, Trigger.Request(), 20.0)
 
     def up(self):

@@ -122,3 +122,132 @@ def test_frame_deep_copy_is_an_equal_independent_frame():
                                 timestamp=12.5))
     g.data[0] = 9
     assert f.data[0] == 1
+
+
+@pytest.mark.parametrize('rate, value, index', [
+    (200.0, 5, -3), (500.0, 2, -3), (1000.0, 1, -3), (100.0, 1, -2), (400.0, 25, -4),
+    (1.0, 1, 0), (333.3333, 3, -3), (125.0, 8, -3),
+])
+def test_interpolation_period_by_hand(rate, value, index):
+    from cdpc_ros.drives.od import interpolation_period
+
+    assert interpolation_period(rate) == (value, index)
+    assert value * 10.0 ** index == pytest.approx(1.0 / rate, rel=1e-3)
+
+
+def test_a_rate_0x60c2_cannot_hold_is_refused_with_the_nearest_that_work():
+    from cdpc_ros.drives.od import interpolation_period
+
+    with pytest.raises(ValueError, match=r'300 Hz.*3\.33333 ms.*294\.118 Hz or 303\.03 Hz'):
+        interpolation_period(300.0)
+    for near in (294.1176470588235, 303.030303030303):
+        interpolation_period(near)                # the suggestions do work
+
+
+def test_the_shipped_eds_has_every_object_the_bridge_uses(tmp_path):
+    from cdpc_ros.drives import od
+    from helpers.eds import without
+
+    assert od.check_dictionary(od.sim_dictionary(3), 3) == []
+    minimal = od.load(without(tmp_path, [0x1006, 0x60C2]), 3)
+    missing = od.check_dictionary(minimal, 3)
+    assert any(m.startswith('0x1006') for m in missing)
+    assert sum(m.startswith('0x60C2') for m in missing) == 2
+    with pytest.raises(DriveConfigError, match=r'drive 3 .*0x6064 .*missing'):
+        od.check_dictionary(od.load(without(tmp_path, [0x6064], 'b.eds'), 3), 3)
+    # supervision objects are required unless unsupervised drives are allowed
+    lax = od.load(without(tmp_path, [0x1016, 0x6007], 'c.eds'), 3)
+    with pytest.raises(DriveConfigError, match='0x1016:01.*0x6007'):
+        od.check_dictionary(lax, 3)
+    assert len(od.check_dictionary(lax, 3, allow_unsupervised=True)) == 2
+
+
+def test_an_eds_with_the_wrong_access_or_mapping_is_refused(tmp_path):
+    import configparser
+
+    from cdpc_ros.drives import od
+
+    eds = configparser.RawConfigParser()
+    eds.optionxform = str
+    from cdpc_ros.paths import config_path
+
+    eds.read(config_path(od.SIM_EDS))
+    eds.set('607A', 'AccessType', 'ro')              # target position not writable
+    eds.set('6041', 'PDOMapping', '0x0')             # statusword not mappable
+    path = tmp_path / 'bad.eds'
+    with open(path, 'w') as f:
+        eds.write(f)
+    with pytest.raises(DriveConfigError, match=r'0x607A .*not writable.*0x6041 .*not PDO'):
+        od.check_dictionary(od.load(path, 1), 1)
+    with pytest.raises(DriveConfigError, match='cannot read the EDS'):
+        od.load(tmp_path / 'none.eds', 1)
+
+
+@pytest.mark.parametrize('cls, data, state, stop, words', [
+    (0x040, bytes(8), 'bus-off', True, 'bus off'),
+    (0x004, bytes([0, 0x20, 0, 0, 0, 0, 0, 0]), 'error-passive', True, 'TX error passive'),
+    (0x004, bytes([0, 0x10, 0, 0, 0, 0, 0, 0]), 'error-passive', True, 'RX error passive'),
+    (0x004, bytes([0, 0x08, 0, 0, 0, 0, 0, 0]), 'error-warning', False, 'TX error warning'),
+    (0x004, bytes([0, 0x40, 0, 0, 0, 0, 0, 0]), 'error-active', False, 'back to error active'),
+    (0x004, bytes([0, 0x01, 0, 0, 0, 0, 0, 0]), None, True, 'RX buffer overflow'),
+    (0x100, bytes(8), 'error-active', False, 'controller restarted'),
+    (0x002, bytes(8), None, False, 'lost arbitration'),
+    (0x020, bytes(8), None, True, 'no acknowledge'),
+    (0x088, bytes(8), None, True, 'protocol violation, bus error'),
+    (0x200, bytes([0, 0, 0, 0, 0, 0, 97, 12]), None, False, 'unknown'),
+])
+def test_socketcan_error_frames_decoded(cls, data, state, stop, words):
+    import can
+
+    from cdpc_ros.drives.can_errors import decode
+
+    e = decode(can.Message(is_error_frame=True, arbitration_id=0x20000000 | cls,
+                           is_extended_id=True, data=data))
+    assert (e.state, e.stop) == (state, stop)
+    assert words in e.text and f'0x{cls:08X}' in e.text
+    if cls & 0x200:
+        assert e.counters == (97, 12)
+
+
+@pytest.mark.parametrize('channel, group, port', [
+    ('239.74.163.2', '239.74.163.2', 43113), ('239.74.163.2:43120', '239.74.163.2', 43120),
+    ('ff15:7079:7468:6f6e:6465:6d6f:6d63:6173', 'ff15:7079:7468:6f6e:6465:6d6f:6d63:6173',
+     43113), ('[ff15::1]:5000', 'ff15::1', 5000),
+])
+def test_udp_channels_with_a_port(channel, group, port):
+    from cdpc_ros.drives.backends import split_udp_channel
+
+    assert split_udp_channel(channel) == (group, port)
+
+
+def test_udp_channel_errors():
+    from cdpc_ros.drives.backends import split_udp_channel
+
+    with pytest.raises(BusUnavailable, match='port must be a number'):
+        split_udp_channel('239.1.1.1:x')
+    with pytest.raises(BusUnavailable, match='not in 1..65535'):
+        split_udp_channel('239.1.1.1:70000')
+
+
+@pytest.mark.parametrize('kwargs, words', [
+    (dict(node_id=0), 'master.node_id 0'), (dict(abort_option=7), 'abort_option 7'),
+    (dict(consumer_time=0.04), 'must exceed master.heartbeat_period'),
+    (dict(rate=5.0), 'shorter than one control period'),
+    (dict(heartbeat_timeout=0.04), 'heartbeat_timeout'), (dict(rate=math.inf), 'rate'),
+])
+def test_bad_master_config(kwargs, words):
+    from cdpc_ros.drives.config import MasterConfig
+
+    with pytest.raises(DriveConfigError, match=words):
+        MasterConfig(**kwargs)
+    assert MasterConfig().consumer_entry == (127 << 16) | 150
+
+
+def test_eds_per_drive():
+    from cdpc_ros.drives.config import MasterConfig
+
+    assert MasterConfig().eds_for(1, 3) is None
+    assert MasterConfig(eds=('a.eds',)).eds_for(2, 3) == 'a.eds'
+    assert MasterConfig(eds=('a', 'b', 'c')).eds_for(1, 3) == 'b'
+    with pytest.raises(DriveConfigError, match='names 2 files for 3 drives'):
+        MasterConfig(eds=('a', 'b')).eds_for(0, 3)
