@@ -227,8 +227,9 @@ def main(argv=None):
     runs = args.master_loss or (5 if args.quick else 20)
     rclpy.init()
     try:
+        seconds = 5.0 if args.quick else 60.0
         results = [] if args.master_loss else \
-            [run(rate, 5.0 if args.quick else 60.0, args.drives_process) for rate in (200.0, 500.0)]
+            [run(rate, seconds, args.drives_process) for rate in (200.0, 500.0)]
         with tempfile.TemporaryDirectory() as logs:
             loss = master_loss(runs, logs)
     finally:
@@ -250,13 +251,14 @@ def main(argv=None):
               f"{1e3 / r['rate']:.1f} ms" + ('; goal p99 <= 2 ms' if r['rate'] == 500 else '')
               + f"); process CPU {100 * r['cpu']:.0f} % of a core ({who}); bridge state "
               f"{r['mode']}")
-    consumer, sync = 0.15, 0.005
+    consumer, sync = 150.0, 5.0      # ms
     t = np.array(loss) * 1e3
+    goal = consumer + 2 * sync
     print(f'master loss, SIGKILL of the bridge process, {len(t)} runs: last drive out of '
           f'OPERATION ENABLED after min {t.min():.0f} / median {np.median(t):.0f} / max '
-          f'{t.max():.0f} ms; consumer time {consumer * 1e3:.0f} ms (baseline): max/consumer '
-          f'{t.max() / (consumer * 1e3):.2f} (goal max <= consumer + 2 SYNC periods = '
-          f'{(consumer + 2 * sync) * 1e3:.0f} ms: {"met" if t.max() <= (consumer + 2 * sync) * 1e3 else "NOT met"})')
+          f'{t.max():.0f} ms; consumer time {consumer:.0f} ms (baseline): max/consumer '
+          f'{t.max() / consumer:.2f} (goal max <= consumer + 2 SYNC periods = {goal:.0f} ms: '
+          f'{"met" if t.max() <= goal else "NOT met"})')
 
 
 if __name__ == '__main__':
