@@ -51,6 +51,9 @@ PARAMETERS = (
      dict(low=1.0, high=10.0)),
     ('max_lag', 0.25, 'farthest the drive targets may trail the command, in seconds at '
      'winches.max_velocity; further halts', dict(low=0.0, high=2.0)),
+    ('command_extrapolation', 0.05, 'a late command (with velocities) is carried on at its '
+     'velocity for at most this long, then the drives stop (s); 0: never',
+     dict(low=0.0, high=1.0)),
     ('chatter.max_reversals', 4, 'direction reversals of one winch\'s command allowed within '
      'chatter.window; more halts', dict(low=1, high=100, integer=True)),
     ('chatter.window', 1.0, 'window of the reversal count (s)', dict(low=0.05, high=60.0)),
@@ -71,7 +74,8 @@ PARAMETERS = (
 )
 
 #: Parameters that change what the drives do: refused while the drives are enabled.
-SAFETY = ('command_timeout', 'jump_tolerance', 'max_lag', 'chatter.max_reversals',
+SAFETY = ('command_timeout', 'jump_tolerance', 'max_lag', 'command_extrapolation',
+          'chatter.max_reversals',
           'chatter.window', 'chatter.min_amplitude', 'heartbeat_period', 'heartbeat_timeout',
           'master.node_id', 'master.heartbeat_period', 'master.consumer_time',
           'master.abort_option', 'drives.allow_unsupervised', 'drives.eds', 'drives.node_ids',
@@ -146,7 +150,8 @@ def follower_limits(values, crane):
         jump_tolerance=float(values['jump_tolerance']), max_lag=float(values['max_lag']),
         chatter_reversals=int(values['chatter.max_reversals']),
         chatter_window=float(values['chatter.window']),
-        chatter_amplitude=float(values['chatter.min_amplitude']))
+        chatter_amplitude=float(values['chatter.min_amplitude']),
+        extrapolation=float(values['command_extrapolation']))
 
 
 def validate(values, crane):

@@ -1,44 +1,45 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""kinematics_node: compensated, jerk-limited payload motion; cable lengths and winch commands.
+"""kinematics_node: compensated, jerk-limited, sway-shaped payload motion; winch commands.
 
-Publishes at ``control_rate``: ``cdpc/cable_lengths``, ``cdpc/motor_commands`` (JointState),
-``cdpc/platform_pose``, ``cdpc/payload_target`` (where the commanded pose puts the payload),
-``cdpc/payload_estimate`` (from ``cdpc/winch_states`` through the forward model); on change
-``cdpc/payload_mass`` (latched), ``cdpc/motion_status`` and ``cdpc/markers`` (10 Hz). Serves
-``cdpc/move_to`` and ``cdpc/pick_and_place``; ``cdpc/estop`` (std_msgs/Bool) aborts a motion at
-once.
-
-A request is planned completely before it is accepted: ruckig segments in the task space (E_x, P_y,
-h_l), sampled at the control period through the compensated inverse kinematics, every sample inside
-the static workspace, tensions within [t_min, t_max], winch angles and velocities within their
-limits. A request while a motion runs is refused (``accepted: false``, "busy").
+Goals arrive as actions (``cdpc/move_to``, ``cdpc/pick_and_place``: feedback, result, cancel) or
+as the services of the same names. A goal is planned and checked whole (cdpc_ros.motion) before
+it is accepted; one runs at a time. The motion itself is cdpc_ros.controller.MotionController,
+stepped by the control loop at ``control_rate``; this node wires it to ROS: parameters
+(cdpc_ros.kinematics_parameters), the measured winch angles and the bridge's state in, the
+commands, monitors and status out (cdpc_ros.kinematics_outputs).
 """
 
-import math
 import threading
 import time
 
-from cdpc_interfaces.msg import MotionStatus
+from cdpc_interfaces.action import MoveTo as MoveToAction, PickAndPlace as PickAndPlaceAction
+from cdpc_interfaces.msg import BridgeState
 from cdpc_interfaces.srv import MoveTo, PickAndPlace
-from geometry_msgs.msg import Point, PointStamped
-import numpy as np
-from rcl_interfaces.msg import SetParametersResult
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64
-from visualization_msgs.msg import Marker, MarkerArray
+from std_msgs.msg import Bool
 
+from . import kinematics_parameters as kp
 from . import trajectory as tj
-from .conversions import (CABLE_NAMES, joint_positions, joint_state, planar_pose, point_to_xy,
-                          WINCH_NAMES, xy_to_point)
+from .controller import MotionController, WinchWatch
+from .conversions import joint_positions, point_to_xy, WINCH_NAMES, xy_to_point
+from .kinematics_outputs import KinematicsOutputs
 from .loop import IdleJob, PeriodicLoop
-from .model import geometry as geo
-from .model.kinematics import forward_kinematics, inverse_kinematics, MODES
-from .model.params import check_finite, check_mass
-from .node_common import declare_crane_parameters, descriptor, Diagnostics, report_loop_error
-from .node_common import REALTIME_PRIORITY_DOC, run, warn_if_not_realtime
+from .markers import marker_steps
+from .model.kinematics import forward_kinematics
+from .motion import MotionState, Planner
+from .node_common import declare_crane_parameters, report_loop_error, run, warn_if_not_realtime
 from .qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
+
+#: The forward model of the newest measured sample runs at most this often (s): the payload
+#: estimate, the goal check and the feedback need 50 Hz, not the control rate.
+ESTIMATE_PERIOD = 0.02
+#: RViz markers (s).
+MARKERS_PERIOD = 0.1
 
 
 class KinematicsNode(Node):
@@ -47,528 +48,398 @@ class KinematicsNode(Node):
     def __init__(self, **kwargs):
         super().__init__('kinematics', **kwargs)
         self.crane = declare_crane_parameters(self)
-        dp = self.declare_parameter
-        self.rate = dp('control_rate', 200.0, descriptor(
-            'control loop rate (Hz)', read_only=True, low=1.0, high=1000.0)).value
-        dp('compensation', 'exact', descriptor(
-            'inclination model of the inverse kinematics', values=MODES))
-        dp('travel_height', 2.4, descriptor('platform height P_y for motions (m)'))
-        dp('clearance', 0.3, descriptor('default lift above pick and place points (m)', low=0.0))
-        dp('dwell', 0.5, descriptor('wait at the pick and place points (s)', low=0.0, high=60.0))
-        dp('home', [0.0, 1.4], descriptor(
-            'payload point [x, y] (m) assumed at start when no winch state arrives'))
-        dp('initial_payload_mass', 0.0, descriptor('payload on the hook at start (kg)', low=0.0))
-        dp('trajectory.max_velocity', [0.5, 0.2, 0.15], descriptor(
-            'task-space velocity limits of (E_x, P_y, h_l) (m/s)'))
-        dp('trajectory.max_acceleration', [1.0, 0.5, 0.4], descriptor(
-            'task-space acceleration limits (m/s^2)'))
-        dp('trajectory.max_jerk', [5.0, 2.5, 2.0], descriptor('task-space jerk limits (m/s^3)'))
-        dp('frame_id', 'cdpc_base', descriptor('frame of the published poses', read_only=True))
-        dp('monitor_decimation', 1, descriptor(
-            'publish cable lengths, pose, payload target and estimate every N-th cycle (motor '
-            'commands go out every cycle)', read_only=True, low=1, high=1000, integer=True))
-        dp('realtime_priority', 50, descriptor(
-            REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
-        dp('command_slew', 0.9, descriptor(
-            'largest command rate as a fraction of winches.max_velocity', low=0.01, high=1.0))
-        dp('plan_check_timeout', 30.0, descriptor(
-            'longest time a request may wait for its plan check (s)', low=0.1, high=600.0))
-        dp('winch_state_timeout', 0.5, descriptor(
-            'age after which winch states count as stale (s)', low=0.0))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._limits()  # validate the configured limits at start
-        self.frame_id = self.get_parameter('frame_id').value
-        self.decimation = int(self.get_parameter('monitor_decimation').value)
-
-        self.pub_lengths = self.create_publisher(JointState, 'cdpc/cable_lengths', CONTROL_QOS)
-        self.pub_cmd = self.create_publisher(JointState, 'cdpc/motor_commands', CONTROL_QOS)
-        self.pub_pose = self.create_publisher(type(planar_pose(self.get_clock().now().to_msg(),
-                                                               '', (0, 0), 0.0)),
-                                              'cdpc/platform_pose', CONTROL_QOS)
-        self.pub_estimate = self.create_publisher(PointStamped, 'cdpc/payload_estimate',
-                                                  CONTROL_QOS)
-        self.pub_target = self.create_publisher(PointStamped, 'cdpc/payload_target', CONTROL_QOS)
-        self.pub_mass = self.create_publisher(Float64, 'cdpc/payload_mass', LATCHED_QOS)
-        self.pub_status = self.create_publisher(MotionStatus, 'cdpc/motion_status', LATCHED_QOS)
-        self.pub_markers = self.create_publisher(MarkerArray, 'cdpc/markers', LATCHED_QOS)
-        # the control loop runs in its own thread (cdpc_ros.loop): a plan being checked in a
-        # service callback never stalls the command stream; this lock guards the shared state
-        self._plan_lock = threading.RLock()
+        kp.declare(self)
+        g = self.p
+        self.add_on_set_parameters_callback(
+            lambda params: kp.check(params, self.ctl.state in (MotionState.MOVING,
+                                                               MotionState.STOPPING)))
+        self.rate = g('control_rate')
+        self._limits()                      # refuse a start with bad limits
+        self.ctl = MotionController(self.crane, self.rate, g('command_slew'), g('goal_tolerance'),
+                                    g('tracking_tolerance'), g('tracking_timeout'),
+                                    g('settle_timeout'))
+        self.ctl.payload_mass = g('initial_payload_mass')
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.watch = WinchWatch(self.crane.winch_max_velocity, slack=2.0 / self.rate)
+        self.no_bridge = g('start_from_home')
+        self._lock = threading.RLock()      # the controller, the pending goal
+        self._reserved = False              # a request is being planned
+        self._pending = self._active = None
+        self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
+        self._start_tried = 0.0
+        self.out = KinematicsOutputs(self, self.crane, g('frame_id'))
+        self.decimation = g('monitor_decimation')
+        self._cycles = 0
         self.create_subscription(JointState, 'cdpc/winch_states', self._on_winch_states,
                                  CONTROL_QOS)
         self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
-        self.create_service(MoveTo, 'cdpc/move_to', self._move_to)
-        self.create_service(PickAndPlace, 'cdpc/pick_and_place', self._pick_and_place)
-        self.diagnostics = Diagnostics(self)
-
-        self.payload_mass = float(self.get_parameter('initial_payload_mass').value)
-        self.task = None          # current task position (E_x, P_y, h_l)
-        self.ik = None            # last IK solution
-        self.plan = None
-        self.plan_t0 = 0.0
-        self.goal = ''
-        self.state = 'idle'
-        self.detail = 'waiting for winch states'
-        self.progress = 0.0
-        self.estop = False
-        self.winch = None         # (stamp, positions)
-        self.synced = False       # the command started from measured winch angles
-        self.fk_guess = None
-        self.estimate = None
-        self.cycle_stats = {'cycles': 0, 'ik_failures': 0, 'max_cycle_ms': 0.0}
-        self._published_mass = None
-        self._cycle_count = 0
-        self._last_lengths = (0.0, None)
-        self._estimate_inputs = None
-        self._last_q = None
-        self._last_cmd_time = time.monotonic()
-        self._last_status = 0.0
-        self._markers_job = None
-        self._start_time = time.monotonic()
-        self.create_timer(1.0, self._request_diagnostics)
-        self.loop = PeriodicLoop(self.rate, self._locked_cycle, 'cdpc-kinematics',
-                                 on_error=self._loop_error,
-                                 priority=self.get_parameter('realtime_priority').value)
-        self.loop.start()
+        self.create_subscription(BridgeState, 'cdpc/bridge_state', self._on_bridge, LATCHED_QOS)
+        requests = ReentrantCallbackGroup()
+        self.create_service(MoveTo, 'cdpc/move_to', self._srv_move_to, callback_group=requests)
+        self.create_service(PickAndPlace, 'cdpc/pick_and_place', self._srv_pick_and_place,
+                            callback_group=requests)
+        self._actions = [ActionServer(
+            self, kind, f'cdpc/{name}', self._execute, callback_group=requests,
+            goal_callback=lambda goal, n=name: self._on_goal(n, goal),
+            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
+            for kind, name in ((MoveToAction, 'move_to'), (PickAndPlaceAction, 'pick_and_place'))]
+        self.create_timer(0.1, self._feedback)
+        self.create_timer(1.0, lambda: self._submit('diagnostics', self._diagnostics_steps()))
+        if self.no_bridge:
+            with self._lock:
+                self.ctl.verify_goals = False
+                self._start_home()
+        self.loop = PeriodicLoop(self.rate, self._cycle, 'cdpc-kinematics',
+                                 on_error=lambda e: report_loop_error(self, self.loop,
+                                                                      'control cycle', e),
+                                 priority=g('realtime_priority')).start()
         warn_if_not_realtime(self, self.loop)
         self.get_logger().info(f'kinematics node at {self.rate:.0f} Hz, compensation '
-                               f"{self.get_parameter('compensation').value}")
+                               f"{g('compensation')}, sway shaping {g('sway_shaping')}")
 
-    # -- parameters ---------------------------------------------------------------------------
-    def _on_set_parameters(self, params):
-        for p in params:
-            if p.name == 'compensation' and p.value not in MODES:
-                return SetParametersResult(successful=False,
-                                           reason=f'compensation must be one of {MODES}')
-            if p.name.startswith('trajectory.'):
-                v = list(p.value)
-                if len(v) != 3 or not all(math.isfinite(x) and x > 0 for x in v):
-                    return SetParametersResult(successful=False,
-                                               reason=f'{p.name} must be three positive numbers')
-            if p.name in ('travel_height', 'clearance', 'dwell') and not math.isfinite(p.value):
-                return SetParametersResult(successful=False, reason=f'{p.name} must be finite')
-            if p.name in ('compensation',) and self.state == 'moving':
-                return SetParametersResult(successful=False,
-                                           reason='cannot change compensation while moving')
-        return SetParametersResult(successful=True)
+    def p(self, name):
+        """Return a parameter's value."""
+        return self.get_parameter(name).value
+
+    def _apply_parameters(self, params):
+        """Hand the controller the tolerances and the slew that were changed."""
+        with self._lock:
+            for p in params:
+                if p.name in ('goal_tolerance', 'tracking_tolerance', 'tracking_timeout',
+                              'settle_timeout'):
+                    setattr(self.ctl, p.name, float(p.value))
+                elif p.name == 'command_slew':
+                    self.ctl.slew.max_rate = float(p.value) * self.crane.winch_max_velocity
 
     def _limits(self):
-        g = self.get_parameter
-        return tj.Limits(tuple(g('trajectory.max_velocity').value),
-                         tuple(g('trajectory.max_acceleration').value),
-                         tuple(g('trajectory.max_jerk').value))
+        return tj.Limits(*(tuple(self.p(f'trajectory.max_{k}'))
+                           for k in ('velocity', 'acceleration', 'jerk')))
 
-    @property
-    def mode(self):
-        """The compensation mode in force."""
-        return self.get_parameter('compensation').value
+    def planner(self):
+        """Return the planner with the parameters in force."""
+        return Planner(self.crane, self.p('compensation'), self._limits(), self.p('sway_shaping'),
+                       self.p('travel_height'), self.p('clearance'), self.p('dwell'))
 
-    # -- inputs -------------------------------------------------------------------------------
-    def _on_winch_states(self, msg):
-        try:
-            q = joint_positions(msg, WINCH_NAMES)
-        except ValueError as err:
-            self.get_logger().warn(f'ignoring winch state: {err}', throttle_duration_sec=5.0)
-            return
-        self.winch = (time.monotonic(), q)
-        if not self.synced and self.state != 'moving':
-            with self._plan_lock:
-                self._start_from_winches(q)
+    def _start_home(self):
+        planner = self.planner()
+        task, ik = planner.task_point(self.p('home'), self.ctl.payload_mass,
+                                      self.p('travel_height'))
+        self.ctl.start_home(task, ik, self.ctl.payload_mass)
+        self.ctl.set_following(True)
 
-    def _start_from_winches(self, q):
-        """Start the commanded state at the measured winch angles (no jump at the first move)."""
-        try:
-            fk = forward_kinematics(self.crane, q, self.payload_mass)
-        except ValueError as err:
-            self.get_logger().error(f'measured winch angles give no equilibrium: {err}',
-                                    throttle_duration_sec=5.0)
-            return
-        self.fk_guess = [*fk.p, fk.theta, fk.drum_angle]
-        self.synced = True
-        self._last_q = np.array(q, dtype=float)   # the command starts where the winches are
-        self._set_task(np.array([fk.end_effector[0], fk.p[1], fk.hoist_length]))
-        self.detail = 'holding the measured pose'
-        self.get_logger().info(f'started from measured winch angles: payload at '
-                               f'({fk.end_effector[0]:.4f}, {fk.end_effector[1]:.4f}) m')
-
-    def _start_from_home(self):
-        home = self.get_parameter('home').value
-        py = self.get_parameter('travel_height').value
-        ik = inverse_kinematics(self.crane, home, self.payload_mass, py, self.mode)
-        self._set_task(np.array([home[0], py, ik.hoist_length]))
-        self.detail = 'no winch state: holding the home pose'
-        self.get_logger().warn('no winch state received: starting from the home pose (the first '
-                               'winch state while idle resets the command to it)')
-
-    def _set_task(self, task):
-        ik = inverse_kinematics(self.crane, (task[0], 0.0), self.payload_mass, task[1], self.mode,
-                                theta_guess=None if self.ik is None else self.ik.theta,
-                                hoist_length=task[2])
-        self.task, self.ik = task, ik
-
-    def _on_estop(self, msg):
-        with self._plan_lock:
-            if msg.data and not self.estop:
-                self.get_logger().error('emergency stop: motion aborted, holding the last command')
-                self.estop = True
-                self._finish('aborted', 'emergency stop')
-            elif not msg.data and self.estop:
-                self.get_logger().info('emergency stop released')
-                self.estop = False
-                self._finish('idle', 'emergency stop released')
-        self._publish_status(force=True)
-
-    # -- services -----------------------------------------------------------------------------
-    def _refusal(self):
-        if self.estop:
-            return 'refused: emergency stop is active (publish false on cdpc/estop)'
-        if self.state == 'moving':
-            return (f'refused: busy with {self.goal} ({100 * self.progress:.0f} % done); '
-                    'wait for idle or send cdpc/estop')
-        if self.task is None:
-            return 'refused: no pose yet (waiting for winch states)'
-        return ''
-
-    def _task_point(self, xy, payload_mass, py):
-        """Task state (E_x, P_y, h_l) that puts the payload on xy, with its IK solution."""
-        ik = inverse_kinematics(self.crane, xy, payload_mass, py, self.mode)
-        return np.array([xy[0], py, ik.hoist_length]), ik
-
-    def _move_to(self, req, res):
-        try:
-            refusal = self._refusal()
+    # -- requests: planned and checked in the control loop's idle time ---------------------------
+    def _plan(self, kind, args):
+        """Plan and check a request; returns (plan, target, extra). Raises ValueError."""
+        with self._lock:
+            refusal = self.ctl.refusal() or ('refused: busy planning another request'
+                                             if self._reserved else '')
             if refusal:
                 raise ValueError(refusal)
-            target = point_to_xy(req.target)
-            check_finite('target x', target[0])
-            check_finite('target y', target[1])
-            ml = check_mass('payload mass', req.payload_mass, self.crane.max_payload)
-            py = req.platform_height
-            if math.isnan(py):
-                py = self.get_parameter('travel_height').value
-            py = check_finite('platform height', py)
+            self._reserved = True
+            planner, start, mass, theta = self.planner(), self.ctl.task.copy(), \
+                self.ctl.payload_mass, self.ctl.ik.theta if self.ctl.ik else None
+        try:
+            build = planner.move(start, *args) if kind == 'move_to' else \
+                planner.pick_and_place(start, mass, *args)
 
-            def build():
-                end, ik = self._task_point(target, ml, py)
-                yield
-                return tj.Plan([tj.plan_segment('move', self.task, end, ml, self._limits())]), ik
+            def steps():
+                made = yield from build
+                plan, extra = made if isinstance(made, tuple) else (made, None)
+                yield from tj.iter_check_plan(self.crane, plan, 1.0 / self.rate, planner.mode,
+                                              theta_guess=theta)
+                return plan, extra
+            job = IdleJob(steps())
+            try:
+                plan, extra = self.loop.submit(job).wait(self.p('plan_check_timeout'))
+            except (RuntimeError, TimeoutError) as err:
+                job.cancel(err)
+                raise ValueError(f'the plan could not be checked: {err}') from None
+            except ValueError:
+                raise
+            except Exception as err:  # noqa: B902 - a request must never end the node
+                self.get_logger().error(f'{kind} request failed: {type(err).__name__}: {err}')
+                raise ValueError(f'internal error: {type(err).__name__}: {err}') from None
+            target = args[0] if kind == 'move_to' else args[1]
+            return plan, point_to_xy_any(target), extra
+        except ValueError:
+            self._reserved = False
+            raise
 
-            plan, ik = self._accept(build(), 'move_to', ml)
-            res.accepted, res.message = True, ''
-            res.duration = plan.duration
-            res.platform_target = xy_to_point(ik.p)
-            res.theta, res.hoist_length = ik.theta, ik.hoist_length
+    def _begin(self, kind, plan, target):
+        with self._lock:
+            self._reserved = False
+            refusal = self.ctl.refusal()   # an estop may have come while the plan was checked
+            if refusal:
+                raise ValueError(refusal)
+            self.ctl.begin(plan, kind, target, time.monotonic())
+        self.get_logger().info(f'{kind} accepted: {plan.duration:.2f} s')
+
+    def _srv_move_to(self, req, res):
+        try:
+            plan, target, ik = self._plan('move_to', (point_to_xy(req.target), req.payload_mass,
+                                                      req.platform_height))
+            self._begin('move_to', plan, target)
+            res.accepted, res.duration = True, plan.duration
+            res.platform_target, res.theta, res.hoist_length = xy_to_point(ik.p), ik.theta, \
+                ik.hoist_length
         except ValueError as err:
             res = MoveTo.Response(accepted=False, message=str(err))
         return res
 
-    def _pick_and_place(self, req, res):
+    def _srv_pick_and_place(self, req, res):
         try:
-            refusal = self._refusal()
-            if refusal:
-                raise ValueError(refusal)
-            pick, place = point_to_xy(req.pick), point_to_xy(req.place)
-            for name, v in (('pick x', pick[0]), ('pick y', pick[1]), ('place x', place[0]),
-                            ('place y', place[1]), ('clearance', req.clearance)):
-                check_finite(name, v)
-            ml = check_mass('payload mass', req.payload_mass, self.crane.max_payload)
-            clearance = req.clearance if req.clearance > 0 else \
-                self.get_parameter('clearance').value
-            py = self.get_parameter('travel_height').value
-            dwell = self.get_parameter('dwell').value
-            lift_y = max(pick[1], place[1]) + clearance
-            limits = self._limits()
-
-            def build():
-                empty = self.payload_mass
-                points = {}
-                for name, xy, mass in (
-                        ('above_pick_now', (self.task[0], lift_y), empty),
-                        ('above_pick', (pick[0], lift_y), empty), ('at_pick', pick, empty),
-                        ('at_pick_loaded', pick, ml), ('above_pick_loaded', (pick[0], lift_y), ml),
-                        ('above_place', (place[0], lift_y), ml), ('at_place', place, ml)):
-                    points[name], _ = self._task_point(xy, mass, py)
-                    yield
-                pt = points
-                seg = tj.plan_segment
-                return tj.Plan([
-                    seg('lift to clearance', self.task, pt['above_pick_now'], empty, limits),
-                    seg('traverse to pick', pt['above_pick_now'], pt['above_pick'], empty, limits),
-                    seg('lower to pick', pt['above_pick'], pt['at_pick'], empty, limits),
-                    tj.dwell('wait at pick', pt['at_pick'], empty, dwell),
-                    # the payload is attached: same hook position, the loaded IK's hoist length
-                    seg('take up the payload', pt['at_pick'], pt['at_pick_loaded'], ml, limits),
-                    seg('lift the payload', pt['at_pick_loaded'], pt['above_pick_loaded'], ml,
-                        limits),
-                    seg('traverse to place', pt['above_pick_loaded'], pt['above_place'], ml,
-                        limits),
-                    seg('lower to place', pt['above_place'], pt['at_place'], ml, limits),
-                    tj.dwell('wait at place', pt['at_place'], ml, dwell),
-                ]), None
-
-            plan, _ = self._accept(build(), 'pick_and_place', ml)
-            res.accepted, res.message, res.duration = True, '', plan.duration
+            plan, target, _ = self._plan('pick_and_place', (
+                point_to_xy(req.pick), point_to_xy(req.place), req.payload_mass, req.clearance))
+            self._begin('pick_and_place', plan, target)
+            res.accepted, res.duration = True, plan.duration
         except ValueError as err:
             res = PickAndPlace.Response(accepted=False, message=str(err))
         return res
 
-    def _accept(self, build, goal, payload_mass):
-        """Build a plan, check it through the IK, then start it; return (plan, build's extra).
-
-        ``build`` is a generator that returns ``(plan, extra)``. The control thread builds and
-        checks the plan in the time left after each cycle (an IdleJob), so that no second busy
-        thread contends with it for the GIL and the command stream keeps its rate; this callback
-        waits. Raises ValueError if the plan cannot be built or fails the check.
-        """
-        def steps():
-            plan, extra = yield from build
-            check = yield from tj.iter_check_plan(self.crane, plan, 1.0 / self.rate, self.mode,
-                                                  theta_guess=self.ik.theta)
-            return plan, extra, check
-
-        job = IdleJob(steps())
+    # -- actions ------------------------------------------------------------------------------
+    def _on_goal(self, kind, goal):
+        args = (point_to_xy(goal.target), goal.payload_mass, goal.platform_height) \
+            if kind == 'move_to' else (point_to_xy(goal.pick), point_to_xy(goal.place),
+                                       goal.payload_mass, goal.clearance)
         try:
-            plan, extra, check = self.loop.submit(job).wait(
-                self.get_parameter('plan_check_timeout').value)
-        except (RuntimeError, TimeoutError) as err:
-            job.cancel(err)
-            raise ValueError(f'the plan could not be checked: {err}') from None
-        with self._plan_lock:
-            refusal = self._refusal()   # an estop may have come in while the plan was checked
-            if refusal:
-                raise ValueError(refusal)
-            self.plan, self.goal = plan, goal
-            self.plan_t0 = time.monotonic()
-            self.progress = 0.0
-            self.detail = plan.segments[0].label
-            self.state = 'moving'
-        self.get_logger().info(
-            f'{goal} accepted: {plan.duration:.2f} s, payload {payload_mass} kg, peak winch '
-            f'{check.max_winch_velocity:.1f} rad/s, smallest tension margin '
-            f'{check.min_margin:.1f} N')
-        self._publish_status(force=True)
-        return plan, extra
+            plan, target, _ = self._plan(kind, args)
+        except ValueError as err:
+            self.get_logger().warning(f'{kind} goal rejected: {err}')
+            return GoalResponse.REJECT
+        self._pending = (kind, plan, target)
+        return GoalResponse.ACCEPT
 
-    def _finish(self, state, detail):
-        with self._plan_lock:
-            self.plan = None
-            self.state, self.detail = state, detail
-        self._publish_status(force=True)
+    def _on_accepted(self, handle):
+        kind, plan, target = self._pending
+        self._pending = None
+        try:
+            self._begin(kind, plan, target)
+        except ValueError as err:
+            self._active = {'handle': handle, 'kind': kind, 'future': Future(),
+                            'refused': str(err)}
+        else:
+            self._active = {'handle': handle, 'kind': kind, 'future': Future(), 'refused': ''}
+        handle.execute()
 
-    # -- control loop -------------------------------------------------------------------------
-    def _locked_cycle(self):
-        with self._plan_lock:
-            self._cycle()
+    async def _execute(self, handle):
+        return await self._active['future']
 
-    def _loop_error(self, err):
-        report_loop_error(self, self.loop, 'control cycle', err)
+    def _on_cancel(self, handle):
+        active = self._active
+        if active is None or active['handle'] is not handle:
+            return CancelResponse.REJECT
+        with self._lock:
+            try:
+                stop, t = self.ctl.cancel(time.monotonic(), self._limits())
+                self.ctl.stop_with(stop)
+            except ValueError as err:
+                self.ctl.abort(f'canceled; the stop could not be planned ({err}): held at once')
+                return CancelResponse.ACCEPT
+            mode, theta = self.p('compensation'), self.ctl.ik.theta if self.ctl.ik else None
+
+        def check():
+            try:
+                yield from tj.iter_check_plan(self.crane, stop, 1.0 / self.rate, mode,
+                                              theta_guess=theta, start=t)
+            except ValueError as err:
+                with self._lock:
+                    self.ctl.abort(f'canceled; the stop leaves the limits ({err}): held at once')
+        self._submit('stop check', check())
+        return CancelResponse.ACCEPT
+
+    def _feedback(self):
+        """Publish the active goal's feedback (10 Hz), and its result when the motion ends."""
+        active = self._active
+        if active is None:
+            return
+        handle, kind = active['handle'], active['kind']
+        result_type = (MoveToAction if kind == 'move_to' else PickAndPlaceAction).Result
+        with self._lock:
+            outcome = (False, active['refused']) if active['refused'] else self.ctl.result
+            phase, progress, estimate = self.ctl.feedback()
+            error = self.ctl.goal_error()
+        if outcome is None:
+            fb = (MoveToAction if kind == 'move_to' else PickAndPlaceAction).Feedback(
+                phase=phase, progress=float(progress))
+            if estimate is not None:
+                fb.payload = xy_to_point(estimate)
+            handle.publish_feedback(fb)
+            return
+        success, message = outcome
+        result = result_type(success=success, message=message,
+                             error=float('nan') if error is None else error)
+        if estimate is not None:
+            result.final_payload = xy_to_point(estimate)
+        if handle.is_cancel_requested and not success:
+            handle.canceled()
+        elif success:
+            handle.succeed()
+        else:
+            handle.abort()
+        self._active = None
+        active['future'].set_result(result)
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def _on_winch_states(self, msg):
+        now = time.monotonic()
+        try:
+            q = joint_positions(msg, WINCH_NAMES)
+        except ValueError as err:
+            self.get_logger().warning(f'ignoring winch state: {err}', throttle_duration_sec=5.0)
+            return
+        if now - self._winch_publishers[0] > 0.5:     # who publishes them, twice a second
+            pubs = sorted(p.node_name for p in self.get_publishers_info_by_topic(
+                self.resolve_topic_name('cdpc/winch_states')))
+            self._winch_publishers = (now, pubs)
+        pubs = self._winch_publishers[1]
+        if pubs and pubs != [self.p('bridge_node')]:
+            self.get_logger().warning(
+                f'ignoring winch states: published by {pubs}, trusted only from '
+                f"{self.p('bridge_node')!r} alone (parameter bridge_node)",
+                throttle_duration_sec=5.0)
+            return
+        # judged by the bridge's SYNC stamps: states that arrive in a burst are not jumps
+        why = self.watch.add(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, q, now)
+        if why:
+            self.get_logger().warning(f'implausible winch state flagged, not solved: {why}',
+                                      throttle_duration_sec=2.0)
+            return
+        with self._lock:
+            self.ctl.on_measured(now, q)
+
+    def _on_estop(self, msg):
+        with self._lock:
+            self.ctl.set_estop(msg.data)
+        self.get_logger().info(f"emergency stop {'active' if msg.data else 'released'}")
+
+    def _on_bridge(self, msg):
+        if self.no_bridge:
+            return
+        following = msg.state == BridgeState.FOLLOWING
+        why = msg.reason or f'bridge state {msg.state}'
+        with self._lock:
+            self.ctl.set_following(following, why)
+            if msg.state in (BridgeState.READY, BridgeState.UNCONFIGURED, BridgeState.INACTIVE) \
+                    and self.ctl.state not in (MotionState.MOVING, MotionState.STOPPING):
+                # the bridge waits for a stream that starts at the drives: start again there
+                self.ctl.lose_pose(f'the motor bridge is not following ({why}): starting again '
+                                   'from the measured winch angles')
+                self.watch.reset()
+
+    # -- the cycle (control loop thread) --------------------------------------------------------
+    def _cycle(self):
+        now = time.monotonic()
+        mode = self.p('compensation')
+        with self._lock:
+            try:
+                cmd = self.ctl.step(now, mode)
+            except ValueError as err:
+                self.ctl.abort(f'inverse kinematics failed: {err}')
+                cmd = self.ctl.step(now, mode)
+            mass, ik = self.ctl.payload_mass, self.ctl.ik
+            estimate = None if self.ctl.estimate is None else self.ctl.estimate[1]
+        if cmd is not None:
+            self.out.command(*cmd, mass)
+            self._cycles += 1
+            if self._cycles % self.decimation == 0:
+                self.out.monitors(ik, estimate)
+        self.out.motion_status(self.ctl)
+        latest = self.watch.latest
+        if latest is not None and now - latest[0] < self.p('winch_state_timeout'):
+            if not self.ctl.holding and not self.no_bridge and self.watch.run >= 3 \
+                    and now - self._start_tried > 1.0:
+                self._start_tried = now
+                self._submit('start', self._start_steps(latest[1]))
+            elif self.ctl.holding and self._estimated is not latest \
+                    and now - self._estimate_time >= ESTIMATE_PERIOD:
+                self._estimated, self._estimate_time = latest, now
+                self._submit('estimate', self._estimate_steps(latest[1]))
+        if ik is not None and now - self._markers_time >= MARKERS_PERIOD:
+            self._markers_time = now
+            self._submit('markers', self._marker_steps(ik))
+
+    _estimated = None
+    _estimate_time = _markers_time = 0.0
+    _winch_publishers = (-1.0, [])
+
+    def _submit(self, kind, steps):
+        """Run a generator in the loop's idle time, one job of a kind at a time."""
+        job = self._jobs.get(kind)
+        if job is not None and not job.done:
+            return
+        try:
+            self._jobs[kind] = self.loop.submit(IdleJob(steps))
+        except RuntimeError:   # the loop is not running (start-up, shutdown)
+            pass
+
+    def _start_steps(self, q):
+        yield
+        with self._lock:
+            mass = self.ctl.payload_mass
+        try:
+            fk = forward_kinematics(self.crane, q, mass)
+        except ValueError as err:
+            self.get_logger().error(f'the measured winch angles give no equilibrium: {err}',
+                                    throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            if not self.ctl.holding:
+                self.ctl.start_from(fk, q, mass)
+                self.ctl.on_estimate(time.monotonic(), fk.end_effector)
+                self._guess = [*fk.p, fk.theta, fk.drum_angle]
+        self.get_logger().info(f'started from the measured winch angles: payload at '
+                               f'({fk.end_effector[0]:.4f}, {fk.end_effector[1]:.4f}) m')
+
+    _guess = None
+
+    def _estimate_steps(self, q):
+        """Solve the forward model of one measured sample, warm-started (one solve)."""
+        yield
+        with self._lock:
+            mass = self.ctl.payload_mass
+        try:
+            fk = forward_kinematics(self.crane, q, mass, guess=self._guess)
+        except ValueError:
+            return
+        self._guess = [*fk.p, fk.theta, fk.drum_angle]
+        with self._lock:
+            self.ctl.on_estimate(time.monotonic(), fk.end_effector)
+
+    def _marker_steps(self, ik):
+        arr = yield from marker_steps(self.crane, ik, self.out.frame, self.out.stamp())
+        self.out.markers.publish(arr)
+
+    def _diagnostics_steps(self):
+        yield
+        ctl, loop = self.ctl, self.loop
+        level = 'ERROR' if ctl.estop or ctl.state == MotionState.ABORTED else 'OK'
+        latest = self.watch.latest
+        self.out.report({
+            'compensation': self.p('compensation'), 'sway_shaping': self.p('sway_shaping'),
+            'payload_mass': ctl.payload_mass, 'missed_cycles': loop.missed,
+            'cycles': loop.cycles, 'bridge_following': ctl.following,
+            'winch_states_flagged': self.watch.rejected, 'last_flagged': self.watch.reason,
+            'winch_states': 'none' if latest is None else
+            f'{time.monotonic() - latest[0]:.3f} s old'},
+            level, f'{ctl.state.value}: {ctl.detail}')
 
     def close_on_exit(self):
         """Stop the control loop before the node goes (called by node_common.run)."""
         self.loop.stop()
+        for server in self._actions:
+            server.destroy()
+        with self._lock:
+            self.ctl.plan = None          # no ruckig trajectory outlives the node
 
-    def _cycle(self):
-        t0 = time.perf_counter()
-        if self.task is None:
-            if time.monotonic() - self._start_time > 2.0:
-                self._start_from_home()
-            else:
-                return
-        with self._plan_lock:
-            plan = self.plan if self.state == 'moving' else None
-            t = time.monotonic() - self.plan_t0
-        if plan is not None:
-            seg, task, _ = plan.sample(t)
-            self.detail = seg.label
-            self.payload_mass = seg.payload_mass
-            self.progress = min(1.0, t / plan.duration) if plan.duration else 1.0
-            try:
-                self._set_task(task)
-            except ValueError as err:   # should not happen: the plan was checked
-                self.cycle_stats['ik_failures'] += 1
-                self.get_logger().error(f'inverse kinematics failed in motion: {err}')
-                self._finish('aborted', f'inverse kinematics failed: {err}')
-            if t >= plan.duration and self.plan is plan:
-                self._finish('idle', f'{self.goal} done')
-                self.progress = 1.0
-        t1 = time.perf_counter()
-        self._publish_commands()
-        t2 = time.perf_counter()
-        self._cycle_count += 1
-        if self._cycle_count % self.decimation == 0:
-            self._publish_monitors()
-        t3 = time.perf_counter()
-        self._publish_status()
-        t4 = time.perf_counter()
-        s = self.cycle_stats
-        s['cycles'] += 1
-        for key, dt in (('max_cycle_ms', t4 - t0), ('max_plan_ik_ms', t1 - t0),
-                        ('max_command_ms', t2 - t1), ('max_monitor_ms', t3 - t2),
-                        ('max_status_ms', t4 - t3)):
-            s[key] = max(s.get(key, 0.0), dt * 1e3)
 
-    def _publish_commands(self):
-        """Publish the IK's winch angles through a slew limiter (every cycle).
-
-        The limiter (``command_slew`` x winches.max_velocity) passes planned motions unchanged
-        (they are checked below the winch limit) and turns a step in the command, as when the
-        compensation mode changes or the first command differs from the measured angles, into a
-        ramp the drives can follow.
-        """
-        now = time.monotonic()
-        stamp = self.get_clock().now().to_msg()
-        ik = self.ik
-        target = ik.motor_angles
-        # the time since the last command (a late timer tick may move further, up to 2 periods)
-        dt = min(now - self._last_cmd_time, 2.0 / self.rate) if self._last_q is not None else 0.0
-        self._last_cmd_time = now
-        if self._last_q is None or dt <= 0:
-            q = target if self._last_q is None else self._last_q
-        else:
-            reach = self.get_parameter('command_slew').value * self.crane.winch_max_velocity * dt
-            q = self._last_q + np.clip(target - self._last_q, -reach, reach)
-        qd = np.zeros(3) if dt <= 0 else (q - self._last_q) / dt
-        self._last_q = q
-        self.pub_cmd.publish(joint_state(stamp, WINCH_NAMES, q, qd))
-        if self.payload_mass != self._published_mass:
-            self._published_mass = self.payload_mass
-            self.pub_mass.publish(Float64(data=float(self.payload_mass)))
-
-    def _publish_monitors(self):
-        """Cable lengths, platform pose, payload target and estimate (every monitor_decimation)."""
-        ik = self.ik
-        stamp = self.get_clock().now().to_msg()
-        now = time.monotonic()
-        last_t, last_lengths = self._last_lengths
-        ld = (ik.lengths - last_lengths) / (now - last_t) if last_lengths is not None \
-            and now > last_t else np.zeros(3)
-        self._last_lengths = (now, ik.lengths)
-        self.pub_lengths.publish(joint_state(stamp, CABLE_NAMES, ik.lengths, ld))
-        frame = self.frame_id
-        self.pub_pose.publish(planar_pose(stamp, frame, ik.p, ik.theta))
-        target = PointStamped()
-        target.header.stamp, target.header.frame_id = stamp, frame
-        target.point = xy_to_point(geo.end_effector(self.crane, ik.p, ik.theta, ik.hoist_length))
-        self.pub_target.publish(target)
-        self._update_estimate(stamp)
-
-    def _update_estimate(self, stamp):
-        """Payload point from the measured winch angles (forward model, warm-started)."""
-        if self.winch is None:
-            return
-        age = time.monotonic() - self.winch[0]
-        if age > self.get_parameter('winch_state_timeout').value:
-            return
-        inputs = (tuple(self.winch[1]), self.payload_mass)
-        if self.estimate is not None and inputs == self._estimate_inputs:
-            fk = self.estimate      # the winches have not moved: same equilibrium
-        else:
-            fk = self._forward(self.winch[1])
-            if fk is None:
-                return
-            self._estimate_inputs = inputs
-        self.estimate = fk
-        msg = PointStamped()
-        msg.header.stamp = stamp
-        msg.header.frame_id = self.frame_id
-        msg.point = xy_to_point(fk.end_effector)
-        self.pub_estimate.publish(msg)
-
-    def _forward(self, q):
-        try:
-            fk = forward_kinematics(self.crane, q, self.payload_mass, guess=self.fk_guess)
-        except ValueError:
-            return None
-        self.fk_guess = [*fk.p, fk.theta, fk.drum_angle]
-        return fk
-
-    def _publish_status(self, force=False):
-        now = time.monotonic()
-        if not force and now - self._last_status < 0.1:
-            return
-        self._last_status = now
-        msg = MotionStatus(state=self.state, detail=self.detail, progress=float(self.progress),
-                           goal=self.goal if self.state == 'moving' else '')
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.pub_status.publish(msg)
-        # the markers (RViz) take the better part of a millisecond to build and publish: the
-        # control thread does it in its idle time, one job at a time
-        if self._markers_job is None or self._markers_job.done:
-            try:
-                self._markers_job = self.loop.submit(IdleJob(self._marker_steps()))
-            except RuntimeError:   # the loop is not running (start-up, shutdown)
-                self._markers_job = None
-
-    def _marker_steps(self):
-        if self.ik is None:
-            return
-        crane, ik = self.crane, self.ik
-        frame = self.frame_id
-        stamp = self.get_clock().now().to_msg()
-        rot = geo.rotation(ik.theta)
-        anchors = [ik.p + rot @ b for b in crane.b]
-        hoist = geo.hoist_point(crane, ik.p, ik.theta)
-        payload = hoist - np.array([0.0, ik.hoist_length])
-
-        def marker(mid, kind, points, rgb, scale=0.01):
-            m = Marker(id=mid, type=kind, action=Marker.ADD, ns='cdpc')
-            m.header.frame_id, m.header.stamp = frame, stamp
-            m.pose.orientation.w = 1.0
-            m.scale.x = m.scale.y = m.scale.z = scale
-            m.color.r, m.color.g, m.color.b, m.color.a = (*rgb, 1.0)
-            m.points = [Point(x=float(p[0]), y=float(p[1]), z=0.0) for p in points]
-            return m
-
-        lo, hi = crane.frame_x
-        top = float(np.max(crane.a[:, 1]))
-        specs = [
-            (0, Marker.LINE_STRIP, [(lo, 0.0), (lo, top), (hi, top), (hi, 0.0)],
-             (0.5, 0.5, 0.5), 0.02),
-            (1, Marker.LINE_LIST, [pt for i in range(3) for pt in (crane.a[i], anchors[i])],
-             (0.9, 0.6, 0.1), 0.01),
-            (2, Marker.LINE_STRIP, [*anchors, ik.p + rot @ crane.c, anchors[0]],
-             (0.2, 0.4, 0.9), 0.015),
-            (3, Marker.LINE_LIST, [hoist, payload], (0.1, 0.1, 0.1), 0.01),
-            (4, Marker.SPHERE, [], (0.8, 0.1, 0.1), 0.08),
-        ]
-        arr = MarkerArray()
-        for spec in specs:      # one marker per slice of idle time
-            arr.markers.append(marker(*spec))
-            yield
-        arr.markers[-1].pose.position = Point(x=float(payload[0]), y=float(payload[1]), z=0.0)
-        yield
-        self.pub_markers.publish(arr)
-
-    def _request_diagnostics(self):
-        """Have the control thread publish /diagnostics in its idle time (nothing to wait for).
-
-        Built here, in the executor thread, the status would hold the GIL for a millisecond
-        once a second: enough to make a 500 Hz cycle late.
-        """
-        try:
-            self.loop.submit(IdleJob(self._diagnostics_steps()))
-        except RuntimeError:   # the loop has stopped: the node is going down
-            pass
-
-    def _diagnostics_steps(self):
-        s = self.cycle_stats
-        level = 'ERROR' if self.estop or s['ik_failures'] else 'OK'
-        periods = self.loop.periods(last=self.rate) * 1e3
-        jitter = f'{np.percentile(np.abs(periods - 1e3 / self.rate), 99):.3f}' \
-            if len(periods) else 'n/a'
-        yield
-        self.diagnostics.publish([('motion', level, f'{self.state}: {self.detail}', {
-            'compensation': self.mode, 'cycles': s['cycles'], 'ik_failures': s['ik_failures'],
-            **{k: f'{v:.3f}' for k, v in s.items() if k.startswith('max_')},
-            'payload_mass': self.payload_mass,
-            'missed_cycles': self.loop.missed, 'period_jitter_p99_ms_last_s': jitter,
-            'winch_states': 'none' if self.winch is None else
-            f'{time.monotonic() - self.winch[0]:.3f} s old'})])
+def point_to_xy_any(xy):
+    """Return an (x, y) array from a Point or a sequence."""
+    return point_to_xy(xy) if hasattr(xy, 'x') else xy
 
 
 def main(args=None):
     """Run the kinematics node (``ros2 run cdpc_ros kinematics_node``)."""
-    run(KinematicsNode, args)
+    raise SystemExit(run(KinematicsNode, args))
 
 
 if __name__ == '__main__':

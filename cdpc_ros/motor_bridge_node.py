@@ -65,6 +65,7 @@ class MotorBridgeNode(LifecycleNode):
         self.cycles = 0
         self.emcy_since = time.monotonic()
         self._last_cycle = None
+        self._published = 0.0       # SYNC stamp of the last cdpc/winch_states
         self._lock = threading.RLock()     # mode, follower, targets: every change holds it
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
@@ -240,8 +241,10 @@ class MotorBridgeNode(LifecycleNode):
             now = time.monotonic()
             late, self._last_cycle = (now - self._last_cycle if self._last_cycle else 0.0), now
             snap = drives.snapshot()
-            if drives.sync_stamp is not None:
-                self._publish_states(drives.sync_stamp, snap)
+            answered = min(st.tpdo_sync for st in snap.values())
+            if answered > self._published:      # every drive answered a SYNC not yet told
+                self._published = answered
+                self._publish_states(answered, snap)
             if late > 0.5 * drives.master.consumer_time and self.mode != 'quick_stop':
                 self._quick_stop(f'the bridge stalled for {late * 1e3:.0f} ms (more than half of '
                                  'master.consumer_time): the drives may have stopped by '

@@ -22,6 +22,7 @@
     command_timeout: 0.1         # s: watchdog, then the drives stop and hold
     jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
     max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
+    command_extrapolation: 0.05  # s a late command is carried on at its velocity, then a stop
     chatter:
       max_reversals: 4           # per winch within the window; more halts
       window: 1.0                # s

@@ -118,9 +118,9 @@ def test_a_gap_is_caught_up_within_the_limits_without_overshoot(gap, with_veloci
     assert not r.halts, r.halts
     r.assert_within_limits()
     assert np.allclose(r.x[-1], 18.0 * d, atol=1e-9)
-    # past the stop: at most 0.5 mm of cable with the velocity field, 7.5 mm with the velocity
-    # estimated from the positions' arrivals
-    assert np.max(r.x[:, 0]) <= 18.0 + (0.01 if with_velocity else 0.15)
+    # past the stop: at most 1 mm of cable with the velocity field (the late stream carried on
+    # braking), 7.5 mm with the velocity estimated from the positions' arrivals
+    assert np.max(r.x[:, 0]) <= 18.0 + (0.02 if with_velocity else 0.15)
     assert r.f.catch_up_cycles > 0
 
 

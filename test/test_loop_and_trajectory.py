@@ -146,12 +146,17 @@ def test_plan_check_passes_and_reports(crane):
     assert check.min_margin > 0 and check.samples > plan.duration / 0.005
 
 
-def test_plan_check_refuses_a_too_fast_plan(crane):
-    fast = tj.Limits((5.0, 2.0, 3.0), (20.0, 10.0, 20.0), (200.0, 100.0, 200.0))
+@pytest.mark.parametrize('acceleration, words', [
+    (2.0, 'winches.max_velocity'), (20.0, 'winches.max_acceleration'),
+])
+def test_plan_check_refuses_a_too_fast_plan(crane, acceleration, words):
+    """Hoisting at 2 m/s^2 turns the loop strands' winches at 333 rad/s^2 (under 400) up to the
+    40 rad/s limit at 0.24 m/s; at 20 m/s^2 they would need 3333 rad/s^2."""
+    fast = tj.Limits((5.0, 2.0, 3.0), (acceleration,) * 3, (200.0, 100.0, 200.0))
     start = inverse_kinematics(crane, (0.0, 1.4), 0.0, 2.4)
     plan = tj.Plan([tj.plan_segment('hoist', [0.0, 2.4, start.hoist_length],
                                     [0.0, 2.4, start.hoist_length - 0.6], 0.0, fast)])
-    with pytest.raises(ValueError, match='winches.max_velocity'):
+    with pytest.raises(ValueError, match=words):
         tj.check_plan(crane, plan, 0.005, 'exact')
 
 

@@ -18,7 +18,8 @@ The rules, all judged by the bridge's clock and limits, never by the sender's st
   Where the limits are active the three winches are scaled together (their joint-space step keeps
   its direction) whenever that is feasible.
 - **Jumps.** A command that moves farther from the last accepted command than ``jump_tolerance``
-  x ``max_velocity`` x (the bridge's time since that command + one cycle) is a jump.
+  x ``max_velocity`` x (the bridge's time since that command, at least the stream's median
+  period, + one cycle) is a jump.
 - **Lag.** Targets that trail the command by more than ``max_lag`` x ``max_velocity`` halt.
 - **Chatter.** More than ``chatter_reversals`` direction reversals of one winch's command, each a
   swing of at least ``chatter_amplitude``, within ``chatter_window`` halt.
@@ -26,6 +27,10 @@ The rules, all judged by the bridge's clock and limits, never by the sender's st
 - **Velocity field.** A commanded velocity above ``max_velocity`` or not finite halts; the field
   is the feed-forward of the approach; where it is empty the follower estimates it from the
   positions and their arrival times, which makes a catch-up less exact.
+- **Late commands.** A command with a velocity field overdue by more than the stream's period
+  is carried on at its commanded velocity (and braking, to rest, if it was braking) for at most
+  ``extrapolation`` s, so that a stream that is only late is not braked toward; then the targets
+  stop where it was going.
 - **Watchdog.** No command for ``command_timeout``: the targets stop (decelerate at the
   acceleration limit) and hold; a later command is judged as any other.
 - **Halt.** A halt is latched until :meth:`~CommandFollower.reset`. The targets never move
@@ -68,6 +73,9 @@ class FollowerLimits:
         (s)
     chatter_amplitude : float
         Smallest swing between two turning points that counts as a reversal (rad).
+    extrapolation : float
+        A command overdue by more than the stream's period is carried on at its velocity for at
+        most this long (s); then the targets stop on it (0: no extrapolation).
     """
 
     cycle: float
@@ -81,6 +89,7 @@ class FollowerLimits:
     chatter_reversals: int = 4
     chatter_window: float = 1.0
     chatter_amplitude: float = 0.01
+    extrapolation: float = 0.05
 
     def __post_init__(self):
         positive = ('cycle', 'max_velocity', 'max_acceleration', 'command_timeout',
@@ -93,6 +102,10 @@ class FollowerLimits:
             raise ValueError(f'jump_tolerance must be >= 1, got {self.jump_tolerance!r}')
         if not (math.isfinite(self.max_lag) and self.max_lag >= 0.0):
             raise ValueError(f'max_lag must be >= 0 s, got {self.max_lag!r}')
+        if not (math.isfinite(self.extrapolation)
+                and 0.0 <= self.extrapolation <= self.command_timeout):
+            raise ValueError(f'extrapolation must be in [0, command_timeout] s, got '
+                             f'{self.extrapolation!r}')
         if not (isinstance(self.chatter_reversals, int) and self.chatter_reversals >= 1):
             raise ValueError(f'chatter_reversals must be an integer >= 1, got '
                              f'{self.chatter_reversals!r}')
@@ -187,6 +200,9 @@ class CommandFollower:
         No command for command_timeout: the targets stopped.
     lag : float
         How far the targets trail the command after the last SYNC (rad, largest winch).
+
+    The arithmetic is on Python floats: for three winches it is several times faster than numpy
+    (the follower runs at every command and every SYNC).
     """
 
     #: Commands whose inter-arrival times give the stream's period (the feed-forward estimate).
@@ -201,27 +217,38 @@ class CommandFollower:
     # -- state ----------------------------------------------------------------------------------
     def reset(self, position):
         """Rest at ``position`` (rad) and wait for a stream that starts there; clear a halt."""
-        x = np.array(position, dtype=float)
-        if x.ndim != 1 or not np.all(np.isfinite(x)):
+        x = [float(v) for v in np.asarray(position, dtype=float).ravel()]
+        if np.ndim(position) != 1 or not all(math.isfinite(v) for v in x):
             raise ValueError(f'position must be finite winch angles, got {position!r}')
-        self.targets = x
-        self.velocity = np.zeros_like(x)
+        self._x, self._v = x, [0.0] * len(x)
         self.halted = ''
         self.waiting = False
         self.captured = False
         self.watchdog = False
         self.lag = 0.0
-        self._command = None       # (arrival time, q, feed-forward velocity)
+        self._command = None       # (arrival time, q, commanded velocity or None)
         self._accepted = None      # (arrival time, q) of the last accepted command
         self._pending = None       # (targets, velocity, limited) computed since the last SYNC
         self._previous_q = None    # the accepted command before the last one
+        self._previous_qd = None   # and its velocity field
         self._arrivals = deque(maxlen=self.STREAM_SAMPLES + 1)
+        self._period = None        # median time between arrivals
         self._reversals = [_ReversalCounter(self.limits.chatter_amplitude) for _ in x]
+
+    @property
+    def targets(self):
+        """Targets the drives took at the last SYNC (rad)."""
+        return np.array(self._x)
+
+    @property
+    def velocity(self):
+        """The targets' velocity over the last cycle (rad/s)."""
+        return np.array(self._v)
 
     @property
     def stopped(self):
         """Whether the targets are at rest."""
-        return not np.any(self.velocity)
+        return not any(self._v)
 
     def halt(self, reason):
         """Halt (latched): the targets decelerate at the acceleration limit and hold.
@@ -240,8 +267,8 @@ class CommandFollower:
         Latches a halt (``'quick stop'``) unless one is latched already.
         """
         self.halt('quick stop')
-        self.targets = np.array(position, dtype=float)
-        self.velocity = np.zeros_like(self.targets)
+        self._x = [float(v) for v in position]
+        self._v = [0.0] * len(self._x)
 
     # -- commands -------------------------------------------------------------------------------
     def on_command(self, now, q, qd=None):
@@ -261,43 +288,47 @@ class CommandFollower:
         lim = self.limits
         if self.halted:
             return self.halted
-        q = np.asarray(q, dtype=float)
-        if q.shape != self.targets.shape or not np.all(np.isfinite(q)):
-            return self.halt(f'malformed command {q.tolist()!r}: expected '
-                             f'{len(self.targets)} finite winch angles')
-        outside = [i for i, qi in enumerate(q) if not lim.min_angle <= qi <= lim.max_angle]
-        if outside:
-            i = outside[0]
-            return self.halt(f'winch {i + 1}: command {_fmt(q[i])} rad is outside the winch '
-                             f'range [{_fmt(lim.min_angle)}, {_fmt(lim.max_angle)}] rad')
+        n = len(self._x)
+        try:
+            q = [float(v) for v in q]
+        except (TypeError, ValueError):
+            return self.halt(f'malformed command {q!r}: expected {n} finite winch angles')
+        if len(q) != n or not all(math.isfinite(v) for v in q):
+            return self.halt(f'malformed command {q!r}: expected {n} finite winch angles')
+        for i, qi in enumerate(q):
+            if not lim.min_angle <= qi <= lim.max_angle:
+                return self.halt(f'winch {i + 1}: command {_fmt(qi)} rad is outside the winch '
+                                 f'range [{_fmt(lim.min_angle)}, {_fmt(lim.max_angle)}] rad')
         if qd is not None:
-            qd = np.asarray(qd, dtype=float)
-            if qd.shape != q.shape or not np.all(np.isfinite(qd)):
-                return self.halt(f'commanded velocities {qd.tolist()!r} are not '
-                                 f'{len(q)} finite numbers')
-            over = np.nonzero(np.abs(qd) > lim.max_velocity * 1.001)[0]
-            if len(over):
-                i = over[0]
-                return self.halt(f'winch {i + 1}: commanded velocity {_fmt(qd[i])} rad/s '
-                                 f'exceeds winches.max_velocity {_fmt(lim.max_velocity)} rad/s')
+            qd = [float(v) for v in qd]
+            if len(qd) != n or not all(math.isfinite(v) for v in qd):
+                return self.halt(f'commanded velocities {qd!r} are not {n} finite numbers')
+            for i, v in enumerate(qd):
+                if abs(v) > lim.max_velocity * 1.001:
+                    return self.halt(f'winch {i + 1}: commanded velocity {_fmt(v)} rad/s '
+                                     f'exceeds winches.max_velocity {_fmt(lim.max_velocity)} '
+                                     'rad/s')
+        x = self._x
         if not self.captured:
             # only a stream that starts at the targets is followed; a far one is never approached
-            if np.max(np.abs(q - self.targets)) > lim.jump_tolerance * lim.max_step:
+            if max(abs(a - b) for a, b in zip(q, x)) > lim.jump_tolerance * lim.max_step:
                 self.waiting = True
                 return ''
             self.captured, self.waiting = True, False
         elif self._accepted is not None:
+            # the bridge's time since the last command, at least the stream's own period
+            # (commands that arrive bunched each still stand for one period of the commander)
             t_last, q_last = self._accepted
-            span = max(now - t_last, 0.0) + lim.cycle
+            span = max(now - t_last, self._period or 0.0, 0.0) + lim.cycle
             reach = lim.jump_tolerance * lim.max_velocity * span
-            moved = np.abs(q - q_last)
-            if np.max(moved) > reach:
-                i = int(np.argmax(moved))
+            moved = [abs(a - b) for a, b in zip(q, q_last)]
+            i = max(range(n), key=moved.__getitem__)
+            if moved[i] > reach:
                 return self.halt(
                     f'winch {i + 1}: command jumps {_fmt(q[i] - q_last[i])} rad in '
                     f'{span * 1e3:.1f} ms of the bridge\'s time since the last command, more than '
                     f'jump_tolerance x winches.max_velocity allows ({_fmt(reach)} rad)')
-        lag = float(np.max(np.abs(q - self.targets)))
+        lag = max(abs(a - b) for a, b in zip(q, x))
         limit = lim.max_lag * lim.max_velocity
         if lag > limit + lim.max_step:
             return self.halt(f'the command is {_fmt(lag)} rad from the drive targets, more than '
@@ -305,15 +336,22 @@ class CommandFollower:
                              'command stream, or a commander faster than the winches')
         since = now - lim.chatter_window
         for i, (counter, qi) in enumerate(zip(self._reversals, q)):
-            counter.add(now, float(qi))
-            n = counter.count(since)
-            if n > lim.chatter_reversals:
-                return self.halt(f'winch {i + 1}: the command reversed {n} times within '
-                                 f'{_fmt(lim.chatter_window)} s (more than '
-                                 f'chatter.max_reversals = {lim.chatter_reversals}): chatter')
+            counter.add(now, qi)
+            if counter.times:
+                count = counter.count(since)
+                if count > lim.chatter_reversals:
+                    return self.halt(f'winch {i + 1}: the command reversed {count} times within '
+                                     f'{_fmt(lim.chatter_window)} s (more than '
+                                     f'chatter.max_reversals = {lim.chatter_reversals}): chatter')
         self._arrivals.append(now)
+        if len(self._arrivals) >= 2:
+            a = self._arrivals
+            gaps = sorted(a[k + 1] - a[k] for k in range(len(a) - 1))
+            m = len(gaps)
+            self._period = gaps[m // 2] if m % 2 else 0.5 * (gaps[m // 2 - 1] + gaps[m // 2])
         self._previous_q = None if self._accepted is None else self._accepted[1]
-        self._command = (now, q, None if qd is None else qd)
+        self._previous_qd = None if self._command is None else self._command[2]
+        self._command = (now, q, qd)
         self._accepted = (now, q)
         self.watchdog = False
         self._pending = None
@@ -321,25 +359,60 @@ class CommandFollower:
 
     def stream_period(self):
         """Median time between the last commands' arrivals (s), or None before two."""
-        if len(self._arrivals) < 2:
-            return None
-        return float(np.median(np.diff(self._arrivals)))
+        return self._period
+
+    def _aim(self, now):
+        """Where the command is (rad) and how fast it moves (rad/s) at a SYNC at ``now``.
+
+        The command itself while it is current. Overdue by more than the stream's period, it is
+        carried on at its velocity, for at most ``extrapolation`` s; beyond that, and without a
+        velocity, it is a point to stop on.
+        """
+        t, q, qd = self._command
+        period = max(self._period or 0.0, self.limits.cycle)
+        age = now - t
+        vf = self._feed_forward(now)
+        if age <= period:
+            return q, vf
+        if qd is None:                # no velocity field: no deceleration known, no extrapolation
+            return q, [0.0] * len(q)
+        horizon = self.limits.extrapolation
+        ahead = min(age, horizon)
+        # a commander that was braking is carried on braking, to rest and never beyond: its
+        # deceleration from the last two velocity fields
+        prev = self._previous_qd
+        gap = max(self._arrivals[-1] - self._arrivals[-2], period) if len(self._arrivals) > 1 \
+            else period
+        aim, vel = [], []
+        for i, (qi, wi) in enumerate(zip(q, vf)):
+            ai = (wi - prev[i]) / gap if prev is not None else 0.0
+            if wi * ai < 0:
+                tau = min(ahead, -wi / ai)
+                aim.append(qi + wi * tau + 0.5 * ai * tau * tau)
+                vel.append(wi + ai * tau)
+            else:
+                aim.append(qi + wi * ahead)
+                vel.append(wi)
+        if age > horizon + period:
+            vel = [0.0] * len(q)    # the stream paused: stop where it was going
+        return aim, vel
 
     def _feed_forward(self, now):
         """Velocity at which the command moves (rad/s): the velocity field, or the stream's."""
         t, q, qd = self._command
-        period = self.stream_period()
-        if period is None or now - t > 1.5 * max(period, self.limits.cycle):
-            return np.zeros_like(q)   # the stream paused: the command is a point to stop on
+        period = self._period
+        n = len(q)
+        if period is None:
+            return [0.0] * n
         if qd is None:
             # from the positions: over the time between the two arrivals, or the stream's
             # period when they came closer (a burst)
             if self._previous_q is None:
-                return np.zeros_like(q)
-            gap = self._arrivals[-1] - self._arrivals[-2]
-            qd = (q - self._previous_q) / max(gap, period, 1e-3)
+                return [0.0] * n
+            gap = max(self._arrivals[-1] - self._arrivals[-2], period, 1e-3)
+            qd = [(a - b) / gap for a, b in zip(q, self._previous_q)]
         v = self.limits.max_velocity
-        return np.clip(qd, -v, v)
+        return [min(max(w, -v), v) for w in qd]
 
     # -- the cycle ------------------------------------------------------------------------------
     def next_targets(self, now):
@@ -349,7 +422,7 @@ class CommandFollower:
         """
         if self._pending is None:
             self._pending = self._plan(now)
-        return self._pending[0]
+        return np.array(self._pending[0])
 
     def sync(self, now):
         """Commit the targets that the SYNC going out at ``now`` applies.
@@ -373,43 +446,41 @@ class CommandFollower:
             and not self.watchdog
         if limited and following:
             self.catch_up_cycles += 1
-        self.targets, self.velocity = targets, velocity
-        self.lag = float(np.max(np.abs(self._command[1] - targets))) if following else 0.0
+        self._x, self._v = targets, velocity
+        self.lag = max(abs(a - b) for a, b in zip(self._command[1], targets)) if following \
+            else 0.0
         self.max_lag_seen = max(self.max_lag_seen, self.lag)
-        return targets, fresh
+        return np.array(targets), fresh
 
     def _plan(self, now):
-        """(targets, velocity, limited) for the next SYNC."""
+        """(targets, velocity, limited) for the next SYNC, as lists."""
         if self.halted or self.watchdog or self._command is None or not self.captured:
             return self._stop()
         lim = self.limits
-        x, v, dt = self.targets, self.velocity, lim.cycle
-        q = self._command[1]
-        e = q - x
-        want = e / dt                                        # on the command at the next SYNC
-        vf = self._feed_forward(now)
-        da = lim.max_acceleration * dt
-        lo = np.maximum(v - da, -lim.max_velocity)
-        hi = np.minimum(v + da, lim.max_velocity)
-        # approaching the command: never faster than stops where the command itself would
-        # stop if it braked at the acceleration limit from its present velocity
-        a = lim.max_acceleration
-        stop = q + np.sign(vf) * np.array([stopping_distance(abs(w), a, dt) for w in vf])
-        es = stop - x
-        brake = np.array([braking_speed(abs(d), a, dt) for d in es])
-        alo = np.where(es < 0, -brake, -np.inf)
-        ahi = np.where(es > 0, brake, np.inf)
-        lo2, hi2 = np.maximum(lo, alo), np.minimum(hi, ahi)
-        # where the approach asks for more than the acceleration limit gives (arrived too
-        # fast), the limit comes first: the closest velocity it allows
-        late = lo2 > hi2
-        closest = np.clip(np.where(es > 0, ahi, alo), lo, hi)
-        lo = np.where(late, closest, lo2)
-        hi = np.where(late, closest, hi2)
-        if np.all((want >= lo) & (want <= hi)):
-            return self._clamped(x, want, limited=False)
-        new = self._scaled(v, want, lo, hi)
-        return self._clamped(x, new, limited=True)
+        x, v, dt = self._x, self._v, lim.cycle
+        q, vf = self._aim(now)
+        a, vmax = lim.max_acceleration, lim.max_velocity
+        da = a * dt
+        want, lo, hi = [], [], []
+        for xi, vi, qi, wi in zip(x, v, q, vf):
+            want.append((qi - xi) / dt)                  # on the command at the next SYNC
+            low, high = max(vi - da, -vmax), min(vi + da, vmax)
+            # approaching the command: never faster than stops where the command itself would
+            # stop if it braked at the acceleration limit from its present velocity
+            es = qi + math.copysign(stopping_distance(abs(wi), a, dt), wi) - xi
+            brake = braking_speed(abs(es), a, dt)
+            alow = -brake if es < 0 else -math.inf
+            ahigh = brake if es > 0 else math.inf
+            low2, high2 = max(low, alow), min(high, ahigh)
+            if low2 > high2:
+                # the approach asks for more than the acceleration limit gives (arrived too
+                # fast): the limit comes first, the closest velocity it allows
+                low2 = high2 = min(max(ahigh if es > 0 else alow, low), high)
+            lo.append(low2)
+            hi.append(high2)
+        if all(l <= w <= h for w, l, h in zip(want, lo, hi)):
+            return self._stepped(x, want, limited=False)
+        return self._stepped(x, self._scaled(v, want, lo, hi), limited=True)
 
     @staticmethod
     def _scaled(v, want, lo, hi):
@@ -417,29 +488,31 @@ class CommandFollower:
 
         Falls back on each winch clipped to its own interval where v itself is outside one.
         """
-        if np.any(v < lo - 1e-12) or np.any(v > hi + 1e-12):
-            return np.clip(want, lo, hi)
-        d = want - v
+        if any(vi < l - 1e-12 or vi > h + 1e-12 for vi, l, h in zip(v, lo, hi)):
+            return [min(max(w, l), h) for w, l, h in zip(want, lo, hi)]
         s = 1.0
-        for di, vi, l, h in zip(d, v, lo, hi):
+        for wi, vi, l, h in zip(want, v, lo, hi):
+            di = wi - vi
             if di > 0:
                 s = min(s, (h - vi) / di)
             elif di < 0:
                 s = min(s, (l - vi) / di)
-        return np.clip(v + max(s, 0.0) * d, lo, hi)
+        s = max(s, 0.0)
+        return [min(max(vi + s * (wi - vi), l), h) for wi, vi, l, h in zip(want, v, lo, hi)]
 
     def _stop(self):
         """Decelerate at the acceleration limit, all winches together; at rest, stay put."""
-        v = self.velocity
-        fastest = float(np.max(np.abs(v))) if len(v) else 0.0
+        v = self._v
+        fastest = max((abs(w) for w in v), default=0.0)
         if fastest == 0.0:
-            return self.targets.copy(), v.copy(), False
-        da = self.limits.max_acceleration * self.limits.cycle
-        new = v * max(0.0, 1.0 - da / fastest)
-        return self._clamped(self.targets, new, limited=False)
+            return list(self._x), list(v), False
+        keep = max(0.0, 1.0 - self.limits.max_acceleration * self.limits.cycle / fastest)
+        return self._stepped(self._x, [w * keep for w in v], limited=False)
 
-    def _clamped(self, x, velocity, limited):
+    def _stepped(self, x, velocity, limited):
         """Step x at velocity for one cycle, kept inside the winch range."""
         lim = self.limits
-        new = np.clip(x + velocity * lim.cycle, lim.min_angle, lim.max_angle)
-        return new, (new - x) / lim.cycle, limited
+        dt = lim.cycle
+        new = [min(max(xi + w * dt, lim.min_angle), lim.max_angle)
+               for xi, w in zip(x, velocity)]
+        return new, [(b - a) / dt for a, b in zip(x, new)], limited

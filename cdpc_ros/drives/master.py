@@ -49,6 +49,7 @@ class DriveState:
     emcy_code: int = 0
     emcy_time: float = 0.0
     tpdo_time: float = 0.0
+    tpdo_sync: float = 0.0     # wall time of the SYNC the last TPDO answered
     tpdos: int = 0             # TPDO frames received
     fault: str = ''            # latched cause, '' when healthy
 
@@ -221,6 +222,7 @@ class WinchDrives:
                 for name, value in zip(fields, values):
                     setattr(st, name, value)
                 st.tpdo_time = time.monotonic()
+                st.tpdo_sync = self.sync_stamp or 0.0
                 st.tpdos += 1
         return cb
 

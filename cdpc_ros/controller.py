@@ -1,0 +1,300 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The kinematics node's motion controller, without ROS: time and measurements passed in.
+
+It holds the running plan and turns it, every control cycle, into winch commands through the
+compensated inverse kinematics and a slew limiter (:meth:`MotionController.step`). Around that:
+
+- it starts only from a measured pose (:meth:`~MotionController.start_from`), or from home when
+  told there is no bridge (:meth:`~MotionController.start_home`); before that it waits;
+- it accepts a goal only when it holds a pose, the bridge follows its commands and no emergency
+  stop is active (:meth:`~MotionController.refusal`);
+- it aborts when the bridge stops following, when the measured winch angles leave the commands
+  by more than ``tracking_tolerance`` for ``tracking_timeout``, or on an emergency stop;
+- a goal is done only when the payload estimated from the measured angles is within
+  ``goal_tolerance`` of its target, within ``settle_timeout`` of the plan's end; otherwise the
+  goal is aborted with the distance (without a bridge, ``verify_goals`` False, at the plan's
+  end);
+- a cancel replaces the rest of the plan by a jerk-limited stop (:meth:`~MotionController.cancel`).
+"""
+
+from collections import deque
+
+import numpy as np
+
+from .model.kinematics import inverse_kinematics
+from .motion import MotionState, SlewLimiter
+
+
+class WinchWatch:
+    """Plausibility of measured winch angles: jumps beyond the drives' limits are flagged.
+
+    A sample is implausible when it is not finite or moves from the last plausible one faster
+    than ``max_velocity`` allows over the time between their stamps (the bridge's SYNC times,
+    plus ``slack`` s), or when its stamp is not later than that one's.
+    """
+
+    def __init__(self, max_velocity, slack=0.005):
+        self.max_velocity, self.slack = float(max_velocity), float(slack)
+        self.latest = None          # (arrival time, q) of the last plausible sample
+        self.stamp = None           # its stamp
+        self.run = 0                # plausible samples in a row
+        self.rejected = 0
+        self.reason = ''            # why the last flagged sample was flagged
+
+    def add(self, stamp, q, now=None):
+        """Judge a sample stamped ``stamp`` (s), arrived at ``now``; '' if plausible."""
+        now = stamp if now is None else now
+        q = np.asarray(q, dtype=float)
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            return self._reject(f'winch state {q.tolist()} is not three finite angles')
+        if self.latest is not None:
+            dt = stamp - self.stamp
+            if dt <= 0:
+                return self._reject(f'winch state stamped {dt * 1e3:.1f} ms after the last one')
+            reach = self.max_velocity * (dt + self.slack)
+            jump = float(np.max(np.abs(q - self.latest[1])))
+            if jump > reach:
+                # a real drive cannot move that far: flag it, do not solve for it; a run of
+                # samples that agree with each other is accepted again
+                self.run = 0
+                return self._reject(f'winch state jumps {jump:.4g} rad in {dt * 1e3:.0f} ms, '
+                                    f'more than the winches can move ({reach:.4g} rad at '
+                                    'winches.max_velocity)')
+        self.latest, self.stamp = (now, q), stamp
+        self.run += 1
+        return ''
+
+    def reset(self):
+        """Forget the samples (the bridge restarted, or samples were refused for long)."""
+        self.latest, self.stamp, self.run = None, None, 0
+
+    def _reject(self, reason):
+        self.rejected += 1
+        self.reason = reason
+        return reason
+
+
+class MotionController:
+    """State, plan and command stream of the kinematics node (see the module docstring).
+
+    Parameters
+    ----------
+    crane : CraneParams
+    rate : float
+        Control rate (Hz).
+    command_slew : float
+        Largest command rate as a fraction of winches.max_velocity.
+    goal_tolerance, tracking_tolerance : float
+        (m of payload, rad of winch)
+    tracking_timeout, settle_timeout : float
+        (s)
+    """
+
+    def __init__(self, crane, rate, command_slew=0.9, goal_tolerance=0.002,
+                 tracking_tolerance=2.0, tracking_timeout=0.5, settle_timeout=2.0):
+        self.crane = crane
+        self.period = 1.0 / float(rate)
+        self.slew = SlewLimiter(command_slew * crane.winch_max_velocity, 2.0 * self.period)
+        self.goal_tolerance = float(goal_tolerance)
+        self.tracking_tolerance = float(tracking_tolerance)
+        self.tracking_timeout = float(tracking_timeout)
+        self.settle_timeout = float(settle_timeout)
+        self.state, self.detail = MotionState.WAITING, 'waiting for winch states from the bridge'
+        self.goal, self.progress, self.target = '', 0.0, None
+        self.plan, self.plan_t0 = None, 0.0
+        self.task = self.ik = None
+        self.payload_mass = 0.0
+        self.estop = False
+        self.following = False
+        self.verify_goals = True       # a goal is done only on the measured payload
+        self.estimate = None           # (time, payload xy) from the measured angles
+        self.result = None             # (success, message) of the last goal
+        self._sent = deque(maxlen=max(8, int(round(0.1 * rate))))   # (time, q) commanded
+        self._off_since = None
+        self._last_step = None
+
+    # -- poses ----------------------------------------------------------------------------------
+    @property
+    def holding(self):
+        """Whether it has a pose (it started from a measured one, or from home)."""
+        return self.task is not None
+
+    def start_from(self, fk, q, payload_mass):
+        """Hold the pose of measured winch angles q (rad) with its forward solution fk."""
+        self.payload_mass = float(payload_mass)
+        self.task = np.array([fk.end_effector[0], fk.p[1], fk.hoist_length])
+        self.ik = None
+        self.slew.reset(q)
+        self._sent.clear()
+        self.state, self.detail = MotionState.IDLE, 'holding the measured pose'
+
+    def start_home(self, task, ik, payload_mass):
+        """Hold a pose given in task space (no bridge: start_from_home)."""
+        self.payload_mass = float(payload_mass)
+        self.task, self.ik = np.asarray(task, float), ik
+        self.slew.reset(ik.motor_angles)
+        self.state, self.detail = MotionState.IDLE, 'holding the home pose (start_from_home)'
+
+    def lose_pose(self, why):
+        """Forget the pose (the bridge restarted or stopped following): wait for a measured one."""
+        if self.state in (MotionState.MOVING, MotionState.STOPPING):
+            self.abort(why)
+        self.task = None
+        self.state, self.detail = MotionState.WAITING, why
+
+    # -- goals ----------------------------------------------------------------------------------
+    def refusal(self):
+        """Say why a goal cannot start now ('' when it can)."""
+        if self.estop:
+            return 'refused: emergency stop is active (publish false on cdpc/estop)'
+        if self.state in (MotionState.MOVING, MotionState.STOPPING):
+            return (f'refused: busy with {self.goal} ({100 * self.progress:.0f} % done); wait '
+                    'for it to end, cancel it, or send cdpc/estop')
+        if not self.holding:
+            return f'refused: no pose yet ({self.detail})'
+        if not self.following:
+            return f'refused: the motor bridge does not follow the commands ({self.detail})'
+        return ''
+
+    def begin(self, plan, goal, target, now):
+        """Start a checked plan for a goal whose payload target is ``target`` (xy)."""
+        self.plan, self.plan_t0, self.goal = plan, now, goal
+        self.target = np.asarray(target, float)
+        self.progress, self.result = 0.0, None
+        self.state, self.detail = MotionState.MOVING, plan.segments[0].label
+        self._off_since = None
+
+    def cancel(self, now, limits):
+        """Replace the rest of the plan by a jerk-limited stop; returns (plan, from time).
+
+        Raises ValueError if no goal runs or the stop cannot be planned.
+        """
+        if self.state != MotionState.MOVING or self.plan is None:
+            raise ValueError('no goal to cancel')
+        t = now - self.plan_t0
+        stop = self.plan.stopped(t, limits)
+        return stop, t
+
+    def stop_with(self, plan):
+        """Run a checked stop plan (from :meth:`cancel`)."""
+        self.plan = plan
+        self.state, self.detail = MotionState.STOPPING, 'stopping'
+
+    def abort(self, reason):
+        """Abort the motion: hold the last command."""
+        if self.state in (MotionState.MOVING, MotionState.STOPPING):
+            self.result = (False, reason)
+        self.plan = None
+        self.state, self.detail = MotionState.ABORTED, reason
+
+    def set_estop(self, active):
+        """Set the emergency stop: it aborts at once and refuses goals until released."""
+        if active and not self.estop:
+            self.estop = True
+            self.abort('emergency stop')
+        elif not active and self.estop:
+            self.estop = False
+            if self.state == MotionState.ABORTED:
+                self.state, self.detail = MotionState.IDLE, 'emergency stop released'
+
+    def set_following(self, following, why=''):
+        """Take the bridge's state: a motion aborts when the bridge stops following."""
+        was, self.following = self.following, bool(following)
+        moving = self.state in (MotionState.MOVING, MotionState.STOPPING)
+        if was and not self.following and moving:
+            self.abort(f'the motor bridge stopped following: {why}')
+
+    # -- the cycle ------------------------------------------------------------------------------
+    def step(self, now, mode):
+        """Return the winch command (q, qd) of this cycle, or None before a pose exists.
+
+        Raises ValueError when the inverse kinematics fails (the caller aborts).
+        """
+        if not self.holding:
+            return None
+        if self.plan is not None:
+            t = now - self.plan_t0
+            seg, task, _ = self.plan.sample(t)
+            self.detail = seg.label if self.state == MotionState.MOVING else 'stopping'
+            self.payload_mass = self.plan.mass_at(t)
+            duration = self.plan.duration
+            self.progress = min(1.0, t / duration) if duration else 1.0
+            self.task = task
+            self.ik = inverse_kinematics(self.crane, (task[0], 0.0), self.payload_mass, task[1],
+                                         mode, theta_guess=None if self.ik is None
+                                         else self.ik.theta, hoist_length=task[2])
+            if t >= duration:
+                self._finish_plan(now, t - duration)
+        elif self.ik is None:
+            self.ik = inverse_kinematics(self.crane, (self.task[0], 0.0), self.payload_mass,
+                                         self.task[1], mode, hoist_length=self.task[2])
+        dt = self.period if self._last_step is None else now - self._last_step
+        self._last_step = now
+        q, qd = self.slew.step(self.ik.motor_angles, dt)
+        self._sent.append((now, q))
+        return q, qd
+
+    def _finish_plan(self, now, late):
+        if self.state == MotionState.STOPPING:
+            self.plan = None
+            self.result = (False, 'canceled')
+            self.state, self.detail = MotionState.IDLE, f'{self.goal} canceled'
+            return
+        if not self.verify_goals:       # no measurement (start_from_home): the plan's end
+            self.plan = None
+            self.progress = 1.0
+            self.result = (True, 'done by the plan (no measured winch angles to check it)')
+            self.state, self.detail = MotionState.IDLE, f'{self.goal} done'
+            return
+        self.detail = 'settling on the target'
+        error = self.goal_error()
+        if error is not None and error <= self.goal_tolerance:
+            self.plan = None
+            self.progress = 1.0
+            self.result = (True, '')
+            self.state, self.detail = MotionState.IDLE, f'{self.goal} done'
+        elif late > self.settle_timeout:
+            where = 'no estimate of the payload' if error is None else \
+                f'{error * 1e3:.2f} mm from the target'
+            self.abort(f'{self.goal} ended {where} (goal_tolerance '
+                       f'{self.goal_tolerance * 1e3:.2f} mm)')
+
+    def goal_error(self):
+        """Return the distance (m) of the payload estimate to the goal's target, or None."""
+        if self.target is None or self.estimate is None:
+            return None
+        t, xy = self.estimate
+        if self._last_step is not None and self._last_step - t > 0.5:
+            return None               # stale: the winch states stopped
+        return float(np.hypot(*(np.asarray(xy) - self.target)))
+
+    def on_estimate(self, now, payload):
+        """Take the payload point (xy) from the forward model of the measured winch angles."""
+        self.estimate = (now, np.asarray(payload, float))
+
+    def on_measured(self, now, q):
+        """Check that the measured winch angles follow the commands; abort if not."""
+        if self.state not in (MotionState.MOVING, MotionState.STOPPING) or not self._sent:
+            self._off_since = None
+            return
+        q = np.asarray(q, float)
+        off = min(float(np.max(np.abs(q - qc))) for _, qc in self._sent)
+        if off <= self.tracking_tolerance:
+            self._off_since = None
+            return
+        if self._off_since is None:
+            self._off_since = now
+        elif now - self._off_since >= self.tracking_timeout:
+            self.abort(f'the winches do not follow the commands: {off:.3f} rad from every '
+                       f'command of the last {len(self._sent) * self.period * 1e3:.0f} ms for '
+                       f'{(now - self._off_since) * 1e3:.0f} ms (tracking_tolerance '
+                       f'{self.tracking_tolerance} rad)')
+
+    def feedback(self):
+        """Return (phase, progress, payload estimate xy or None) of the running goal."""
+        est = None if self.estimate is None else self.estimate[1]
+        return self.detail, self.progress, est
+
+
+__all__ = ['MotionController', 'WinchWatch']

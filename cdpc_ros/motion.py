@@ -1,0 +1,217 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Motion planning of the kinematics node: requests to checked plans, without ROS.
+
+A request (move_to, pick_and_place) is validated, then planned as a chain of jerk-limited
+task-space segments (cdpc_ros.trajectory) through the compensated inverse kinematics; segments that
+move the payload horizontally are input-shaped against its pendulum swing at their hoist length
+(cdpc_ros.shaping). The planners are generators that yield between inverse kinematics solutions,
+so that a control loop can run them in its idle time (cdpc_ros.loop.IdleJob); their return value
+is the plan.
+
+Task space: ``(E_x, P_y, h_l)``, payload x, platform height and hoist length (m).
+"""
+
+from dataclasses import dataclass
+import enum
+import math
+
+import numpy as np
+
+from . import shaping
+from . import trajectory as tj
+from .model.kinematics import inverse_kinematics, MODES
+from .model.params import check_finite, check_mass
+
+
+class MotionState(str, enum.Enum):
+    """States of the kinematics node's motion; the values are MotionStatus's constants."""
+
+    IDLE = 'idle'
+    WAITING = 'waiting'
+    MOVING = 'moving'
+    STOPPING = 'stopping'
+    ABORTED = 'aborted'
+
+
+#: The phases of a pick-and-place, in order (MotionStatus.detail while it runs).
+PICK_AND_PLACE_PHASES = ('lift to clearance', 'traverse to pick', 'lower to pick',
+                         'wait at pick', 'take up the payload', 'lift the payload',
+                         'traverse to place', 'lower to place', 'wait at place')
+
+#: Smallest payload travel (m) of a segment that is shaped.
+SHAPE_TRAVEL = 1e-3
+
+#: Shortest time (s) over which the hoist takes up a payload at the pick: its weight moves from
+#: the ground to the cables (their stretch) over it, not in one control cycle.
+TAKE_UP = 0.5
+
+
+@dataclass(frozen=True)
+class Planner:
+    """What plans are made with.
+
+    Attributes
+    ----------
+    crane : CraneParams
+    mode : str
+        Compensation: one of cdpc_ros.model.kinematics.MODES.
+    limits : cdpc_ros.trajectory.Limits
+        Task-space velocity, acceleration, jerk.
+    shaping : str
+        Shaper of the horizontal travel: one of cdpc_ros.shaping.SHAPERS.
+    travel_height : float
+        Platform height P_y of the motions (m).
+    clearance : float
+        Default lift above the pick and place points (m).
+    dwell : float
+        Wait at the pick and place points (s).
+    """
+
+    crane: object
+    mode: str
+    limits: object
+    shaping: str = 'zv'
+    travel_height: float = 2.4
+    clearance: float = 0.3
+    dwell: float = 0.5
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f'compensation must be one of {MODES}, got {self.mode!r}')
+        if self.shaping not in shaping.SHAPERS:
+            raise ValueError(f'sway_shaping must be one of {shaping.SHAPERS}, '
+                             f'got {self.shaping!r}')
+        for name in ('travel_height', 'clearance', 'dwell'):
+            check_finite(name, getattr(self, name))
+        if self.clearance < 0 or self.dwell < 0:
+            raise ValueError('clearance and dwell must be >= 0')
+
+    def task_point(self, xy, payload_mass, py):
+        """Return the task state (E_x, P_y, h_l) that puts the payload on xy, with its IK."""
+        ik = inverse_kinematics(self.crane, xy, payload_mass, py, self.mode)
+        return np.array([xy[0], py, ik.hoist_length]), ik
+
+    def shaper(self, start, end):
+        """Return the impulses for a segment from start to end, or None if it needs none."""
+        if self.shaping == 'none' or abs(end[0] - start[0]) < SHAPE_TRAVEL:
+            return None
+        hoist = max(0.5 * (start[2] + end[2]), 1e-3)
+        return shaping.impulses(self.shaping, shaping.pendulum_period(hoist))
+
+    def segment(self, label, start, end, payload_mass, mass_end=None):
+        """Plan a jerk-limited segment, shaped if it moves the payload horizontally."""
+        return tj.plan_segment(label, start, end, payload_mass, self.limits,
+                               self.shaper(start, end), mass_end)
+
+    def move(self, start, target, payload_mass, platform_height=math.nan):
+        """Plan a move of the payload to target (a generator: see the module docstring).
+
+        Parameters
+        ----------
+        start : array_like, shape (3,)
+            Present task state.
+        target : array_like, shape (2,)
+            Payload point (m).
+        payload_mass : float
+            (kg)
+        platform_height : float
+            P_y (m); NaN: travel_height.
+
+        Returns (through StopIteration) ``(Plan, IKSolution at the target)``.
+
+        Raises
+        ------
+        ValueError
+            Saying what is wrong with the request, or why it cannot be planned.
+        """
+        target = _point('target', target)
+        ml = check_mass('payload mass', payload_mass, self.crane.max_payload)
+        py = self.travel_height if math.isnan(platform_height) else \
+            check_finite('platform height', platform_height)
+        end, ik = self.task_point(target, ml, py)
+        yield
+        return tj.Plan([self.segment('move', np.asarray(start, float), end, ml)]), ik
+
+    def pick_and_place(self, start, mass_now, pick, place, payload_mass, clearance=0.0):
+        """Plan a pick-and-place (a generator returning the Plan); phases PICK_AND_PLACE_PHASES.
+
+        ``mass_now`` is the payload on the hook at the start (kg); ``clearance`` <= 0 takes the
+        default. Raises ValueError saying what is wrong.
+        """
+        pick, place = _point('pick', pick), _point('place', place)
+        check_finite('clearance', clearance)
+        ml = check_mass('payload mass', payload_mass, self.crane.max_payload)
+        empty = check_mass('payload on the hook', mass_now, self.crane.max_payload)
+        lift = max(pick[1], place[1]) + (clearance if clearance > 0 else self.clearance)
+        py = self.travel_height
+        start = np.asarray(start, float)
+        pt = {}
+        for name, xy, mass in (
+                ('above_now', (start[0], lift), empty), ('above_pick', (pick[0], lift), empty),
+                ('at_pick', pick, empty), ('at_pick_loaded', pick, ml),
+                ('above_pick_loaded', (pick[0], lift), ml), ('above_place', (place[0], lift), ml),
+                ('at_place', place, ml)):
+            pt[name], _ = self.task_point(xy, mass, py)
+            yield
+        seg = self.segment
+        lift_, traverse1, lower1, wait1, take, lift2, traverse2, lower2, wait2 = \
+            PICK_AND_PLACE_PHASES
+        # the payload is attached: same hook position, to the loaded IK's hoist length, the load
+        # taken up as the hoist shortens (its mass ramps from empty to ml, over TAKE_UP at least)
+        take_up = seg(take, pt['at_pick'], pt['at_pick_loaded'], empty, ml)
+        take_up.duration = max(take_up.duration, TAKE_UP)
+        return tj.Plan([
+            seg(lift_, start, pt['above_now'], empty),
+            seg(traverse1, pt['above_now'], pt['above_pick'], empty),
+            seg(lower1, pt['above_pick'], pt['at_pick'], empty),
+            tj.dwell(wait1, pt['at_pick'], empty, self.dwell),
+            take_up,
+            seg(lift2, pt['at_pick_loaded'], pt['above_pick_loaded'], ml),
+            seg(traverse2, pt['above_pick_loaded'], pt['above_place'], ml),
+            seg(lower2, pt['above_place'], pt['at_place'], ml),
+            tj.dwell(wait2, pt['at_place'], ml, self.dwell),
+        ])
+
+
+def _point(name, xy):
+    """Return (x, y) of a point, each finite."""
+    xy = np.asarray(xy, dtype=float)
+    if xy.shape != (2,):
+        raise ValueError(f'{name} must be a point (x, y), got {xy.tolist()!r}')
+    check_finite(f'{name} x', xy[0])
+    check_finite(f'{name} y', xy[1])
+    return xy
+
+
+class SlewLimiter:
+    """Limit the rate of a command vector: steps in it become ramps the drives can follow.
+
+    ``step(target, dt)`` moves at most ``max_rate * dt`` per element toward target, with ``dt``
+    capped at ``max_dt`` (a late cycle moves further, but not without bound).
+    """
+
+    def __init__(self, max_rate, max_dt):
+        if not (max_rate > 0 and max_dt > 0):
+            raise ValueError('the slew limiter needs max_rate > 0 and max_dt > 0')
+        self.max_rate, self.max_dt = float(max_rate), float(max_dt)
+        self.value = None
+
+    def reset(self, value):
+        """Start (again) at value."""
+        self.value = np.array(value, dtype=float)
+
+    def step(self, target, dt):
+        """Return (value, rate) after a step of dt seconds toward target."""
+        target = np.asarray(target, dtype=float)
+        if self.value is None:
+            self.reset(target)
+            return self.value.copy(), np.zeros_like(target)
+        dt = min(max(dt, 0.0), self.max_dt)
+        if dt == 0.0:
+            return self.value.copy(), np.zeros_like(target)
+        reach = self.max_rate * dt
+        new = self.value + np.clip(target - self.value, -reach, reach)
+        rate = (new - self.value) / dt
+        self.value = new
+        return new.copy(), rate

@@ -1,0 +1,164 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The kinematics node's motion controller and winch-state check, with time passed in."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cdpc_ros import trajectory as tj
+from cdpc_ros.controller import MotionController, WinchWatch
+from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics
+from cdpc_ros.motion import MotionState, Planner
+
+LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
+RATE = 200.0
+T = 1.0 / RATE
+
+
+def run(gen):
+    while True:
+        try:
+            next(gen)
+        except StopIteration as stop:
+            return stop.value
+
+
+@pytest.fixture
+def ctl(crane):
+    """A controller holding the measured pose of payload (-0.2, 1.2), bridge following."""
+    c = MotionController(crane, RATE)
+    q = inverse_kinematics(crane, (-0.2, 1.2), 0.0, 2.4).motor_angles
+    c.start_from(forward_kinematics(crane, q, 0.0), q, 0.0)
+    c.set_following(True)
+    return c
+
+
+def _move(crane, c, target, mass=0.0, shaping='none'):
+    planner = Planner(crane, 'exact', LIMITS, shaping)
+    plan, _ = run(planner.move(c.task, target, mass))
+    c.begin(plan, 'move_to', target, 0.0)
+    return plan
+
+
+def _drive(crane, c, until, t0=0.0, ideal=True, offset=0.0):
+    """Step the controller; ideal drives: the measured angles are the commands (+ offset)."""
+    t, out = t0, []
+    while t < until:
+        cmd = c.step(t, 'exact')
+        if cmd is not None and ideal:
+            q = cmd[0] + offset
+            c.on_measured(t, q)
+            fk = forward_kinematics(crane, q, c.payload_mass)
+            c.on_estimate(t, fk.end_effector)
+            out.append(cmd)
+        t += T
+    return t, out
+
+
+def test_watch_flags_jumps_by_the_stamps():
+    w = WinchWatch(40.0, slack=0.0)
+    q = np.zeros(3)
+    for k in range(5):
+        assert w.add(k * 0.005, q + 0.1 * k) == ''        # 20 rad/s: plausible
+    assert w.run == 5
+    why = w.add(0.025, q + 8.0)
+    assert 'jumps 7.6 rad in 5 ms' in why and w.rejected == 1 and w.run == 0
+    assert 'stamped' in w.add(0.02, q + 0.4)               # not after the last one
+    assert 'finite' in w.add(0.03, [math.nan, 0.0, 0.0])
+    assert w.add(0.03, q + 0.5) == ''                      # the real stream goes on
+    assert w.latest[1][0] == 0.5
+    w.reset()
+    assert w.latest is None and w.add(9.0, q + 8.0) == ''
+
+
+def test_before_a_pose_it_waits_and_refuses(crane):
+    c = MotionController(crane, RATE)
+    assert c.state == MotionState.WAITING and c.step(0.0, 'exact') is None
+    assert 'no pose yet' in c.refusal()
+
+
+def test_it_refuses_while_the_bridge_does_not_follow_and_on_estop(ctl):
+    assert ctl.refusal() == ''
+    ctl.set_following(False, 'holding')
+    assert 'does not follow' in ctl.refusal()
+    ctl.set_following(True)
+    ctl.set_estop(True)
+    assert 'emergency stop' in ctl.refusal() and ctl.state == MotionState.ABORTED
+    ctl.set_estop(False)
+    assert ctl.state == MotionState.IDLE and ctl.refusal() == ''
+
+
+def test_a_goal_is_done_only_on_the_measured_payload(ctl, crane):
+    plan = _move(crane, ctl, (0.2, 1.1))
+    assert 'busy' in ctl.refusal()
+    t, cmds = _drive(crane, ctl, plan.duration + 0.2)
+    assert ctl.state == MotionState.IDLE and ctl.result == (True, '')
+    assert ctl.goal_error() < ctl.goal_tolerance
+    q = np.array([c[0] for c in cmds])
+    assert np.max(np.abs(np.diff(q, axis=0))) / T <= 0.9 * crane.winch_max_velocity + 1e-9
+
+
+def test_a_payload_off_target_aborts_after_the_settle_timeout(ctl, crane):
+    """Drives 0.05 rad off on every winch (a calibration error): the goal is not done."""
+    plan = _move(crane, ctl, (0.2, 1.1))
+    _drive(crane, ctl, plan.duration + ctl.settle_timeout + 0.1, offset=0.05)
+    assert ctl.state == MotionState.ABORTED
+    assert 'mm from the target' in ctl.detail and ctl.result[0] is False
+
+
+def test_without_measurements_goals_end_with_the_plan(ctl, crane):
+    ctl.verify_goals = False
+    plan = _move(crane, ctl, (0.2, 1.1))
+    _drive(crane, ctl, plan.duration + 0.05, ideal=False)
+    assert ctl.state == MotionState.IDLE and 'by the plan' in ctl.result[1]
+
+
+def test_a_bridge_that_stops_following_aborts_the_goal(ctl, crane):
+    _move(crane, ctl, (0.2, 1.1))
+    _drive(crane, ctl, 0.5)
+    ctl.set_following(False, 'halted: jump')
+    assert ctl.state == MotionState.ABORTED and 'halted: jump' in ctl.detail
+    held = ctl.step(0.6, 'exact')[0]
+    assert np.allclose(ctl.step(0.7, 'exact')[0], held)        # the command holds
+
+
+def test_winches_that_stop_following_abort_after_the_tracking_timeout(ctl, crane):
+    plan = _move(crane, ctl, (0.4, 1.1))
+    t, cmds = _drive(crane, ctl, 1.0)
+    stuck = cmds[-1][0].copy()
+    while t < plan.duration and ctl.state == MotionState.MOVING:
+        ctl.step(t, 'exact')
+        ctl.on_measured(t, stuck)             # the drives stopped where they were
+        t += T
+    assert ctl.state == MotionState.ABORTED and 'do not follow' in ctl.detail
+    off = float(ctl.detail.split('commands: ')[1].split(' rad')[0])
+    assert off > ctl.tracking_tolerance
+
+
+def test_cancel_stops_jerk_limited_and_reports_canceled(ctl, crane):
+    plan = _move(crane, ctl, (0.5, 1.1), shaping='zv')
+    t, cmds = _drive(crane, ctl, 0.7)                  # still accelerating
+    with pytest.raises(ValueError, match='no goal'):
+        MotionController(crane, RATE).cancel(t, LIMITS)
+    stop, at = ctl.cancel(t, LIMITS)
+    assert at == pytest.approx(t)
+    ctl.stop_with(stop)
+    assert ctl.state == MotionState.STOPPING
+    t, more = _drive(crane, ctl, stop.duration + 0.2, t0=t)
+    assert ctl.state == MotionState.IDLE and ctl.result == (False, 'canceled')
+    assert stop.duration < plan.duration
+    q = np.array([c[0] for c in cmds + more])
+    v = np.diff(q, axis=0) / T
+    assert np.max(np.abs(v)) <= 0.9 * crane.winch_max_velocity + 1e-9
+    assert np.max(np.abs(np.diff(v, axis=0) / T)) <= crane.winch_max_acceleration
+    assert np.allclose(q[-1], q[-2])                              # at rest
+
+
+def test_lose_pose_waits_for_a_measured_one_again(ctl, crane):
+    _move(crane, ctl, (0.2, 1.1))
+    ctl.lose_pose('the bridge restarted')
+    assert ctl.state == MotionState.WAITING and not ctl.holding
+    assert ctl.result == (False, 'the bridge restarted')
+    assert ctl.step(0.0, 'exact') is None
