@@ -351,8 +351,8 @@ def test_move_to_action_feedback_and_result(harness, crane):
     t = np.array([f[0] for f in feedback])
     assert len(t) > 10 and np.median(np.diff(t)) <= 0.11          # at least 10 Hz
     progress = [f[1].progress for f in feedback]
-    assert progress == sorted(progress) and feedback[-1][1].phase in ('move', 'settling on the '
-                                                                       'target')
+    assert progress == sorted(progress)
+    assert feedback[-1][1].phase in ('move', 'settling on the target')
     assert all(f[1].payload.y > 0.5 for f in feedback)
 
 

@@ -167,8 +167,9 @@ def test_a_pick_and_place_plan(planner, crane):
     assert check.min_margin > 0
     _, task, _ = plan.sample(plan.duration)
     ik = inverse_kinematics(crane, (task[0], 0.0), 5.0, task[1], 'exact', hoist_length=task[2])
-    e = ik.p + np.array([[math.cos(ik.theta), -math.sin(ik.theta)],
-                         [math.sin(ik.theta), math.cos(ik.theta)]]) @ crane.h - [0, ik.hoist_length]
+    rot = np.array([[math.cos(ik.theta), -math.sin(ik.theta)],
+                    [math.sin(ik.theta), math.cos(ik.theta)]])
+    e = ik.p + rot @ crane.h - [0, ik.hoist_length]
     assert np.hypot(*(e - [0.45, 0.9])) < 1e-9
 
 

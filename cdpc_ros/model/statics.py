@@ -249,7 +249,7 @@ def _tensions(k, px, py, th, xp=math, residual=False):
     else:
         (c1x, c1y, c1z), (c3x, c3y, c3z), (c0x, c0y, c0z) = _columns(k, px, py, th, xp)
     det = c1x * c3y - c1y * c3x
-    if det == 0:
+    if xp is math and det == 0:
         raise ValueError(f'degenerate pose ({px:.4g}, {py:.4g}, theta {th:.4g}): the loop '
                          'strands and cable 3 are parallel, no tension balances the weight')
     t1 = (c0y * c3x - c0x * c3y) / det
