@@ -42,6 +42,9 @@ PICK_AND_PLACE_PHASES = ('lift to clearance', 'traverse to pick', 'lower to pick
 #: Smallest payload travel (m) of a segment that is shaped.
 SHAPE_TRAVEL = 1e-3
 
+#: Smallest hoist change (m) that makes a shaped move go up first or down last.
+HOIST_CHANGE = 0.01
+
 #: Shortest time (s) over which the hoist takes up a payload at the pick: its weight moves from
 #: the ground to the cables (their stretch) over it, not in one control cycle.
 TAKE_UP = 0.5
@@ -92,17 +95,28 @@ class Planner:
         ik = inverse_kinematics(self.crane, xy, payload_mass, py, self.mode)
         return np.array([xy[0], py, ik.hoist_length]), ik
 
-    def shaper(self, start, end):
-        """Return the impulses for a segment from start to end, or None if it needs none."""
+    def swing_period(self, task, payload_mass, ik=None):
+        """Small-swing period (s) of the payload at a task state (:func:`swing_period`)."""
+        if ik is None:
+            ik = inverse_kinematics(self.crane, (task[0], 0.0), payload_mass, task[1],
+                                    self.mode, hoist_length=task[2])
+        return swing_period(self.crane, ik, payload_mass)
+
+    def shaper(self, start, end, payload_mass, ik_start=None, ik_end=None):
+        """Return the impulses for a segment from start to end, or None if it needs none.
+
+        The period is the mean of the swing periods at both ends (:func:`swing_period`).
+        """
         if self.shaping == 'none' or abs(end[0] - start[0]) < SHAPE_TRAVEL:
             return None
-        hoist = max(0.5 * (start[2] + end[2]), 1e-3)
-        return shaping.impulses(self.shaping, shaping.pendulum_period(hoist))
+        period = 0.5 * (self.swing_period(start, payload_mass, ik_start)
+                        + self.swing_period(end, payload_mass, ik_end))
+        return shaping.impulses(self.shaping, period)
 
-    def segment(self, label, start, end, payload_mass, mass_end=None):
+    def segment(self, label, start, end, payload_mass, mass_end=None, iks=(None, None)):
         """Plan a jerk-limited segment, shaped if it moves the payload horizontally."""
         return tj.plan_segment(label, start, end, payload_mass, self.limits,
-                               self.shaper(start, end), mass_end)
+                               self.shaper(start, end, payload_mass, *iks), mass_end)
 
     def move(self, start, target, payload_mass, platform_height=math.nan):
         """Plan a move of the payload to target (a generator: see the module docstring).
@@ -129,9 +143,39 @@ class Planner:
         ml = check_mass('payload mass', payload_mass, self.crane.max_payload)
         py = self.travel_height if math.isnan(platform_height) else \
             check_finite('platform height', platform_height)
+        start = np.asarray(start, float)
         end, ik = self.task_point(target, ml, py)
         yield
-        return tj.Plan([self.segment('move', np.asarray(start, float), end, ml)]), ik
+        corner = self.corner(start, end, ml)
+        if corner is None:
+            return tj.Plan([self.segment('move', start, end, ml, iks=(None, ik))]), ik
+        yield
+        up_first = end[2] < start[2]
+        labels = ('hoist', 'traverse') if up_first else ('traverse', 'lower')
+        return tj.Plan([self.segment(labels[0], start, corner, ml),
+                        self.segment(labels[1], corner, end, ml, iks=(None, ik))]), ik
+
+    def corner(self, start, end, payload_mass):
+        """Where a shaped move turns, or None for a straight one.
+
+        A move that travels horizontally and changes the hoist length would swing at a changing
+        period, which no fixed shaper cancels: shaped, it goes up first or down last (a crane
+        operator's habit), so that the horizontal travel keeps one hoist length. Up first: the
+        hoist and the platform height change at the start, then the traverse; down last: the
+        traverse at the start's height, then the rest. None when there is no shaping, no
+        horizontal travel, no hoist change, or the corner is not a pose of the crane.
+        """
+        if self.shaping == 'none' or abs(end[0] - start[0]) < SHAPE_TRAVEL \
+                or abs(end[2] - start[2]) < HOIST_CHANGE:
+            return None
+        corner = np.array([start[0], end[1], end[2]]) if end[2] < start[2] else \
+            np.array([end[0], start[1], start[2]])
+        try:
+            inverse_kinematics(self.crane, (corner[0], 0.0), payload_mass, corner[1],
+                               self.mode, hoist_length=corner[2])
+        except ValueError:
+            return None
+        return corner
 
     def pick_and_place(self, start, mass_now, pick, place, payload_mass, clearance=0.0):
         """Plan a pick-and-place (a generator returning the Plan); phases PICK_AND_PLACE_PHASES.
@@ -146,13 +190,13 @@ class Planner:
         lift = max(pick[1], place[1]) + (clearance if clearance > 0 else self.clearance)
         py = self.travel_height
         start = np.asarray(start, float)
-        pt = {}
+        pt, iks = {}, {}
         for name, xy, mass in (
                 ('above_now', (start[0], lift), empty), ('above_pick', (pick[0], lift), empty),
                 ('at_pick', pick, empty), ('at_pick_loaded', pick, ml),
                 ('above_pick_loaded', (pick[0], lift), ml), ('above_place', (place[0], lift), ml),
                 ('at_place', place, ml)):
-            pt[name], _ = self.task_point(xy, mass, py)
+            pt[name], iks[name] = self.task_point(xy, mass, py)
             yield
         seg = self.segment
         lift_, traverse1, lower1, wait1, take, lift2, traverse2, lower2, wait2 = \
@@ -163,15 +207,42 @@ class Planner:
         take_up.duration = max(take_up.duration, TAKE_UP)
         return tj.Plan([
             seg(lift_, start, pt['above_now'], empty),
-            seg(traverse1, pt['above_now'], pt['above_pick'], empty),
+            seg(traverse1, pt['above_now'], pt['above_pick'], empty,
+                iks=(iks['above_now'], iks['above_pick'])),
             seg(lower1, pt['above_pick'], pt['at_pick'], empty),
             tj.dwell(wait1, pt['at_pick'], empty, self.dwell),
             take_up,
             seg(lift2, pt['at_pick_loaded'], pt['above_pick_loaded'], ml),
-            seg(traverse2, pt['above_pick_loaded'], pt['above_place'], ml),
+            seg(traverse2, pt['above_pick_loaded'], pt['above_place'], ml,
+                iks=(iks['above_pick_loaded'], iks['above_place'])),
             seg(lower2, pt['above_place'], pt['at_place'], ml),
             tj.dwell(wait2, pt['at_place'], ml, self.dwell),
         ])
+
+
+def swing_period(crane, ik, payload_mass):
+    """Small-swing period (s) of the payload at a pose, with the hoist point's compliance.
+
+    The hoist point H is not a fixed pivot: under a horizontal force F it moves by ``c F`` with
+    ``c = J K^-1 J^T``, K the total stiffness (eq. 16 with the load stiffness,
+    cdpc_ros.model.stiffness) and J = dH_x/d(p_x, p_y, theta, phi). The swing's restoring force
+    ``m g x / h_l`` then also displaces the pivot: the pendulum is ``h_l + m g c`` long,
+    ``T = 2 pi sqrt((h_l + m g c) / g)``. Against the MuJoCo plant: within 0.05 %, where
+    ``2 pi sqrt(h_l / g)`` is 0.05 to 0.75 % short (test/test_sim.py).
+    """
+    from .model import geometry as geo
+    from .model.params import GRAVITY
+    from .model.stiffness import total_stiffness
+
+    k = total_stiffness(crane, ik.p, ik.theta, ik.tensions, payload_mass)
+    rh = geo.rotation(ik.theta) @ crane.h
+    j = np.array([1.0, 0.0, -rh[1], 0.0])
+    try:
+        compliance = float(j @ np.linalg.solve(k, j))
+    except np.linalg.LinAlgError:
+        compliance = 0.0
+    length = max(ik.hoist_length + payload_mass * GRAVITY * max(compliance, 0.0), 1e-3)
+    return shaping.pendulum_period(length)
 
 
 def _point(name, xy):

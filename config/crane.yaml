@@ -25,6 +25,12 @@
       t_min: 5.0                     # N, keeps the cables taut (assumed)
       t_max: 220.0                   # N, as in the paper
       stiffness: [20000.0, 20000.0, 20000.0]  # k_i (N/m), eq. 17; 2 mm Dyneema over ~3 m (assumed)
+    dynamics:
+      # Only the simulated plant (cdpc_ros.sim) reads these; the kinetostatic model has no need.
+      platform_inertia: 0.06         # kg m^2 about the platform's centre of mass (assumed)
+      drum_inertia: 1.0e-5           # kg m^2 of the loop drum and hoist train at the loop drum
+      structural_damping: 0.02       # damping ratio of the platform and hoist modes (assumed)
+      swing_damping: 0.0             # damping ratio of the payload's swing (air drag neglected)
     winches:
       drum_radius: 0.05              # m: cable paid out per winch radian (assumed)
       max_velocity: 40.0             # rad/s at the winch (2 m/s of cable)

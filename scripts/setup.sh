@@ -40,7 +40,7 @@ if [ "$(cat "$VENV/.cdpc_requirements" 2>/dev/null)" != "$req_hash" ]; then
   say "installing pinned requirements (first run: about a minute)"
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt 2>&1 \
     | grep -v -e 'is ignored' -e '^$' || true
-  "$VENV/bin/python" -c 'import rclpy, numpy, scipy, ruckig, can, canopen, rosbags' \
+  "$VENV/bin/python" -c 'import rclpy, numpy, scipy, ruckig, can, canopen, rosbags, mujoco' \
     || { echo "[setup] error: the requirements did not install" >&2; exit 1; }
   echo "$req_hash" > "$VENV/.cdpc_requirements"
 else

@@ -466,11 +466,18 @@ def main(argv=None):
 
     ``python -m cdpc_ros.drives.simulated --interface udp_multicast --ids 1 2 3 --counts 0 0 0``.
     Prints ``ready`` once they are on the bus, and with ``--events`` one line per state change
-    or fault: ``event <time.monotonic()> <node id> <what>``.
+    or fault: ``event <time.monotonic()> <node id> <what>``. With ``--plant`` the drives move
+    the MuJoCo plant of the crane (cdpc_ros.sim.process has its options).
     """
     import argparse
     import signal
+    import sys
 
+    argv = sys.argv[1:] if argv is None else argv
+    if '--plant' in argv:               # the crane behind the drives (cdpc_ros.sim.process)
+        from ..sim.process import main as crane_main
+
+        return crane_main(argv)
     p = argparse.ArgumentParser(description=main.__doc__)
     p.add_argument('--interface', default='udp_multicast')
     p.add_argument('--channel', default='239.74.163.2')

@@ -1,0 +1,308 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The crane as a MuJoCo plant: the simulated hardware's physics, independent of cdpc_ros.model.
+
+Built from the same crane.yaml (read here, not through cdpc_ros.model) and the paper's geometry:
+a planar platform (slides x and y, rotation theta), the payload on the hoist cable below the hoist
+point H (eq. 71: H = c + [r_h, -(r_g1 + r_g2)] in the platform frame) as a pendulum (swing angle)
+whose length h_l is a slide along the cable. MuJoCo works in x (right), y (out of the plane), z
+(up): the crane's y is MuJoCo's z, and a counter-clockwise theta is a rotation about -y.
+
+Cables are spatial tendons with a spring of stiffness k_i and a dead band [0, L0_i]: the tension
+is k_i max(0, L_i - L0_i) and a slack cable pushes nothing. L0_i comes from the winch: the drive's
+position through its counts, gear and sign, times the winch drum radius. The loop drum's angle is
+eliminated with the hoist: phi = N (h0 - h_l) / r_h, so the loop strands' r_p phi terms
+(L1 = l1 + r_p phi, L2 = l2 - r_p phi) are pulley branches along the hoist cable with divisor
+r_h / (N r_p): cable 2 from H to the payload (h_l), cable 1 from the payload to a site S a fixed
+depth D below H (D - h_l). Their tensions then pull the payload up by (t2 - t1) N r_p / r_h,
+the drum balance r_p (t2 - t1) = m_l g r_h / N, without a drum coordinate. The drum train's
+inertia J (at the loop drum) is the hoist slide's armature J (N / r_h)^2.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+#: Depth of the site S below the hoist point (m): longer than any hoist cable.
+HOIST_DEPTH = 20.0
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The crane as the plant sees it (SI units), from crane.yaml and drives.yaml.
+
+    ``from_yaml`` reads the files; every field is the parameter of the same name there.
+    """
+
+    exit_points: tuple
+    anchor_points: tuple
+    loop_drum_radius: float
+    center_of_mass: tuple
+    hoist_drum_radius: float
+    gear_radii: tuple
+    gear_ratio: float
+    hoist_zero_length: float
+    platform_mass: float
+    stiffness: tuple
+    winch_radius: float
+    platform_inertia: float = 0.06
+    drum_inertia: float = 1e-5
+    structural_damping: float = 0.02
+    swing_damping: float = 0.0
+    timestep: float = 0.00025
+    min_payload_mass: float = 1e-6
+
+    @classmethod
+    def from_yaml(cls, crane_yaml, **overrides):
+        """Read crane.yaml (its ``/**`` section) into a PlantConfig."""
+        import yaml
+
+        with open(crane_yaml, encoding='utf-8') as f:
+            p = (yaml.safe_load(f) or {})['/**']['ros__parameters']
+        g, dyn = p['geometry'], p.get('dynamics', {})
+        values = dict(
+            exit_points=tuple(g['exit_points']), anchor_points=tuple(g['anchor_points']),
+            loop_drum_radius=g['loop_drum_radius'], center_of_mass=tuple(g['center_of_mass']),
+            hoist_drum_radius=g['hoist_drum_radius'], gear_radii=tuple(g['gear_radii']),
+            gear_ratio=g['gear_ratio'], hoist_zero_length=g['hoist_zero_length'],
+            platform_mass=p['platform']['mass'], stiffness=tuple(p['cables']['stiffness']),
+            winch_radius=p['winches']['drum_radius'],
+            platform_inertia=dyn.get('platform_inertia', cls.platform_inertia),
+            drum_inertia=dyn.get('drum_inertia', cls.drum_inertia),
+            structural_damping=dyn.get('structural_damping', cls.structural_damping),
+            swing_damping=dyn.get('swing_damping', cls.swing_damping))
+        values.update(overrides)
+        return cls(**{k: tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else
+                      float(v) for k, v in values.items()})
+
+    @property
+    def hoist_point(self):
+        """H in the platform frame (eq. 71 of the paper): c + [r_h, -(r_g1 + r_g2)] (m)."""
+        cx, cy = self.center_of_mass
+        return cx + self.hoist_drum_radius, cy - sum(self.gear_radii)
+
+    @property
+    def loop_ratio(self):
+        """N r_p / r_h: metres of loop strand per metre of hoist cable."""
+        return self.gear_ratio * self.loop_drum_radius / self.hoist_drum_radius
+
+    def tendon_offsets(self):
+        """What each cable tendon measures beyond the cable's effective length (m).
+
+        Cable 1's branch S-E is D - h_l, its effective length has r_p phi = c (h0 - h_l): the
+        difference is c (D - h0); cable 2's branch H-E is h_l against -c (h0 - h_l): c h0.
+        """
+        c = self.loop_ratio
+        return (c * (HOIST_DEPTH - self.hoist_zero_length), c * self.hoist_zero_length, 0.0)
+
+
+def mjcf(cfg, payload_mass):
+    """The MJCF text of the plant with a payload of payload_mass (kg)."""
+    a = np.reshape(cfg.exit_points, (3, 2))
+    b = np.reshape(cfg.anchor_points, (3, 2))
+    hx, hy = cfg.hoist_point
+    cx, cy = cfg.center_of_mass
+    d = 1.0 / cfg.loop_ratio
+    armature = cfg.drum_inertia * (cfg.gear_ratio / cfg.hoist_drum_radius) ** 2
+    ml = max(payload_mass, cfg.min_payload_mass)
+    ip = cfg.platform_inertia
+    sites = ''.join(f'<site name="A{i + 1}" pos="{x} 0 {y}"/>' for i, (x, y) in enumerate(a))
+    bsites = ''.join(f'<site name="B{i + 1}" pos="{x} 0 {y}"/>' for i, (x, y) in enumerate(b))
+    k = cfg.stiffness
+    return f'''<mujoco model="cdpc_plant">
+  <compiler angle="radian"/>
+  <option timestep="{cfg.timestep}" gravity="0 0 -9.81" integrator="Euler">
+    <flag contact="disable" energy="enable"/>
+  </option>
+  <worldbody>
+    {sites}
+    <body name="platform">
+      <joint name="px" type="slide" axis="1 0 0"/>
+      <joint name="py" type="slide" axis="0 0 1"/>
+      <joint name="theta" type="hinge" axis="0 -1 0"/>
+      <inertial pos="{cx} 0 {cy}" mass="{cfg.platform_mass}" diaginertia="{ip} {ip} {ip}"/>
+      {bsites}
+      <body name="rope" pos="{hx} 0 {hy}">
+        <joint name="swing" type="hinge" axis="0 -1 0"/>
+        <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-12 1e-12 1e-12"/>
+        <site name="H" pos="0 0 0"/>
+        <site name="S" pos="0 0 {-HOIST_DEPTH}"/>
+        <body name="payload">
+          <joint name="hoist" type="slide" axis="0 0 -1" armature="{armature}"/>
+          <inertial pos="0 0 0" mass="{ml}" diaginertia="1e-9 1e-9 1e-9"/>
+          <site name="E" pos="0 0 0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <tendon>
+    <spatial name="cable1" stiffness="{k[0]}" springlength="0 1">
+      <site site="A1"/><site site="B1"/><pulley divisor="{d}"/><site site="S"/><site site="E"/>
+    </spatial>
+    <spatial name="cable2" stiffness="{k[1]}" springlength="0 1">
+      <site site="A2"/><site site="B2"/><pulley divisor="{d}"/><site site="H"/><site site="E"/>
+    </spatial>
+    <spatial name="cable3" stiffness="{k[2]}" springlength="0 1">
+      <site site="A3"/><site site="B3"/>
+    </spatial>
+  </tendon>
+</mujoco>'''
+
+
+class Plant:
+    """The crane's physics: winch pay-outs in, the platform, payload and cable tensions out.
+
+    Parameters
+    ----------
+    cfg : PlantConfig
+    payload_mass : float
+        Payload on the hook (kg); :meth:`set_payload_mass` changes it (a gripper).
+    pose : (float, float, float, float)
+        Initial platform x, y (m), theta (rad) and hoist length (m): a start near the
+        equilibrium of the first pay-outs (:meth:`settle` finds it).
+    """
+
+    def __init__(self, cfg, payload_mass=0.0, pose=(0.0, 2.4, 0.0, 1.0)):
+        import mujoco
+
+        self.mujoco = mujoco
+        self.cfg = cfg
+        self.model = mujoco.MjModel.from_xml_string(mjcf(cfg, payload_mass))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._q = {name: m.joint(name).qposadr[0] for name in
+                   ('px', 'py', 'theta', 'swing', 'hoist')}
+        self._v = {name: m.joint(name).dofadr[0] for name in self._q}
+        self._payload = m.body('payload').id
+        self._site = {name: m.site(name).id for name in ('E', 'H')}
+        self._offsets = np.array(cfg.tendon_offsets())
+        self._k = np.array(cfg.stiffness)
+        self.payouts = np.zeros(3)
+        self.time = 0.0
+        px, py, th, hl = pose
+        for name, value in (('px', px), ('py', py), ('theta', th), ('hoist', hl)):
+            self.data.qpos[self._q[name]] = value
+        self.set_damping()
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def set_payouts(self, payouts):
+        """Unstretched effective cable lengths paid out by the winches (m): the springs' L0."""
+        self.payouts = np.asarray(payouts, dtype=float)
+        rest = self.payouts + self._offsets
+        self.model.tendon_lengthspring[:, 1] = rest
+
+    def set_payload_mass(self, mass):
+        """Set the payload on the hook (kg): a gripper taking it up or letting it go."""
+        self.model.body_mass[self._payload] = max(float(mass), self.cfg.min_payload_mass)
+        self.set_damping()
+
+    def set_damping(self):
+        """Joint damping from the damping ratios, at each degree of freedom's own frequency.
+
+        Platform x, y: the cables' summed stiffness on the platform and payload; theta: that
+        stiffness at the anchors' mean distance on the platform's inertia; hoist: the loop
+        strands' stiffness through the pulley ratio on the payload and the drum train; swing:
+        sqrt(g / h_l) on the pendulum. c = 2 zeta w M, with M the present joint-space inertia.
+        """
+        mj, m, d, cfg = self.mujoco, self.model, self.data, self.cfg
+        mj.mj_forward(m, d)
+        full = np.zeros((m.nv, m.nv))
+        mj.mj_fullM(m, d, full)
+        k = sum(cfg.stiffness)
+        b = np.reshape(cfg.anchor_points, (3, 2))
+        reach = float(np.mean(np.hypot(b[:, 0] - cfg.center_of_mass[0],
+                                       b[:, 1] - cfg.center_of_mass[1])))
+        hl = max(self.hoist_length, 0.05)
+        omega = {'px': math.sqrt(k / full[self._v['px'], self._v['px']]),
+                 'py': math.sqrt(k / full[self._v['py'], self._v['py']]),
+                 'theta': math.sqrt(k * reach * reach / full[self._v['theta'], self._v['theta']]),
+                 'hoist': math.sqrt((cfg.stiffness[0] + cfg.stiffness[1]) * cfg.loop_ratio ** 2
+                                    / full[self._v['hoist'], self._v['hoist']]),
+                 'swing': math.sqrt(9.81 / hl)}
+        for name, w in omega.items():
+            zeta = cfg.swing_damping if name == 'swing' else cfg.structural_damping
+            dof = self._v[name]
+            m.dof_damping[dof] = 2.0 * zeta * w * full[dof, dof]
+
+    # -- time -----------------------------------------------------------------------------------
+    def step(self, duration):
+        """Advance by duration (s) in timesteps of the model."""
+        n = max(1, int(round(duration / self.model.opt.timestep)))
+        self.mujoco.mj_step(self.model, self.data, nstep=n)
+        self.time += n * self.model.opt.timestep
+
+    def settle(self, seconds=30.0, tolerance=1e-9):
+        """Come to rest at the present pay-outs by dynamic relaxation; returns the plant time.
+
+        Each degree of freedom's velocity is zeroed at every peak of its own kinetic energy
+        (so that a slow swing and a fast cable mode both lose energy), until the accelerations
+        at rest are all below ``tolerance`` (m/s^2, rad/s^2) or after ``seconds`` of plant time.
+        """
+        mj, m, d = self.mujoco, self.model, self.data
+        saved = m.dof_damping.copy()
+        m.dof_damping[:] = 0.0
+        full = np.zeros((m.nv, m.nv))
+        mj.mj_fullM(m, d, full)
+        mass = np.diag(full).copy()
+        dt = m.opt.timestep
+        last = np.zeros(m.nv)
+        spent = 0.0
+        while spent < seconds:
+            for _ in range(200):
+                mj.mj_step(m, d)
+                ke = mass * d.qvel * d.qvel
+                past = ke < last
+                d.qvel[past] = 0.0
+                ke[past] = 0.0
+                last = ke
+            spent += 200 * dt
+            moving = d.qvel.copy()
+            d.qvel[:] = 0.0
+            mj.mj_forward(m, d)
+            if np.max(np.abs(d.qacc)) < tolerance:
+                break
+            d.qvel[:] = moving
+        d.qvel[:] = 0.0
+        m.dof_damping[:] = saved
+        mj.mj_forward(m, d)
+        self.time += spent
+        return spent
+
+    # -- outputs --------------------------------------------------------------------------------
+    @property
+    def pose(self):
+        """Platform reference point P (x, y, m) and theta (rad)."""
+        q = self.data.qpos
+        return np.array([q[self._q['px']], q[self._q['py']]]), float(q[self._q['theta']])
+
+    @property
+    def hoist_length(self):
+        """h_l (m)."""
+        return float(self.data.qpos[self._q['hoist']])
+
+    @property
+    def swing(self):
+        """Swing angle of the hoist cable from the vertical (rad, counter-clockwise)."""
+        return float(self.data.qpos[self._q['swing']] + self.data.qpos[self._q['theta']])
+
+    @property
+    def payload(self):
+        """The payload point E in the base frame (x, y, m)."""
+        p = self.data.site_xpos[self._site['E']]
+        return np.array([p[0], p[2]])
+
+    @property
+    def tensions(self):
+        """Cable tensions k_i max(0, L_i - L0_i) (N)."""
+        stretch = self.data.ten_length - self.model.tendon_lengthspring[:, 1]
+        return self._k * np.maximum(stretch, 0.0)
+
+    def energy(self):
+        """Kinetic + potential energy (J), the cable springs' included."""
+        self.mujoco.mj_energyPos(self.model, self.data)
+        self.mujoco.mj_energyVel(self.model, self.data)
+        return float(self.data.energy[0] + self.data.energy[1])
+
+
+__all__ = ['HOIST_DEPTH', 'mjcf', 'Plant', 'PlantConfig']

@@ -1,0 +1,124 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The simulated hardware as a process of its own: drives on the CAN bus, the plant behind them.
+
+``python -m cdpc_ros.drives.simulated --plant`` (or ``ros2 run cdpc_ros simulated_crane``). The
+motor bridge drives it over the bus as it would drive hardware (``can.interface:
+udp_multicast``). With ``--ros`` it also publishes what measuring instruments would, at
+``--rate`` Hz: ``cdpc/payload_measured`` (geometry_msgs/PointStamped, a motion-capture system),
+``cdpc/platform_measured`` (geometry_msgs/PoseStamped) and ``cdpc/cable_tensions_measured``
+(sensor_msgs/JointState efforts, load cells), in frame ``cdpc_base``; it takes the payload on the
+hook from ``cdpc/payload_mass`` (the gripper). Prints ``ready`` once the drives are on the bus.
+"""
+
+import argparse
+import signal
+import threading
+
+
+def parse(argv=None):
+    """The command line."""
+    from ..paths import config_path
+
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument('--interface', default='udp_multicast')
+    p.add_argument('--channel', default='239.74.163.2')
+    p.add_argument('--crane', default=None, help='crane.yaml (default: the shipped one)')
+    p.add_argument('--drives', default=None, help='drives.yaml (default: the shipped one)')
+    p.add_argument('--home', type=float, nargs=3, default=[0.0, 1.4, 2.4],
+                   metavar=('X', 'Y', 'PY'), help='payload x, y and platform height at power-on')
+    p.add_argument('--payload-mass', type=float, default=0.0)
+    p.add_argument('--lockstep', action='store_true',
+                   help='advance the plant one CSP cycle per SYNC frame (not in real time)')
+    p.add_argument('--ros', action='store_true', help='publish the measured topics')
+    p.add_argument('--rate', type=float, default=100.0, help='Hz of the measured topics')
+    p.add_argument('--events', action='store_true', help='print the drives\' state changes')
+    p.add_argument('--plant', action='store_true', help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    args.crane = args.crane or config_path('crane.yaml')
+    args.drives = args.drives or config_path('drives.yaml')
+    return args
+
+
+def build(args, on_event=None):
+    """The SimulatedCrane of the command line."""
+    from .crane import read_drives_yaml, SimulatedCrane
+    from .plant import PlantConfig
+
+    return SimulatedCrane(PlantConfig.from_yaml(args.crane), read_drives_yaml(args.drives),
+                          args.channel, args.interface, tuple(args.home), args.payload_mass,
+                          lockstep=args.lockstep, on_event=on_event)
+
+
+class Instruments:
+    """The measured topics of a SimulatedCrane (an rclpy node)."""
+
+    def __init__(self, crane, rate):
+        from geometry_msgs.msg import PointStamped, PoseStamped
+        import rclpy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        from ..conversions import CABLE_NAMES, joint_state, planar_pose, xy_to_point
+        from ..qos import CONTROL_QOS, LATCHED_QOS
+
+        self.crane = crane
+        self.node = rclpy.create_node('cdpc_plant')
+        pub = self.node.create_publisher
+        self.payload = pub(PointStamped, 'cdpc/payload_measured', CONTROL_QOS)
+        self.platform = pub(PoseStamped, 'cdpc/platform_measured', CONTROL_QOS)
+        self.tensions = pub(JointState, 'cdpc/cable_tensions_measured', CONTROL_QOS)
+        self.node.create_subscription(Float64, 'cdpc/payload_mass',
+                                      lambda m: crane.set_payload_mass(m.data), LATCHED_QOS)
+        self._make = (PointStamped, xy_to_point, planar_pose, joint_state, CABLE_NAMES)
+        self.node.create_timer(1.0 / rate, self.publish)
+
+    def publish(self):
+        """One sample of every instrument."""
+        PointStamped, xy_to_point, planar_pose, joint_state, names = self._make
+        _, payload, p, theta, tensions = self.crane.measured()
+        stamp = self.node.get_clock().now().to_msg()
+        msg = PointStamped()
+        msg.header.stamp, msg.header.frame_id = stamp, 'cdpc_base'
+        msg.point = xy_to_point(payload)
+        self.payload.publish(msg)
+        self.platform.publish(planar_pose(stamp, 'cdpc_base', p, theta))
+        self.tensions.publish(joint_state(stamp, names, [0.0] * 3, None, tensions))
+
+
+def main(argv=None):
+    """Run until SIGINT or SIGTERM."""
+    args = parse(argv)
+    lock = threading.Lock()
+
+    def event(t, nid, what):
+        with lock:
+            print(f'event {t:.6f} {nid} {what}', flush=True)
+
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    crane = build(args, event if args.events else None)
+    crane.boot()
+    print('ready', flush=True)
+    if not args.ros:
+        stop.wait()
+        crane.close()
+        return 0
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    instruments = Instruments(crane, args.rate)
+    executor = SingleThreadedExecutor()
+    executor.add_node(instruments.node)
+    try:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.shutdown()
+        instruments.node.destroy_node()
+        rclpy.try_shutdown()
+        crane.close()
+    return 0
