@@ -48,6 +48,7 @@ setup(
             'statics_node = cdpc_ros.statics_node:main',
             'kinematics_node = cdpc_ros.kinematics_node:main',
             'motor_bridge_node = cdpc_ros.motor_bridge_node:main',
+            'simulated_crane = cdpc_ros.sim.process:main',
             'bag_recorder = cdpc_ros.recorder:main',
             'cdpc_plot = cdpc_ros.plots:plot_main',
             'cdpc_workspace = cdpc_ros.plots:workspace_main',

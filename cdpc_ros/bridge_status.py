@@ -63,6 +63,7 @@ class BridgeStatus:
             'lag_rad': round(f.lag, 6) if f else 0.0,
             'max_lag_rad': round(f.max_lag_seen, 6) if f else 0.0,
             'catch_up_cycles': f.catch_up_cycles if f else 0,
+            'lost_commands': f.lost if f else 0,
             'interface': node.get_parameter('can.interface').value,
             'simulated': node.sim is not None}
         if drives is not None:

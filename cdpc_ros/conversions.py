@@ -22,6 +22,19 @@ def xy_to_point(xy):
     return Point(x=float(xy[0]), y=float(xy[1]), z=0.0)
 
 
+def stamp_msg(seconds):
+    """Return the builtin_interfaces/Time of a time in seconds (time.time()), to the ns."""
+    from builtin_interfaces.msg import Time
+
+    sec, nanosec = divmod(int(round(float(seconds) * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def stamp_seconds(stamp):
+    """Return the seconds of a builtin_interfaces/Time (the inverse of :func:`stamp_msg`)."""
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 def joint_state(stamp, names, position, velocity=None, effort=None):
     """Build a sensor_msgs/JointState from arrays."""
     msg = JointState()

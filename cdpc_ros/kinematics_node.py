@@ -60,7 +60,9 @@ class KinematicsNode(Node):
                                     g('settle_timeout'))
         self.ctl.payload_mass = g('initial_payload_mass')
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self.watch = WinchWatch(self.crane.winch_max_velocity, slack=2.0 / self.rate)
+        # slack: the stamps of states that come bunched after a stalled bridge (its SYNCs bunch,
+        # each still one CSP cycle of the drives) are up to a few cycles off their motion
+        self.watch = WinchWatch(self.crane.winch_max_velocity, slack=5.0 / self.rate)
         self.no_bridge = g('start_from_home')
         self._lock = threading.RLock()      # the controller, the pending goal
         self._reserved = False              # a request is being planned
@@ -328,7 +330,9 @@ class KinematicsNode(Node):
 
     # -- the cycle (control loop thread) --------------------------------------------------------
     def _cycle(self):
-        now = time.monotonic()
+        # one instant for the plan's time and the command's stamp: the bridge places each
+        # command on its own clock by the stamp (the plan's timeline, not the arrivals')
+        now, wall = time.monotonic(), time.time()
         mode = self.p('compensation')
         with self._lock:
             try:
@@ -339,7 +343,7 @@ class KinematicsNode(Node):
             mass, ik = self.ctl.payload_mass, self.ctl.ik
             estimate = None if self.ctl.estimate is None else self.ctl.estimate[1]
         if cmd is not None:
-            self.out.command(*cmd, mass)
+            self.out.command(*cmd, mass, stamp=wall)
             self._cycles += 1
             if self._cycles % self.decimation == 0:
                 self.out.monitors(ik, estimate)

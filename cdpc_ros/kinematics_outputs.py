@@ -11,7 +11,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
-from .conversions import CABLE_NAMES, joint_state, planar_pose, WINCH_NAMES, xy_to_point
+from .conversions import (CABLE_NAMES, joint_state, planar_pose, stamp_msg, WINCH_NAMES,
+                          xy_to_point)
 from .model import geometry as geo
 from .node_common import Diagnostics
 from .qos import CONTROL_QOS, LATCHED_QOS
@@ -42,9 +43,13 @@ class KinematicsOutputs:
         """Return now as a message stamp."""
         return self.node.get_clock().now().to_msg()
 
-    def command(self, q, qd, payload_mass):
-        """Publish the winch angles (every cycle) and the payload mass (latched, on change)."""
-        self.cmd.publish(joint_state(self.stamp(), WINCH_NAMES, q, qd))
+    def command(self, q, qd, payload_mass, stamp=None):
+        """Publish the winch angles (every cycle) and the payload mass (latched, on change).
+
+        ``stamp`` (s, time.time()) is the time the command is meant for, by default now.
+        """
+        msg_stamp = self.stamp() if stamp is None else stamp_msg(stamp)
+        self.cmd.publish(joint_state(msg_stamp, WINCH_NAMES, q, qd))
         if payload_mass != self._mass:
             self._mass = payload_mass
             self.mass.publish(Float64(data=float(payload_mass)))

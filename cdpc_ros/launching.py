@@ -38,9 +38,9 @@ def executable(name, package='cdpc_ros'):
 class NodeProcess:
     """One installed node running in its own process, its output in a log file."""
 
-    def __init__(self, name, params_file=None, ros_args=(), log_dir=None, env=None):
+    def __init__(self, name, params_file=None, ros_args=(), log_dir=None, env=None, args=()):
         self.name = name
-        cmd = [executable(name)]
+        cmd = [executable(name), *args]
         args = list(ros_args)
         if params_file:
             args = ['--params-file', str(params_file)] + args
@@ -49,7 +49,8 @@ class NodeProcess:
         self.log_path = os.path.join(log_dir or '/tmp', f'{name}.log')
         self._log = open(self.log_path, 'w')
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
-                                     env=env or os.environ.copy(), start_new_session=True)
+                                     env=env or os.environ.copy(), start_new_session=True,
+                                     preexec_fn=_die_with_parent)
 
     def alive(self):
         """Whether the process still runs."""
@@ -65,6 +66,19 @@ class NodeProcess:
         """Everything the process printed so far."""
         with open(self.log_path, encoding='utf-8', errors='replace') as f:
             return f.read()
+
+
+def _die_with_parent():
+    """Ask for SIGINT when the parent dies (Linux; in the child before exec).
+
+    A demo or test killed from outside then leaves no node running; elsewhere nothing.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGINT)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def stop_process(proc, timeout=10.0):

@@ -69,6 +69,37 @@ class IdleJob:
         return self.result
 
 
+#: Whether a loop granted SCHED_FIFO also raises the other threads of its process (to one
+#: below its own priority). A Python thread that waits for the GIL waits for the thread that
+#: holds it; if that thread is preempted by another process (a loaded machine), the loop waits
+#: with it: measured on two loaded cores, SYNC frames 56 ms apart with the loop thread alone at
+#: SCHED_FIFO, at most 7.2 ms with the whole process. node_common.run sets it for a node that is
+#: its own process; a loop in a test's or a user's process leaves their threads alone.
+SHARE_PRIORITY = False
+
+
+def raise_threads(priority, skip=()):
+    """Put every thread of this process but ``skip`` (native ids) at SCHED_FIFO priority.
+
+    Threads started later inherit the policy of the thread that starts them. Returns how many
+    were raised (0 where the kernel refuses or has no /proc).
+    """
+    raised = 0
+    try:
+        tids = [int(t) for t in os.listdir('/proc/self/task')]
+    except OSError:
+        return 0
+    for tid in tids:
+        if tid in skip:
+            continue
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(max(1, priority)))
+            raised += 1
+        except (AttributeError, OSError):
+            pass
+    return raised
+
+
 class PeriodicLoop:
     """Call ``step()`` every ``1 / rate`` seconds in a daemon thread until stop()."""
 
@@ -86,6 +117,7 @@ class PeriodicLoop:
         self.priority = int(priority)
         self.name = name
         self.realtime = None        # after start: whether SCHED_FIFO was granted (None: not asked)
+        self.raised_threads = 0     # other threads of the process raised with it (SHARE_PRIORITY)
         self._started = threading.Event()
         self.missed = 0
         self.cycles = 0
@@ -131,6 +163,9 @@ class PeriodicLoop:
             self.realtime = True
         except (AttributeError, OSError):
             self.realtime = False
+            return
+        if SHARE_PRIORITY:
+            self.raised_threads = raise_threads(self.priority - 1, {threading.get_native_id()})
 
     def _run(self):
         self._set_priority()

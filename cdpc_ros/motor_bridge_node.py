@@ -31,7 +31,7 @@ from std_srvs.srv import Trigger
 
 from . import bridge_parameters as bp
 from .bridge_status import BridgeStatus
-from .conversions import joint_command, joint_state, WINCH_NAMES
+from .conversions import joint_command, joint_state, stamp_seconds, WINCH_NAMES
 from .drives import cia402 as c
 from .drives.errors import DriveError
 from .drives.follower import CommandFollower
@@ -66,6 +66,7 @@ class MotorBridgeNode(LifecycleNode):
         self.emcy_since = time.monotonic()
         self._last_cycle = None
         self._published = 0.0       # SYNC stamp of the last cdpc/winch_states
+        self._seq = None            # DDS publication sequence number of the last command
         self._lock = threading.RLock()     # mode, follower, targets: every change holds it
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
@@ -359,8 +360,11 @@ class MotorBridgeNode(LifecycleNode):
         self._command_node.destroy_node()
         return super().destroy_node()
 
-    def _on_command(self, msg):
+    def _on_command(self, msg, info):
         now = time.monotonic()
+        seq = info.get('publication_sequence_number')
+        lost = 0 if seq is None or self._seq is None or seq <= self._seq else seq - self._seq - 1
+        self._seq = seq
         try:
             q, qd = joint_command(msg, WINCH_NAMES)
         except ValueError as err:
@@ -371,7 +375,7 @@ class MotorBridgeNode(LifecycleNode):
             if self.mode != 'run' or follower is None or drives is None:
                 return
             seen = (follower.captured, follower.waiting, follower.watchdog)
-            reason = follower.on_command(now, q, qd)
+            reason = follower.on_command(now, q, qd, lost, stamp_seconds(msg.header.stamp))
             if reason:
                 self._halted(reason)
             elif seen != (follower.captured, follower.waiting, follower.watchdog):

@@ -93,8 +93,9 @@ class Diagnostics:
 
 
 REALTIME_PRIORITY_DOC = (
-    'SCHED_FIFO priority (1-99) of the control thread, 0 for normal scheduling; needs '
-    'CAP_SYS_NICE or an rtprio limit (/etc/security/limits.conf), else a warning')
+    'SCHED_FIFO priority (1-99) of the control thread (the node\'s other threads one below, so '
+    'that none holds the GIL while preempted), 0 for normal scheduling; needs CAP_SYS_NICE or '
+    'an rtprio limit (/etc/security/limits.conf), else a warning')
 
 
 def warn_if_not_realtime(node, loop):
@@ -233,6 +234,9 @@ def run(node_factory, args=None, threads=1):
 
     from .drives.errors import DriveError
 
+    from . import loop
+
+    loop.SHARE_PRIORITY = True      # the process is the node's: its control loop raises it
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}

@@ -25,7 +25,12 @@ def _pyplot():
 
 
 def read_bag(path, topics=None):
-    """Messages of a rosbag2 bag: {topic: [(receive time s, message)]}, deserialized by rclpy."""
+    """Read a rosbag2 bag: {topic: [(time s, message)]}, deserialized by rclpy, in bag order.
+
+    The time is the message's header stamp where it has one (the time its data refers to: a
+    measurement's, a command's), else the time the recorder received it: a subscriber that is
+    served late (a loaded machine) delays the receive times of a whole topic, not the stamps.
+    """
     from rclpy.serialization import deserialize_message
     from rosbags.rosbag2 import Reader
 
@@ -36,8 +41,11 @@ def read_bag(path, topics=None):
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         classes = {c.id: message_class(c.msgtype) for c in conns}
         for conn, t, data in reader.messages(connections=conns):
-            out.setdefault(conn.topic, []).append((t * 1e-9,
-                                                   deserialize_message(data, classes[conn.id])))
+            msg = deserialize_message(data, classes[conn.id])
+            header = getattr(msg, 'header', None)
+            if header is not None and (header.stamp.sec or header.stamp.nanosec):
+                t = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+            out.setdefault(conn.topic, []).append((t * 1e-9, msg))
     return out
 
 

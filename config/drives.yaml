@@ -1,8 +1,9 @@
 # cdpc_ros: the winch drives of the motor bridge. Hardware defaults: SocketCAN on can0 at 1 Mbit/s.
 #   ros2 run cdpc_ros motor_bridge_node --ros-args --params-file $(ros2 pkg prefix --share cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share cdpc_ros)/config/drives.yaml
-# The simulation instead (simulated drives in the bridge's process), -p after the file wins:
+# The simulated drives in the bridge's own process instead, -p after the file wins:
 #   ros2 run cdpc_ros motor_bridge_node --ros-args --params-file $(ros2 pkg prefix --share cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share cdpc_ros)/config/drives.yaml -p can.interface:=virtual -p simulate_drives:=true
-# Only the motor bridge reads this file (its parameters are under /** so that -p overrides them).
+# Only the motor bridge reads this file; its parameters are under /** so that -p overrides them.
+# Pass one drives file: where two files set a parameter, the last file wins even over -p (rcl).
 /**:
   ros__parameters:
     can:

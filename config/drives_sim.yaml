@@ -1,15 +1,42 @@
-# cdpc_ros: the motor bridge on the mock CAN backend: simulated CiA 402 drives on a python-can
-# virtual channel inside the bridge's process. Load after drives.yaml:
-#   ros2 run cdpc_ros motor_bridge_node --ros-args --params-file $(ros2 pkg prefix --share cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share cdpc_ros)/config/drives.yaml --params-file $(ros2 pkg prefix --share cdpc_ros)/config/drives_sim.yaml
+# cdpc_ros: the motor bridge driving the simulated crane (drives and MuJoCo plant in a process of
+# their own) over a udp_multicast CAN bus, as it drives hardware; drives.yaml's values otherwise.
+# Use it instead of drives.yaml (one drives file: -p after it overrides it):
+#   ros2 run cdpc_ros simulated_crane --ros
+#   ros2 run cdpc_ros motor_bridge_node --ros-args --params-file $(ros2 pkg prefix --share cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share cdpc_ros)/config/drives_sim.yaml
 /**:
   ros__parameters:
     can:
-      interface: virtual
-      channel: cdpc_sim
-    simulate_drives: true
-    # The simulated drives' heartbeats and their consumer of the bridge's come from Python threads
-    # that share this process's GIL with the bridge; under load on a 2-core machine one was seen
-    # 153 ms late. Real drives run them in firmware: keep drives.yaml's 150 ms on hardware.
-    heartbeat_timeout: 0.5
+      interface: udp_multicast
+      channel: 239.74.163.2:43113  # group:port; simulated_crane --channel must match
+      bitrate: 1000000
+    simulate_drives: false
+    control_rate: 200.0          # Hz: SYNC period 5 ms (0x60C2 = 5 x 10^-3 s)
+    heartbeat_period: 0.05       # s: the drives' heartbeat, written to their 0x1017
+    # The simulated drives' heartbeats and their consumer of the bridge's run in Python threads
+    # on a shared machine (seen 153 ms late under load); real drives run them in firmware: keep
+    # drives.yaml's 150 ms on hardware.
+    heartbeat_timeout: 0.5       # s: the bridge's consumer time of the drives' heartbeats
+    boot_timeout: 2.0            # s
     master:
-      consumer_time: 0.5
+      node_id: 127               # the bridge's heartbeat: COB-ID 0x77F
+      heartbeat_period: 0.05     # s
+      consumer_time: 0.5         # s, written to every drive's 0x1016:01
+      abort_option: 3            # the drives' 0x6007 when the bridge is lost: quick stop
+    command_timeout: 0.1         # s: watchdog, then the drives stop and hold
+    jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
+    max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
+    command_extrapolation: 0.05  # s a late command is carried on at its velocity, then a stop
+    chatter:
+      max_reversals: 4           # per winch within the window; more halts
+      window: 1.0                # s
+      min_amplitude: 0.01        # rad: smaller swings are not counted
+    realtime_priority: 50        # SCHED_FIFO of the SYNC thread (needs rtprio; 0: normal)
+    drives:
+      eds: ['']                            # the drives' EDS file(s); [''] the built-in dictionary
+      allow_unsupervised: false            # true accepts drives without 0x1016 / 0x6007
+      node_ids: [1, 2, 3]                  # winch 1 (loop strand 1), winch 2 (strand 2), winch 3
+      counts_per_revolution: [4096, 4096, 4096]
+      gear_ratio: [10.0, 10.0, 10.0]       # motor revolutions per winch revolution
+      sign: [1, 1, 1]                      # -1 where a positive count pulls cable in
+      offset: [0, 0, 0]                    # counts at zero winch angle (homing reference)
+      rated_torque: [1.27, 1.27, 1.27]     # N m at the motor (0x6076)

@@ -35,3 +35,13 @@ def test_joint_states_in_any_order():
     assert np.all(q == [1.0, 2.0, 3.0]) and np.all(qd == [0.1, 0.2, 0.3])
     assert joint_command(js(WINCH_NAMES, [1.0, 2.0, 3.0]), WINCH_NAMES)[1] is None
     assert np.all(joint_positions(msg, WINCH_NAMES) == [1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize('seconds', [0.0, 1797400249.039531698, 12.999999999, 5.0000000004])
+def test_stamps_round_trip_to_the_nanosecond(seconds):
+    from cdpc_ros.conversions import stamp_msg, stamp_seconds
+
+    msg = stamp_msg(seconds)
+    assert 0 <= msg.nanosec < 1_000_000_000
+    assert msg.sec * 1_000_000_000 + msg.nanosec == round(seconds * 1e9)
+    assert stamp_seconds(msg) == pytest.approx(seconds, abs=5e-7)     # a double at 1.8e9 s

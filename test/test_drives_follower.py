@@ -29,10 +29,10 @@ class Run:
         self.targets = [np.array(start, float)]
         self.halts = []
 
-    def command(self, t, q, qd=None):
+    def command(self, t, q, qd=None, lost=0, stamp=None):
         """A command arrives at t: SYNCs due before it go out first."""
         self.until(t)
-        reason = self.f.on_command(t, q, qd)
+        reason = self.f.on_command(t, q, qd, lost, stamp)
         if reason:
             self.halts.append((t, reason))
         self.f.next_targets(t)
@@ -99,8 +99,10 @@ def test_a_planned_stream_with_jitter_is_followed_exactly(with_velocity):
     r.assert_within_limits()
     assert np.allclose(r.x[-1], [18.0, -18.0, 9.0], atol=1e-9)
     if with_velocity:
-        # every SYNC applied the command that arrived before it: no lag, no catch-up
-        assert r.f.max_lag_seen == 0.0 and r.f.catch_up_cycles == 0
+        # every SYNC applied the command carried to its time on the command clock: within
+        # 0.01 rad (0.5 mm of cable); the limits clip a few cycles at the ramps' corners only,
+        # where the clock's phase error turns the acceleration step into a larger one
+        assert r.f.max_lag_seen < 0.01 and r.f.catch_up_cycles <= 10
 
 
 @pytest.mark.parametrize('gap', [(0.30, 0.365), (0.64, 0.70)], ids=['cruise', 'braking'])
@@ -133,7 +135,7 @@ def test_a_burst_reaches_the_drives_within_the_limits():
     assert not r.halts
     r.assert_within_limits()
     assert np.allclose(r.x[-1], [18.0, -18.0, 9.0], atol=1e-9)
-    assert np.max(r.x[:, 0]) <= 18.0 + 1e-9
+    assert np.max(r.x[:, 0]) <= 18.0 + 0.02             # 1 mm of cable
 
 
 def test_a_step_after_silence_is_caught_up_at_the_limits_and_stops_on_it():
@@ -174,7 +176,7 @@ def test_a_halt_while_moving_decelerates_and_never_moves_toward_the_command():
     stream(r, times)
     r.until(times[-1])
     x0, v0 = r.x[-1].copy(), r.velocity()[-1].copy()
-    assert v0[0] == pytest.approx(30.0)
+    assert v0[0] == pytest.approx(30.0, abs=0.5)
     reason = r.command(times[-1] + 0.001, x0 - 5.0)     # a jump backwards
     assert reason
     r.until(times[-1] + 0.3)
@@ -183,9 +185,12 @@ def test_a_halt_while_moving_decelerates_and_never_moves_toward_the_command():
     assert np.all(v[:, 0] >= -1e-12)    # never reverses toward the jump
     assert np.all(np.diff(np.abs(v[:, 0])) <= 1e-12)     # only slows down
     assert v[-1, 0] == 0.0
-    # decelerating at the limit, all winches together: stops after v^2 / (2 a) + v T / 2
+    # decelerating at the limit from the first SYNC on, all winches together: the cycles' speeds
+    # v0 - k a T while positive, summed (the continuous v^2 / (2 a) within a cycle's travel)
     stop = r.x[-1] - x0
-    assert stop[0] == pytest.approx(stopping_distance(30.0, AMAX, T) - 30.0 * T, abs=1e-9)
+    ramp = [v0[0] - k * AMAX * T for k in range(1, 100) if v0[0] - k * AMAX * T > 0]
+    assert stop[0] == pytest.approx(sum(ramp) * T, abs=1e-9)
+    assert abs(stop[0] - (stopping_distance(v0[0], AMAX, T) - v0[0] * T)) < v0[0] * T
     assert stop[1] / stop[0] == pytest.approx(v0[1] / v0[0])
 
 
@@ -302,3 +307,67 @@ def test_bad_limits_are_refused(kwargs, words):
     args.update(kwargs)
     with pytest.raises(ValueError, match=words):
         FollowerLimits(**args)
+
+
+def test_commands_lost_on_the_way_widen_the_jump_window_by_their_count():
+    """A starved receiver: five commands of a 30 rad/s stream dropped, the sixth arriving 1 ms
+    after the last one seen. Their DDS sequence numbers say five were lost: no jump. Without
+    that count the same command is a jump; a forged +8 rad is one either way."""
+    def stream(count_lost):
+        r = Run()
+        t = 0.001
+        for k in range(40):
+            r.command(t, [30.0 * T * k, 0.0, 0.0], [30.0, 0.0, 0.0])
+            t += T
+        k = 45
+        return r, r.command(t - T + 0.001, [30.0 * T * k, 0.0, 0.0], [30.0, 0.0, 0.0],
+                            lost=5 if count_lost else 0)
+
+    r, reason = stream(True)
+    assert reason == '' and r.f.lost == 5
+    _, reason = stream(False)
+    assert 'jumps' in reason
+    r = Run()
+    for k in range(10):
+        r.command(0.001 + k * T, [0.0, 0.0, 0.0])
+    assert 'jumps' in r.command(0.051, [8.0, 0.0, 0.0], lost=0)
+
+
+@pytest.mark.parametrize('stamped', [True, False])
+def test_stamped_commands_keep_the_plans_timeline_however_they_arrive(stamped):
+    """Arrivals 1 to 9 ms after their stamps, some held up 30 ms and handled in a burst.
+
+    With stamps the drives move at the plan's cruise speed in every cycle (no time warp, which
+    would swing a hoisted payload); the arrivals alone give a timeline that wobbles with them.
+    """
+    rng = np.random.default_rng(3)
+    r = Run()
+    d = np.array([1.0, -1.0, 0.5])
+    held = []
+    for k in range(200):
+        stamp = (k + 1) * T
+        arrive = stamp + 0.001 + rng.uniform(0.0, 0.008)
+        if 0.40 < stamp < 0.43:
+            held.append((stamp, arrive))
+            continue
+        for s, _ in held:           # a burst: the held ones go first, at this arrival
+            p, v = trapezoid(s)
+            r.command(arrive, p * d, v * d, stamp=s if stamped else None)
+        held = []
+        p, v = trapezoid(stamp)
+        r.command(arrive, p * d, v * d, stamp=stamp if stamped else None)
+    r.until(1.2)
+    assert not r.halts
+    r.assert_within_limits()
+    assert np.allclose(r.x[-1], 18.0 * d, atol=1e-9)
+    v = r.velocity()[:, 0]
+    cruise = v[int(0.2 / T):int(0.55 / T)]          # 0.1 to 0.6 s cruises at 30 rad/s
+    wobble = np.max(np.abs(cruise - 30.0))
+    if stamped:
+        assert wobble < 1e-6
+        # late commands are carried on at their velocity: while the plan accelerates (300
+        # rad/s^2) that falls short by a age^2 / 2 (12 mrad at 9 ms), caught up within the
+        # limits; within 0.03 rad (1.5 mm of cable)
+        assert r.f.max_lag_seen < 0.03
+    else:
+        assert wobble > 1e-3

@@ -352,7 +352,12 @@ def test_move_to_action_feedback_and_result(harness, crane):
     assert len(t) > 10 and np.median(np.diff(t)) <= 0.11          # at least 10 Hz
     progress = [f[1].progress for f in feedback]
     assert progress == sorted(progress)
-    assert feedback[-1][1].phase in ('move', 'settling on the target')
+    # a shaped move that travels and changes the hoist: up first or down last (motion.corner)
+    phases = [f[1].phase for f in feedback]
+    order = ('hoist', 'traverse', 'settling on the target') if 'hoist' in phases else \
+        ('traverse', 'lower', 'settling on the target')
+    assert set(phases) <= set(order) and 'traverse' in phases, phases
+    assert [order.index(p) for p in phases] == sorted(order.index(p) for p in phases)
     assert all(f[1].payload.y > 0.5 for f in feedback)
 
 

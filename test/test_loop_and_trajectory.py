@@ -171,3 +171,36 @@ def test_plan_check_refuses_leaving_the_workspace(crane):
 def test_bad_limits():
     with pytest.raises(ValueError, match='max_velocity'):
         tj.Limits((0.5, -1.0, 0.1), (1, 1, 1), (1, 1, 1))
+
+
+_SHARED = r'''
+import os, threading, time
+from cdpc_ros import loop as lp
+lp.SHARE_PRIORITY = True
+other = threading.Thread(target=time.sleep, args=(2.0,), daemon=True)
+other.start()
+asked = lp.PeriodicLoop(100.0, lambda: None, priority=10).start()
+time.sleep(0.05)
+pol = lambda tid: (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+print(repr((asked.realtime, asked.raised_threads, pol(asked._thread.native_id),
+            pol(other.native_id), pol(threading.get_native_id()))))
+asked.stop()
+'''
+
+
+def test_a_loop_of_a_nodes_own_process_raises_its_other_threads():
+    """SHARE_PRIORITY (node_common.run): the other threads one below the loop, its own at its."""
+    import ast
+    import os
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, '-c', _SHARED], capture_output=True, text=True,
+                         timeout=30, env=dict(os.environ, PYTHONPATH=os.getcwd()))
+    assert out.returncode == 0, out.stderr
+    realtime, raised, own, other, main = ast.literal_eval(out.stdout.strip())
+    if not realtime:
+        pytest.skip('SCHED_FIFO not granted here (no CAP_SYS_NICE or rtprio)')
+    assert own == (os.SCHED_FIFO, 10)
+    assert other == main == (os.SCHED_FIFO, 9)
+    assert raised >= 2

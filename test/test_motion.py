@@ -174,11 +174,19 @@ def test_a_pick_and_place_plan(planner, crane):
 
 
 def test_a_move_plan_and_its_shaper(planner):
-    plan, ik = run(planner.move(_start(planner), (0.4, 1.0), 5.0))
-    seg = plan.segments[0]
-    assert seg.shaped and len(seg.shaper) == 2
-    period = shaping.pendulum_period(0.5 * (seg.start[2] + seg.end[2]))
-    assert seg.shaper[1][0] == pytest.approx(period / 2)
+    start = _start(planner)
+    plan, ik = run(planner.move(start, (0.4, 1.0), 5.0))
+    # up first (the hoist shortens), unshaped; then the traverse at one hoist length, shaped
+    hoist, traverse = plan.segments
+    assert (hoist.label, traverse.label) == ('hoist', 'traverse')
+    assert not hoist.shaped and hoist.start[0] == hoist.end[0] == start[0]
+    assert hoist.end[2] < hoist.start[2]
+    assert traverse.shaped and len(traverse.shaper) == 2
+    assert traverse.start[2] == traverse.end[2] == pytest.approx(ik.hoist_length)
+    # ZV: the second impulse half a swing period later; the compliant hoist point makes the
+    # period 0.05 to 0.75 % longer than the rigid pendulum's (motion.swing_period)
+    rigid = shaping.pendulum_period(ik.hoist_length)
+    assert rigid / 2 < traverse.shaper[1][0] < 1.01 * rigid / 2
     vertical, _ = run(planner.move(_start(planner), (-0.5, 0.7), 0.0))
     assert not vertical.segments[0].shaped
 

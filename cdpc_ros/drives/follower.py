@@ -18,8 +18,9 @@ The rules, all judged by the bridge's clock and limits, never by the sender's st
   Where the limits are active the three winches are scaled together (their joint-space step keeps
   its direction) whenever that is feasible.
 - **Jumps.** A command that moves farther from the last accepted command than ``jump_tolerance``
-  x ``max_velocity`` x (the bridge's time since that command, at least the stream's median
-  period, + one cycle) is a jump.
+  x ``max_velocity`` x (the bridge's time since that command, at least one stream period per
+  command sent since, + one cycle) is a jump. The commands sent since are counted by the DDS
+  publication sequence numbers (lost commands, a starved receiver), not by the sender's stamps.
 - **Lag.** Targets that trail the command by more than ``max_lag`` x ``max_velocity`` halt.
 - **Chatter.** More than ``chatter_reversals`` direction reversals of one winch's command, each a
   swing of at least ``chatter_amplitude``, within ``chatter_window`` halt.
@@ -205,13 +206,14 @@ class CommandFollower:
     (the follower runs at every command and every SYNC).
     """
 
-    #: Commands whose inter-arrival times give the stream's period (the feed-forward estimate).
-    STREAM_SAMPLES = 16
+    #: Commands whose arrival times give the stream's period (their mean spacing).
+    STREAM_SAMPLES = 64
 
     def __init__(self, limits, position):
         self.limits = limits
         self.max_lag_seen = 0.0
         self.catch_up_cycles = 0
+        self.lost = 0              # commands that never arrived (by their sequence numbers)
         self.reset(position)
 
     # -- state ----------------------------------------------------------------------------------
@@ -231,7 +233,15 @@ class CommandFollower:
         self._pending = None       # (targets, velocity, limited) computed since the last SYNC
         self._previous_q = None    # the accepted command before the last one
         self._previous_qd = None   # and its velocity field
+        self._tau = 0.0            # the command clock of the last command (see _clock)
+        self._stamp = None         # header stamp of the last command (s, sender's clock)
+        self._previous_tau = None  # the command clock of the command before
+        self._offset = None        # bridge clock - sender's stamp, the smallest seen (s)
+        self._delays = deque(maxlen=self.OFFSET_WINDOW)
+        self._synced_at = None     # time of the last SYNC
         self._arrivals = deque(maxlen=self.STREAM_SAMPLES + 1)
+        self._sent_at = deque(maxlen=self.STREAM_SAMPLES + 1)   # commands sent, at each arrival
+        self._sent = 0
         self._period = None        # median time between arrivals
         self._reversals = [_ReversalCounter(self.limits.chatter_amplitude) for _ in x]
 
@@ -271,7 +281,7 @@ class CommandFollower:
         self._v = [0.0] * len(self._x)
 
     # -- commands -------------------------------------------------------------------------------
-    def on_command(self, now, q, qd=None):
+    def on_command(self, now, q, qd=None, lost=0, stamp=None):
         """Judge a command that arrived at ``now``; returns a halt reason or ''.
 
         Parameters
@@ -282,6 +292,14 @@ class CommandFollower:
             Commanded winch angles (rad).
         qd : array_like, shape (n,), optional
             Commanded winch velocities (rad/s): the approach's feed-forward.
+        lost : int
+            Commands the sender published since the last one that never arrived (the DDS
+            publication sequence numbers tell): each stands for one more stream period.
+        stamp : float, optional
+            The command's header stamp (s, the sender's clock): the time it is meant for.
+            Stamps that increase place each command on the bridge's clock at ``stamp +
+            offset``, the offset the smallest transport delay seen (see :meth:`_clock`);
+            without them (0, None, or not increasing) the arrivals and the stream's period do.
 
         After it, :meth:`next_targets` gives the targets the next SYNC should apply.
         """
@@ -319,7 +337,9 @@ class CommandFollower:
             # the bridge's time since the last command, at least the stream's own period
             # (commands that arrive bunched each still stand for one period of the commander)
             t_last, q_last = self._accepted
-            span = max(now - t_last, self._period or 0.0, 0.0) + lim.cycle
+            period = self._period or 0.0
+            span = max(now - t_last, (1 + max(int(lost), 0)) * period, 0.0) + lim.cycle
+            self.lost += max(int(lost), 0)
             reach = lim.jump_tolerance * lim.max_velocity * span
             moved = [abs(a - b) for a, b in zip(q, q_last)]
             i = max(range(n), key=moved.__getitem__)
@@ -344,18 +364,65 @@ class CommandFollower:
                                      f'{_fmt(lim.chatter_window)} s (more than '
                                      f'chatter.max_reversals = {lim.chatter_reversals}): chatter')
         self._arrivals.append(now)
+        self._sent += 1 + max(int(lost), 0)
         if len(self._arrivals) >= 2:
+            # the mean over the window: bunched arrivals cancel out (a median would not)
             a = self._arrivals
-            gaps = sorted(a[k + 1] - a[k] for k in range(len(a) - 1))
-            m = len(gaps)
-            self._period = gaps[m // 2] if m % 2 else 0.5 * (gaps[m // 2 - 1] + gaps[m // 2])
+            self._period = (a[-1] - a[0]) / max(self._sent - self._sent_at[0], 1)
+        self._sent_at.append(self._sent)
         self._previous_q = None if self._accepted is None else self._accepted[1]
         self._previous_qd = None if self._command is None else self._command[2]
+        self._previous_tau = None if self._command is None else self._tau
+        self._tau = self._clock(now, lost, stamp)
         self._command = (now, q, qd)
         self._accepted = (now, q)
         self.watchdog = False
         self._pending = None
         return ''
+
+    #: How fast the command clock follows the arrivals (per command), without stamps.
+    CLOCK_GAIN = 0.02
+    #: Commands whose delays (arrival - stamp) are kept to see a lasting rise of the delay.
+    OFFSET_WINDOW = 400
+    #: A rise of the smallest delay over the window by more than this (s) is taken up (the
+    #: sender's clock stepped against the bridge's, or the network got slower); a smaller one
+    #: is not, so that the timeline never moves while the transport is steady.
+    OFFSET_SHIFT = 0.002
+
+    def _clock(self, now, lost, stamp=None):
+        """Return when the stream meant this command, on the bridge's clock (the command clock).
+
+        With increasing stamps: ``stamp + offset``, the offset the smallest ``now - stamp`` seen
+        (it falls at once to a smaller one; it rises only to the smallest of the last
+        OFFSET_WINDOW when that is more than OFFSET_SHIFT above it). A
+        command that arrives late (a busy executor, a delayed network) keeps its place on the
+        plan's timeline, so the drives follow the plan's time exactly, however the arrivals
+        jitter: a timeline that wobbles with the arrivals would move the payload unevenly and
+        set it swinging.
+
+        Without them: one stream period after the last command's (more for lost ones), pulled
+        a fiftieth of the way to the arrival, at most one period after it; restarted at the
+        arrival after a pause longer than the extrapolation.
+        """
+        if stamp and math.isfinite(stamp) and (self._stamp is None or stamp > self._stamp):
+            self._stamp = stamp
+            delay = now - stamp
+            delays = self._delays
+            delays.append(delay)
+            if self._offset is None or delay < self._offset:
+                self._offset = delay
+            if len(delays) == delays.maxlen and self._sent % 50 == 0:
+                low = min(delays)
+                if low > self._offset + self.OFFSET_SHIFT:
+                    self._offset = low
+            return stamp + self._offset
+        period = self._period
+        if self._command is None or period is None or \
+                now - self._tau > self.limits.extrapolation + 2.0 * period * (1 + lost):
+            return now
+        tau = self._tau + period * (1 + max(int(lost), 0))
+        tau += self.CLOCK_GAIN * (now - tau)
+        return min(tau, now + period)
 
     def stream_period(self):
         """Median time between the last commands' arrivals (s), or None before two."""
@@ -364,24 +431,26 @@ class CommandFollower:
     def _aim(self, now):
         """Where the command is (rad) and how fast it moves (rad/s) at a SYNC at ``now``.
 
-        The command itself while it is current. Overdue by more than the stream's period, it is
-        carried on at its velocity, for at most ``extrapolation`` s; beyond that, and without a
-        velocity, it is a point to stop on.
+        The command carried from its time on the command clock to ``now`` at its velocity (and
+        braking, to rest, if it was braking), for at most ``extrapolation`` s; beyond that, and
+        without a velocity field, it is a point to stop on.
         """
         t, q, qd = self._command
         period = max(self._period or 0.0, self.limits.cycle)
-        age = now - t
+        age = now - self._tau          # since the stream meant it (the command clock)
         vf = self._feed_forward(now)
-        if age <= period:
-            return q, vf
         if qd is None:                # no velocity field: no deceleration known, no extrapolation
-            return q, [0.0] * len(q)
+            return q, (vf if now - t <= period else [0.0] * len(q))
+        if age <= 0.0:
+            return q, vf
         horizon = self.limits.extrapolation
         ahead = min(age, horizon)
         # a commander that was braking is carried on braking, to rest and never beyond: its
         # deceleration from the last two velocity fields
         prev = self._previous_qd
-        gap = max(self._arrivals[-1] - self._arrivals[-2], period) if len(self._arrivals) > 1 \
+        # the time between the last two commands on the command clock (their stamps' spacing
+        # where they have stamps): their arrivals' spacing jitters with the transport
+        gap = max(self._tau - self._previous_tau, 1e-3) if self._previous_tau is not None \
             else period
         aim, vel = [], []
         for i, (qi, wi) in enumerate(zip(q, vf)):
@@ -442,12 +511,13 @@ class CommandFollower:
         fresh = self._pending is None
         targets, velocity, limited = self._plan(now) if fresh else self._pending
         self._pending = None
+        self._synced_at = now
         following = self._command is not None and self.captured and not self.halted \
             and not self.watchdog
         if limited and following:
             self.catch_up_cycles += 1
         self._x, self._v = targets, velocity
-        self.lag = max(abs(a - b) for a, b in zip(self._command[1], targets)) if following \
+        self.lag = max(abs(a - b) for a, b in zip(self._aim(now)[0], targets)) if following \
             else 0.0
         self.max_lag_seen = max(self.max_lag_seen, self.lag)
         return np.array(targets), fresh
@@ -458,7 +528,9 @@ class CommandFollower:
             return self._stop()
         lim = self.limits
         x, v, dt = self._x, self._v, lim.cycle
-        q, vf = self._aim(now)
+        # the SYNC these targets are for: the next one after the last (not the arrival's time)
+        at = max(now, self._synced_at + dt) if self._synced_at is not None else now
+        q, vf = self._aim(at)
         a, vmax = lim.max_acceleration, lim.max_velocity
         da = a * dt
         want, lo, hi = [], [], []

@@ -38,6 +38,22 @@ _STOPPED = (c.QUICK_STOP_ACTIVE, c.SWITCH_ON_DISABLED, c.READY, c.SWITCHED_ON,
             c.FAULT_REACTION, c.FAULT)
 
 
+def frame_time(timestamp, now=None, wall=None):
+    """Return the time.monotonic() at which a frame stamped ``timestamp`` arrived.
+
+    python-can stamps a received frame with the wall clock (time.time()) of its arrival: the
+    kernel's receive time on udp_multicast and socketcan, the send time on virtual. A drive that
+    takes the SYNC's time from its stamp keeps the bus's clock when this process handles the
+    frame late (a busy machine). A stamp that is missing, in the future or older than a second
+    is not trusted: the handling time is used.
+    """
+    now = time.monotonic() if now is None else now
+    if not timestamp:
+        return now
+    age = (time.time() if wall is None else wall) - timestamp
+    return now - age if 0.0 <= age < 1.0 else now
+
+
 class SimulatedDrive:
     """One simulated winch drive.
 
@@ -73,6 +89,9 @@ class SimulatedDrive:
         self.error_code = 0
         self.torque = 0
         self.torque_source = None  # f(drive) -> per mille of rated torque (a plant), else servo
+        self.continuous = False    # moved by advance() between SYNCs (a real-time plant)
+        self._aim = (0.0, 0.0, 0.0)   # (velocity, until, period) of the interpolation
+        self._advanced = None      # time of the last advance()
         self.connected = True
         self.last_sync = None
         self.on_event = on_event
@@ -83,7 +102,7 @@ class SimulatedDrive:
         self.rpdo_listeners = []  # f(time.monotonic(), {index: value}) on every RPDO
         self.master_seen = None   # time.monotonic() of the master's last heartbeat
         self.master_lost = False
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
         self._tpdos = []          # PdoLayout of the synchronous TPDOs, read at NMT start
         self._rpdo_hooks = []     # (RPDO map, callback) added at NMT start
@@ -285,14 +304,60 @@ class SimulatedDrive:
     def _on_sync(self, can_id, data, timestamp):
         if not self.connected or self.node.nmt.state != 'OPERATIONAL':
             return
-        now = time.monotonic()
+        now = frame_time(timestamp)
         dt = self.cycle_time(now)
         self.last_sync = now
         self.syncs += 1
         with self._lock:
             self._apply_controlword()
-            self._track(dt)
+            if self.continuous:
+                self._latch(now, dt)
+            else:
+                self._track(dt)
         self._send_tpdos()
+
+    def _latch(self, now, dt):
+        """Take a SYNC in continuous mode: aim at the target over one period."""
+        self.advance(now)
+        if dt > 0 and self.state == c.OPERATION_ENABLED and \
+                self.od_value(c.MODES_DISPLAY) == c.MODE_CSP:
+            self._aim = ((self.target - self.position) / dt, now + dt, dt)
+        else:
+            self._aim = (0.0, now, 0.0)
+
+    def advance(self, now):
+        """Move continuously to ``now`` (continuous mode, a real-time plant attached).
+
+        Between SYNCs the drive interpolates its target linearly over one interpolation period
+        (0x60C2), as a CSP drive does on its own clock: its position has no steps however the
+        SYNC frames arrive, its velocity and acceleration stay within its limits. Quick stop
+        decelerates at 0x6085; disabled, the brake holds.
+        """
+        with self._lock:
+            last, self._advanced = self._advanced, now
+            dt = now - last if last is not None else 0.0
+            if dt <= 0:
+                return
+            velocity, until, period = self._aim
+            if self.state == c.OPERATION_ENABLED:
+                # a SYNC late by up to a period: the drive rides on at the same velocity
+                want = velocity if now <= until + period else 0.0
+            elif self.state == c.QUICK_STOP_ACTIVE:
+                want = 0.0
+            else:
+                self.velocity = 0.0
+                self._update_torque(0.0, dt)
+                return
+            dec = self.od_value(c.QUICK_STOP_DECELERATION) or self.max_acceleration
+            acc = dec if self.state == c.QUICK_STOP_ACTIVE else self.max_acceleration
+            dv = max(-acc * dt, min(acc * dt, want - self.velocity))
+            self.velocity = max(-self.max_velocity, min(self.max_velocity, self.velocity + dv))
+            self.position += self.velocity * dt
+            window = self.od_value(c.FOLLOWING_ERROR_WINDOW)
+            if self.state == c.OPERATION_ENABLED and window and \
+                    abs(self.target - self.position) > window:
+                self._fault(0x8611)
+            self._update_torque(dv / max(acc * dt, 1e-9), dt)
 
     def _track(self, dt):
         """Cyclic synchronous position tracking with velocity and acceleration limits."""

@@ -9,8 +9,9 @@ each drive's torque actual (0x6077, per mille of its rated torque), so that the 
 is found by the plant itself.
 
 Time: ``lockstep`` advances the plant one CSP cycle at every SYNC frame (figures that do not depend
-on the machine's load, for tests); otherwise a thread advances it in real time, each drive's
-position interpolated with its velocity between SYNCs.
+on the machine's load, for tests); otherwise a thread advances it in real time, and the drives
+move continuously on its clock, each interpolating its target over the CSP cycle as a real drive
+does (SimulatedDrive.advance), however the SYNC frames arrive.
 """
 
 import threading
@@ -19,15 +20,23 @@ import time
 import numpy as np
 
 from ..drives.config import DriveConfig
-from ..drives.simulated import SimulatedDrives
+from ..drives.simulated import frame_time, SimulatedDrives
 from .plant import Plant, PlantConfig
 
 #: How often the real-time thread advances the plant (s).
-REALTIME_STEP = 0.002
+REALTIME_STEP = 0.001
+#: The rest lengths move at every timestep of the plant: held for longer (1 ms was tried), their
+#: staircase rings the loop drum's mode against the strands (253 Hz for the default crane with
+#: an empty hook) and the strands go slack and spike.
+#: Longest advance (s): a process stalled for longer loses plant time instead.
+MAX_ADVANCE = 0.1
+#: Without a SYNC for this long (s) the plant runs on by the wall clock alone (a master lost or
+#: stopped); until then it runs at most one CSP period past the last SYNC handled.
+SYNC_HOLD = 0.1
 
 
 def read_drives_yaml(path):
-    """The DriveConfig of each winch from a drives.yaml (its ``/**`` section)."""
+    """Read the DriveConfig of each winch from a drives.yaml (its ``/**`` section)."""
     import yaml
 
     with open(path, encoding='utf-8') as f:
@@ -52,14 +61,15 @@ class SimulatedCrane:
     payload_mass : float
         (kg)
     max_velocity, max_acceleration : float
-        The drives' tracking limits (rad/s, rad/s^2 at the winch).
+        The drives' own tracking limits (rad/s, rad/s^2 at the winch): above the crane's
+        planned winch limits, which the motor bridge keeps, as a real drive's are.
     lockstep : bool
         Advance the plant one cycle per SYNC instead of in real time.
     """
 
     def __init__(self, plant_cfg, configs, channel, interface='udp_multicast',
                  home=(0.0, 1.4, 2.4), payload_mass=0.0, max_velocity=42.0,
-                 max_acceleration=400.0, lockstep=False, on_event=None):
+                 max_acceleration=800.0, lockstep=False, on_event=None):
         self.configs = list(configs)
         self.cfg = plant_cfg
         self.plant = self._power_on(plant_cfg, home, payload_mass)
@@ -76,16 +86,22 @@ class SimulatedCrane:
             drive.torque_source = self._torque_of(cfg)
         self.lockstep = lockstep
         self.steps = 0
+        self.longest_gap = 0.0      # longest time between two real-time advances (s)
+        self.held = 0               # real-time advances held back to wait for a late SYNC
+        self._sync_time = None      # time.monotonic() of the last SYNC frame (its stamp)
         self._stop = threading.Event()
         self._thread = None
         if lockstep:
             self.drives.network.subscribe(0x80, self._on_sync)   # after the drives' own
         else:
+            for drive in self.drives.drives.values():
+                drive.continuous = True      # they move on the plant's clock between SYNCs
+            self.drives.network.subscribe(0x80, self._on_sync_time)
             self._thread = threading.Thread(target=self._run, name='cdpc-plant', daemon=True)
 
     @staticmethod
     def _power_on(cfg, home, payload_mass):
-        """The plant at rest near home: pay-outs from the cables' lengths there, settled."""
+        """Return the plant at rest near home: pay-outs from the cables' lengths there, settled."""
         hx, hy = cfg.hoist_point
         ex, ey, py = home
         plant = Plant(cfg, payload_mass, (ex - hx, py, 0.0, max(py + hy - ey, 0.05)))
@@ -104,16 +120,10 @@ class SimulatedCrane:
             return cfg.sign * winch / (cfg.gear_ratio * cfg.rated_torque) * 1e3
         return torque
 
-    def payouts(self, now=None):
-        """The winches' pay-outs (m) from the drives' positions (interpolated at now)."""
-        out = []
-        for cfg, drive in zip(self.configs, self.drives.drives.values()):
-            counts = drive.position
-            if now is not None and drive.last_sync is not None:
-                ahead = min(max(now - drive.last_sync, 0.0), drive.cycle_time(now) or 0.0)
-                counts += drive.velocity * ahead
-            out.append(cfg.to_rad(counts) * self.cfg.winch_radius)
-        return np.array(out)
+    def payouts(self):
+        """Return the winches' pay-outs (m) from the drives' actual positions."""
+        return np.array([cfg.to_rad(drive.position) * self.cfg.winch_radius
+                         for cfg, drive in zip(self.configs, self.drives.drives.values())])
 
     def _on_sync(self, can_id, data, timestamp):
         drive = next(iter(self.drives.drives.values()))
@@ -121,24 +131,57 @@ class SimulatedCrane:
         if dt <= 0:
             return
         with self._lock:
-            self.plant.set_payouts(self.payouts())
-            self.plant.step(dt)
-            self._tensions = self.plant.tensions
-            self.steps += 1
+            self.advance(self.payouts(), dt)
+
+    def _on_sync_time(self, can_id, data, timestamp):
+        self._sync_time = frame_time(timestamp)
+
+    def horizon(self, now):
+        """Return the time the real-time plant may advance to.
+
+        The bus's clock, not this process's: at most one CSP period past the last SYNC frame
+        (by its receive stamp), so that a SYNC this process handles late (the machine is busy)
+        is latched by the drives before the plant moves past it, as hardware would. Without
+        SYNC frames for SYNC_HOLD the wall clock.
+        """
+        synced = self._sync_time
+        if synced is None or now - synced > SYNC_HOLD:
+            return now
+        drive = next(iter(self.drives.drives.values()))
+        return min(now, synced + drive.cycle_time(now))
 
     def _run(self):
         last = time.monotonic()
         while not self._stop.wait(REALTIME_STEP):
-            now = time.monotonic()
+            wall = time.monotonic()
+            now = self.horizon(wall)
+            if now <= last:
+                self.held += 1
+                continue
+            self.longest_gap = max(self.longest_gap, now - last)
+            for drive in self.drives.drives.values():
+                drive.advance(now)
             with self._lock:
-                self.plant.set_payouts(self.payouts(now))
-                self.plant.step(min(now - last, 0.05))   # a stalled process does not explode
-                self._tensions = self.plant.tensions
-                self.steps += 1
+                self.advance(self.payouts(), now - last)
             last = now
 
+    def advance(self, payouts, duration):
+        """Advance the plant by duration (s) to the given pay-outs (m), ramped over it.
+
+        The springs' rest lengths move linearly from the last pay-outs at every timestep of the
+        plant: a late advance (a busy machine) is a ramp, not a step of the cables.
+        """
+        duration = min(duration, MAX_ADVANCE)
+        start = self.plant.payouts.copy()
+        n = max(1, int(round(duration / self.plant.model.opt.timestep)))
+        for i in range(1, n + 1):
+            self.plant.set_payouts(start + (payouts - start) * (i / n))
+            self.plant.step(duration / n)
+        self._tensions = self.plant.tensions
+        self.steps += 1
+
     def set_payload_mass(self, mass):
-        """A gripper: the payload on the hook (kg)."""
+        """Set the payload on the hook (kg): a gripper."""
         with self._lock:
             self.plant.set_payload_mass(mass)
 

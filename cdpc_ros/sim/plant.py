@@ -88,7 +88,7 @@ class PlantConfig:
         return self.gear_ratio * self.loop_drum_radius / self.hoist_drum_radius
 
     def tendon_offsets(self):
-        """What each cable tendon measures beyond the cable's effective length (m).
+        """Return what each cable tendon measures beyond the cable's effective length (m).
 
         Cable 1's branch S-E is D - h_l, its effective length has r_p phi = c (h0 - h_l): the
         difference is c (D - h0); cable 2's branch H-E is h_l against -c (h0 - h_l): c h0.
@@ -98,7 +98,7 @@ class PlantConfig:
 
 
 def mjcf(cfg, payload_mass):
-    """The MJCF text of the plant with a payload of payload_mass (kg)."""
+    """Return the MJCF text of the plant with a payload of payload_mass (kg)."""
     a = np.reshape(cfg.exit_points, (3, 2))
     b = np.reshape(cfg.anchor_points, (3, 2))
     hx, hy = cfg.hoist_point
@@ -299,7 +299,7 @@ class Plant:
         return self._k * np.maximum(stretch, 0.0)
 
     def energy(self):
-        """Kinetic + potential energy (J), the cable springs' included."""
+        """Return the kinetic plus potential total (J), with the cable springs."""
         self.mujoco.mj_energyPos(self.model, self.data)
         self.mujoco.mj_energyVel(self.model, self.data)
         return float(self.data.energy[0] + self.data.energy[1])

@@ -13,11 +13,12 @@ hook from ``cdpc/payload_mass`` (the gripper). Prints ``ready`` once the drives 
 
 import argparse
 import signal
+import sys
 import threading
 
 
 def parse(argv=None):
-    """The command line."""
+    """Parse the command line."""
     from ..paths import config_path
 
     p = argparse.ArgumentParser(description=__doc__)
@@ -33,7 +34,13 @@ def parse(argv=None):
     p.add_argument('--ros', action='store_true', help='publish the measured topics')
     p.add_argument('--rate', type=float, default=100.0, help='Hz of the measured topics')
     p.add_argument('--events', action='store_true', help='print the drives\' state changes')
+    p.add_argument('--realtime-priority', type=int, default=40, metavar='P',
+                   help='SCHED_FIFO priority of every thread (simulated hardware keeps its '
+                   'own time), 0 for normal scheduling; where the kernel refuses, normal')
     p.add_argument('--plant', action='store_true', help=argparse.SUPPRESS)
+    from rclpy.utilities import remove_ros_args
+
+    argv = remove_ros_args(sys.argv if argv is None else ['simulated_crane', *argv])[1:]
     args = p.parse_args(argv)
     args.crane = args.crane or config_path('crane.yaml')
     args.drives = args.drives or config_path('drives.yaml')
@@ -41,7 +48,7 @@ def parse(argv=None):
 
 
 def build(args, on_event=None):
-    """The SimulatedCrane of the command line."""
+    """Build the SimulatedCrane of the command line."""
     from .crane import read_drives_yaml, SimulatedCrane
     from .plant import PlantConfig
 
@@ -98,6 +105,10 @@ def main(argv=None):
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    if args.realtime_priority > 0:      # before any thread starts: they inherit it
+        from ..loop import raise_threads
+
+        raise_threads(args.realtime_priority)
     crane = build(args, event if args.events else None)
     crane.boot()
     print('ready', flush=True)
@@ -109,7 +120,8 @@ def main(argv=None):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=sys.argv if argv is None else None,
+               signal_handler_options=SignalHandlerOptions.NO)
     instruments = Instruments(crane, args.rate)
     executor = SingleThreadedExecutor()
     executor.add_node(instruments.node)

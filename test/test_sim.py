@@ -1,0 +1,197 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The MuJoCo plant (cdpc_ros.sim) against the kinetostatic model it does not use.
+
+The plant is built from crane.yaml alone; cdpc_ros.model here only provides the expected values:
+the equilibria it settles to are the model's inverse kinematics (the paper's eqs. 7-9 and 59-65),
+its small swing has the period of the linearised pendulum on the compliant hoist point
+(motion.swing_period), its energy is conserved without damping, and a slack cable exerts nothing.
+"""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip('mujoco')
+
+from cdpc_ros.model.kinematics import inverse_kinematics  # noqa: E402
+from cdpc_ros.motion import swing_period  # noqa: E402
+from cdpc_ros.paths import config_path, default_crane  # noqa: E402
+from cdpc_ros.sim.plant import Plant, PlantConfig  # noqa: E402
+
+
+@pytest.fixture(scope='module')
+def crane():
+    return default_crane()
+
+
+@pytest.fixture(scope='module')
+def cfg():
+    return PlantConfig.from_yaml(config_path('crane.yaml'))
+
+
+def _settled(cfg, ik, mass, offset=0.01):
+    """A plant started a centimetre (and 0.05 rad) off the IK pose, settled at its pay-outs."""
+    p = Plant(cfg, mass, (ik.p[0] + offset, ik.p[1] - offset, ik.theta + 5 * offset,
+                          ik.hoist_length + offset))
+    p.set_payouts(ik.unstretched)
+    p.settle()
+    return p
+
+
+def _poses(crane, n, seed=7):
+    """n (target, mass, platform height, IKSolution) over the frame, seeded; unsolvable skipped."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        target = (rng.uniform(-0.7, 0.7), rng.uniform(0.4, 1.9))
+        mass = rng.choice([0.0, rng.uniform(0.0, crane.max_payload), crane.max_payload])
+        py = rng.uniform(2.0, 2.8)
+        try:
+            out.append((target, mass, py, inverse_kinematics(crane, target, mass, py, 'exact')))
+        except ValueError:
+            continue
+    return out
+
+
+def test_the_settled_plant_is_the_models_equilibrium(crane, cfg):
+    """24 poses and masses: platform, theta, payload and tensions as the IK computed them."""
+    for target, mass, py, ik in _poses(crane, 24):
+        p = _settled(cfg, ik, mass)
+        pos, theta = p.pose
+        where = f'target {target}, {mass:.2f} kg, P_y {py:.3f}'
+        assert abs(theta - ik.theta) < 1e-6, where
+        assert np.max(np.abs(pos - ik.p)) < 1e-6, where
+        assert np.max(np.abs(p.payload - target)) < 1e-6, where
+        assert np.max(np.abs(p.tensions - ik.tensions)) < 0.01, where
+        assert abs(p.hoist_length - ik.hoist_length) < 1e-6, where
+        assert abs(p.swing) < 1e-6, where
+
+
+def _period(plant, seconds=12.0, dt=0.0005):
+    """Mean period (s) of the swing angle between upward zero crossings of its mean."""
+    xs = []
+    for _ in range(int(seconds / dt)):
+        plant.step(dt)
+        xs.append(plant.swing)
+    xs = np.array(xs) - np.mean(xs)
+    ts = dt * np.arange(1, len(xs) + 1)
+    z = np.nonzero((xs[:-1] < 0) & (xs[1:] >= 0))[0]
+    crossings = ts[z] - xs[z] * dt / (xs[z + 1] - xs[z])
+    return float(np.mean(np.diff(crossings)))
+
+
+@pytest.mark.parametrize('target, mass', [((0.0, 1.2), 0.0), ((0.45, 0.9), 5.0),
+                                          ((-0.5, 1.8), 10.0)])
+def test_the_small_swing_period_is_the_linearised_models(crane, target, mass):
+    cfg = PlantConfig.from_yaml(config_path('crane.yaml'), structural_damping=0.0,
+                                swing_damping=0.0)
+    ik = inverse_kinematics(crane, target, mass, 2.4, 'exact')
+    p = _settled(cfg, ik, mass, offset=0.0)
+    p.data.qpos[p._q['swing']] += 0.002           # a 2 mrad swing
+    mujoco.mj_forward(p.model, p.data)
+    measured = _period(p)
+    expected = swing_period(crane, ik, mass)
+    assert measured == pytest.approx(expected, rel=1e-3)
+    if mass > 0:       # the rigid-pivot pendulum is measurably short: the compliance matters
+        rigid = 2 * math.pi * math.sqrt(ik.hoist_length / 9.81)
+        assert abs(measured - rigid) > 2 * abs(measured - expected)
+
+
+def test_energy_is_conserved_without_damping(crane):
+    cfg = PlantConfig.from_yaml(config_path('crane.yaml'), structural_damping=0.0,
+                                swing_damping=0.0)
+    ik = inverse_kinematics(crane, (0.0, 1.2), 5.0, 2.4, 'exact')
+    p = _settled(cfg, ik, 5.0, offset=0.0)
+    rest = p.energy()
+    p.data.qpos[p._q['swing']] += 0.1             # a 0.1 rad swing: 0.3 J above rest
+    p.data.qvel[p._v['px']] = 0.05                # and the platform moving
+    mujoco.mj_forward(p.model, p.data)
+    e0 = p.energy()
+    energies = []
+    for _ in range(1000):                         # 10 s
+        p.step(0.01)
+        energies.append(p.energy())
+    energies = np.array(energies)
+    assert np.max(np.abs(energies - e0)) < 1e-3 * abs(e0)
+    # the stricter figure: within 1 % of the energy the swing and the push put in
+    assert np.max(np.abs(energies - e0)) < 1e-2 * (e0 - rest)
+    assert abs(p.swing) > 0.05                    # and it still swings
+
+
+def test_a_slack_cable_exerts_nothing(crane, cfg):
+    ik = inverse_kinematics(crane, (0.2, 1.2), 5.0, 2.4, 'exact')
+    p = _settled(cfg, ik, 5.0, offset=0.0)
+    accelerations = []
+    for slack in (0.02, 0.2):                     # cable 3 paid out 2 and 20 cm beyond taut
+        p.set_payouts(ik.unstretched + [0.0, 0.0, ik.lengths[2] - ik.unstretched[2] + slack])
+        mujoco.mj_forward(p.model, p.data)
+        assert p.tensions[2] == 0.0
+        accelerations.append(p.data.qacc.copy())
+    # the same dynamics however slack, and not those of the taut crane
+    assert np.allclose(accelerations[0], accelerations[1], rtol=0, atol=1e-12)
+    p.set_payouts(ik.unstretched)
+    mujoco.mj_forward(p.model, p.data)
+    assert np.max(np.abs(p.data.qacc)) < 1e-3 < np.max(np.abs(accelerations[0]))
+    # a taut cable: t = k (L - L0) on its measured length
+    assert p.tensions[2] == pytest.approx(cfg.stiffness[2] * (p.data.ten_length[2]
+                                          - p.model.tendon_lengthspring[2, 1]), rel=1e-12)
+
+
+def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(crane, cfg):
+    """The simulated crane on a virtual bus, driven by the master as the bridge drives it."""
+    from cdpc_ros.drives import cia402 as c
+    from cdpc_ros.drives.config import MasterConfig
+    from cdpc_ros.drives.master import WinchDrives
+    from cdpc_ros.sim.crane import read_drives_yaml, SimulatedCrane
+
+    configs = read_drives_yaml(config_path('drives.yaml'))
+    channel = f'cdpc_sim_lockstep_{time.monotonic_ns()}'
+    sim = SimulatedCrane(cfg, configs, channel, 'virtual', home=(0.0, 1.2, 2.4),
+                         payload_mass=5.0, lockstep=True)
+    master = WinchDrives(configs, MasterConfig(interface='virtual', channel=channel, rate=200.0,
+                                               boot_timeout=3.0))
+    try:
+        sim.boot()
+        master.open()
+        master.wait_for_drives()
+        master.configure()
+        held = master.enable()
+        t0 = sim.plant.time
+        # 200 SYNCs at uneven wall-clock intervals: 1 s of plant time, the cables hauled in 2 cm
+        step = [round(0.02 / crane.winch_radius * cfg.counts_per_rad / 200) for cfg in configs]
+        targets = dict(held)
+        for k in range(200):
+            targets = {cfg.node_id: targets[cfg.node_id] - s for cfg, s in zip(configs, step)}
+            master.heartbeat()
+            master.send_cycle({nid: c.CW_ENABLE_OPERATION for nid in targets}, targets)
+            time.sleep(0.001 * (k % 3))
+        deadline = time.monotonic() + 2.0
+        while sim.steps < 200 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sim.plant.time - t0 == pytest.approx(1.0, abs=1e-9)
+        assert all(st.cia402_state == c.OPERATION_ENABLED for st in master.snapshot().values())
+        # the pay-outs are the drives' positions through counts, gear and sign
+        expected = [cfg.to_rad(targets[cfg.node_id]) * crane.winch_radius for cfg in configs]
+        assert np.allclose(sim.payouts(), expected, atol=1e-9)
+        assert np.allclose(sim.plant.payouts, expected, atol=1e-9)
+        # torque actual (per mille of rated torque, at the motor) is the plant's tension: the
+        # TPDOs of a SYNC carry the tensions the plant had when the SYNC came (then it steps)
+        tensions = sim.plant.tensions.copy()
+        master.heartbeat()
+        master.send_cycle({nid: c.CW_ENABLE_OPERATION for nid in targets}, targets)
+        deadline = time.monotonic() + 2.0
+        while sim.steps < 201 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.05)
+        snap = master.snapshot()
+        for k, cfg in enumerate(configs):
+            permille = cfg.sign * tensions[k] * crane.winch_radius / cfg.gear_ratio \
+                / cfg.rated_torque * 1e3
+            assert snap[cfg.node_id].torque == pytest.approx(permille, abs=0.5)
+        assert min(sim.plant.tensions) > 0
+    finally:
+        master.close()
+        sim.close()
