@@ -105,3 +105,110 @@ def test_forward_from_a_bad_guess_still_finds_the_stable_equilibrium(crane):
         fk = kin.forward_kinematics(crane, ik.motor_angles, 5.0, guess=guess)
         assert np.linalg.norm(fk.end_effector - [0.3, 1.0]) < 1e-9
         assert kin.is_stable(crane, fk.p, fk.theta, fk.tensions, 5.0)
+
+
+# -- the model's edges: judged by the equilibrium residual of eq. 10 and the payload point of
+# -- eq. 72 evaluated here, and by the total stiffness, not by the solver's own convergence
+
+def _payload(crane, p, theta, hoist_length):
+    """E = P + R(theta) h - [0, h_l] (eq. 72), by hand."""
+    c, s = math.cos(theta), math.sin(theta)
+    hx, hy = crane.h
+    return np.array([p[0] + c * hx - s * hy, p[1] + s * hx + c * hy - hoist_length])
+
+
+def _assert_the_cranes_pose(crane, ik, target, mass):
+    from cdpc_ros.model.statics import equilibrium_residual
+    from cdpc_ros.model.stiffness import positive_definite, total_stiffness
+
+    res = equilibrium_residual(crane, ik.p, ik.theta, ik.tensions, mass)
+    assert np.max(np.abs(res)) < 1e-8, res
+    assert np.all(ik.tensions > 0)
+    assert positive_definite(total_stiffness(crane, ik.p, ik.theta, ik.tensions, mass))
+    np.testing.assert_allclose(_payload(crane, ik.p, ik.theta, ik.hoist_length), target,
+                               atol=1e-12)
+
+
+def test_the_cold_ik_finds_the_equilibrium_where_theta_0_has_none(crane):
+    """The issue's target: at theta = 0's platform point no stable taut equilibrium exists."""
+    from cdpc_ros.model.statics import stable_equilibrium
+
+    target, mass, py = (0.8224, 1.9959), 6.838, 2.2064
+    with pytest.raises(ValueError):
+        stable_equilibrium(crane, (target[0] - crane.h[0], py), mass)
+    ik = kin.inverse_kinematics(crane, target, mass, py, 'exact')
+    _assert_the_cranes_pose(crane, ik, target, mass)
+    assert ik.theta == pytest.approx(0.50208, abs=1e-4)
+
+
+def test_the_cold_ik_solves_what_some_start_solves(crane):
+    """Seeded targets: wherever a start in [-1.2, 1.2] reaches the crane's pose, so does the
+    cold IK, with an inclination no larger in magnitude."""
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(150):
+        target = (rng.uniform(-0.95, 0.95), rng.uniform(0.2, 2.6))
+        mass, py = rng.uniform(0.0, crane.max_payload), rng.uniform(1.6, 2.95)
+        found = []
+        for guess in np.linspace(-1.2, 1.2, 9):
+            try:
+                ik = kin.inverse_kinematics(crane, target, mass, py, 'exact', theta_guess=guess)
+                _assert_the_cranes_pose(crane, ik, target, mass)
+                found.append(ik.theta)
+            except (ValueError, AssertionError):
+                pass
+        if not found:
+            continue
+        solved += 1
+        cold = kin.inverse_kinematics(crane, target, mass, py, 'exact')
+        _assert_the_cranes_pose(crane, cold, target, mass)
+        assert abs(cold.theta) <= min(abs(t) for t in found) + 1e-9
+    assert solved > 60
+
+
+@pytest.mark.parametrize('guess', [-1.5, -1.2, -0.6, 0.9, 1.5])
+def test_a_far_theta_guess_gives_the_equilibrium_or_an_error(crane, guess):
+    """Never the secant's clamp at -pi/2 (the issue's case: 13.7 N m of moment left)."""
+    target, mass, py = (0.5353, 0.7218), 3.1676, 1.2774
+    cold = kin.inverse_kinematics(crane, target, mass, py, 'exact')
+    _assert_the_cranes_pose(crane, cold, target, mass)
+    try:
+        ik = kin.inverse_kinematics(crane, target, mass, py, 'exact', theta_guess=guess)
+    except ValueError:
+        return
+    _assert_the_cranes_pose(crane, ik, target, mass)
+    assert ik.theta == pytest.approx(cold.theta, abs=1e-9)
+
+
+def test_the_cold_fk_converges_near_the_ceiling(crane):
+    """The issue's case: the unstretched cables cannot reach the pose, only stretched."""
+    ik = kin.inverse_kinematics(crane, (0.0, 1.0), 0.0, 2.915, 'exact')
+    fk = kin.forward_kinematics(crane, ik.motor_angles, 0.0)
+    np.testing.assert_allclose(fk.end_effector, (0.0, 1.0), atol=1e-9)
+    np.testing.assert_allclose(fk.tensions, ik.tensions, rtol=1e-6)
+
+
+@pytest.mark.parametrize('target', [(0.5,), (0.5, 1.0, 3.0), 0.5, [[0.1, 0.2]], 'ab', None])
+def test_a_target_that_is_not_a_point_is_refused(crane, target):
+    with pytest.raises(ValueError, match='target must be a point'):
+        kin.inverse_kinematics(crane, target, 1.0, 2.4)
+
+
+def test_a_seeded_sweep_round_trips_ik_then_cold_fk(crane):
+    """2000 random targets over the workspace, platform heights up to the ceiling: every IK
+    pose (judged by its residual) is found again by the cold FK, the payload within 1e-9 m."""
+    rng = np.random.default_rng(2026)
+    done = refused = 0
+    while done < 2000:
+        target = (rng.uniform(-0.9, 0.9), rng.uniform(0.2, 2.7))
+        mass, py = rng.uniform(0.0, crane.max_payload), rng.uniform(1.5, 2.95)
+        try:
+            ik = kin.inverse_kinematics(crane, target, mass, py, 'exact')
+        except ValueError:
+            refused += 1
+            continue
+        _assert_the_cranes_pose(crane, ik, target, mass)
+        fk = kin.forward_kinematics(crane, ik.motor_angles, mass)
+        assert np.max(np.abs(fk.end_effector - target)) < 1e-9, (target, mass, py)
+        done += 1
+    assert refused < done        # most of the box is workspace

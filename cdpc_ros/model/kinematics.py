@@ -60,8 +60,11 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
     mode : {'exact', 'icr', 'none'}
         Inclination model used for the compensation.
     theta_guess : float, optional
-        Start of the search (the previous cycle's theta); without it the stable equilibrium at
-        theta = 0's platform point is the start.
+        Start of the search (the previous cycle's theta). A root more than WARM_STEP from it is
+        kept only if it is taut and stable; a start that reaches no root, or another
+        equilibrium, falls back on the cold search. Without it (cold): from the stable
+        equilibrium at theta = 0's platform point, else every root of the theta scan that is
+        taut, stable and in the frame, the smallest |theta| (see ``_cold_theta``).
     elastic : bool
         Subtract the cable stretch t_i / k_i from the commanded lengths.
     hoist_length : float, optional
@@ -75,12 +78,13 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
     Raises
     ------
     ValueError
-        For bad numbers, an unknown mode, a payload above the hoist point, or a pose outside the
-        frame.
+        For bad numbers, a target that is not a point, an unknown mode, a payload above the
+        hoist point, a pose outside the frame, or no taut stable equilibrium at the target.
     """
-    ex = check_finite('target x', target[0])
+    point = _target_point(target)
+    ex = check_finite('target x', point[0])
     if hoist_length is None:
-        ey = check_finite('target y', target[1])
+        ey = check_finite('target y', point[1])
     else:
         hl = check_finite('hoist length', hoist_length)
         if hl < 0:
@@ -97,10 +101,6 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
     if mode == 'none':
         th = 0.0
     else:
-        geo.check_pose(crane, (p_x(0.0), py))
-        if theta_guess is None:
-            theta_guess = stable_equilibrium(crane, (p_x(0.0), py), ml).theta
-        th0 = float(theta_guess)
         if mode == 'exact':
             k = _Kernel(crane, ml, True)
 
@@ -109,11 +109,17 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
         else:
             def f(th):
                 return float(icr_moment(crane, (p_x(th), py), th, ml))
-        try:
-            th = secant(f, th0, th0 + 1e-6)
-        except ValueError:
-            raise ValueError('the inverse kinematics did not converge (no equilibrium near the '
-                             'target)') from None
+        th = None
+        if theta_guess is not None:
+            th0 = check_finite('theta guess', theta_guess)
+            th = _local_root(f, th0)
+            # a root far from the guess may be another equilibrium: kept only if it is the
+            # crane's (taut, stable); a warm start of the control loop moves microradians
+            if th is not None and abs(th - th0) > WARM_STEP and \
+                    not _acceptable(crane, p_x(th), py, th, ml, mode):
+                th = None
+        if th is None:
+            th = _cold_theta(crane, f, p_x, py, ml, mode)
     px = p_x(th)
     geo.check_pose(crane, (px, py), th)
     if hoist_length is None:
@@ -133,6 +139,106 @@ def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact
     unstretched = np.array(s)
     return IKSolution(np.array([px, py]), th, hl, phi, np.array(lengths), np.array(t),
                       unstretched, unstretched / crane.winch_radius)
+
+
+#: Largest tension the forward model accepts, in units of t_max: beyond it the winch angles
+#: stretch the cables to a pose no crane reaches (angles that pay out no cable at all give
+#: 10 kN, 48 t_max, on the default crane; the inverse kinematics' poses stay below 3 t_max).
+MAX_TENSION_RATIO = 10.0
+
+#: Largest change of theta (rad) a warm start may make without the root being checked as the
+#: crane's equilibrium (taut, stable).
+WARM_STEP = 0.02
+
+
+def _target_point(target):
+    """Return the payload target as two floats, or raise a ValueError naming its shape."""
+    try:
+        point = np.asarray(target, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'target must be a point (x, y) in m, got {target!r}') from None
+    if point.shape != (2,):
+        raise ValueError(f'target must be a point (x, y) in m, got shape {point.shape}: '
+                         f'{target!r}')
+    return point
+
+
+def _local_root(f, th0):
+    """Return the root of f the secant method reaches from th0, or None.
+
+    Only a root: a sign change of f within 1e-9 rad (or f exactly 0). The secant is kept inside
+    (-pi/2, pi/2); from a start far off it can stall at that bound, where f has no root.
+    """
+    try:
+        th = secant(f, th0, th0 + 1e-6)
+    except ValueError:
+        return None
+    if not -math.pi / 2 < th < math.pi / 2:
+        return None
+    f0 = f(th)
+    if f0 == 0.0:
+        return th
+    lo, hi = f(th - 1e-9), f(th + 1e-9)
+    return th if (lo <= 0.0 <= hi) or (hi <= 0.0 <= lo) else None
+
+
+def _acceptable(crane, px, py, th, ml, mode):
+    """Whether theta at P = (px, py) is a pose of the crane.
+
+    In the frame, taut, and (exact mode) a stable equilibrium.
+    """
+    from .stiffness import stiffness_at
+
+    try:
+        geo.check_pose(crane, (px, py), th)
+    except ValueError:
+        return False
+    t = _tensions(_Kernel(crane, ml, True), px, py, th)
+    if not all(ti > 0 for ti in t):
+        return False
+    return mode != 'exact' or bool(stiffness_at(crane, px, py, th, t, ml)[1])
+
+
+def _cold_theta(crane, f, p_x, py, ml, mode):
+    """Theta of the crane's equilibrium at the target, without a start.
+
+    First the root the secant reaches from the stable equilibrium at theta = 0's platform point
+    (one solve where that equilibrium exists and leads to the target's); where that fails or
+    gives no pose of the crane, every root of f on the scan grid of stable_equilibrium
+    (SCAN_SAMPLES over (-pi/2, pi/2), refined by find_roots) that is taut and stable, the
+    smallest |theta| of them.
+
+    Raises
+    ------
+    ValueError
+        If no theta puts the payload on the target with the crane taut and stable.
+    """
+    from .statics import find_roots, SCAN_SAMPLES
+
+    outside = None
+    try:
+        geo.check_pose(crane, (p_x(0.0), py))
+    except ValueError as err:
+        outside = err          # the answer unless an inclined pose is in the frame
+    try:
+        start = None if outside else stable_equilibrium(crane, (p_x(0.0), py), ml).theta
+    except ValueError:
+        start = None
+    if start is not None:
+        th = _local_root(f, start)
+        if th is not None and _acceptable(crane, p_x(th), py, th, ml, mode):
+            return th
+    grid = np.linspace(-math.pi / 2 + 1e-9, math.pi / 2 - 1e-9, SCAN_SAMPLES)
+    values = np.array([f(g) for g in grid])
+    roots = sorted(find_roots(f, grid, values), key=abs)
+    for th in roots:
+        if _acceptable(crane, p_x(th), py, th, ml, mode):
+            return float(th)
+    if outside is not None:
+        raise outside
+    raise ValueError('no stable equilibrium with taut cables puts the payload on the target at '
+                     f'this platform height ({len(roots)} inclinations balance it, none with '
+                     'the crane taut, stable and in the frame)')
 
 
 @dataclass(frozen=True)
@@ -161,8 +267,10 @@ def _initial_guess(crane, s):
     x = (d * d + r1 * r1 - r2 * r2) / (2 * d)
     y2 = r1 * r1 - x * x
     if y2 < 0:
-        raise ValueError('the winch angles pay out too little cable to reach between the exit '
-                         'points')
+        # the unstretched lengths do not reach (cables under high tension, near the ceiling):
+        # on the line between the circles, where they come closest; the elastic solve stretches
+        x = min(max(x, 0.01 * d), 0.99 * d)
+        y2 = (0.01 * d) ** 2
     ex = (c2 - c1) / d
     ey = np.array([-ex[1], ex[0]])
     p = c1 + x * ex - math.sqrt(y2) * ey * np.sign(ey[1])
@@ -203,29 +311,69 @@ def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=Tr
         raise ValueError(f'motor angles must be three finite numbers, got {motor_angles!r}')
     ml = check_mass('payload mass', payload_mass)
     s = geo.unstretched_lengths(crane, q)
-    if guess is None:
-        # rigid equilibrium first; for elastic cables, a second rigid solve with the lengths
-        # stretched by the rigid tensions starts Newton next to the elastic equilibrium
-        r, t, res, it = _solve_rigid(crane, s, ml, _initial_guess(crane, s), tol, maxiter)
-        if elastic:
-            r, t, _, _ = _solve_rigid(crane, s + t / crane.k, ml, r, tol, maxiter)
-    else:
-        r = np.array(guess, dtype=float)
-    if elastic:
+    if guess is not None:       # a warm start: kept if it lands on the stable equilibrium
         try:
-            r, t, res, it = _solve_elastic(crane, s, ml, r, tol, maxiter)
+            r, t, res, it = _solve(crane, s, ml, np.array(guess, dtype=float), elastic, tol,
+                                   maxiter)
+            if is_stable(crane, r[:2], float(r[2]), t, ml):
+                return _fk_solution(crane, r, t, res, it)
         except ValueError:
-            if guess is None:
-                raise
-            return forward_kinematics(crane, q, ml, None, elastic, tol, maxiter)
+            pass
+    first = None
+    for theta0 in COLD_STARTS:
+        try:
+            start = _initial_guess(crane, s)
+            start[2] = theta0
+            r, t, res, it = _solve(crane, s, ml, start, elastic, tol, maxiter, rigid_first=True)
+        except ValueError as err:
+            first = first or err
+            continue
+        if np.max(t) > MAX_TENSION_RATIO * crane.t_max:
+            i = int(np.argmax(t))
+            raise ValueError(f'the winch angles pull cable {i + 1} to {t[i]:.0f} N, more than '
+                             f'{MAX_TENSION_RATIO:g} x t_max ({crane.t_max:g} N): too little '
+                             'cable paid out for any pose of the crane')
+        if is_stable(crane, r[:2], float(r[2]), t, ml):
+            return _fk_solution(crane, r, t, res, it)
+        first = first or ValueError('the winch angles reach only an unstable equilibrium')
+    raise first
+
+
+#: Inclinations (rad) the cold forward model starts from, in turn, until one reaches the stable
+#: equilibrium: strongly inclined ones (a platform near a side with the strands nearly slack)
+#: are not reached from theta = 0.
+COLD_STARTS = (0.0, 0.35, -0.35, 0.7, -0.7, 1.05, -1.05)
+
+
+def _fk_solution(crane, r, t, res, it):
     p, th, phi = r[:2], float(r[2]), float(r[3])
-    if not is_stable(crane, p, th, t, ml):
-        # Newton from a far guess can land on another (unstable) equilibrium: start afresh
-        if guess is not None:
-            return forward_kinematics(crane, q, ml, None, elastic, tol, maxiter)
-        raise ValueError('the winch angles reach only an unstable equilibrium')
     hl = float(geo.hoist_length_from_drum_angle(crane, phi))
     return FKSolution(p, th, phi, hl, t, geo.end_effector(crane, p, th, hl), res, it)
+
+
+def _solve(crane, s, ml, r, elastic, tol, maxiter, rigid_first=False):
+    """Return (r, t, residual, iterations) of the equilibrium Newton reaches from r.
+
+    ``rigid_first`` (a cold start): the rigid equilibrium first; for elastic cables a second
+    rigid solve with the lengths stretched by the rigid tensions starts Newton next to the
+    elastic equilibrium. Where the unstretched cables cannot reach any pose (near the ceiling
+    only their stretch lets the platform hang), Newton on the elastic model from r itself.
+    """
+    t = res = it = None
+    if rigid_first or not elastic:
+        try:
+            r, t, res, it = _solve_rigid(crane, s, ml, r, tol, maxiter)
+            if elastic:
+                r, t, _, _ = _solve_rigid(crane, s + t / crane.k, ml, r, tol, maxiter)
+        except (ValueError, ZeroDivisionError, np.linalg.LinAlgError):
+            if not elastic:
+                raise ValueError('no equilibrium with taut rigid cables for these winch '
+                                 'angles') from None
+    if elastic:
+        r, t, res, it = _solve_elastic(crane, s, ml, r, tol, maxiter)
+    if t is None:
+        raise ValueError('no equilibrium for these winch angles')
+    return r, t, res, it
 
 
 def _no_equilibrium(res):
