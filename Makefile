@@ -14,4 +14,4 @@ bench: setup
 	@bash scripts/with_env.sh python -m bench.run_all $(BENCH_ARGS)
 
 clean:
-	rm -rf build install log .venv
+	rm -rf build install log .venv .ros2-tools

@@ -4,15 +4,16 @@
 
 import sys
 
-from bench import bridge_bench, model_bench, ros_bench
+from bench import bridge_bench, model_bench, plant_bench, ros_bench
 
 
 def main():
-    """Run the model, DDS and bridge benchmarks in turn."""
+    """Run the model, DDS, bridge and plant benchmarks in turn."""
     args = sys.argv[1:]
     model_bench.main(args)
     ros_bench.main(args)
     bridge_bench.main(args)
+    plant_bench.main(args)
 
 
 if __name__ == '__main__':

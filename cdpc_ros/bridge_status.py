@@ -58,7 +58,8 @@ class BridgeStatus:
         level = 'WARN' if watchdog else _LEVELS[state]
         f, drives = node.follower, node.drives
         values = {
-            'state': state, 'cycles': node.cycles, 'watchdog': watchdog, 'estop': node.estop,
+            'state': state, 'cycles': node.cycles, 'stalls': node.stalls, 'watchdog': watchdog,
+            'estop': node.estop,
             'missed_cycles': node.loop.missed if node.loop is not None else 0,
             'lag_rad': round(f.lag, 6) if f else 0.0,
             'max_lag_rad': round(f.max_lag_seen, 6) if f else 0.0,

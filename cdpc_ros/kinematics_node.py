@@ -21,7 +21,6 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
 
 from . import kinematics_parameters as kp
 from . import trajectory as tj
@@ -32,8 +31,9 @@ from .loop import IdleJob, PeriodicLoop
 from .markers import marker_steps
 from .model.kinematics import forward_kinematics
 from .motion import MotionState, Planner
-from .node_common import declare_crane_parameters, report_loop_error, run, warn_if_not_realtime
-from .qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
+from .node_common import declare_crane_parameters, report_loop_error, run, subscribe_estop
+from .node_common import warn_if_not_realtime
+from .qos import CONTROL_QOS, LATCHED_QOS
 
 #: The forward model of the newest measured sample runs at most this often (s): the payload
 #: estimate, the goal check and the feedback need 50 Hz, not the control rate.
@@ -74,7 +74,7 @@ class KinematicsNode(Node):
         self._cycles = 0
         self.create_subscription(JointState, 'cdpc/winch_states', self._on_winch_states,
                                  CONTROL_QOS)
-        self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
+        subscribe_estop(self, self._on_estop)
         self.create_subscription(BridgeState, 'cdpc/bridge_state', self._on_bridge, LATCHED_QOS)
         requests = ReentrantCallbackGroup()
         self.create_service(MoveTo, 'cdpc/move_to', self._srv_move_to, callback_group=requests)

@@ -13,6 +13,7 @@ threads never contend for the GIL (a busy executor thread would delay the loop b
 """
 
 import collections
+import ctypes
 import os
 import sys
 import threading
@@ -78,6 +79,26 @@ class IdleJob:
 SHARE_PRIORITY = False
 
 
+#: mlockall(2) flags: the pages mapped now and later, locked as they are touched.
+MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4
+
+
+def lock_memory():
+    """Keep the pages this process touches in RAM (``mlockall``); return True if granted.
+
+    A real-time thread that touches a page the kernel has evicted (a library's code, on a machine
+    whose page cache is small or busy) waits for the disk inside its cycle: measured here, a
+    motor bridge held 320 to 334 ms in ``rcl_publish`` when a ``ros2`` command started beside
+    it. Locked on fault, a page is read once and stays; nothing is read ahead. Needs
+    CAP_IPC_LOCK or a ``memlock`` limit (``/etc/security/limits.conf``, docs/hardware.md).
+    """
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0
+    except (AttributeError, OSError):
+        return False
+
+
 def raise_threads(priority, skip=()):
     """Put every thread of this process but ``skip`` (native ids) at SCHED_FIFO priority.
 
@@ -118,6 +139,7 @@ class PeriodicLoop:
         self.name = name
         self.realtime = None        # after start: whether SCHED_FIFO was granted (None: not asked)
         self.raised_threads = 0     # other threads of the process raised with it (SHARE_PRIORITY)
+        self.memory_locked = None   # SHARE_PRIORITY: whether mlockall was granted (lock_memory)
         self._started = threading.Event()
         self.missed = 0
         self.cycles = 0
@@ -166,6 +188,7 @@ class PeriodicLoop:
             return
         if SHARE_PRIORITY:
             self.raised_threads = raise_threads(self.priority - 1, {threading.get_native_id()})
+            self.memory_locked = lock_memory()
 
     def _run(self):
         self._set_priority()

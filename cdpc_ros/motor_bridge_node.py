@@ -26,7 +26,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from . import bridge_parameters as bp
@@ -39,8 +38,9 @@ from .drives.master import WinchDrives
 from .drives.simulated import SimulatedDrives
 from .loop import PeriodicLoop
 from .node_common import declare_crane_parameters, descriptor, guard_lifecycle
-from .node_common import report_loop_error, run, warn_if_not_realtime, REALTIME_PRIORITY_DOC
-from .qos import CONTROL_QOS, ESTOP_QOS
+from .node_common import report_loop_error, run, subscribe_estop, warn_if_not_realtime
+from .node_common import REALTIME_PRIORITY_DOC
+from .qos import CONTROL_QOS
 
 OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 ENABLED = ('run', 'halted', 'quick_stop')
@@ -63,6 +63,7 @@ class MotorBridgeNode(LifecycleNode):
         self.mode, self.reason = 'unconfigured', 'not configured'
         self.estop = False
         self.cycles = 0
+        self.stalls = 0             # SYNC cycles held up by more than half the consumer time
         self.emcy_since = time.monotonic()
         self._last_cycle = None
         self._published = 0.0       # SYNC stamp of the last cdpc/winch_states
@@ -71,7 +72,7 @@ class MotorBridgeNode(LifecycleNode):
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
         self.status = BridgeStatus(self)
-        self.create_subscription(Bool, 'cdpc/estop', self._on_estop, ESTOP_QOS)
+        subscribe_estop(self, self._on_estop)
         for name in ('enable', 'halt', 'recover'):
             self.create_service(Trigger, f'motor_bridge/{name}', getattr(self, f'_srv_{name}'))
         self.create_timer(0.5, self.status.publish_diagnostics)
@@ -184,8 +185,12 @@ class MotorBridgeNode(LifecycleNode):
         if self.drives is not None and self.drives.network is not None:
             self.set_mode('busy', 'goodbye')
             targets = self._counts(self.follower.targets) if self.follower else None
-            for problem in self.drives.goodbye(targets):
+            problems = self.drives.goodbye(targets)
+            for problem in problems:
                 self.get_logger().error(f'goodbye: {problem}')
+            if not problems:
+                self.get_logger().info('goodbye: drives quick-stopped, disabled and '
+                                       'pre-operational')
         self._close()
 
     def _close(self):
@@ -246,10 +251,19 @@ class MotorBridgeNode(LifecycleNode):
             if answered > self._published:      # every drive answered a SYNC not yet told
                 self._published = answered
                 self._publish_states(answered, snap)
-            if late > 0.5 * drives.master.consumer_time and self.mode != 'quick_stop':
-                self._quick_stop(f'the bridge stalled for {late * 1e3:.0f} ms (more than half of '
-                                 'master.consumer_time): the drives may have stopped by '
-                                 'themselves')
+            master = drives.master
+            if late + master.master_heartbeat_period >= master.consumer_time \
+                    and self.mode != 'quick_stop':
+                self._quick_stop(f'the bridge stalled for {late * 1e3:.0f} ms: with a heartbeat '
+                                 f'period before it, master.consumer_time '
+                                 f'({master.consumer_time * 1e3:.0f} ms) may have run out and the '
+                                 'drives stopped by themselves')
+            elif late > 0.5 * master.consumer_time:
+                self.stalls += 1        # the drives still heard the master: go on, caught up
+                self.get_logger().warning(
+                    f'the SYNC cycle stalled for {late * 1e3:.0f} ms (the drives hold their '
+                    'targets; the commands are caught up at the winch limits)',
+                    throttle_duration_sec=5.0)
             if self._check_faults():
                 return
             self.cycles += 1

@@ -4,21 +4,24 @@
 
 import gc
 import math
+import threading
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 try:
     from rclpy.experimental import EventsExecutor
 except ImportError:          # rclpy < 7.1.4: Jazzy installations from before April 2025
     EventsExecutor = None
+from std_msgs.msg import Bool
 
 from .model.params import CraneParams, load_yaml, PARAMETERS
 from .paths import config_path
-from .qos import DIAGNOSTICS_QOS
+from .qos import DIAGNOSTICS_QOS, ESTOP_LISTEN_QOS
 
 #: Longest time run() waits before it checks again whether its context was shut down (s).
 SHUTDOWN_POLL_S = 0.25
@@ -105,6 +108,11 @@ def warn_if_not_realtime(node, loop):
             f'could not set SCHED_FIFO priority {loop.priority} for the {loop.name} thread '
             '(grant rtprio in /etc/security/limits.conf, or set realtime_priority: 0): it runs '
             'at normal priority')
+    if loop.memory_locked is False:
+        node.get_logger().warn(
+            'could not lock the process memory (mlockall): a page the kernel evicts stalls the '
+            f'{loop.name} thread when it is next touched (grant memlock in '
+            '/etc/security/limits.conf)')
 
 
 def is_finite(*values):
@@ -207,6 +215,35 @@ def guard_lifecycle(node):
             return response
 
     service.callback = change_state
+
+
+def subscribe_estop(node, callback, callback_group=None):
+    """Hear cdpc/estop from any publisher: callback(msg) once per message, in send order.
+
+    A latched (transient local) subscription gets a stop sent before this node started; a volatile
+    best-effort one matches every other publisher (``ros2 topic pub`` without QoS options, a button
+    node), which the latched one alone would silently not match. A latched publisher reaches both:
+    a message older (by its source timestamp) than the last one handed on is dropped, so that the
+    second copy of a stop cannot follow its release. The node's executor must hand message
+    info to callbacks: rclpy's SingleThreadedExecutor or MultiThreadedExecutor (the EventsExecutor
+    of rclpy 7.1.6 raises SystemError on such a callback).
+    """
+    lock = threading.Lock()
+    last = [-1]
+
+    def on_estop(msg, info):
+        stamp = info['source_timestamp']
+        with lock:
+            if stamp < last[0]:
+                return
+            last[0] = stamp
+        callback(msg)
+
+    # each publisher matches one of the two: rclpy's warning about the other is noise
+    quiet = SubscriptionEventCallbacks(incompatible_qos=lambda event: None)
+    return [node.create_subscription(Bool, 'cdpc/estop', on_estop, qos,
+                                     callback_group=callback_group, event_callbacks=quiet)
+            for qos in ESTOP_LISTEN_QOS]
 
 
 #: Exit status of a node that could not start (a parameter that is not physical, ...).

@@ -14,10 +14,21 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-#: Emergency stop: reliable and latched, so that a stop sent before a node starts still holds.
+#: Emergency stop as published (commander, tools): reliable and latched, so that a stop sent
+#: before a node starts still holds.
 ESTOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Emergency stop as heard: every publisher matches one of these two (node_common.subscribe_estop),
+#: a volatile ``ros2 topic pub`` or button node as well as a latched one; the queues keep a stop
+#: that its release follows before the executor takes either.
+ESTOP_LISTEN_QOS = (QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL),
+                    QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                               reliability=ReliabilityPolicy.BEST_EFFORT,
+                               durability=DurabilityPolicy.VOLATILE))
 
 #: /diagnostics as diagnostic_updater publishes it.
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,

@@ -2,10 +2,20 @@
 # Licensed under the Apache License, Version 2.0.
 """Start the crane on a ROS 2 Jazzy installation: ``ros2 launch cdpc_ros cdpc.launch.py``.
 
-Arguments: ``simulate:=true`` runs the motor bridge on the mock CAN backend (simulated drives);
-``simulate:=false`` (default) talks to the drives on ``can0``. ``crane_config`` and
-``drives_config`` name other parameter files. The motor bridge is a lifecycle node: this file
-configures it once it is up and activates it once configured.
+Launch arguments:
+- ``simulate:=true``: the simulated hardware as its own process (``simulated_crane``: three
+  simulated CiA 402 drives with the MuJoCo plant behind them, on a udp_multicast CAN bus) and the
+  motor bridge driving it over that bus with ``config/drives_sim.yaml``; ``simulate:=false``
+  (default): the motor bridge on the drives of ``drives_config`` (``config/drives.yaml``,
+  socketcan ``can0``).
+- ``sim_channel``: the simulated bus, ``group:port`` (default: port 43113 + ROS_DOMAIN_ID, so
+  that launches in different ROS domains do not share drives).
+- ``crane_config``, ``drives_config``: other parameter files.
+- ``autostart:=false``: leave the motor bridge unconfigured (configure and activate it with
+  ``ros2 lifecycle set /motor_bridge configure`` and ``activate``).
+
+The motor bridge is a lifecycle node: this file configures it once it is up and activates it
+once configured.
 """
 
 import os
@@ -15,49 +25,70 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
 from launch.conditions import IfCondition
 from launch.events import matches_action
-from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch.substitutions import EnvironmentVariable, LaunchConfiguration, PythonExpression
 from launch_ros.actions import LifecycleNode, Node
 from launch_ros.event_handlers import OnStateTransition
 from launch_ros.events.lifecycle import ChangeState
 from lifecycle_msgs.msg import Transition
 
 
-def generate_launch_description():
-    """Statics, kinematics and the motor bridge with the shipped parameter files."""
-    share = get_package_share_directory('cdpc_ros')
-    crane = LaunchConfiguration('crane_config')
-    drives = LaunchConfiguration('drives_config')
-    simulate = LaunchConfiguration('simulate')
-    sim_yaml = os.path.join(share, 'config', 'drives_sim.yaml')
-    bridge_params = [crane, drives]
+def _bridge(parameters, simulated):
+    """Return the motor bridge with its configure and activate events, for one simulate value."""
+    want = "'true'" if simulated else "'false'"
+    when = PythonExpression(["'", LaunchConfiguration('simulate'), "' == ", want])
     bridge = LifecycleNode(
         package='cdpc_ros', executable='motor_bridge_node', name='motor_bridge', namespace='',
-        output='screen',
-        parameters=bridge_params + [PythonExpression(
-            ["'", sim_yaml, "' if '", simulate, "' == 'true' else '", drives, "'"])])
+        output='screen', parameters=parameters, condition=IfCondition(when))
+    autostart = IfCondition(PythonExpression(
+        ["'", LaunchConfiguration('autostart'), "' == 'true' and ", when]))
     configure = EmitEvent(
         event=ChangeState(lifecycle_node_matcher=matches_action(bridge),
                           transition_id=Transition.TRANSITION_CONFIGURE),
-        condition=IfCondition(LaunchConfiguration('autostart')))
+        condition=autostart)
+    # once: the start-up's configure is followed by activate; a user's later configure is not
     activate = RegisterEventHandler(OnStateTransition(
         target_lifecycle_node=bridge, start_state='configuring', goal_state='inactive',
         entities=[EmitEvent(event=ChangeState(
             lifecycle_node_matcher=matches_action(bridge),
-            transition_id=Transition.TRANSITION_ACTIVATE))]))
+            transition_id=Transition.TRANSITION_ACTIVATE))], handle_once=True),
+        condition=autostart)
+    return bridge, activate, configure
+
+
+def generate_launch_description():
+    """Statics, kinematics and the motor bridge (and the simulated crane) as configured."""
+    share = get_package_share_directory('cdpc_ros')
+    crane = LaunchConfiguration('crane_config')
+    drives = LaunchConfiguration('drives_config')
+    simulate = LaunchConfiguration('simulate')
+    channel = LaunchConfiguration('sim_channel')
+    sim_yaml = os.path.join(share, 'config', 'drives_sim.yaml')
+    domain = EnvironmentVariable('ROS_DOMAIN_ID', default_value='0')
+    default_channel = PythonExpression(["'239.74.163.2:' + str(43113 + int('", domain, "'))"])
+    # simulated: drives_sim.yaml alone (a complete drives file: two files that both set a key
+    # would let the later file win over -p overrides), the bus's channel last
+    simulated = _bridge([crane, sim_yaml, {'can.channel': channel}], True)
+    hardware = _bridge([crane, drives], False)
     return LaunchDescription([
         DeclareLaunchArgument('crane_config',
                               default_value=os.path.join(share, 'config', 'crane.yaml')),
         DeclareLaunchArgument('drives_config',
                               default_value=os.path.join(share, 'config', 'drives.yaml')),
         DeclareLaunchArgument('simulate', default_value='false',
-                              description='mock CAN backend with simulated drives'),
+                              description='the simulated crane (drives and MuJoCo plant) on '
+                              'udp_multicast instead of the drives on can0'),
+        DeclareLaunchArgument('sim_channel', default_value=default_channel,
+                              description='udp_multicast group:port of the simulated bus'),
         DeclareLaunchArgument('autostart', default_value='true',
                               description='configure and activate the motor bridge'),
+        Node(package='cdpc_ros', executable='simulated_crane', name='cdpc_plant',
+             output='screen', arguments=['--ros', '--channel', channel,
+                                         '--crane', crane, '--drives', sim_yaml],
+             condition=IfCondition(simulate)),
         Node(package='cdpc_ros', executable='statics_node', name='statics', output='screen',
              parameters=[crane]),
         Node(package='cdpc_ros', executable='kinematics_node', name='kinematics',
              output='screen', parameters=[crane]),
-        bridge,
-        activate,
-        configure,
+        *simulated,
+        *hardware,
     ])

@@ -78,4 +78,33 @@ if [ "$(cat install/.cdpc_build 2>/dev/null)" != "$src_hash" ] || [ ! -f install
 else
   say "build up to date"
 fi
+# 5. The ROS 2 command-line tools and launch (ros2 launch, run, service, action, lifecycle, param,
+#    topic, interface; launch_testing, launch_pytest) for the tests that drive the crane as a user
+#    does: from ../shared/ros2-jazzy-tools where the machine has it, into .ros2-tools/.
+TOOLS_PREFIX=$ROOT/.ros2-tools
+TOOLS=""
+for d in "${CDPC_ROS2_TOOLS:-}" "$ROOT/../shared/ros2-jazzy-tools" "/work/shared/ros2-jazzy-tools"; do
+  if [ -n "$d" ] && [ -x "$d/install.sh" ]; then TOOLS=$(cd "$d" && pwd); break; fi
+done
+if [ -n "$TOOLS" ]; then
+  stamp="$(cat "$TOOLS/VERSION" 2>/dev/null || echo unknown)"
+  if [ "$(cat "$TOOLS_PREFIX/.cdpc_tools" 2>/dev/null)" != "$stamp" ] \
+      || [ ! -f "$TOOLS_PREFIX/setup.bash" ] || [ ! -x "$VENV/bin/ros2" ]; then
+    say "installing the ROS 2 command-line tools and launch from $TOOLS (first run: about 45 s)"
+    mkdir -p "$TOOLS_PREFIX" log
+    bash "$TOOLS/install.sh" "$VENV" "$TOOLS_PREFIX" > log/ros2-tools.out 2>&1 || {
+      cat log/ros2-tools.out >&2
+      echo "[setup] error: the ROS 2 tools did not install (log/ros2-tools.out)" >&2; exit 1; }
+    echo "$stamp" > "$TOOLS_PREFIX/.cdpc_tools"
+  else
+    say "ROS 2 tools up to date"
+  fi
+elif command -v ros2 >/dev/null 2>&1; then
+  say "using the ros2 of this machine: $(command -v ros2)"
+elif [ "${CI:-}" = "true" ]; then
+  echo "[setup] error: CI has no ROS 2 tools (no ../shared/ros2-jazzy-tools, no ros2 on PATH)" >&2
+  exit 1
+else
+  say "no ROS 2 tools here (../shared/ros2-jazzy-tools or a Jazzy install): their tests are skipped"
+fi
 say "done: run commands with scripts/with_env.sh, or source .venv/bin/activate and install/setup.bash"

@@ -8,8 +8,18 @@ set -eo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 # shellcheck disable=SC1091
 source "$ROOT/.venv/bin/activate"
+# the ROS 2 tools of make setup, where it installed them
+if [ -f "$ROOT/.ros2-tools/setup.bash" ]; then
+  # shellcheck disable=SC1091
+  source "$ROOT/.ros2-tools/setup.bash"
+fi
 # shellcheck disable=SC1091
 source "$ROOT/install/setup.bash"
+# the message packages of the wheels live in the venv: ros2 interface and launch find them there
+case ":${AMENT_PREFIX_PATH:-}:" in
+  *":$ROOT/.venv:"*) ;;
+  *) export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$ROOT/.venv" ;;
+esac
 export RMW_IMPLEMENTATION=${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 90) + 10 ))}     # 10..99: a valid id of its own
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}

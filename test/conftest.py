@@ -24,3 +24,10 @@ def paper_crane():
     from cdpc_ros.model import load_yaml
 
     return load_yaml(os.path.join(ROOT, 'config', 'paper_fig4.yaml'))
+
+
+def pytest_sessionstart(session):
+    """Start without the shared memory of Fast DDS participants that an earlier run killed."""
+    from dds_shm import clean
+
+    clean()

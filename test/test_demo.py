@@ -44,7 +44,9 @@ def test_table_values(demo):
         assert 0 < r['max_tension_N'] < 2000
         assert 0 < r['max_parasitic_deg'] < 5
         assert abs(r['period_ms_median'] - 5.0) < 0.5
-        assert r['dwell_s'] > 0.3 and r['cycle_s'] > 5
+        # the 0.5 s place dwell, seen through cdpc/motion_status (10 Hz and on change, latched
+        # depth 1: a loaded machine's recorder can miss the first status of the dwell)
+        assert 0.2 < r['dwell_s'] < 0.6 and r['cycle_s'] > 5
     # shaping costs cycle time, within the 25 %
     assert by['exact', 'zv']['cycle_s'] > by['exact', 'none']['cycle_s']
     assert by['exact', 'zv']['cycle_s'] < 1.25 * by['exact', 'none']['cycle_s']

@@ -1,6 +1,6 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""launch/cdpc.launch.py: launch is not on PyPI, so this checks what can be checked here."""
+"""launch/cdpc.launch.py, statically (test_ros2_cli.py runs it with the real ros2 launch)."""
 
 import ast
 import os
@@ -22,7 +22,8 @@ def test_launch_file_names_installed_executables_and_shipped_configs():
         entry_points = set(re.findall(r"'(\w+) = cdpc_ros\.", f.read()))
     executables = {kw.value.value for call in _calls(tree, 'Node') + _calls(tree, 'LifecycleNode')
                    for kw in call.keywords if kw.arg == 'executable'}
-    assert executables == {'statics_node', 'kinematics_node', 'motor_bridge_node'}
+    assert executables == {'statics_node', 'kinematics_node', 'motor_bridge_node',
+                           'simulated_crane'}
     assert executables <= entry_points
     configs = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
                and isinstance(n.value, str) and n.value.endswith('.yaml')}
@@ -31,9 +32,9 @@ def test_launch_file_names_installed_executables_and_shipped_configs():
         assert os.path.exists(os.path.join(ROOT, 'config', c))
     names = {kw.value.value for call in _calls(tree, 'Node') + _calls(tree, 'LifecycleNode')
              for kw in call.keywords if kw.arg == 'name'}
-    assert names == {'statics', 'kinematics', 'motor_bridge'}   # the nodes' own names
+    assert names == {'statics', 'kinematics', 'motor_bridge', 'cdpc_plant'}   # their own names
     assert [f.name for f in tree.body if isinstance(f, ast.FunctionDef)] == [
-        'generate_launch_description']
+        '_bridge', 'generate_launch_description']
 
 
 def test_launch_file_is_installed():

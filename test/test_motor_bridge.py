@@ -691,9 +691,23 @@ def test_socketcan_absent_fails_clearly_then_virtual_configures():
         b.close()
 
 
+def test_a_short_stall_is_counted_and_the_bridge_goes_on(bridge):
+    """Held up for 85 ms (more than half the 150 ms consumer time, less than it with the 50 ms
+    heartbeat period before): the drives still heard the master; the bridge goes on."""
+    bridge.up()
+    bridge.capture()
+    stalls = bridge.node.stalls
+    with bridge.node._lock:
+        time.sleep(0.085)
+    assert bridge.wait(lambda: bridge.node.stalls == stalls + 1, 1.0)
+    time.sleep(0.1)
+    assert bridge.node.mode == 'run', bridge.node.reason
+
+
 def test_a_stalled_bridge_quick_stops_when_it_resumes(bridge):
-    """The cycle held up for longer than half the consumer time: the drives may have stopped
-    by themselves; the bridge must not re-enable them."""
+    """The cycle held up for so long that, with a heartbeat period before the stall, the
+    consumer time may have run out: the drives may have stopped by themselves; the bridge must
+    not re-enable them."""
     bridge.up()
     bridge.capture()
     with bridge.node._lock:           # the cycle thread cannot run

@@ -97,3 +97,57 @@ def test_make_executor_follows_the_executor_parameter(monkeypatch):
             executor.shutdown()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+@pytest.mark.parametrize('executor', ['single'])
+def test_estop_is_heard_from_volatile_and_latched_publishers_once_in_order(executor):
+    """A latched stop sent before the node started, a volatile ``ros2 topic pub``-style one, and
+    a latched stop-release pair: each heard, none twice out of order (the release stays last)."""
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import Bool
+
+    from cdpc_ros.node_common import subscribe_estop
+    from cdpc_ros.qos import ESTOP_QOS
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        tool = rclpy.create_node('estop_tool', context=context)
+        latched = tool.create_publisher(Bool, 'cdpc/estop', ESTOP_QOS)
+        volatile = tool.create_publisher(Bool, 'cdpc/estop', QoSProfile(depth=10))
+        latched.publish(Bool(data=True))                 # before the listener exists
+        node = rclpy.create_node('estop_listener', context=context)
+        heard = []
+        subscribe_estop(node, lambda msg: heard.append(msg.data))
+        spinner = SingleThreadedExecutor(context=context) if executor == 'single' else \
+            node_common.EventsExecutor(context=context)
+        spinner.add_node(node)
+
+        def spin_until(count, timeout=5.0):
+            deadline = time.monotonic() + timeout
+            while len(heard) < count and time.monotonic() < deadline:
+                spinner.spin_once(timeout_sec=0.05)
+            end = time.monotonic() + 0.3          # and a little more: nothing else may come
+            while time.monotonic() < end:
+                spinner.spin_once(timeout_sec=0.05)
+
+        spin_until(1)
+        assert heard == [True]
+        while volatile.get_subscription_count() < 1:
+            spinner.spin_once(timeout_sec=0.05)
+        volatile.publish(Bool(data=False))
+        spin_until(2)
+        assert heard[1:] == [False]
+        latched.publish(Bool(data=True))
+        latched.publish(Bool(data=False))
+        spin_until(4)
+        # both listeners get the latched pair: the stop is heard (a pulse is not lost), the copy
+        # of a stop older than the release handed on is dropped (the release stays last)
+        assert True in heard[2:] and heard[-1] is False, heard
+        assert heard[2:] in ([True, False], [True, True, False], [True, False, False],
+                             [True, True, False, False]), heard
+        spinner.shutdown()
+        node.destroy_node()
+        tool.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

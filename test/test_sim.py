@@ -159,7 +159,8 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
         master.wait_for_drives()
         master.configure()
         held = master.enable()
-        t0 = sim.plant.time
+        time.sleep(0.1)     # the SYNCs enable() sent have stepped the plant
+        t0, steps0 = sim.measured()[0], sim.steps
         # 200 SYNCs at uneven wall-clock intervals: 1 s of plant time, the cables hauled in 2 cm
         step = [round(0.02 / crane.winch_radius * cfg.counts_per_rad / 200) for cfg in configs]
         targets = dict(held)
@@ -169,9 +170,10 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
             master.send_cycle({nid: c.CW_ENABLE_OPERATION for nid in targets}, targets)
             time.sleep(0.001 * (k % 3))
         deadline = time.monotonic() + 2.0
-        while sim.steps < 200 and time.monotonic() < deadline:
+        while sim.steps - steps0 < 200 and time.monotonic() < deadline:
             time.sleep(0.01)
-        assert sim.plant.time - t0 == pytest.approx(1.0, abs=1e-9)
+        # under the plant's lock: the 200th advance has completed
+        assert sim.measured()[0] - t0 == pytest.approx(1.0, abs=1e-9)
         assert all(st.cia402_state == c.OPERATION_ENABLED for st in master.snapshot().values())
         # the pay-outs are the drives' positions through counts, gear and sign
         expected = [cfg.to_rad(targets[cfg.node_id]) * crane.winch_radius for cfg in configs]
@@ -183,7 +185,7 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
         master.heartbeat()
         master.send_cycle({nid: c.CW_ENABLE_OPERATION for nid in targets}, targets)
         deadline = time.monotonic() + 2.0
-        while sim.steps < 201 and time.monotonic() < deadline:
+        while sim.steps - steps0 < 201 and time.monotonic() < deadline:
             time.sleep(0.01)
         time.sleep(0.05)
         snap = master.snapshot()

@@ -106,9 +106,10 @@ def main(argv=None):
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     if args.realtime_priority > 0:      # before any thread starts: they inherit it
-        from ..loop import raise_threads
+        from ..loop import lock_memory, raise_threads
 
         raise_threads(args.realtime_priority)
+        lock_memory()
     crane = build(args, event if args.events else None)
     crane.boot()
     print('ready', flush=True)

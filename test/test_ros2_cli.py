@@ -1,0 +1,233 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The crane as a ROS 2 user meets it: ros2 launch, then the ros2 command line against it.
+
+One ``ros2 launch cdpc_ros cdpc.launch.py simulate:=true`` (the simulated crane, its drives on a
+udp_multicast bus, and the three nodes) for the module, in a domain of its own; every check is a
+``ros2 ...`` command run by bash as typed in a terminal, and the last one is the terminal's Ctrl-C
+while a pick-and-place moves.
+"""
+
+import re
+import time
+
+import pytest
+
+from helpers.ros2cli import field, needs_ros2, Workspace
+
+pytestmark = needs_ros2
+
+NODES = ('/cdpc_plant', '/kinematics', '/motor_bridge', '/statics')
+LAUNCH = 'ros2 launch cdpc_ros cdpc.launch.py simulate:=true'
+#: Ten times in a second: every node's listener has matched before the last one.
+ESTOP = 'ros2 topic pub -r 10 -t 10 /cdpc/estop std_msgs/msg/Bool "{{data: {}}}"'
+PICK_AND_PLACE = ('"{pick: {x: -0.5, y: 0.6}, place: {x: 0.45, y: 0.9}, payload_mass: 5.0, '
+                  'clearance: 0.0}"')
+
+
+@pytest.fixture(scope='module')
+def ws(tmp_path_factory):
+    ws = Workspace(tmp_path_factory.mktemp('cli'))
+    ws.launch = ws.start(LAUNCH, 'launch')
+    try:
+        ws.wait_for('ros2 lifecycle get /motor_bridge', r'active \[3\]', timeout=90, every=2)
+        ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: idle', timeout=30)
+        yield ws
+    finally:
+        ws.close()
+
+
+def idle(ws, timeout=60):
+    """Wait until the kinematics node holds still again (a motion has ended)."""
+    return ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: (idle|aborted)',
+                       timeout=timeout, every=1).group(1)
+
+
+def test_the_launch_brings_up_the_nodes_and_activates_the_bridge(ws):
+    listed = ws.wait_for('ros2 node list', '(?sm)' + ''.join(f'(?=.*^{n}$)' for n in NODES),
+                         timeout=30)
+    assert listed
+    assert 'active [3]' in ws.run('ros2 lifecycle get /motor_bridge').stdout
+    assert ws.launch.poll() is None
+
+
+def test_interface_show_knows_every_cdpc_type(ws):
+    listed = ws.run('ros2 interface package cdpc_interfaces', check=True).stdout.split()
+    assert sorted(listed) == sorted([
+        'cdpc_interfaces/action/MoveTo', 'cdpc_interfaces/action/PickAndPlace',
+        'cdpc_interfaces/msg/BridgeState', 'cdpc_interfaces/msg/MotionStatus',
+        'cdpc_interfaces/srv/ComputeInclination', 'cdpc_interfaces/srv/ComputeWorkspace',
+        'cdpc_interfaces/srv/DistributeTensions', 'cdpc_interfaces/srv/MoveTo',
+        'cdpc_interfaces/srv/PickAndPlace'])
+    for name in listed:
+        shown = ws.run(f'ros2 interface show {name}', check=True).stdout
+        source = (ws.path / 'src' / 'cdpc_ros' / 'cdpc_interfaces' /
+                  (name.split('/', 1)[1] + {'msg': '.msg', 'srv': '.srv',
+                                            'action': '.action'}[name.split('/')[1]]))
+        # every field of the file, with the nested types expanded (geometry_msgs/Point's x)
+        for line in source.read_text().splitlines():
+            line = line.split('#')[0].strip()
+            if line and line != '---':
+                assert line.split()[1] in shown, (name, line)
+        if 'geometry_msgs/Point' in source.read_text():
+            assert '\tfloat64 x' in shown, shown
+
+
+SERVICES = [
+    # (service, type, good request, bad request, what the good answer holds)
+    ('/cdpc/distribute_tensions', 'cdpc_interfaces/srv/DistributeTensions',
+     '{x: 0.0, y: 1.5, payload_mass: 5.0}', '{x: 0.0, y: 1.5, payload_mass: -1.0}',
+     'feasible=True'),
+    ('/cdpc/compute_inclination', 'cdpc_interfaces/srv/ComputeInclination',
+     '{x: 0.3, y: 1.0, payload_mass: 5.0, method: exact}',
+     '{x: 0.3, y: 1.0, payload_mass: 5.0, method: bogus}', 'theta_parasitic='),
+    ('/cdpc/compute_workspace', 'cdpc_interfaces/srv/ComputeWorkspace',
+     '{total_mass: 5.0, max_payload_height: 0.0, resolution: 0.1}',
+     '{total_mass: 5.0, max_payload_height: 0.0, resolution: -1.0}', 'required_building_height='),
+]
+
+
+@pytest.mark.parametrize('service, kind, good, bad, holds', SERVICES,
+                         ids=[s[0].rsplit('/', 1)[1] for s in SERVICES])
+def test_statics_services_answer_good_and_bad_requests(ws, service, kind, good, bad, holds):
+    answer = ws.run(f'ros2 service call {service} {kind} "{good}"', check=True).stdout
+    assert field(answer, 'success') == 'True' and holds in answer, answer
+    refused = ws.run(f'ros2 service call {service} {kind} "{bad}"', check=True).stdout
+    assert field(refused, 'success') == 'False' and field(refused, 'message'), refused
+    # the node lives on and still answers
+    assert field(ws.run(f'ros2 service call {service} {kind} "{good}"').stdout,
+                 'success') == 'True'
+
+
+def test_motion_services_accept_a_plan_and_refuse_a_target_outside(ws):
+    srv = 'ros2 service call /cdpc/move_to cdpc_interfaces/srv/MoveTo'
+    refused = ws.run(f'{srv} "{{target: {{x: 5.0, y: 1.0}}, payload_mass: 0.0, '
+                     'platform_height: .nan}"', check=True).stdout
+    assert field(refused, 'accepted') == 'False' and field(refused, 'message'), refused
+    refused = ws.run('ros2 service call /cdpc/pick_and_place cdpc_interfaces/srv/PickAndPlace '
+                     '"{pick: {x: -0.5, y: 0.6}, place: {x: 0.45, y: 0.9}, payload_mass: 500.0, '
+                     'clearance: 0.0}"', check=True).stdout
+    assert field(refused, 'accepted') == 'False' and field(refused, 'message'), refused
+    accepted = ws.run(f'{srv} "{{target: {{x: 0.45, y: 0.9}}, payload_mass: 0.0, '
+                      'platform_height: .nan}"', check=True).stdout
+    assert field(accepted, 'accepted') == 'True', accepted
+    assert float(field(accepted, 'duration')) > 4.0
+    busy = ws.run(f'{srv} "{{target: {{x: 0.0, y: 1.3}}, payload_mass: 0.0, '
+                  'platform_height: .nan}"', check=True).stdout
+    assert field(busy, 'accepted') == 'False' and 'busy' in field(busy, 'message'), busy
+    assert idle(ws) == 'idle'
+    estimate = ws.run('ros2 topic echo --once /cdpc/payload_estimate', check=True).stdout
+    x = float(re.search(r'x: (\S+)', estimate).group(1))
+    assert abs(x - 0.45) < 2e-3, estimate
+
+
+def test_bridge_services_answer_good_and_bad_requests(ws):
+    trigger = 'ros2 service call /motor_bridge/{} std_srvs/srv/Trigger'
+    for name in ('halt', 'enable'):
+        answer = ws.run(trigger.format(name), check=True).stdout
+        assert field(answer, 'success') == 'True', answer
+    # recover while the emergency stop is held is refused; released, it re-enables
+    ws.run(ESTOP.format('true'), check=True)
+    ws.wait_for('ros2 topic echo --once /cdpc/bridge_state', r'state: 5')
+    refused = ws.run(trigger.format('recover'), check=True).stdout
+    assert field(refused, 'success') == 'False' and 'emergency stop' in refused, refused
+    refused = ws.run(trigger.format('enable'), check=True).stdout
+    assert field(refused, 'success') == 'False', refused
+    ws.run(ESTOP.format('false'), check=True)
+    ws.wait_for(trigger.format('recover'), r'success=True', timeout=20, every=1)
+    ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: idle', timeout=30)
+
+
+def test_action_send_goal_gives_feedback_and_a_result(ws):
+    goal = ws.run('ros2 action send_goal --feedback /cdpc/move_to cdpc_interfaces/action/MoveTo '
+                  '"{target: {x: -0.1, y: 1.2}, payload_mass: 0.0, platform_height: .nan}"',
+                  timeout=90, check=True).stdout
+    assert 'Goal accepted' in goal and 'Feedback:' in goal, goal
+    feedback = re.findall(r'progress: (\S+)', goal)
+    assert len(feedback) >= 3 and float(feedback[-1]) > float(feedback[0])
+    assert 'Goal finished with status: SUCCEEDED' in goal, goal
+    assert re.search(r'success: [Tt]rue', goal), goal
+    assert float(re.search(r'error: (\S+)', goal).group(1)) < 2e-3
+    rejected = ws.run('ros2 action send_goal /cdpc/move_to cdpc_interfaces/action/MoveTo '
+                      '"{target: {x: 5.0, y: 1.2}, payload_mass: 0.0, platform_height: .nan}"',
+                      timeout=60).stdout
+    assert 'Goal was rejected' in rejected, rejected
+    assert 'rejected' in ws.output(ws.launch)
+
+
+def test_param_set_takes_a_good_value_and_refuses_a_bad_one(ws):
+    assert 'Set parameter successful' in ws.run('ros2 param set /kinematics compensation icr',
+                                                check=True).stdout
+    assert 'icr' in ws.run('ros2 param get /kinematics compensation', check=True).stdout
+    refused = ws.run('ros2 param set /kinematics compensation bogus')
+    refused = refused.stdout + refused.stderr
+    assert 'Setting parameter failed' in refused, refused
+    assert 'icr' in ws.run('ros2 param get /kinematics compensation', check=True).stdout
+    read_only = ws.run('ros2 param set /motor_bridge realtime_priority 10')
+    read_only = read_only.stdout + read_only.stderr
+    assert 'Setting parameter failed' in read_only, read_only
+    ws.run('ros2 param set /kinematics compensation exact', check=True)
+    assert 'exact' in ws.run('ros2 param get /kinematics compensation', check=True).stdout
+
+
+def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
+    hz = ws.start('ros2 topic hz /cdpc/motor_commands --window 400', 'hz')
+    time.sleep(8)
+    ws.stop(hz)
+    rates = [float(r) for r in re.findall(r'average rate: (\S+)', ws.output(hz))]
+    assert rates, ws.output(hz)
+    assert abs(rates[-1] - 200.0) < 10.0, rates
+
+
+def test_lifecycle_every_valid_transition_and_invalid_ones_refused(ws):
+    def state():
+        return ws.run('ros2 lifecycle get /motor_bridge', check=True).stdout.split()[0]
+
+    def change(transition_id):
+        out = ws.run('ros2 service call /motor_bridge/change_state lifecycle_msgs/srv/ChangeState '
+                     f'"{{transition: {{id: {transition_id}}}}}"', check=True).stdout
+        return field(out, 'success')
+
+    assert state() == 'active'
+    # invalid in 'active': configure (1), cleanup (2), activate (3), unknown (99)
+    for tid in (1, 2, 3, 99):
+        assert change(tid) == 'False'
+        assert state() == 'active'
+    # the CLI's set refuses what the state does not offer, before sending
+    refused = ws.run('ros2 lifecycle set /motor_bridge configure')
+    assert 'Unknown transition' in refused.stdout + refused.stderr
+    for transition, after in (('deactivate', 'inactive'), ('activate', 'active'),
+                              ('deactivate', 'inactive'), ('cleanup', 'unconfigured'),
+                              ('configure', 'inactive'), ('activate', 'active')):
+        out = ws.run(f'ros2 lifecycle set /motor_bridge {transition}', timeout=60).stdout
+        assert 'Transitioning successful' in out, (transition, out)
+        assert state() == after
+        if after == 'inactive':
+            assert change(4) == 'False'          # deactivate (4) while inactive
+            assert state() == 'inactive'         # (the launch activates only at its start)
+        if after == 'unconfigured':
+            assert change(3) == 'False'          # activate (3) while unconfigured
+    listed = ws.run('ros2 lifecycle list /motor_bridge', check=True).stdout
+    assert 'deactivate' in listed and 'shutdown' in listed
+    assert ws.launch.poll() is None
+    ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: idle', timeout=30)
+
+
+def test_ctrl_c_while_a_pick_and_place_moves_ends_every_process_cleanly(ws):
+    goal = ws.start('ros2 action send_goal --feedback /cdpc/pick_and_place '
+                    f'cdpc_interfaces/action/PickAndPlace {PICK_AND_PLACE}', 'goal')
+    ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: moving', timeout=30)
+    time.sleep(3.0)
+    t0 = time.monotonic()
+    ws.interrupt(ws.launch)                      # the terminal's Ctrl-C: the whole group
+    code = ws.launch.wait(15)
+    took = time.monotonic() - t0
+    ws.stop(goal)
+    log = ws.output(ws.launch)
+    assert code == 0, log[-3000:]
+    assert took < 5.0, took
+    for name in ('simulated_crane', 'statics_node', 'kinematics_node', 'motor_bridge_node'):
+        assert re.search(rf'\[INFO\] \[{name}-\d+\]: process has finished cleanly', log), \
+            (name, log[-3000:])
+    assert 'Traceback' not in log and 'nanobind: leaked' not in log, log[-3000:]
+    assert 'goodbye: drives quick-stopped, disabled and pre-operational' in log, log[-3000:]
