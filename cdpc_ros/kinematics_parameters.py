@@ -60,12 +60,21 @@ _TYPES = {'trajectory.max_velocity': _DA, 'trajectory.max_acceleration': _DA,
 
 
 def declare(node):
-    """Declare every parameter of :data:`PARAMETERS` on the node."""
+    """Declare every parameter of :data:`PARAMETERS` on the node and judge their start values.
+
+    Raises
+    ------
+    ValueError
+        If a start value is refused (read-only ones included): the node does not start.
+    """
     for name, default, text, extra in PARAMETERS:
         d = descriptor(text, **extra)
         if name in _TYPES:
             d.type = _TYPES[name]
         node.declare_parameter(name, default, d)
+    verdict = check([node.get_parameter(name) for name, *_ in PARAMETERS], busy=False)
+    if not verdict.successful:
+        raise ValueError(verdict.reason)
 
 
 def check(params, busy):
@@ -83,6 +92,10 @@ def check(params, busy):
                 return _no(f'{p.name} must be three positive numbers, got {v}')
         if p.name == 'travel_height' and not math.isfinite(p.value):
             return _no('travel_height must be finite')
+        if p.name == 'home':
+            v = list(p.value)
+            if len(v) != 2 or not all(math.isfinite(x) for x in v):
+                return _no(f'home must be a payload point [x, y] (m), got {v}')
     return SetParametersResult(successful=True)
 
 

@@ -28,6 +28,12 @@ from .node_common import Diagnostics, run
 METHODS = ('exact', 'icr')
 
 
+#: Largest workspace.max_points: a grid that answers within about 1.5 s on the 2-core test
+#: machine (400 x 400 points of the full model take 1.05 s, bench/model_bench.py); a larger one
+#: would hold every request queued behind it.
+MAX_GRID_POINTS = 250_000
+
+
 class StaticsNode(Node):
     """Serve the crane's static model (cdpc_ros.model) over ROS 2 services."""
 
@@ -38,7 +44,8 @@ class StaticsNode(Node):
             'default method of compute_inclination when the request names none',
             values=METHODS))
         self.declare_parameter('workspace.max_points', 250000, descriptor(
-            'largest workspace grid a request may ask for', low=1, high=10_000_000, integer=True))
+            'largest workspace grid a request may ask for (250000 points answer in about 1.5 s '
+            'on the 2-core test machine)', low=1, high=MAX_GRID_POINTS, integer=True))
         self.declare_parameter('workspace.y_min', 0.0, descriptor(
             'lowest platform height of the workspace grid (m): the floor'))
         self.declare_parameter('diagnostics_period', 1.0, descriptor(
@@ -132,6 +139,9 @@ class StaticsNode(Node):
         y_min = self.get_parameter('workspace.y_min').value
         y_max = float(np.max(crane.a[:, 1]))
         nx = int(math.floor((hi - lo) / step)) + 1
+        if not y_min < y_max:
+            raise ValueError(f'workspace.y_min {y_min} m is not below the exit points at '
+                             f'{y_max} m: the grid would be empty (set it to the floor height)')
         ny = int(math.floor((y_max - y_min) / step)) + 1
         limit = self.get_parameter('workspace.max_points').value
         if nx * ny > limit:

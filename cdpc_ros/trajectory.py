@@ -175,6 +175,14 @@ class Plan:
         return Plan(self.segments[:i] + [stop])
 
 
+#: ruckig results the Python binding's Result enum does not name (ruckig/result.hpp).
+RUCKIG_CODES = {
+    '-101': 'the trajectory duration exceeds ruckig\'s numerical limits (velocity, acceleration '
+            'or jerk limits far too small for the distance)',
+    '-104': 'a velocity, acceleration or jerk limit is zero',
+}
+
+
 def _ruckig(label, setup):
     otg = Ruckig(3)
     inp = InputParameter(3)
@@ -184,6 +192,11 @@ def _ruckig(label, setup):
         result = otg.calculate(inp, traj)
     except RuckigError as err:
         raise ValueError(f'cannot plan the {label} segment: {err}') from None
+    except ValueError as err:   # a code the binding's Result enum lacks (ruckig's C++ has more)
+        code = str(err).split()[0]
+        why = RUCKIG_CODES.get(code, 'an error of ruckig without a name in its Python binding')
+        raise ValueError(f'cannot plan the {label} segment: {why} (ruckig result {code}); '
+                         'check the trajectory limits') from None
     if result not in (Result.Working, Result.Finished):
         raise ValueError(f'cannot plan the {label} segment: ruckig returned {result}')
     return traj

@@ -61,7 +61,7 @@ if [ ${#bad[@]} -gt 0 ]; then
 fi
 
 # 4. colcon build of both packages (the nested cdpc_interfaces is named explicitly).
-src_hash=$( { find package.xml setup.py setup.cfg cdpc_interfaces config launch resource -type f \
+src_hash=$( { find package.xml setup.py setup.cfg cdpc_interfaces config launch resource rviz -type f \
   -print0 2>/dev/null || true; } | sort -z | xargs -0 -r sha256sum | sha256sum | cut -d' ' -f1)
 if [ "$(cat install/.cdpc_build 2>/dev/null)" != "$src_hash" ] || [ ! -f install/setup.bash ]; then
   say "building cdpc_interfaces and cdpc_ros with colcon"

@@ -479,3 +479,22 @@ def test_winch_state_garbage_is_flagged_and_the_loop_keeps_its_rate(harness):
     assert int(diag['winch_states_flagged']) > 100
     assert 'jumps' in diag['last_flagged']
     _move(harness, (0.1, 1.0), 0.0)
+
+
+@pytest.mark.parametrize('override, words', [
+    ('home:=[1.0]', 'home must be a payload point [x, y] (m), got [1.0]'),
+    ('trajectory.max_velocity:=[0.5, 0.0, 0.1]', 'trajectory.max_velocity must be three positive'),
+])
+def test_a_bad_start_value_stops_the_node_with_the_reason(override, words):
+    """Issue 17, finding 9: home:=[1.0] gave 'control cycle failed: IndexError' every second."""
+    import subprocess
+
+    from helpers.ros_fixtures import CONFIG
+
+    from cdpc_ros.launching import executable
+
+    bad = subprocess.run([executable('kinematics_node'), '--ros-args', '--params-file', CONFIG,
+                          '-p', override], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 1, bad.stderr[-2000:]
+    assert 'cannot start' in bad.stderr and words in bad.stderr, bad.stderr[-2000:]
+    assert 'Traceback' not in bad.stderr

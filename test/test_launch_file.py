@@ -40,3 +40,28 @@ def test_launch_file_names_installed_executables_and_shipped_configs():
 def test_launch_file_is_installed():
     share = os.path.join(ROOT, 'install', 'cdpc_ros', 'share', 'cdpc_ros', 'launch')
     assert os.path.exists(os.path.join(share, 'cdpc.launch.py'))
+
+
+def test_rviz_config_shows_the_markers_in_the_kinematics_frame():
+    """rviz/cdpc.rviz: cdpc/markers with the publisher's (latched) QoS, fixed frame frame_id."""
+    import yaml
+
+    from cdpc_ros.kinematics_parameters import PARAMETERS
+    from cdpc_ros.qos import LATCHED_QOS
+
+    with open(os.path.join(ROOT, 'rviz', 'cdpc.rviz')) as f:
+        rviz = yaml.safe_load(f)
+    manager = rviz['Visualization Manager']
+    frame = next(default for name, default, _, _ in PARAMETERS if name == 'frame_id')
+    assert manager['Global Options']['Fixed Frame'] == frame
+    markers = [d for d in manager['Displays'] if d['Class'] == 'rviz_default_plugins/MarkerArray']
+    assert len(markers) == 1 and markers[0]['Enabled']
+    topic = markers[0]['Topic']
+    assert topic['Value'] == '/cdpc/markers'
+    assert topic['Durability Policy'] == 'Transient Local' and LATCHED_QOS.durability.name == \
+        'TRANSIENT_LOCAL'
+    assert topic['Reliability Policy'] == 'Reliable' and LATCHED_QOS.reliability.name == \
+        'RELIABLE'
+    installed = os.path.join(ROOT, 'install', 'cdpc_ros', 'share', 'cdpc_ros', 'rviz',
+                             'cdpc.rviz')
+    assert os.path.isfile(installed), 'make setup installs rviz/ to share'

@@ -173,6 +173,17 @@ def test_bad_limits():
         tj.Limits((0.5, -1.0, 0.1), (1, 1, 1), (1, 1, 1))
 
 
+def test_limits_too_small_for_ruckig_are_a_clear_error():
+    """Issue 17, finding 9: max_velocity 1e-9 made the binding raise '-101 is not a valid
+    Result.'; the planner says what ruckig's code means and what to check."""
+    limits = tj.Limits((1e-9, 1e-9, 1e-9), (1, 1, 1), (1, 1, 1))
+    with pytest.raises(ValueError) as err:
+        tj.plan_segment('traverse', [0.0, 2.4, 1.0], [0.5, 2.4, 1.0], 0.0, limits)
+    text = str(err.value)
+    assert text.startswith('cannot plan the traverse segment: the trajectory duration exceeds')
+    assert 'ruckig result -101' in text and 'check the trajectory limits' in text
+
+
 _SHARED = r'''
 import os, threading, time
 from cdpc_ros import loop as lp

@@ -61,3 +61,20 @@ def test_node_section_overrides_the_wildcard(tmp_path, crane):
         + 'statics:\n  ros__parameters:\n    platform.mass: 4.5\n')
     assert load_yaml(f).mass == crane.mass
     assert load_yaml(f, 'statics').mass == 4.5
+
+
+def test_the_model_package_exports_its_curated_api():
+    """cdpc_ros.model's __all__ names what a script needs, each importable and documented."""
+    import cdpc_ros.model as model
+
+    assert len(model.__all__) == len(set(model.__all__))
+    for name in model.__all__:
+        obj = getattr(model, name)
+        assert obj is model.GRAVITY or (obj.__doc__ and obj.__doc__.strip()), name
+    # the submodules keep their names (a function of the same name must not shadow one)
+    import types
+    for sub in ('geometry', 'inclination', 'kinematics', 'params', 'statics', 'stiffness',
+                'workspace'):
+        assert isinstance(getattr(model, sub), types.ModuleType), sub
+    assert sorted(n for n in dir(model) if not n.startswith('_') and n not in model.__all__
+                  and not isinstance(getattr(model, n), type(model))) == []

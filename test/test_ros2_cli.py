@@ -19,8 +19,8 @@ pytestmark = needs_ros2
 
 NODES = ('/cdpc_plant', '/kinematics', '/motor_bridge', '/statics')
 LAUNCH = 'ros2 launch cdpc_ros cdpc.launch.py simulate:=true'
-#: Ten times in a second: every node's listener has matched before the last one.
-ESTOP = 'ros2 topic pub -r 10 -t 10 /cdpc/estop std_msgs/msg/Bool "{{data: {}}}"'
+#: Once both nodes' volatile estop listeners have matched, five times.
+ESTOP = 'ros2 topic pub -w 2 -r 10 -t 5 /cdpc/estop std_msgs/msg/Bool "{{data: {}}}"'
 PICK_AND_PLACE = ('"{pick: {x: -0.5, y: 0.6}, place: {x: 0.45, y: 0.9}, payload_mass: 5.0, '
                   'clearance: 0.0}"')
 
@@ -210,6 +210,47 @@ def test_lifecycle_every_valid_transition_and_invalid_ones_refused(ws):
     listed = ws.run('ros2 lifecycle list /motor_bridge', check=True).stdout
     assert 'deactivate' in listed and 'shutdown' in listed
     assert ws.launch.poll() is None
+    ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: idle', timeout=30)
+
+
+#: The README's commands run against the launch: (what the output shows, a stream to stop).
+README_COMMANDS = {
+    LAUNCH: ('(the module\'s launch)', False),
+    'ros2 lifecycle get /motor_bridge': (r'active \[3\]', False),
+    'ros2 action send_goal --feedback /cdpc/pick_and_place cdpc_interfaces/action/PickAndPlace '
+    + PICK_AND_PLACE: (r'(?s)Feedback:.*Goal finished with status: SUCCEEDED', False),
+    'ros2 service call /cdpc/compute_inclination cdpc_interfaces/srv/ComputeInclination '
+    '"{x: 0.3, y: 1.0, payload_mass: 5.0, method: exact}"': (r'success=True', False),
+    'ros2 topic echo /cdpc/payload_measured': (r'point:\s+x: ', True),
+    'ros2 topic hz /cdpc/motor_commands': (r'average rate: (19\d|20\d)\.', True),
+    'ros2 param set /kinematics compensation icr': ('Set parameter successful', False),
+    ESTOP.format('true'): ('', False),
+    ESTOP.format('false'): ('', False),
+    'ros2 service call /motor_bridge/recover std_srvs/srv/Trigger': (r'success=True', False),
+}
+
+
+def test_the_readme_commands_run_as_printed(ws):
+    for command, (shows, stream) in README_COMMANDS.items():
+        if command == LAUNCH:
+            continue
+        if stream:
+            proc = ws.start(command, 'readme_stream')
+            deadline = time.monotonic() + 15
+            while time.monotonic() < deadline and not re.search(shows, ws.output(proc)):
+                time.sleep(0.5)
+            ws.stop(proc)
+            out = ws.output(proc)
+        else:
+            done = ws.run(command, timeout=120)
+            out = done.stdout + done.stderr
+            assert done.returncode == 0, (command, out)
+        assert re.search(shows, out), (command, out)
+        if 'data: true' in command:
+            ws.wait_for('ros2 topic echo --once /cdpc/bridge_state', r'state: 5')
+        if 'data: false' in command:
+            time.sleep(1.0)
+    ws.run('ros2 param set /kinematics compensation exact', check=True)
     ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: idle', timeout=30)
 
 

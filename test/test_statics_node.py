@@ -84,6 +84,19 @@ def test_parameter_changes_are_validated(statics_node, crane):
     assert not bad.successful and 'workspace.y_min must be finite' in bad.reason
     bad = set_parameter(node, params, 'executor', 'single')
     assert not bad.successful and 'read-only' in bad.reason
+    # the grid is capped where it still answers in about 1.5 s (issue 17, finding 8: 10 000 000
+    # points took 67 s and 2.95 GB, holding every request behind it)
+    bad = set_parameter(node, params, 'workspace.max_points', 10_000_000)
+    assert not bad.successful
+    # a floor above the exit points: refused with the reason, not an empty grid
+    assert set_parameter(node, params, 'workspace.y_min', 1e6).successful
+    try:
+        res = call(node, clients['workspace'], ComputeWorkspace.Request(
+            total_mass=8.0, max_payload_height=1.0, resolution=0.1))
+        assert not res.success and 'workspace.y_min 1000000.0 m is not below the exit points' \
+            in res.message, res.message
+    finally:
+        assert set_parameter(node, params, 'workspace.y_min', 0.0).successful
     try:
         assert set_parameter(node, params, 'inclination_method', 'icr').successful
         req = ComputeInclination.Request(x=0.2, y=2.1, payload_mass=3.0, hoist_length=0.9,

@@ -3,7 +3,35 @@
 """Kinetostatics of the planar cable-driven parallel crane (numpy and scipy only).
 
 Lessanibahri, Cardou, Caro, "Kinetostatic Analysis of a Simple Cable-Driven Parallel Crane",
-IDETC 2018. Units are SI, angles in radians; conventions are in docs/model.md.
+IDETC 2018. Units are SI, angles in radians; conventions are in docs/model.md. The modules, one
+job each:
+
+- :mod:`.params`: the crane's parameters (:class:`CraneParams`, :func:`load_yaml`).
+- :mod:`.geometry`: cable vectors (eqs. 1-3), drum and hoist, winch angles.
+- :mod:`.statics`: wrench matrix, external wrench and the equilibria for a held P (eqs. 4-13).
+- :mod:`.stiffness`: the stiffness model (eq. 16) and stability.
+- :mod:`.workspace`: static workspace and the required building height (eqs. 37-55).
+- :mod:`.inclination`: the parasitic inclination, by the 6th-order polynomial (eqs. 56-68) or
+  exactly.
+- :mod:`.kinematics`: the compensated inverse and the forward kinematics.
+
+What a script needs most is importable from here; a function named as its module
+(``inclination.inclination``, ``stiffness.stiffness``) stays in the module, which keeps the name.
 """
 
-from .params import CraneParams, GRAVITY, load_yaml  # noqa: F401
+from .geometry import cable_vectors, end_effector, hoist_point, motor_angles
+from .inclination import icr_roots, Inclination
+from .kinematics import FKSolution, forward_kinematics, IKSolution, inverse_kinematics
+from .params import CraneParams, GRAVITY, load_yaml
+from .statics import (Equilibrium, equilibria, external_wrench, stable_equilibrium,
+                      tension_margin, wrench_matrix)
+from .stiffness import positive_definite, total_stiffness
+from .workspace import required_height, RequiredHeight, workspace_grid
+
+__all__ = [
+    'cable_vectors', 'CraneParams', 'end_effector', 'equilibria', 'Equilibrium',
+    'external_wrench', 'FKSolution', 'forward_kinematics', 'GRAVITY', 'hoist_point',
+    'icr_roots', 'IKSolution', 'Inclination', 'inverse_kinematics', 'load_yaml', 'motor_angles',
+    'positive_definite', 'required_height', 'RequiredHeight', 'stable_equilibrium',
+    'tension_margin', 'total_stiffness', 'workspace_grid', 'wrench_matrix',
+]
