@@ -313,6 +313,8 @@ def run(node_factory, args=None, threads=1):
         node = executor = None
         gc.unfreeze()
         gc.collect()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        # ignored to the exit: ros2 launch forwards its own SIGINT after the terminal's, and one
+        # that came after a restored default handler ended the process as killed (exit code -2)
+        for sig in previous:
+            signal.signal(sig, signal.SIG_IGN)
     return status

@@ -15,6 +15,7 @@ import argparse
 import signal
 import sys
 import threading
+import time
 
 
 def parse(argv=None):
@@ -93,6 +94,37 @@ class Instruments:
         self.tensions.publish(joint_state(stamp, names, [0.0] * 3, None, tensions))
 
 
+#: Longest wait, after SIGINT or SIGTERM, for the master to go quiet (s).
+OUTLIVE_TIMEOUT = 3.0
+
+
+def _outlive_the_master(crane, quiet=0.25, timeout=OUTLIVE_TIMEOUT):
+    """Keep the drives up until the master's heartbeat has stopped (or timeout).
+
+    Drives do not vanish with a terminal's Ctrl-C, which reaches the simulated crane and the bridge
+    at once: the bridge's goodbye (quick stop, disable, 0x1016 cleared, pre-operational, then its
+    heartbeat ends) needs drives that answer.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        seen = [d.master_seen for d in crane.drives.drives.values() if d.master_seen is not None]
+        if not seen or time.monotonic() - max(seen) > quiet:
+            return
+        time.sleep(0.05)
+
+
+def _ignore_late_signals():
+    """Ignore SIGINT and SIGTERM from here to the exit.
+
+    A terminal's Ctrl-C reaches the whole process group and ros2 launch then forwards its own
+    SIGINT: the second one can arrive while the interpreter finalizes, which puts back the
+    default action for signals it handled (a death by SIGINT, exit code -2); ignored ones stay
+    ignored.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
 def main(argv=None):
     """Run until SIGINT or SIGTERM."""
     args = parse(argv)
@@ -115,6 +147,8 @@ def main(argv=None):
     print('ready', flush=True)
     if not args.ros:
         stop.wait()
+        _ignore_late_signals()
+        _outlive_the_master(crane)
         crane.close()
         return 0
     import rclpy
@@ -130,8 +164,10 @@ def main(argv=None):
         while not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     finally:
+        _ignore_late_signals()
         executor.shutdown()
         instruments.node.destroy_node()
         rclpy.try_shutdown()
+        _outlive_the_master(crane)
         crane.close()
     return 0
