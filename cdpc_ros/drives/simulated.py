@@ -348,16 +348,7 @@ class SimulatedDrive:
                 self.velocity = 0.0
                 self._update_torque(0.0, dt)
                 return
-            dec = self.od_value(c.QUICK_STOP_DECELERATION) or self.max_acceleration
-            acc = dec if self.state == c.QUICK_STOP_ACTIVE else self.max_acceleration
-            dv = max(-acc * dt, min(acc * dt, want - self.velocity))
-            self.velocity = max(-self.max_velocity, min(self.max_velocity, self.velocity + dv))
-            self.position += self.velocity * dt
-            window = self.od_value(c.FOLLOWING_ERROR_WINDOW)
-            if self.state == c.OPERATION_ENABLED and window and \
-                    abs(self.target - self.position) > window:
-                self._fault(0x8611)
-            self._update_torque(dv / max(acc * dt, 1e-9), dt)
+            self._move_toward(want, dt)
 
     def _track(self, dt):
         """Cyclic synchronous position tracking with velocity and acceleration limits."""
@@ -371,6 +362,13 @@ class SimulatedDrive:
             self.velocity = 0.0    # brake engaged
             self._update_torque(0.0, dt)
             return
+        self._move_toward(want, dt)
+
+    def _move_toward(self, want, dt):
+        """Move dt (s) toward velocity want within the limits (quick stop at 0x6085).
+
+        Checks the following error window (0x6065) while enabled and sets the torque actual.
+        """
         dec = self.od_value(c.QUICK_STOP_DECELERATION) or self.max_acceleration
         acc = dec if self.state == c.QUICK_STOP_ACTIVE else self.max_acceleration
         dv = max(-acc * dt, min(acc * dt, want - self.velocity))
