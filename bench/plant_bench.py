@@ -22,7 +22,7 @@ import time
 
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.paths import config_path, default_crane
-from cdpc_ros.sim.crane import read_drives_yaml, SimulatedCrane
+from cdpc_ros.sim.crane import lockstep_with_master, read_drives_yaml
 from cdpc_ros.sim.plant import Plant, PlantConfig
 
 GOAL = 20.0
@@ -63,21 +63,11 @@ def ramped(cfg, crane, seconds, cycle=0.005):
 def lockstep(cfg, crane, seconds):
     """Run the simulated crane in lockstep, driven by the master over a virtual bus."""
     from cdpc_ros.drives import cia402 as c
-    from cdpc_ros.drives.config import MasterConfig
-    from cdpc_ros.drives.master import WinchDrives
 
     configs = read_drives_yaml(config_path('drives.yaml'))
     channel = f'cdpc_plant_bench_{time.monotonic_ns()}'
-    sim = SimulatedCrane(cfg, configs, channel, 'virtual', home=(0.0, 1.2, 2.4),
-                         payload_mass=5.0, lockstep=True)
-    master = WinchDrives(configs, MasterConfig(interface='virtual', channel=channel, rate=200.0,
-                                               boot_timeout=3.0))
-    try:
-        sim.boot()
-        master.open()
-        master.wait_for_drives()
-        master.configure()
-        targets = dict(master.enable())
+    with lockstep_with_master(cfg, configs, channel) as (sim, master, held):
+        targets = dict(held)
         cycles = int(seconds * 200)
         step = [round(0.02 / crane.winch_radius * cfg_.counts_per_rad / 200) for cfg_ in configs]
         t0 = time.perf_counter()
@@ -94,9 +84,6 @@ def lockstep(cfg, crane, seconds):
         wall = time.perf_counter() - t0
         done = (sim.steps - start) * 0.005
         return done / wall
-    finally:
-        master.close()
-        sim.close()
 
 
 def main(argv=None):

@@ -143,22 +143,11 @@ def test_a_slack_cable_exerts_nothing(crane, cfg):
 def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(crane, cfg):
     """The simulated crane on a virtual bus, driven by the master as the bridge drives it."""
     from cdpc_ros.drives import cia402 as c
-    from cdpc_ros.drives.config import MasterConfig
-    from cdpc_ros.drives.master import WinchDrives
-    from cdpc_ros.sim.crane import read_drives_yaml, SimulatedCrane
+    from cdpc_ros.sim.crane import lockstep_with_master, read_drives_yaml
 
     configs = read_drives_yaml(config_path('drives.yaml'))
     channel = f'cdpc_sim_lockstep_{time.monotonic_ns()}'
-    sim = SimulatedCrane(cfg, configs, channel, 'virtual', home=(0.0, 1.2, 2.4),
-                         payload_mass=5.0, lockstep=True)
-    master = WinchDrives(configs, MasterConfig(interface='virtual', channel=channel, rate=200.0,
-                                               boot_timeout=3.0))
-    try:
-        sim.boot()
-        master.open()
-        master.wait_for_drives()
-        master.configure()
-        held = master.enable()
+    with lockstep_with_master(cfg, configs, channel) as (sim, master, held):
         time.sleep(0.1)     # the SYNCs enable() sent have stepped the plant
         t0, steps0 = sim.measured()[0], sim.steps
         # 200 SYNCs at uneven wall-clock intervals: 1 s of plant time, the cables hauled in 2 cm
@@ -194,6 +183,3 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
                 / cfg.rated_torque * 1e3
             assert snap[cfg.node_id].torque == pytest.approx(permille, abs=0.5)
         assert min(sim.plant.tensions) > 0
-    finally:
-        master.close()
-        sim.close()

@@ -14,6 +14,7 @@ move continuously on its clock, each interpolating its target over the CSP cycle
 does (SimulatedDrive.advance), however the SYNC frames arrive.
 """
 
+import contextlib
 import threading
 import time
 
@@ -205,4 +206,31 @@ class SimulatedCrane:
         self.drives.close()
 
 
-__all__ = ['PlantConfig', 'read_drives_yaml', 'SimulatedCrane']
+__all__ = ['lockstep_with_master', 'PlantConfig', 'read_drives_yaml', 'SimulatedCrane']
+
+
+@contextlib.contextmanager
+def lockstep_with_master(cfg, configs, channel, home=(0.0, 1.2, 2.4), payload_mass=5.0,
+                         rate=200.0):
+    """Run a SimulatedCrane in lockstep with the bridge's master on a virtual bus, drives enabled.
+
+    Yields ``(sim, master, held)``: ``held`` maps each node id to its drive's position (counts)
+    when enabled. Both are closed on exit. Each SYNC the master sends advances the plant by one
+    CSP cycle.
+    """
+    from ..drives.config import MasterConfig
+    from ..drives.master import WinchDrives
+
+    sim = SimulatedCrane(cfg, configs, channel, 'virtual', home=home, payload_mass=payload_mass,
+                         lockstep=True)
+    master = WinchDrives(configs, MasterConfig(interface='virtual', channel=channel, rate=rate,
+                                               boot_timeout=3.0))
+    try:
+        sim.boot()
+        master.open()
+        master.wait_for_drives()
+        master.configure()
+        yield sim, master, master.enable()
+    finally:
+        master.close()
+        sim.close()
