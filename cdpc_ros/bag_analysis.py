@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .conversions import joint_positions, WINCH_NAMES
+from .conversions import joint_positions, stamp_seconds, WINCH_NAMES
 from .motion import PICK_AND_PLACE_PHASES
 
 #: The phase whose window is the place dwell.
@@ -105,7 +105,7 @@ def parasitic(bag, crane, lo, hi, samples=200):
 
 def command_periods(bag, lo, hi):
     """(median, p99) of the motor commands' periods (s), by their stamps."""
-    stamps = np.array([c.header.stamp.sec + 1e-9 * c.header.stamp.nanosec
+    stamps = np.array([stamp_seconds(c.header.stamp)
                        for _, c in _within(bag.get('/cdpc/motor_commands', []), lo, hi)])
     if len(stamps) < 3:
         return math.nan, math.nan

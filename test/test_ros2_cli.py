@@ -238,12 +238,7 @@ def test_the_readme_commands_run_as_printed(ws):
         if command == LAUNCH:
             continue
         if stream:
-            proc = ws.start(command, 'readme_stream')
-            deadline = time.monotonic() + 15
-            while time.monotonic() < deadline and not re.search(shows, ws.output(proc)):
-                time.sleep(0.5)
-            ws.stop(proc)
-            out = ws.output(proc)
+            _, out = ws.stream(command, shows, name='readme_stream')
         else:
             done = ws.run(command, timeout=120)
             out = done.stdout + done.stderr

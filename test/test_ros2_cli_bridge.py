@@ -7,7 +7,6 @@ bus; every command is the documented one, run by bash as printed, with the winch
 placeholders read from ``ros2 topic echo``.
 """
 
-import re
 import time
 
 import pytest
@@ -45,22 +44,9 @@ def ws(tmp_path):
         ws.close()
 
 
-def _stream(ws, command, pattern, timeout=15.0):
-    """Start a streaming command, wait until its output matches, stop it; return the match."""
-    proc = ws.start(command, 'stream')
-    deadline = time.monotonic() + timeout
-    found = None
-    while time.monotonic() < deadline and found is None:
-        time.sleep(0.5)
-        found = re.search(pattern, ws.output(proc))
-    ws.stop(proc)
-    assert found, (command, ws.output(proc)[-2000:])
-    return found
-
-
 def _angles(ws):
-    echoed = _stream(ws, 'ros2 topic echo /cdpc/winch_states',
-                     r'position:\n- (\S+)\n- (\S+)\n- (\S+)')
+    echoed, _ = ws.stream('ros2 topic echo /cdpc/winch_states',
+                          r'position:\n- (\S+)\n- (\S+)\n- (\S+)')
     return [float(v) for v in echoed.groups()]
 
 
@@ -69,7 +55,7 @@ def test_the_wiring_check_of_docs_hardware_on_the_simulated_drives(ws):
     bridge = ws.start(SIM_BRIDGE, 'motor_bridge')
     ws.wait_for('ros2 lifecycle get /motor_bridge', r'unconfigured \[1\]', timeout=60, every=2)
     assert 'Transitioning successful' in ws.run(SET.format('configure'), timeout=60).stdout
-    _stream(ws, 'ros2 topic echo /diagnostics', r'(?i)winch_1|drive 1|node 1')
+    ws.stream('ros2 topic echo /diagnostics', r'(?i)winch_1|drive 1|node 1')
     assert 'Transitioning successful' in ws.run(SET.format('activate'), timeout=60).stdout
     q = _angles(ws)
     # the step of step 5, its placeholders filled with the measured angles

@@ -242,7 +242,7 @@ class CommandFollower:
         self._arrivals = deque(maxlen=self.STREAM_SAMPLES + 1)
         self._sent_at = deque(maxlen=self.STREAM_SAMPLES + 1)   # commands sent, at each arrival
         self._sent = 0
-        self._period = None        # median time between arrivals
+        self._period = None        # mean time between commands sent (see on_command)
         self._reversals = [_ReversalCounter(self.limits.chatter_amplitude) for _ in x]
 
     @property
@@ -425,7 +425,7 @@ class CommandFollower:
         return min(tau, now + period)
 
     def stream_period(self):
-        """Median time between the last commands' arrivals (s), or None before two."""
+        """Mean time between the last commands the stream sent (s), or None before two."""
         return self._period
 
     def _aim(self, now):

@@ -26,9 +26,6 @@ from .plant import Plant, PlantConfig
 
 #: How often the real-time thread advances the plant (s).
 REALTIME_STEP = 0.001
-#: The rest lengths move at every timestep of the plant: held for longer (1 ms was tried), their
-#: staircase rings the loop drum's mode against the strands (253 Hz for the default crane with
-#: an empty hook) and the strands go slack and spike.
 #: Longest advance (s): a process stalled for longer loses plant time instead.
 MAX_ADVANCE = 0.1
 #: Without a SYNC for this long (s) the plant runs on by the wall clock alone (a master lost or
@@ -170,7 +167,10 @@ class SimulatedCrane:
         """Advance the plant by duration (s) to the given pay-outs (m), ramped over it.
 
         The springs' rest lengths move linearly from the last pay-outs at every timestep of the
-        plant: a late advance (a busy machine) is a ramp, not a step of the cables.
+        plant: a late advance (a busy machine) is a ramp, not a step of the cables. Rest lengths
+        held for longer than a timestep make a staircase that rings the loop drum's mode against
+        the strands (253 Hz for the default crane with an empty hook): the strands go slack and
+        spike.
         """
         duration = min(duration, MAX_ADVANCE)
         start = self.plant.payouts.copy()
@@ -206,9 +206,6 @@ class SimulatedCrane:
         self.drives.close()
 
 
-__all__ = ['lockstep_with_master', 'PlantConfig', 'read_drives_yaml', 'SimulatedCrane']
-
-
 @contextlib.contextmanager
 def lockstep_with_master(cfg, configs, channel, home=(0.0, 1.2, 2.4), payload_mass=5.0,
                          rate=200.0):
@@ -234,3 +231,6 @@ def lockstep_with_master(cfg, configs, channel, home=(0.0, 1.2, 2.4), payload_ma
     finally:
         master.close()
         sim.close()
+
+
+__all__ = ['lockstep_with_master', 'PlantConfig', 'read_drives_yaml', 'SimulatedCrane']

@@ -95,6 +95,22 @@ class Workspace:
         raise AssertionError(f'{command!r} never printed {pattern!r}; last:\n'
                              f'{last.stdout}\n{last.stderr}')
 
+    def stream(self, command, pattern, timeout=15.0, name='stream'):
+        """Start a streaming command, wait until its output matches, stop it.
+
+        Returns (the match, the whole output); fails if it never matched within timeout.
+        """
+        proc = self.start(command, name)
+        deadline = time.monotonic() + timeout
+        found = None
+        while time.monotonic() < deadline and found is None:
+            time.sleep(0.5)
+            found = re.search(pattern, self.output(proc))
+        self.stop(proc)
+        out = self.output(proc)
+        assert found, (command, out[-2000:])
+        return found, out
+
     def stop(self, proc, timeout=10.0):
         """Ctrl-C, then SIGKILL of the group if it is still there after timeout."""
         if proc.poll() is None:
