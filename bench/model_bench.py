@@ -15,7 +15,7 @@ import numpy as np
 from scipy.optimize import root
 
 from cdpc_ros.paths import default_crane
-from cdpc_ros.model import statics
+from cdpc_ros.model import certified as fast_path, consistency, statics, wrench
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.model.workspace import workspace_grid
 
@@ -58,8 +58,8 @@ def main(argv=None):
              for _ in range(n // 4)]
 
     def four_equations(z, x, y, m):
-        return statics.wrench_matrix(crane, (x, y), z[0]) @ z[1:] + \
-            statics.external_wrench(crane, z[0], m)
+        return wrench.wrench_matrix(crane, (x, y), z[0]) @ z[1:] + \
+            wrench.external_wrench(crane, z[0], m)
 
     t_scipy = _median_us(lambda i: root(four_equations, [0.0, 20.0, 20.0, 40.0],
                                         args=poses[i], tol=1e-12), len(poses))
@@ -87,12 +87,12 @@ def main(argv=None):
 
     t_stable = time_stable()
     # its two paths: how often the certified Newton root answers, and the grid search alone
-    table_grid = statics._sample_table(crane)[0]
+    table_grid = fast_path._sample_table(crane)[0]
     certified = 0
     for x, y, m in poses:
-        k = statics._Kernel(crane, m, True)
-        curv = statics._curvature_bound(crane, k, x, y)
-        certified += statics._certified_root(k, x, y, curv, table_grid) is not None
+        k = consistency._Kernel(crane, m, True)
+        curv = fast_path._curvature_bound(crane, k, x, y)
+        certified += fast_path._certified_root(k, x, y, curv, table_grid) is not None
     certify, statics._certified_root = statics._certified_root, lambda *args: None
     try:
         t_grid_search = time_stable()
@@ -102,8 +102,8 @@ def main(argv=None):
     missed_ours = missed_scipy = total = 0
     grid = np.arange(-math.pi / 2 + 1e-9, math.pi / 2, 1e-4)
     for x, y, m in poses:
-        k = statics._Kernel(crane, m, True)
-        g = statics._consistency(k, x, y, grid, np)
+        k = consistency._Kernel(crane, m, True)
+        g = consistency._consistency(k, x, y, grid, np)
         scan = grid[:-1][np.sign(g[:-1]) != np.sign(g[1:])]
         ours = np.array([e.theta for e in statics.equilibria(crane, (x, y), m)])
         sol = root(four_equations, [0.0, 20.0, 20.0, 40.0], args=(x, y, m), tol=1e-12)

@@ -13,7 +13,8 @@ from scipy.optimize import brentq
 from cdpc_ros.model import GRAVITY
 from cdpc_ros.model import inclination as inc
 from cdpc_ros.model.geometry import rotation
-from cdpc_ros.model.statics import equilibria, hoisting_delta_t, select_equilibrium
+from cdpc_ros.model.statics import equilibria, select_equilibrium
+from cdpc_ros.model.wrench import hoisting_delta_t
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                 'scripts'))

@@ -11,7 +11,8 @@ import pytest
 
 from cdpc_ros.model import GRAVITY
 from cdpc_ros.model import geometry as geo
-from cdpc_ros.model import statics
+from cdpc_ros.model import certified, consistency, statics, wrench
+from cdpc_ros.model import roots as rootfind
 
 
 def test_cable_vectors_by_hand(crane):
@@ -26,7 +27,7 @@ def test_cable_vectors_by_hand(crane):
 
 
 def test_wrench_matrix_by_hand(crane):
-    w = statics.wrench_matrix(crane, (0.0, 2.0), 0.0)
+    w = wrench.wrench_matrix(crane, (0.0, 2.0), 0.0)
     n1 = math.hypot(0.8, 1.0)
     np.testing.assert_allclose(w[:2, 0], [-0.8 / n1, 1.0 / n1])
     # moment of u_1 at b_1 = (-0.225, 0) about P: b_x u_y - b_y u_x
@@ -86,9 +87,9 @@ def test_every_equilibrium_has_zero_residual(crane, x, y, ml, loaded):
 def test_no_root_missed_by_a_fine_scan(crane, seed):
     rng = np.random.default_rng(seed)
     x, y, ml = rng.uniform(-0.75, 0.75), rng.uniform(0.5, 2.9), rng.uniform(0, 10)
-    k = statics._Kernel(crane, ml, True)
+    k = consistency._Kernel(crane, ml, True)
     grid = np.arange(-math.pi / 2 + 1e-9, math.pi / 2, 1e-4)
-    g = statics._consistency(k, x, y, grid, np)
+    g = consistency._consistency(k, x, y, grid, np)
     scan_roots = grid[:-1][np.sign(g[:-1]) != np.sign(g[1:])]
     found = [e.theta for e in statics.equilibria(crane, (x, y), ml)]
     assert len(found) >= len(scan_roots)
@@ -128,17 +129,18 @@ def test_local_solve_agrees_with_the_search(crane, p, ml):
 
 def test_scan_is_the_consistency_function(crane):
     """The cable-vectorised scan samples the same function as the scalar kernel."""
-    k = statics._Kernel(crane, 6.5, True)
-    grid, values = statics._scan(crane, k, -0.3, 1.7)
-    np.testing.assert_allclose(values, [statics._consistency(k, -0.3, 1.7, t) for t in grid],
+    k = consistency._Kernel(crane, 6.5, True)
+    grid, values = consistency._scan(crane, k, -0.3, 1.7)
+    np.testing.assert_allclose(values, [consistency._consistency(k, -0.3, 1.7, t) for t in grid],
                                rtol=1e-12, atol=1e-9)
-    assert grid[0] > -math.pi / 2 and grid[-1] < math.pi / 2 and len(grid) == statics.SCAN_SAMPLES
+    assert grid[0] > -math.pi / 2 and grid[-1] < math.pi / 2
+    assert len(grid) == consistency.SCAN_SAMPLES
 
 
 def test_find_roots_sees_a_close_pair_between_samples():
     grid = np.linspace(-1.0, 1.0, 21)   # 0.1 apart: both roots lie between two samples
     f = lambda t: (t - 0.0301) * (t - 0.0302)  # noqa: E731
-    np.testing.assert_allclose(statics.find_roots(f, grid, f(grid)), [0.0301, 0.0302],
+    np.testing.assert_allclose(rootfind.find_roots(f, grid, f(grid)), [0.0301, 0.0302],
                                atol=1e-13)
 
 
@@ -182,19 +184,19 @@ def _synthetic_samples(grid, seed):
 def test_outward_sampling_reveals_the_intervals_of_the_scan(crane):
     """Sampled outwards from theta = 0 (stable_equilibrium), the same root intervals appear as in
     the vectorised scan (equilibria); with a limit, every interval closer to 0 than it appears."""
-    table = statics._sample_table(crane)
+    table = certified._sample_table(crane)
     grid = table[0]
-    kernel = statics._Kernel(crane, 0.0, True)   # not used: every sample is given
+    kernel = consistency._Kernel(crane, 0.0, True)   # not used: every sample is given
     kinds = collections.Counter()
     for seed in range(60):
         want = _synthetic_samples(grid, seed)
-        expected = statics._root_intervals(np.array(grid), want)
+        expected = rootfind._root_intervals(np.array(grid), want)
         kinds.update(iv[3] for iv in expected)
         values = want.tolist()   # samples already taken are kept
-        got = list(statics._outward_intervals(kernel, 0.0, 0.0, table, values, [math.inf]))
+        got = list(certified._outward_intervals(kernel, 0.0, 0.0, table, values, [math.inf]))
         assert sorted((iv[2], iv[3]) for iv in got) == sorted((iv[2], iv[3]) for iv in expected)
         lim = 0.4
-        near = list(statics._outward_intervals(kernel, 0.0, 0.0, table, values, [lim]))
+        near = list(certified._outward_intervals(kernel, 0.0, 0.0, table, values, [lim]))
         inside = {(iv[2], iv[3]) for iv in expected
                   if (0.0 if iv[0] <= 0 <= iv[1] else min(abs(iv[0]), abs(iv[1]))) < lim}
         assert inside <= {(iv[2], iv[3]) for iv in near}
@@ -203,7 +205,7 @@ def test_outward_sampling_reveals_the_intervals_of_the_scan(crane):
 
 
 def _grid_theta():
-    return np.linspace(-math.pi / 2 + statics._EDGE, math.pi / 2 - statics._EDGE, 20001)
+    return np.linspace(-math.pi / 2 + consistency._EDGE, math.pi / 2 - consistency._EDGE, 20001)
 
 
 def _bound_looseness(crane, seed, poses, th, values, bound):
@@ -214,13 +216,13 @@ def _bound_looseness(crane, seed, poses, th, values, bound):
     looseness = []
     for _ in range(poses):
         x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
-        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        k = consistency._Kernel(crane, ml, bool(rng.integers(2)))
         steepest = np.max(np.abs(np.diff(values(k, x, y, th))) / np.diff(th))
         b = bound(crane, k, x, y)
         assert steepest <= b
         looseness.append(b / steepest)
     a1 = crane.a[0]
-    k = statics._Kernel(crane, 1.0, True)
+    k = consistency._Kernel(crane, 1.0, True)
     assert bound(crane, k, a1[0], a1[1] - 0.5 * np.hypot(*crane.b[0])) == math.inf
     return looseness
 
@@ -229,8 +231,8 @@ def test_slope_bound_holds_for_the_consistency_function(crane):
     """No secant of f on a 1.6e-4 rad grid is steeper than the bound, which is not loose by more
     than a small factor; a pose where a cable could shrink to nothing has no bound."""
     looseness = _bound_looseness(crane, 11, 200, _grid_theta(),
-                                 lambda k, x, y, th: statics._consistency(k, x, y, th, xp=np),
-                                 statics._slope_bound)
+                                 lambda k, x, y, th: consistency._consistency(k, x, y, th, xp=np),
+                                 certified._slope_bound)
     assert np.median(looseness) < 5.0, np.median(looseness)
 
 
@@ -273,28 +275,28 @@ def test_outward_sampling_with_a_slope_bound_keeps_every_interval_with_a_root(cr
     """With a true slope bound, the search takes only some samples, each the function's, leaves
     out only intervals without a root (the scan's false close pairs) and yields every other
     interval of the scan (whose samples it took)."""
-    table = statics._sample_table(crane)
+    table = certified._sample_table(crane)
     grid = table[0]
-    kernel = statics._Kernel(crane, 0.0, True)   # not used: the samples are f's
+    kernel = consistency._Kernel(crane, 0.0, True)   # not used: the samples are f's
     theta_of = {row[:2]: th for row, th in zip(table[1], grid)}   # (cos, sin) -> theta
     kinds = collections.Counter()
     fraction = []
     for seed in range(60):
         f, want, lip = case(grid, seed)
         # the search's samples come from f: its kernel is replaced by f at the row's theta
-        monkeypatch.setattr(statics, '_columns_row', lambda k, row, px, py: (theta_of[row[:2]],))
-        monkeypatch.setattr(statics, '_det', f)
+        monkeypatch.setattr(certified, '_columns_row', lambda k, row, px, py: (theta_of[row[:2]],))
+        monkeypatch.setattr(certified, '_det', f)
         values = [None] * len(grid)
-        got = {(iv[2], iv[3]) for iv in statics._outward_intervals(
+        got = {(iv[2], iv[3]) for iv in certified._outward_intervals(
             kernel, 0.0, 0.0, table, values, [math.inf], lip)}
         monkeypatch.undo()
         taken = [j for j, v in enumerate(values) if v is not None]
         np.testing.assert_allclose([values[j] for j in taken], want[taken], rtol=1e-12,
                                    atol=1e-300)
         fraction.append(len(taken) / len(grid))
-        expected = statics._root_intervals(np.array(grid), want)
+        expected = rootfind._root_intervals(np.array(grid), want)
         with_root = {(iv[2], iv[3]) for iv in expected
-                     if statics._roots_in(f, grid, want, iv)}
+                     if rootfind._roots_in(f, grid, want, iv)}
         kinds.update(kind for _, kind in with_root)
         kinds['empty pair'] += sum(iv[3] == 'pair' for iv in expected) - sum(
             kind == 'pair' for _, kind in with_root)
@@ -311,24 +313,24 @@ def test_outward_sampling_with_a_slope_bound_keeps_every_interval_with_a_root(cr
 def test_outward_sampling_with_the_slope_bound_finds_the_roots_of_the_scan(crane):
     """On the crane's f, the roots refined from the bounded search's intervals are those of the
     vectorised scan (find_roots), from half the samples or fewer."""
-    table = statics._sample_table(crane)
+    table = certified._sample_table(crane)
     grid = table[0]
     rng = np.random.default_rng(12)
     taken = []
     for _ in range(100):
         x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
-        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        k = consistency._Kernel(crane, ml, bool(rng.integers(2)))
 
         def f(t):
-            return statics._consistency(k, x, y, t)
+            return consistency._consistency(k, x, y, t)
 
-        g, v = statics._scan(crane, k, x, y)
-        want = statics.find_roots(f, g, v)
+        g, v = consistency._scan(crane, k, x, y)
+        want = rootfind.find_roots(f, g, v)
         values = [None] * len(grid)
-        lip = statics._slope_bound(crane, k, x, y)
-        got = sorted(r for iv in statics._outward_intervals(k, x, y, table, values, [math.inf],
-                                                            lip)
-                     for r in statics._roots_in(f, grid, values, iv))
+        lip = certified._slope_bound(crane, k, x, y)
+        got = sorted(r for iv in certified._outward_intervals(k, x, y, table, values,
+                                                              [math.inf], lip)
+                     for r in rootfind._roots_in(f, grid, values, iv))
         np.testing.assert_allclose(got, want, atol=1e-12)
         taken.append(sum(s is not None for s in values))
     assert np.median(taken) <= len(grid) / 2, np.median(taken)
@@ -337,21 +339,21 @@ def test_outward_sampling_with_the_slope_bound_finds_the_roots_of_the_scan(crane
 def test_outward_samples_are_the_consistency_function(crane):
     """The written-out samples of stable_equilibrium's search equal the scalar kernel, and a
     limit stops the sampling about |limit| from theta = 0."""
-    table = statics._sample_table(crane)
+    table = certified._sample_table(crane)
     grid = np.array(table[0])
     rng = np.random.default_rng(4)
     for _ in range(20):
         x, y, ml = rng.uniform(-0.7, 0.7), rng.uniform(0.6, 2.8), rng.uniform(0, 10)
-        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        k = consistency._Kernel(crane, ml, bool(rng.integers(2)))
         values = [None] * len(grid)
-        for _ in statics._outward_intervals(k, x, y, table, values, [0.3]):
+        for _ in certified._outward_intervals(k, x, y, table, values, [0.3]):
             pass
         taken = np.array([v is not None for v in values])
         assert np.all(np.abs(grid[taken]) <= 0.3 + 2 * (grid[1] - grid[0]))
         assert np.all(np.abs(grid[~taken]) > 0.3)
         np.testing.assert_allclose(
             [values[j] for j in taken.nonzero()[0]],
-            [statics._consistency(k, x, y, t) for t in grid[taken]], rtol=1e-11, atol=1e-9)
+            [consistency._consistency(k, x, y, t) for t in grid[taken]], rtol=1e-11, atol=1e-9)
 
 
 def test_consistency_slope_is_the_derivative(crane):
@@ -359,12 +361,12 @@ def test_consistency_slope_is_the_derivative(crane):
     rng = np.random.default_rng(21)
     for _ in range(300):
         x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
-        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
+        k = consistency._Kernel(crane, ml, bool(rng.integers(2)))
         th, h = rng.uniform(-1.5, 1.5), 1e-6
-        f, slope = statics._consistency_slope(k, x, y, th)
-        assert f == pytest.approx(statics._consistency(k, x, y, th), rel=1e-12, abs=1e-12)
-        diff = (statics._consistency(k, x, y, th + h) - statics._consistency(k, x, y, th - h)) / (
-            2 * h)
+        f, slope = consistency._consistency_slope(k, x, y, th)
+        assert f == pytest.approx(consistency._consistency(k, x, y, th), rel=1e-12, abs=1e-12)
+        diff = (consistency._consistency(k, x, y, th + h)
+                - consistency._consistency(k, x, y, th - h)) / (2 * h)
         assert slope == pytest.approx(diff, rel=1e-6, abs=1e-6)
 
 
@@ -372,40 +374,40 @@ def test_curvature_bound_holds_for_the_consistency_function(crane):
     """No secant of f' (the analytic slope) on a 1.6e-3 rad grid is steeper than the bound, which
     is not loose by more than a small factor; a pose where a cable could vanish has no bound."""
     def slopes(k, x, y, th):
-        return np.array([statics._consistency_slope(k, x, y, t)[1] for t in th])
+        return np.array([consistency._consistency_slope(k, x, y, t)[1] for t in th])
 
     looseness = _bound_looseness(crane, 13, 100, _grid_theta()[::10], slopes,
-                                 statics._curvature_bound)
+                                 certified._curvature_bound)
     assert np.median(looseness) < 10.0, np.median(looseness)
 
 
 def test_certified_root_is_the_nearest_root_of_a_fine_scan(crane):
     """Where _certified_root answers, a 1.6e-4 rad scan of f finds no root closer to 0 and the
     same root; a bound too loose to prove anything gives None (the grid search then)."""
-    grid = statics._sample_table(crane)[0]
+    grid = certified._sample_table(crane)[0]
     fine = _grid_theta()
     rng = np.random.default_rng(17)
     answered = 0
     for _ in range(300):
         x, y, ml = rng.uniform(-0.8, 0.8), rng.uniform(0.3, 2.95), rng.uniform(0, 10)
-        k = statics._Kernel(crane, ml, bool(rng.integers(2)))
-        curv = statics._curvature_bound(crane, k, x, y)
-        root = statics._certified_root(k, x, y, curv, grid)
+        k = consistency._Kernel(crane, ml, bool(rng.integers(2)))
+        curv = certified._curvature_bound(crane, k, x, y)
+        root = certified._certified_root(k, x, y, curv, grid)
         if root is None:
             continue
         answered += 1
-        roots = statics.find_roots(lambda t: statics._consistency(k, x, y, t), fine,
-                                   statics._consistency(k, x, y, fine, xp=np))
+        roots = rootfind.find_roots(lambda t: consistency._consistency(k, x, y, t), fine,
+                                    consistency._consistency(k, x, y, fine, xp=np))
         nearest = min(roots, key=abs)
         assert root == pytest.approx(nearest, abs=1e-13)
         assert all(abs(r) > abs(root) or r == nearest for r in roots)
-        assert statics._certified_root(k, x, y, 1e6 * curv, grid) is None
+        assert certified._certified_root(k, x, y, 1e6 * curv, grid) is None
     assert answered >= 250, answered
     # the mirror-symmetric pose: f(0) = 0 exactly, a root on a grid point, is proven too
-    k = statics._Kernel(crane, 0.0, True)
+    k = consistency._Kernel(crane, 0.0, True)
     assert grid[len(grid) // 2] == 0.0
-    assert statics._certified_root(k, 0.0, 2.0, statics._curvature_bound(crane, k, 0.0, 2.0),
-                                   grid) == 0.0
+    curv = certified._curvature_bound(crane, k, 0.0, 2.0)
+    assert certified._certified_root(k, 0.0, 2.0, curv, grid) == 0.0
 
 
 @pytest.mark.parametrize('seed', range(3))
@@ -426,27 +428,27 @@ def test_newton_in_a_bracket_finds_the_root_brent_finds(seed, monkeypatch):
         flo, fhi = fs(lo)[0], fs(hi)[0]
         if flo * fhi >= 0:
             continue
-        want = brentq(lambda t: fs(t)[0], lo, hi, xtol=1e-14, rtol=statics._RTOL)
-        assert statics.newton_in(fs, lo, hi, flo, fhi) == pytest.approx(want, abs=2e-14)
+        want = brentq(lambda t: fs(t)[0], lo, hi, xtol=1e-14, rtol=rootfind._RTOL)
+        assert rootfind.newton_in(fs, lo, hi, flo, fhi) == pytest.approx(want, abs=2e-14)
 
     def steep(t):   # Newton from the secant point overshoots out of [-1, 3]
         return math.atan(20 * (t - 0.3)), 20 / (1 + (20 * (t - 0.3)) ** 2)
 
     calls = []
-    real_brent = statics.brent
+    real_brent = rootfind.brent
 
     def spy(*args, **kwargs):
         calls.append(args)
         return real_brent(*args, **kwargs)
 
-    monkeypatch.setattr(statics, 'brent', spy)
-    got = statics.newton_in(steep, -1.0, 3.0, steep(-1.0)[0], steep(3.0)[0])
+    monkeypatch.setattr(rootfind, 'brent', spy)
+    got = rootfind.newton_in(steep, -1.0, 3.0, steep(-1.0)[0], steep(3.0)[0])
     assert calls and got == pytest.approx(0.3, abs=1e-13)
 
 
 @pytest.mark.parametrize('seed', range(5))
 def test_brent_finds_the_root_scipy_finds(seed):
-    """statics.brent (Brent's method with known end values) against scipy.optimize.brentq."""
+    """rootfind.brent (Brent's method with known end values) against scipy.optimize.brentq."""
     from scipy.optimize import brentq
 
     rng = np.random.default_rng(seed)
@@ -460,9 +462,9 @@ def test_brent_finds_the_root_scipy_finds(seed):
         lo, hi = r - rng.uniform(0.01, 0.5), r + rng.uniform(0.01, 0.5)
         if f(lo) * f(hi) >= 0:
             continue
-        want = brentq(f, lo, hi, xtol=1e-14, rtol=statics._RTOL)
-        got = statics.brent(f, lo, hi, f(lo), f(hi), xtol=1e-14)
+        want = brentq(f, lo, hi, xtol=1e-14, rtol=rootfind._RTOL)
+        got = rootfind.brent(f, lo, hi, f(lo), f(hi), xtol=1e-14)
         assert got == pytest.approx(want, abs=2e-14)
         assert abs(f(got)) < 1e-12
     with pytest.raises(ValueError, match='different signs'):
-        statics.brent(math.cos, 0.0, 1.0)
+        rootfind.brent(math.cos, 0.0, 1.0)

@@ -8,7 +8,12 @@ job each:
 
 - :mod:`.params`: the crane's parameters (:class:`CraneParams`, :func:`load_yaml`).
 - :mod:`.geometry`: cable vectors (eqs. 1-3), drum and hoist, winch angles.
-- :mod:`.statics`: wrench matrix, external wrench and the equilibria for a held P (eqs. 4-13).
+- :mod:`.wrench`: wrench matrix and external wrench (eqs. 4-13).
+- :mod:`.consistency`: the consistency function whose roots are the equilibria for a held P, in
+  scalar kernels shared by the statics, the kinematics and the workspace.
+- :mod:`.roots`: crane-agnostic root finders (Brent, safeguarded Newton, secant, sampled roots).
+- :mod:`.statics`: the equilibria for a held P, stable and taut, and tension margins;
+  :mod:`.certified` holds its certified fast path.
 - :mod:`.stiffness`: the stiffness model (eq. 16) and stability.
 - :mod:`.workspace`: static workspace and the required building height (eqs. 37-55).
 - :mod:`.inclination`: the parasitic inclination, by the 6th-order polynomial (eqs. 56-68) or
@@ -23,10 +28,10 @@ from .geometry import cable_vectors, end_effector, hoist_point, motor_angles
 from .inclination import icr_roots, Inclination
 from .kinematics import FKSolution, forward_kinematics, IKSolution, inverse_kinematics
 from .params import CraneParams, GRAVITY, load_yaml
-from .statics import (Equilibrium, equilibria, external_wrench, stable_equilibrium,
-                      tension_margin, wrench_matrix)
+from .statics import Equilibrium, equilibria, stable_equilibrium, tension_margin
 from .stiffness import positive_definite, total_stiffness
 from .workspace import required_height, RequiredHeight, workspace_grid
+from .wrench import external_wrench, wrench_matrix
 
 __all__ = [
     'cable_vectors', 'CraneParams', 'end_effector', 'equilibria', 'Equilibrium',

@@ -26,7 +26,8 @@ import numpy as np
 
 from .geometry import check_pose, end_effector
 from .params import check_finite, check_mass, GRAVITY
-from .statics import equilibria, hoisting_delta_t, select_equilibrium
+from .statics import equilibria, select_equilibrium
+from .wrench import hoisting_delta_t
 
 
 def _lin_to_poly(alpha, beta, gamma):

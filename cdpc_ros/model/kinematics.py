@@ -23,9 +23,12 @@ import numpy as np
 from . import geometry as geo
 from .inclination import icr_moment
 from .params import check_finite, check_mass
-from .statics import _consistency, _Kernel, _tensions, equilibrium_residual, external_wrench
-from .statics import hoisting_delta_t, secant, stable_equilibrium, wrench_matrix
-from .stiffness import active_stiffness, load_stiffness, positive_definite, total_stiffness
+from .consistency import _consistency, _Kernel, _tensions, SCAN_SAMPLES
+from .roots import find_roots, secant
+from .statics import equilibrium_residual, stable_equilibrium
+from .wrench import external_wrench, hoisting_delta_t, wrench_matrix
+from .stiffness import active_stiffness, load_stiffness, positive_definite, stiffness_at
+from .stiffness import total_stiffness
 
 MODES = ('exact', 'icr', 'none')
 
@@ -187,8 +190,6 @@ def _acceptable(crane, px, py, th, ml, mode):
 
     In the frame, taut, and (exact mode) a stable equilibrium.
     """
-    from .stiffness import stiffness_at
-
     try:
         geo.check_pose(crane, (px, py), th)
     except ValueError:
@@ -213,8 +214,6 @@ def _cold_theta(crane, f, p_x, py, ml, mode):
     ValueError
         If no theta puts the payload on the target with the crane taut and stable.
     """
-    from .statics import find_roots, SCAN_SAMPLES
-
     outside = None
     try:
         geo.check_pose(crane, (p_x(0.0), py))

@@ -18,7 +18,7 @@ import numpy as np
 
 from .geometry import cable_vectors, E, rotation
 from .params import GRAVITY
-from .statics import wrench_matrix
+from .wrench import wrench_matrix
 
 
 def active_stiffness(crane, p, theta, tensions):

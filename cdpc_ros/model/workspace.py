@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from .params import check_finite, GRAVITY
-from .statics import _consistency, _Kernel, _tensions
+from .consistency import _consistency, _Kernel, _tensions
 from .stiffness import positive_definite, total_stiffness
 
 
