@@ -171,3 +171,7 @@ def main(argv=None):
         _outlive_the_master(crane)
         crane.close()
     return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,141 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The command follower's limits and rules (:class:`FollowerLimits`), and its kinematic helpers.
+
+Braking speeds and stopping distances of a target stepped once per SYNC cycle at a constant
+acceleration, and the reversal counter of the chatter rule; :mod:`.follower` applies them.
+"""
+
+from collections import deque
+from dataclasses import dataclass
+import math
+
+__all__ = ['braking_speed', 'FollowerLimits', 'stopping_distance']
+
+
+@dataclass(frozen=True)
+class FollowerLimits:
+    """Limits and rules of a :class:`CommandFollower` (SI units, winch angles in rad).
+
+    Attributes
+    ----------
+    cycle : float
+        SYNC period (s).
+    max_velocity : float
+        Largest winch velocity (rad/s), ``winches.max_velocity``.
+    max_acceleration : float
+        Largest winch acceleration (rad/s^2), ``winches.max_acceleration``.
+    min_angle, max_angle : float
+        Winch angle range (rad), ``winches.min_angle`` / ``winches.max_angle``.
+    command_timeout : float
+        Watchdog (s).
+    jump_tolerance : float
+        Multiple of max_velocity a command may move by since the last accepted one (>= 1).
+    max_lag : float
+        Farthest the targets may trail the command, in seconds at max_velocity.
+    chatter_reversals : int
+        Reversals of one winch's command allowed within chatter_window.
+    chatter_window : float
+        (s)
+    chatter_amplitude : float
+        Smallest swing between two turning points that counts as a reversal (rad).
+    extrapolation : float
+        A command overdue by more than the stream's period is carried on at its velocity for at
+        most this long (s); then the targets stop on it (0: no extrapolation).
+    """
+
+    cycle: float
+    max_velocity: float
+    max_acceleration: float
+    min_angle: float = -math.inf
+    max_angle: float = math.inf
+    command_timeout: float = 0.1
+    jump_tolerance: float = 1.5
+    max_lag: float = 0.25
+    chatter_reversals: int = 4
+    chatter_window: float = 1.0
+    chatter_amplitude: float = 0.01
+    extrapolation: float = 0.05
+
+    def __post_init__(self):
+        positive = ('cycle', 'max_velocity', 'max_acceleration', 'command_timeout',
+                    'chatter_window', 'chatter_amplitude')
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if not (math.isfinite(self.jump_tolerance) and self.jump_tolerance >= 1.0):
+            raise ValueError(f'jump_tolerance must be >= 1, got {self.jump_tolerance!r}')
+        if not (math.isfinite(self.max_lag) and self.max_lag >= 0.0):
+            raise ValueError(f'max_lag must be >= 0 s, got {self.max_lag!r}')
+        if not (math.isfinite(self.extrapolation)
+                and 0.0 <= self.extrapolation <= self.command_timeout):
+            raise ValueError(f'extrapolation must be in [0, command_timeout] s, got '
+                             f'{self.extrapolation!r}')
+        if not (isinstance(self.chatter_reversals, int) and self.chatter_reversals >= 1):
+            raise ValueError(f'chatter_reversals must be an integer >= 1, got '
+                             f'{self.chatter_reversals!r}')
+        if not self.min_angle < self.max_angle:
+            raise ValueError(f'min_angle {self.min_angle} must be below max_angle '
+                             f'{self.max_angle}')
+
+    @property
+    def max_step(self):
+        """Largest target step in one cycle (rad)."""
+        return self.max_velocity * self.cycle
+
+
+def _fmt(x):
+    """Format a number for a message: 4 significant digits, never hundreds of digits."""
+    return f'{x:.4g}' if math.isfinite(x) else str(x)
+
+
+def braking_speed(distance, acceleration, cycle):
+    """Largest speed (rad/s) from which discrete steps stop within ``distance`` (rad).
+
+    With the speed lowered by ``acceleration * cycle`` every cycle and the position advanced by
+    the speed of the cycle, a speed v covers ``cycle (v + (v - aT) + ...)``, about
+    ``v^2 / (2 a) + v T / 2``; the root of that quadratic is returned (0 at distance 0).
+    """
+    at2 = 0.5 * acceleration * cycle
+    return -at2 + math.sqrt(at2 * at2 + 2.0 * acceleration * max(distance, 0.0))
+
+
+def stopping_distance(speed, acceleration, cycle):
+    """Distance (rad) that discrete steps cover from ``speed`` while braking at ``acceleration``.
+
+    The inverse of :func:`braking_speed`: ``v^2 / (2 a) + v T / 2``.
+    """
+    return speed * speed / (2.0 * acceleration) + 0.5 * speed * cycle
+
+
+class _ReversalCounter:
+    """Direction reversals of one signal whose swings are at least ``amplitude``."""
+
+    def __init__(self, amplitude):
+        self.amplitude = amplitude
+        self.times = deque()
+        self.last = None        # last value
+        self.direction = 0      # +1 / -1 of the last move
+        self.turn = None        # value at the last counted turning point (or the start)
+
+    def add(self, t, value):
+        if self.last is None:
+            self.last = self.turn = value
+            return
+        move = value - self.last
+        if move == 0.0:
+            return
+        direction = 1 if move > 0 else -1
+        if self.direction and direction != self.direction:
+            # self.last was a turning point: a reversal if the swing into it was large enough
+            if abs(self.last - self.turn) >= self.amplitude:
+                self.times.append(t)
+            self.turn = self.last
+        self.direction = direction
+        self.last = value
+
+    def count(self, since):
+        while self.times and self.times[0] < since:
+            self.times.popleft()
+        return len(self.times)

@@ -1,0 +1,446 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Simulated CiA 402 servo drives behind the real CANopen protocol (canopen LocalNode).
+
+Each drive is a canopen ``LocalNode`` with the object dictionary of an EDS (the shipped
+``config/eds/cdpc_sim_drive.eds`` unless told otherwise), on a python-can bus shared with the
+master, so every exchange crosses the bus as frames: boot-up, heartbeat (0x1017), SDO, NMT, the
+PDO mapping the master writes, SYNC, RPDOs and TPDOs, EMCY. On every SYNC a drive applies the
+received controlword (CiA 402 power state machine, quick stop option code 6: decelerate, stay in
+QUICK STOP ACTIVE) and, in cyclic synchronous position mode, tracks the target under velocity and
+acceleration limits over the CSP cycle (0x60C2, else 0x1006, else the SYNC interval), faulting
+when the following error leaves its window (0x6065).
+
+Like a real drive it consumes the master's heartbeat (0x1016:01): monitoring starts at the first
+heartbeat; when the master falls silent for the consumer time the drive sends EMCY 0x8130, goes
+NMT pre-operational (0x1029:01 = 0, CiA 301's default, so no RPDO is applied until the master
+starts it again) and applies 0x6007 (1 fault, 2 disable voltage, 3 quick stop). The ``inject_*``
+methods raise each fault the bridge must handle.
+"""
+
+import logging
+import struct
+import threading
+import time
+
+import can
+import canopen
+
+from . import cia402 as c
+from .od import load, sim_dictionary
+from .pdo import PdoLayout, send_frame
+
+log = logging.getLogger(__name__)
+
+#: Drive states after which it is no longer enabled (for quick_stop_time).
+_STOPPED = (c.QUICK_STOP_ACTIVE, c.SWITCH_ON_DISABLED, c.READY, c.SWITCHED_ON,
+            c.FAULT_REACTION, c.FAULT)
+
+
+def frame_time(timestamp, now=None, wall=None):
+    """Return the time.monotonic() at which a frame stamped ``timestamp`` arrived.
+
+    python-can stamps a received frame with the wall clock (time.time()) of its arrival: the
+    kernel's receive time on udp_multicast and socketcan, the send time on virtual. A drive that
+    takes the SYNC's time from its stamp keeps the bus's clock when this process handles the
+    frame late (a busy machine). A stamp that is missing, in the future or older than a second
+    is not trusted: the handling time is used.
+    """
+    now = time.monotonic() if now is None else now
+    if not timestamp:
+        return now
+    age = (time.time() if wall is None else wall) - timestamp
+    return now - age if 0.0 <= age < 1.0 else now
+
+
+class SimulatedDrive:
+    """One simulated winch drive.
+
+    Parameters
+    ----------
+    network : canopen.Network
+        The drive side network (its own bus on the shared channel).
+    node_id : int
+    position : int
+        Initial position actual value (counts).
+    max_velocity, max_acceleration : float
+        Tracking limits (counts/s, counts/s^2).
+    eds : str, optional
+        EDS file of its object dictionary (default: the shipped one).
+    on_event : callable, optional
+        Called with ``(time.monotonic(), node id, event)`` on every state change and fault.
+    """
+
+    def __init__(self, network, node_id, position=0, max_velocity=1e9, max_acceleration=1e12,
+                 eds=None, on_event=None):
+        self.id = node_id
+        self.network = network
+        od = load(eds, node_id) if eds else sim_dictionary(node_id)
+        self.node = canopen.LocalNode(node_id, od)
+        network.add_node(self.node)
+        self.max_velocity = float(max_velocity)
+        self.max_acceleration = float(max_acceleration)
+        self.position = float(position)
+        self.velocity = 0.0
+        self.state = c.NOT_READY
+        self.controlword = 0
+        self.target = int(position)
+        self.error_code = 0
+        self.torque = 0
+        self.torque_source = None  # f(drive) -> per mille of rated torque (a plant), else servo
+        self.continuous = False    # moved by advance() between SYNCs (a real-time plant)
+        self._aim = (0.0, 0.0, 0.0)   # (velocity, until, period) of the interpolation
+        self._advanced = None      # time of the last advance()
+        self.connected = True
+        self.last_sync = None
+        self.on_event = on_event
+        self.events = []          # (time.monotonic(), state or event)
+        self.syncs = 0
+        self.rpdos = 0            # RPDO frames received
+        self.tpdos = 0            # TPDO frames sent
+        self.rpdo_listeners = []  # f(time.monotonic(), {index: value}) on every RPDO
+        self.master_seen = None   # time.monotonic() of the master's last heartbeat
+        self.master_lost = False
+        self._lock = threading.RLock()
+        self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
+        self._tpdos = []          # PdoLayout of the synchronous TPDOs, read at NMT start
+        self._rpdo_hooks = []     # (RPDO map, callback) added at NMT start
+        self.node.add_write_callback(self._on_write)
+        self.node.add_read_callback(self._on_read)
+        network.subscribe(0x80, self._on_sync)
+        network.subscribe(0, self._on_nmt)
+        self._master_cob = None
+        self._arm_consumer()
+        self._set_od(c.MODES_DISPLAY, 0)
+
+    # -- object dictionary ---------------------------------------------------------------------
+    def has(self, index, subindex=0):
+        """Whether the drive's dictionary has the object."""
+        try:
+            obj = self.node.object_dictionary[index]
+            return subindex == 0 or subindex in obj
+        except KeyError:
+            return False
+
+    def _set_od(self, index, value, subindex=0):
+        if not self.has(index, subindex):
+            return
+        var = self.node.object_dictionary[index]
+        if subindex:
+            var = var[subindex]
+        self.node.data_store.setdefault(index, {})[subindex] = var.encode_raw(value)
+        self._od_cache.pop((index, subindex), None)
+
+    def _on_read(self, index, subindex, od):
+        live = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
+                c.VELOCITY_ACTUAL: int(round(self.velocity)), c.TORQUE_ACTUAL: int(self.torque),
+                c.ERROR_CODE: self.error_code, c.CONTROLWORD: self.controlword}
+        return live.get(index)
+
+    def _on_write(self, index, subindex, od, data):
+        self._od_cache.pop((index, subindex), None)   # the server stores data after this
+        if index == c.MODES_OF_OPERATION:
+            mode, = struct.unpack('<b', data)
+            self._set_od(c.MODES_DISPLAY, mode)
+        elif index == c.CONTROLWORD:
+            self.controlword, = struct.unpack('<H', data)
+            self._apply_controlword()
+        elif index == c.CONSUMER_HEARTBEAT_TIME and subindex == 1:
+            value, = struct.unpack('<I', data)
+            self._arm_consumer(value)
+
+    def od_value(self, index, subindex=0):
+        """Return an object's value as the drive holds it (what the master configured).
+
+        None if the drive has no such object.
+        """
+        key = (index, subindex)
+        try:
+            return self._od_cache[key]
+        except KeyError:
+            pass
+        if not self.has(index, subindex):
+            value = None
+        else:
+            var = self.node.sdo[index] if not subindex else self.node.sdo[index][subindex]
+            value = var.raw
+        self._od_cache[key] = value
+        return value
+
+    # -- the master's heartbeat (consumer, 0x1016) ------------------------------------------------
+    def _arm_consumer(self, entry=None):
+        """Watch the master named by 0x1016:01 (``id << 16 | ms``); 0 stops watching."""
+        if entry is None:
+            entry = self.od_value(c.CONSUMER_HEARTBEAT_TIME, 1) or 0
+        if self._master_cob is not None:
+            self.network.unsubscribe(self._master_cob, self._on_master_heartbeat)
+            self._master_cob = None
+        self.master_seen, self.master_lost = None, False
+        master, ms = (entry >> 16) & 0x7F, entry & 0xFFFF
+        self.consumer_time = ms * 1e-3 if master and ms else None
+        if self.consumer_time is not None:
+            self._master_cob = 0x700 + master
+            self.network.subscribe(self._master_cob, self._on_master_heartbeat)
+
+    def _on_master_heartbeat(self, can_id, data, timestamp):
+        if self.connected:
+            self.master_seen = time.monotonic()   # monitoring starts at the first one
+            self.master_lost = False              # watched again; nothing is re-enabled
+
+    def watch_master(self, now):
+        """Act on a lost master (called by the drives' monitor thread); True when it did."""
+        if self.consumer_time is None or self.master_seen is None or self.master_lost \
+                or now - self.master_seen <= self.consumer_time:
+            return False
+        self.master_lost = True      # a drive cut off the bus loses its master too
+        self._event(now, 'MASTER HEARTBEAT LOST')
+        with self._lock:
+            self.error_code = 0x8130
+            self._set_od(c.ERROR_REGISTER, 0x11)       # generic + communication
+            if self.connected:
+                self.node.emcy.send(0x8130, 0x11)
+            behaviour = self.od_value(c.ERROR_BEHAVIOR, 1)
+            if behaviour in (None, 0) and self.node.nmt.state == 'OPERATIONAL':
+                self.node.nmt.state = 'PRE-OPERATIONAL'
+            action = self.od_value(c.ABORT_CONNECTION_OPTION)
+            if action == 1:
+                self._set_state(c.FAULT_REACTION)
+                self._set_state(c.FAULT)
+            elif action == 2:
+                self._set_state(c.SWITCH_ON_DISABLED)
+            elif action == 3 and self.state == c.OPERATION_ENABLED:
+                self._set_state(c.QUICK_STOP_ACTIVE)
+        return True
+
+    # -- NMT, PDO -------------------------------------------------------------------------------
+    def boot(self):
+        """Power on: INITIALISING -> boot-up message -> PRE-OPERATIONAL; SWITCH ON DISABLED."""
+        self.node.nmt.send_command(0x81)   # to INITIALISING, sends the boot-up message
+        self.node.nmt.send_command(0x80)   # to PRE-OPERATIONAL, heartbeat from 0x1017
+        self._set_state(c.SWITCH_ON_DISABLED)
+
+    def _on_nmt(self, can_id, data, timestamp):
+        if not self.connected or len(data) < 2 or data[1] not in (0, self.id):
+            return
+        if data[0] in (0x81, 0x82):                       # reset node / communication
+            threading.Thread(target=self.boot, daemon=True).start()
+        elif data[0] == 0x01:                             # start: apply the PDO configuration
+            self.node.rpdo.read()
+            self.node.tpdo.read()
+            for m, cb in self._rpdo_hooks:    # a second start (re-activation) maps afresh
+                if cb in m.callbacks:
+                    m.callbacks.remove(cb)
+            self._rpdo_hooks = []
+            for m in self.node.rpdo.map.values():
+                if m.enabled:
+                    cb = self._rpdo_callback(PdoLayout(m))
+                    m.add_callback(cb)
+                    self._rpdo_hooks.append((m, cb))
+            self._tpdos = [PdoLayout(m) for m in self.node.tpdo.map.values()
+                           if m.enabled and m.trans_type is not None and 1 <= m.trans_type <= 240]
+
+    def _rpdo_callback(self, layout):
+        names = {c.CONTROLWORD: 'controlword', c.TARGET_POSITION: 'target'}
+        fields = [names.get(i) for i in layout.indices]   # other mapped objects: ignored
+
+        def cb(pdo_map):
+            if not self.connected or self.node.nmt.state != 'OPERATIONAL':
+                return
+            values = layout.struct.unpack_from(pdo_map.data)
+            with self._lock:
+                self.rpdos += 1
+                for name, value in zip(fields, values):
+                    if name is not None:
+                        setattr(self, name, value)
+            for listener in self.rpdo_listeners:
+                listener(time.monotonic(), dict(zip(layout.indices, values)))
+        return cb
+
+    # -- the drive --------------------------------------------------------------------------------
+    def statusword(self):
+        """Return the CiA 402 statusword of the present state."""
+        sw = c.STATUSWORD_OF[self.state] | 0x0200   # bit 9: remote
+        if self.state == c.OPERATION_ENABLED and abs(self.target - self.position) < 1.0:
+            sw |= c.SW_TARGET_REACHED
+        if self.error_code == 0x8611:
+            sw |= c.SW_FOLLOWING_ERROR
+        return sw
+
+    def _event(self, t, what):
+        self.events.append((t, what))
+        if self.on_event is not None:
+            self.on_event(t, self.id, what)
+
+    def _set_state(self, state):
+        if state != self.state:
+            self.state = state
+            self._event(time.monotonic(), state)
+
+    def _apply_controlword(self):
+        self._set_state(c.next_transition(self.state, self.controlword))
+        if self.state == c.SWITCH_ON_DISABLED and self.controlword & c.CW_FAULT_RESET:
+            self.error_code = 0
+            self._set_od(c.ERROR_REGISTER, 0)
+
+    def _fault(self, code):
+        self.error_code = code
+        self._set_od(c.ERROR_REGISTER, 0x01)
+        self._set_state(c.FAULT_REACTION)
+        self.node.emcy.send(code, 0x01)
+        self._set_state(c.FAULT)
+
+    def cycle_time(self, now):
+        """Return the CSP cycle (s): 0x60C2, else 0x1006, else the time since the last SYNC."""
+        value = self.od_value(c.INTERPOLATION_PERIOD, 1)
+        index = self.od_value(c.INTERPOLATION_PERIOD, 2)
+        if value and index is not None:
+            return value * 10.0 ** index
+        period_us = self.od_value(c.COMM_CYCLE_PERIOD)
+        if period_us:
+            return period_us * 1e-6
+        return now - self.last_sync if self.last_sync else 0.0
+
+    def _on_sync(self, can_id, data, timestamp):
+        if not self.connected or self.node.nmt.state != 'OPERATIONAL':
+            return
+        now = frame_time(timestamp)
+        dt = self.cycle_time(now)
+        self.last_sync = now
+        self.syncs += 1
+        with self._lock:
+            self._apply_controlword()
+            if self.continuous:
+                self._latch(now, dt)
+            else:
+                self._track(dt)
+        self._send_tpdos()
+
+    def _latch(self, now, dt):
+        """Take a SYNC in continuous mode: aim at the target over one period."""
+        self.advance(now)
+        if dt > 0 and self.state == c.OPERATION_ENABLED and \
+                self.od_value(c.MODES_DISPLAY) == c.MODE_CSP:
+            self._aim = ((self.target - self.position) / dt, now + dt, dt)
+        else:
+            self._aim = (0.0, now, 0.0)
+
+    def advance(self, now):
+        """Move continuously to ``now`` (continuous mode, a real-time plant attached).
+
+        Between SYNCs the drive interpolates its target linearly over one interpolation period
+        (0x60C2), as a CSP drive does on its own clock: its position has no steps however the
+        SYNC frames arrive, its velocity and acceleration stay within its limits. Quick stop
+        decelerates at 0x6085; disabled, the brake holds.
+        """
+        with self._lock:
+            last, self._advanced = self._advanced, now
+            dt = now - last if last is not None else 0.0
+            if dt <= 0:
+                return
+            velocity, until, period = self._aim
+            if self.state == c.OPERATION_ENABLED:
+                # a SYNC late by up to a period: the drive rides on at the same velocity
+                want = velocity if now <= until + period else 0.0
+            elif self.state == c.QUICK_STOP_ACTIVE:
+                want = 0.0
+            else:
+                self.velocity = 0.0
+                self._update_torque(0.0, dt)
+                return
+            self._move_toward(want, dt)
+
+    def _track(self, dt):
+        """Cyclic synchronous position tracking with velocity and acceleration limits."""
+        if dt <= 0:
+            return
+        if self.state == c.OPERATION_ENABLED and self.od_value(c.MODES_DISPLAY) == c.MODE_CSP:
+            want = (self.target - self.position) / dt
+        elif self.state == c.QUICK_STOP_ACTIVE:
+            want = 0.0
+        else:
+            self.velocity = 0.0    # brake engaged
+            self._update_torque(0.0, dt)
+            return
+        self._move_toward(want, dt)
+
+    def _move_toward(self, want, dt):
+        """Move dt (s) toward velocity want within the limits (quick stop at 0x6085).
+
+        Checks the following error window (0x6065) while enabled and sets the torque actual.
+        """
+        dec = self.od_value(c.QUICK_STOP_DECELERATION) or self.max_acceleration
+        acc = dec if self.state == c.QUICK_STOP_ACTIVE else self.max_acceleration
+        dv = max(-acc * dt, min(acc * dt, want - self.velocity))
+        self.velocity = max(-self.max_velocity, min(self.max_velocity, self.velocity + dv))
+        self.position += self.velocity * dt
+        window = self.od_value(c.FOLLOWING_ERROR_WINDOW)
+        if self.state == c.OPERATION_ENABLED and window and \
+                abs(self.target - self.position) > window:
+            self._fault(0x8611)
+        self._update_torque(dv / max(acc * dt, 1e-9), dt)
+
+    def _update_torque(self, demand, dt):
+        """Set torque actual (per mille): the plant's load, or the servo's effort.
+
+        Without a plant attached the effort is proportional to the acceleration demand.
+        """
+        if self.torque_source is not None:
+            self.torque = int(max(-32768, min(32767, round(self.torque_source(self)))))
+        else:
+            self.torque = int(max(-3000, min(3000, 100.0 * demand)))
+
+    def _send_tpdos(self):
+        values = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
+                  c.VELOCITY_ACTUAL: int(round(self.velocity)), c.TORQUE_ACTUAL: int(self.torque),
+                  c.ERROR_CODE: self.error_code, c.MODES_DISPLAY: self.od_value(c.MODES_DISPLAY)}
+        for layout in self._tpdos:
+            try:
+                send_frame(self.network, layout.cob_id,
+                           layout.struct.pack(*(values.get(i, 0) for i in layout.indices)))
+                self.tpdos += 1
+            except can.CanError as err:   # pragma: no cover - the virtual bus does not fail
+                log.warning('drive %d: TPDO not sent: %s', self.id, err)
+
+    # -- faults -----------------------------------------------------------------------------------
+    def inject_heartbeat_loss(self):
+        """Fall silent (power or wiring lost): no heartbeat, PDO or SDO answers."""
+        self.connected = False
+        self.node.nmt.stop_heartbeat()
+        self.network.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
+        self._event(time.monotonic(), 'SILENT')
+
+    def reconnect(self):
+        """Undo inject_heartbeat_loss: the drive answers again and resumes its heartbeat."""
+        self.network.subscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
+        self.connected = True
+        self.node.nmt.start_heartbeat(self.od_value(c.PRODUCER_HEARTBEAT_TIME))
+        self._event(time.monotonic(), 'RECONNECTED')
+
+    def inject_emcy(self, code=0x4310):
+        """Send an EMCY frame (e.g. over-temperature) without changing state."""
+        self.node.emcy.send(code, 0x01)
+        self._event(time.monotonic(), f'EMCY {code:#06x}')
+
+    def inject_fault(self, code=0x2310):
+        """Go to FAULT with an EMCY (e.g. over-current)."""
+        with self._lock:
+            self._fault(code)
+
+    def inject_bus_error(self, arbitration_id=0x080, data=bytes(8)):
+        """Put an error frame on the bus, as a controller reports a bus error.
+
+        Default: a bus error, class 0x80 (cdpc_ros.drives.can_errors has the others).
+        """
+        self.network.bus.send(can.Message(is_error_frame=True, arbitration_id=arbitration_id,
+                                          is_extended_id=True, data=data))
+        self._event(time.monotonic(), f'ERROR FRAME 0x{arbitration_id:X}')
+
+    def quick_stop_time(self, since):
+        """First time after since at which the drive left OPERATION ENABLED (or None)."""
+        for t, state in self.events:
+            if t >= since and state in _STOPPED:
+                return t
+        return None
+
+
+__all__ = ['frame_time', 'SimulatedDrive']
