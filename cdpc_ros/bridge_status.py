@@ -40,10 +40,10 @@ class BridgeStatus:
             return state, reason, bool(f and f.watchdog)
         return _STATES[node.mode], node.reason, False
 
-    def publish_state(self):
-        """Publish cdpc/bridge_state if it changed."""
+    def publish_state(self, repeat=False):
+        """Publish cdpc/bridge_state if it changed (or repeat it anyway)."""
         now = self.state()
-        if now == self._last:
+        if now == self._last and not repeat:
             return
         self._last = now
         msg = BridgeState(state=now[0], reason=now[1], watchdog=now[2])
@@ -51,8 +51,12 @@ class BridgeStatus:
         self._pub.publish(msg)
 
     def publish_diagnostics(self):
-        """Publish the bridge and each drive on /diagnostics (and the state if it changed)."""
-        self.publish_state()
+        """Publish the bridge and each drive on /diagnostics, and the state again.
+
+        The state is repeated so that a subscriber that heard an impostor on cdpc/bridge_state
+        (or missed a change) holds the bridge's true state again within one period.
+        """
+        self.publish_state(repeat=True)
         node = self.node
         state, reason, watchdog = self.state()
         level = 'WARN' if watchdog else _LEVELS[state]

@@ -31,23 +31,33 @@ class WinchWatch:
 
     A sample is implausible when it is not finite or moves from the last plausible one faster
     than ``max_velocity`` allows over the time between their stamps (the bridge's SYNC times,
-    plus ``slack`` s), or when its stamp is not later than that one's.
+    plus ``slack`` s), or when its stamp is not later than that one's, or when the stamp is more
+    than ``max_ahead`` s ahead of or ``max_age`` s behind the receiver's clock (a stamp in the
+    far future would otherwise make every true sample after it look older).
     """
 
-    def __init__(self, max_velocity, slack=0.005):
+    def __init__(self, max_velocity, slack=0.005, max_ahead=0.5, max_age=2.0):
         self.max_velocity, self.slack = float(max_velocity), float(slack)
+        self.max_ahead, self.max_age = float(max_ahead), float(max_age)
         self.latest = None          # (arrival time, q) of the last plausible sample
         self.stamp = None           # its stamp
         self.run = 0                # plausible samples in a row
         self.rejected = 0
         self.reason = ''            # why the last flagged sample was flagged
 
-    def add(self, stamp, q, now=None):
-        """Judge a sample stamped ``stamp`` (s), arrived at ``now``; '' if plausible."""
+    def add(self, stamp, q, now=None, clock=None):
+        """Judge a sample stamped ``stamp`` (s), arrived at ``now``; '' if plausible.
+
+        ``clock`` is the receiver's clock in the stamps' time base (s; None: not checked).
+        """
         now = stamp if now is None else now
         q = np.asarray(q, dtype=float)
         if q.shape != (3,) or not np.all(np.isfinite(q)):
             return self._reject(f'winch state {q.tolist()} is not three finite angles')
+        if clock is not None and not clock - self.max_age <= stamp <= clock + self.max_ahead:
+            return self._reject(f'winch state stamped {stamp - clock:+.4g} s from this node\'s '
+                                f'clock (expected within -{self.max_age:g}..+{self.max_ahead:g} '
+                                's)')
         if self.latest is not None:
             dt = stamp - self.stamp
             if dt <= 0:
@@ -176,10 +186,15 @@ class MotionController:
         stop = self.plan.stopped(t, limits)
         return stop, t
 
-    def stop_with(self, plan):
-        """Run a checked stop plan (from :meth:`cancel`)."""
-        self.plan = plan
+    def stop_with(self, plan, reason=None):
+        """Run a checked stop plan (from :meth:`cancel`).
+
+        The goal then ends canceled, or aborted with ``reason`` if one is given.
+        """
+        self.plan, self._stop_reason = plan, reason
         self.state, self.detail = MotionState.STOPPING, 'stopping'
+
+    _stop_reason = None
 
     def abort(self, reason):
         """Abort the motion: hold the last command."""
@@ -198,11 +213,14 @@ class MotionController:
             if self.state == MotionState.ABORTED:
                 self.state, self.detail = MotionState.IDLE, 'emergency stop released'
 
-    def set_following(self, following, why=''):
-        """Take the bridge's state: a motion aborts when the bridge stops following."""
+    def set_following(self, following, why='', abort=True):
+        """Take the bridge's state: a motion aborts when the bridge stops following.
+
+        With ``abort=False`` the running motion is left to its caller (a planned stop).
+        """
         was, self.following = self.following, bool(following)
         moving = self.state in (MotionState.MOVING, MotionState.STOPPING)
-        if was and not self.following and moving:
+        if was and not self.following and moving and abort:
             self.abort(f'the motor bridge stopped following: {why}')
 
     # -- the cycle ------------------------------------------------------------------------------
@@ -238,8 +256,12 @@ class MotionController:
     def _finish_plan(self, now, late):
         if self.state == MotionState.STOPPING:
             self.plan = None
-            self.result = (False, 'canceled')
-            self.state, self.detail = MotionState.IDLE, f'{self.goal} canceled'
+            if self._stop_reason:
+                self.result = (False, self._stop_reason)
+                self.state, self.detail = MotionState.ABORTED, self._stop_reason
+            else:
+                self.result = (False, 'canceled')
+                self.state, self.detail = MotionState.IDLE, f'{self.goal} canceled'
             return
         if not self.verify_goals:       # no measurement (start_from_home): the plan's end
             self.plan = None

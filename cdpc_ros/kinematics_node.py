@@ -40,6 +40,8 @@ from .qos import CONTROL_QOS, LATCHED_QOS
 ESTIMATE_PERIOD = 0.02
 #: RViz markers (s).
 MARKERS_PERIOD = 0.1
+#: The name the ROS graph gives a publisher whose node discovery has not named yet.
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 class KinematicsNode(Node):
@@ -86,6 +88,8 @@ class KinematicsNode(Node):
             handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
             for kind, name in ((MoveToAction, 'move_to'), (PickAndPlaceAction, 'pick_and_place'))]
         self.create_timer(0.1, self._feedback)
+        self.create_timer(0.2, lambda: self._unjudged is not None
+                          and self._on_bridge(self._unjudged))
         self.create_timer(1.0, lambda: self._submit('diagnostics', self._diagnostics_steps()))
         if self.no_bridge:
             with self._lock:
@@ -231,13 +235,23 @@ class KinematicsNode(Node):
         if active is None or active['handle'] is not handle:
             return CancelResponse.REJECT
         with self._lock:
-            try:
-                stop, t = self.ctl.cancel(time.monotonic(), self._limits())
-                self.ctl.stop_with(stop)
-            except ValueError as err:
-                self.ctl.abort(f'canceled; the stop could not be planned ({err}): held at once')
-                return CancelResponse.ACCEPT
-            mode, theta = self.p('compensation'), self.ctl.ik.theta if self.ctl.ik else None
+            self._planned_stop()
+        return CancelResponse.ACCEPT
+
+    def _planned_stop(self, reason=None):
+        """Replace the rest of the plan by its jerk-limited stop, checked in idle time.
+
+        The goal ends canceled, or aborted with reason; held at once if no stop can be planned.
+        The caller holds the lock.
+        """
+        what = reason or 'canceled'
+        try:
+            stop, t = self.ctl.cancel(time.monotonic(), self._limits())
+            self.ctl.stop_with(stop, reason)
+        except ValueError as err:
+            self.ctl.abort(f'{what}; the stop could not be planned ({err}): held at once')
+            return
+        mode, theta = self.p('compensation'), self.ctl.ik.theta if self.ctl.ik else None
 
         def check():
             try:
@@ -245,9 +259,8 @@ class KinematicsNode(Node):
                                               theta_guess=theta, start=t)
             except ValueError as err:
                 with self._lock:
-                    self.ctl.abort(f'canceled; the stop leaves the limits ({err}): held at once')
+                    self.ctl.abort(f'{what}; the stop leaves the limits ({err}): held at once')
         self._submit('stop check', check())
-        return CancelResponse.ACCEPT
 
     def _feedback(self):
         """Publish the active goal's feedback (10 Hz), and its result when the motion ends."""
@@ -290,9 +303,7 @@ class KinematicsNode(Node):
             self.get_logger().warning(f'ignoring winch state: {err}', throttle_duration_sec=5.0)
             return
         if now - self._winch_publishers[0] > 0.5:     # who publishes them, twice a second
-            pubs = sorted(p.node_name for p in self.get_publishers_info_by_topic(
-                self.resolve_topic_name('cdpc/winch_states')))
-            self._winch_publishers = (now, pubs)
+            self._winch_publishers = (now, self._publisher_names('cdpc/winch_states'))
         pubs = self._winch_publishers[1]
         if pubs and pubs != [self.p('bridge_node')]:
             self.get_logger().warning(
@@ -301,7 +312,8 @@ class KinematicsNode(Node):
                 throttle_duration_sec=5.0)
             return
         # judged by the bridge's SYNC stamps: states that arrive in a burst are not jumps
-        why = self.watch.add(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, q, now)
+        why = self.watch.add(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, q, now,
+                             self.get_clock().now().nanoseconds * 1e-9)
         if why:
             self.get_logger().warning(f'implausible winch state flagged, not solved: {why}',
                                       throttle_duration_sec=2.0)
@@ -316,6 +328,23 @@ class KinematicsNode(Node):
 
     def _on_bridge(self, msg):
         if self.no_bridge:
+            return
+        pubs = self._publisher_names('cdpc/bridge_state')
+        self._unjudged = None
+        if UNKNOWN_NODE in pubs:
+            # discovery has not named a publisher yet: judged again in 0.2 s
+            self._unjudged = msg
+            return
+        if pubs and pubs != [self.p('bridge_node')]:
+            # an impersonated bridge: nobody can tell which state is the bridge's
+            why = (f'cdpc/bridge_state is published by {pubs}, trusted only from '
+                   f"{self.p('bridge_node')!r} alone (parameter bridge_node)")
+            self.get_logger().warning(f'not following: {why}', throttle_duration_sec=5.0)
+            with self._lock:
+                # the bridge may well follow: a stop it can follow, not a held command
+                if self.ctl.state == MotionState.MOVING:
+                    self._planned_stop(f'stopped: {why}')
+                self.ctl.set_following(False, why, abort=False)
             return
         following = msg.state == BridgeState.FOLLOWING
         why = msg.reason or f'bridge state {msg.state}'
@@ -365,6 +394,12 @@ class KinematicsNode(Node):
     _estimated = None
     _estimate_time = _markers_time = 0.0
     _winch_publishers = (-1.0, [])
+    _unjudged = None            # a bridge state whose publisher discovery has not named yet
+
+    def _publisher_names(self, topic):
+        """Names of the nodes that publish on topic, sorted."""
+        return sorted(p.node_name for p in self.get_publishers_info_by_topic(
+            self.resolve_topic_name(topic)))
 
     def _submit(self, kind, steps):
         """Run a generator in the loop's idle time, one job of a kind at a time."""

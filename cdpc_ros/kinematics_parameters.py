@@ -34,8 +34,8 @@ PARAMETERS = (
     ('start_from_home', False, 'run without a motor bridge: hold the home pose at start and '
      'accept goals without cdpc/bridge_state', dict(read_only=True)),
     ('home', [0.0, 1.4], 'payload point [x, y] (m) of start_from_home', dict(read_only=True)),
-    ('bridge_node', 'motor_bridge', 'name of the node whose cdpc/winch_states are trusted',
-     dict(read_only=True)),
+    ('bridge_node', 'motor_bridge', 'name of the node whose cdpc/winch_states and '
+     'cdpc/bridge_state are trusted', dict(read_only=True)),
     ('initial_payload_mass', 0.0, 'payload on the hook at start (kg)', dict(low=0.0)),
     ('trajectory.max_velocity', [0.5, 0.2, 0.15], 'task-space velocity limits of (E_x, P_y, '
      'h_l) (m/s)', {}),

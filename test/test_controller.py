@@ -73,6 +73,20 @@ def test_watch_flags_jumps_by_the_stamps():
     assert w.latest is None and w.add(9.0, q + 8.0) == ''
 
 
+def test_watch_refuses_stamps_far_from_its_clock_and_the_true_stream_goes_on():
+    """A state stamped 1e6 s ahead was taken as the last one: every true state then looked old."""
+    w = WinchWatch(40.0, slack=0.0, max_ahead=0.5, max_age=2.0)
+    q = np.zeros(3)
+    assert w.add(100.0, q, clock=100.001) == ''
+    assert 'stamped +1e+06 s from' in w.add(100.0 + 1e6, q, clock=100.002)
+    assert 'stamped -100 s from' in w.add(0.0, q, clock=100.003)
+    assert w.add(100.6, q, clock=100.004) != ''                  # 0.596 s ahead
+    assert w.add(100.4, q, clock=100.004) == ''                  # 0.396 s ahead: a fast clock
+    for k in range(1, 4):                                        # the true stream goes on
+        assert w.add(100.4 + 0.005 * k, q, clock=100.005 + 0.005 * k) == ''
+    assert w.stamp == pytest.approx(100.415)
+
+
 def test_before_a_pose_it_waits_and_refuses(crane):
     c = MotionController(crane, RATE)
     assert c.state == MotionState.WAITING and c.step(0.0, 'exact') is None

@@ -460,6 +460,29 @@ def test_winch_states_from_another_node_are_not_trusted(harness):
     harness.spin(1.0)
 
 
+def test_a_bridge_state_from_another_node_stops_the_following(harness):
+    """An impostor on cdpc/bridge_state: no state is trusted while two nodes publish it."""
+    other = harness.node.__class__('fake_bridge', context=harness.node.context)
+    try:
+        fake = other.create_publisher(BridgeState, 'cdpc/bridge_state', LATCHED_QOS)
+        harness.spin(1.0)
+        res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.2, y=1.1),
+                                                              platform_height=NAN))
+        assert res.accepted, res.message
+        harness.spin(0.3)
+        fake.publish(BridgeState(state=BridgeState.FOLLOWING))
+        assert harness.wait_state(('aborted',), 8.0, 'fake_bridge'), harness.status()
+        res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
+                                                              platform_height=NAN))
+        assert not res.accepted and 'trusted only from' in res.message, res.message
+    finally:
+        other.destroy_node()
+    harness.spin(1.0)
+    harness.bridge(BridgeState.FOLLOWING)    # the bridge's next state (it repeats it)
+    harness.spin(0.3)
+    _move(harness, (0.0, 1.0), 0.0)
+
+
 def test_winch_state_garbage_is_flagged_and_the_loop_keeps_its_rate(harness):
     """Finding 7: +-30 rad noise at 1 kHz from the trusted publisher for 2 s."""
     rng = np.random.default_rng(3)

@@ -1,4 +1,4 @@
-# State of the motor bridge, published latched on cdpc/bridge_state whenever it changes.
+# State of the motor bridge, published latched on cdpc/bridge_state when it changes and every 0.5 s.
 # The kinematics node accepts motions only while the state is FOLLOWING.
 uint8 UNCONFIGURED=0   # no bus open (lifecycle unconfigured or finalized)
 uint8 INACTIVE=1       # drives configured and disabled (lifecycle inactive)
