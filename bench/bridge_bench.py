@@ -72,20 +72,21 @@ def run(rate, seconds, drives_process=False):
         from rclpy.lifecycle import TransitionCallbackReturn as R
 
         if node.trigger_configure() != R.SUCCESS or node.trigger_activate() != R.SUCCESS:
-            raise RuntimeError(f'bridge did not come up: {node.reason}')
-        cfg = node.configs
+            raise RuntimeError(f'bridge did not come up: {node.core.reason}')
+        cfg = node.core.configs
         first = cfg[0].node_id
         received = []                    # (arrival time.time(), target counts) of drive 1
-        if node.sim:
-            node.sim[first].rpdo_listeners.append(
+        if node.core.sim:
+            node.core.sim[first].rpdo_listeners.append(
                 lambda t, values: received.append((time.time(), values[TARGET_POSITION])))
-        q0 = [cfg_i.to_rad(node.drives.snapshot()[cfg_i.node_id].position) for cfg_i in cfg]
+        q0 = [cfg_i.to_rad(node.core.drives.snapshot()[cfg_i.node_id].position) for cfg_i in cfg]
         here = os.path.dirname(os.path.abspath(__file__))
         commander = subprocess.Popen(
             [sys.executable, os.path.join(here, 'commander.py'), str(rate), str(seconds),
              *(repr(float(v)) for v in q0)], stdout=subprocess.PIPE, text=True)
         t_end = time.monotonic() + 30.0
-        while not (node.follower and node.follower.captured) and time.monotonic() < t_end:
+        core = node.core
+        while not (core.follower and core.follower.captured) and time.monotonic() < t_end:
             time.sleep(0.001)            # until the bridge follows the commander
         cpu0, wall0 = time.process_time(), time.monotonic()
         count1 = _counts(node, sniffer)
@@ -93,7 +94,7 @@ def run(rate, seconds, drives_process=False):
         cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
         wall = time.monotonic() - wall0
         syncs = _counts(node, sniffer)['sync_sent'] - count1['sync_sent']
-        mode = node.mode
+        mode = node.core.mode
         node.trigger_deactivate()        # SYNC stops: every frame sent is now in a queue
         time.sleep(0.5)                  # ... and reaches its receiver
         counts = _counts(node, sniffer)
@@ -137,11 +138,11 @@ def _counts(node, sniffer):
     At the master's end its own counters; at the drives' end the simulated drives' counters
     (drives in this process) or what a listening device saw on the bus (another process).
     """
-    counts = {'sync_sent': node.drives.frames_sent['sync'],
-              'rpdo_sent': node.drives.frames_sent['rpdo'],
-              'tpdo_seen': sum(st.tpdos for st in node.drives.snapshot().values())}
+    counts = {'sync_sent': node.core.drives.frames_sent['sync'],
+              'rpdo_sent': node.core.drives.frames_sent['rpdo'],
+              'tpdo_seen': sum(st.tpdos for st in node.core.drives.snapshot().values())}
     if sniffer is None:
-        drives = node.sim.drives.values()
+        drives = node.core.sim.drives.values()
         counts.update(sync_seen=sum(d.syncs for d in drives),
                       rpdo_seen=sum(d.rpdos for d in drives),
                       tpdo_sent=sum(d.tpdos for d in drives))

@@ -29,16 +29,16 @@ class BridgeStatus:
 
     def state(self):
         """(BridgeState constant, reason, watchdog) of the node now."""
-        node = self.node
-        f = node.follower
-        if node.mode == 'run':
+        core = self.node.core
+        f = core.follower
+        if core.mode == 'run':
             captured = f is not None and f.captured
             state = BridgeState.FOLLOWING if captured else BridgeState.READY
             reason = '' if captured else (
                 'waiting for a command stream that starts at the drives' if f and f.waiting
                 else 'holding: no command yet')
             return state, reason, bool(f and f.watchdog)
-        return _STATES[node.mode], node.reason, False
+        return _STATES[core.mode], core.reason, False
 
     def publish_state(self, repeat=False):
         """Publish cdpc/bridge_state if it changed (or repeat it anyway)."""
@@ -57,29 +57,29 @@ class BridgeStatus:
         (or missed a change) holds the bridge's true state again within one period.
         """
         self.publish_state(repeat=True)
-        node = self.node
+        node, core = self.node, self.node.core
         state, reason, watchdog = self.state()
         level = 'WARN' if watchdog else _LEVELS[state]
-        f, drives = node.follower, node.drives
+        f, drives = core.follower, core.drives
         values = {
-            'state': state, 'cycles': node.cycles, 'stalls': node.stalls, 'watchdog': watchdog,
-            'estop': node.estop,
+            'state': state, 'cycles': core.cycles, 'stalls': core.stalls, 'watchdog': watchdog,
+            'estop': core.estop,
             'missed_cycles': node.loop.missed if node.loop is not None else 0,
             'lag_rad': round(f.lag, 6) if f else 0.0,
             'max_lag_rad': round(f.max_lag_seen, 6) if f else 0.0,
             'catch_up_cycles': f.catch_up_cycles if f else 0,
             'lost_commands': f.lost if f else 0,
             'interface': node.get_parameter('can.interface').value,
-            'simulated': node.sim is not None}
+            'simulated': core.sim is not None}
         if drives is not None:
             values.update({'controller_state': drives.controller_state,
                            'last_bus_error': drives.last_bus_error or 'none',
                            'master_heartbeats': drives.frames_sent['heartbeat']})
-        text = f'{node.mode}: {reason or node.reason}'
+        text = f'{core.mode}: {reason or core.reason}'
         statuses = [('bridge', level, text, values)]
         if drives is not None and drives.nodes:
             snap = drives.snapshot()
-            for cfg in node.configs:
+            for cfg in core.configs:
                 st = snap[cfg.node_id]
                 age = drives.heartbeat_age(cfg.node_id)
                 statuses.append((f'drive {cfg.node_id}', 'ERROR' if st.fault else level,

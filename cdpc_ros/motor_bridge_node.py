@@ -9,16 +9,15 @@ cleanup, shutdown and every exit of the process: the goodbye (quick stop, disabl
 master supervision cleared, NMT pre-operational, the heartbeat ends), then the bus is closed.
 
 Commands on ``cdpc/motor_commands`` are judged by the command follower (cdpc_ros.drives.follower)
-by the bridge's own clock and limits; the drive group quick-stops on every fault. This node wires
-them to ROS: parameters (cdpc_ros.bridge_parameters), topics, services, the state topic.
+by the bridge's own clock and limits; the drive group quick-stops on every fault; both are driven
+by cdpc_ros.drives.bridge.DriveBridge. This node wires it to ROS: parameters
+(cdpc_ros.bridge_parameters), topics, services, the state topic, the SYNC loop.
 """
 
-import math
 import threading
 import time
 
 import can
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException, ShutdownException
@@ -31,11 +30,8 @@ from std_srvs.srv import Trigger
 from . import bridge_parameters as bp
 from .bridge_status import BridgeStatus
 from .conversions import joint_command, joint_state, stamp_seconds, WINCH_NAMES
-from .drives import cia402 as c
+from .drives.bridge import DriveBridge, ENABLED
 from .drives.errors import DriveError
-from .drives.follower import CommandFollower
-from .drives.master import WinchDrives
-from .drives.simulated import SimulatedDrives
 from .loop import PeriodicLoop
 from .node_common import declare_crane_parameters, descriptor, guard_lifecycle
 from .node_common import report_loop_error, run, subscribe_estop, warn_if_not_realtime
@@ -43,11 +39,13 @@ from .node_common import REALTIME_PRIORITY_DOC
 from .qos import CONTROL_QOS
 
 OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
-ENABLED = ('run', 'halted', 'quick_stop')
 
 
 class MotorBridgeNode(LifecycleNode):
-    """Bridge between cdpc/motor_commands and the winch drives (see the module docstring)."""
+    """Bridge between cdpc/motor_commands and the winch drives (see the module docstring).
+
+    ``core`` is its DriveBridge: the drives, the follower, the mode and the reason.
+    """
 
     def __init__(self, **kwargs):
         super().__init__('motor_bridge', **kwargs)
@@ -58,26 +56,34 @@ class MotorBridgeNode(LifecycleNode):
             REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
         self._values()   # refuse a start with parameters that make no drive chain
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.drives = self.sim = self.loop = self.follower = None
-        self.configs = []
-        self.mode, self.reason = 'unconfigured', 'not configured'
-        self.estop = False
-        self.cycles = 0
-        self.stalls = 0             # SYNC cycles held up by more than half the consumer time
-        self.emcy_since = time.monotonic()
-        self._last_cycle = None
-        self._published = 0.0       # SYNC stamp of the last cdpc/winch_states
+        self.loop = None
+        self._throttled = {}        # kind of a repeated log line -> when it last went out
         self._seq = None            # DDS publication sequence number of the last command
-        self._lock = threading.RLock()     # mode, follower, targets: every change holds it
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
+        self.core = DriveBridge(self._log, lambda: self.status.publish_state(),
+                                self._publish_states)
         self.status = BridgeStatus(self)
-        subscribe_estop(self, self._on_estop)
+        subscribe_estop(self, lambda msg: self.core.set_estop(msg.data))
         for name in ('enable', 'halt', 'recover'):
             self.create_service(Trigger, f'motor_bridge/{name}', getattr(self, f'_srv_{name}'))
         self.create_timer(0.5, self.status.publish_diagnostics)
         self.create_timer(0.2, self._check_commanders)
         self._start_command_thread()
+
+    def _log(self, level, text, every=0.0):
+        if every > 0.0:
+            kind, now = (level, text[:24]), time.monotonic()
+            if now - self._throttled.get(kind, -every) < every:
+                return
+            self._throttled[kind] = now
+        logger = self.get_logger()       # one call site per severity: rclpy requires it
+        if level == 'error':
+            logger.error(text)
+        elif level == 'warning':
+            logger.warning(text)
+        else:
+            logger.info(text)
 
     def _values(self):
         names = [n for n, *_ in bp.PARAMETERS]
@@ -87,7 +93,7 @@ class MotorBridgeNode(LifecycleNode):
     def _on_set_parameters(self, params):
         changed = {p.name for p in params}
         locked = sorted(changed & set(bp.SAFETY))
-        if locked and self.mode in ENABLED:
+        if locked and self.core.mode in ENABLED:
             return SetParametersResult(successful=False, reason=(
                 f'{", ".join(locked)}: safety parameters cannot change while the drives are '
                 'enabled (deactivate the bridge first)'))
@@ -100,238 +106,94 @@ class MotorBridgeNode(LifecycleNode):
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
-    def set_mode(self, mode, reason):
-        """Change the bridge's mode (under the lock) and publish the state."""
-        with self._lock:
-            self.mode, self.reason = mode, reason
-        self.status.publish_state()
-
     # -- lifecycle ----------------------------------------------------------------------------
     def on_configure(self, state):
         """Check the EDS, open the bus, start the heartbeat, find and configure the drives."""
         g = self.get_parameter
         try:
-            self.configs, master, self.limits = self._values()
-            self.drives = WinchDrives(self.configs, master, self.get_logger().warning)
-            self.drives.open()
+            self.core.open(*self._values())
             self._start_loop()
+            simulate = None
             if g('simulate_drives').value:
                 if not g('can.interface').value == 'virtual':
                     raise DriveError('simulate_drives needs can.interface virtual (the simulated '
                                      'drives live in this process)')
-                self.sim = SimulatedDrives.for_crane(
-                    self.crane, self.configs, g('can.channel').value,
-                    g('simulation.initial_angles').value, g('simulation.home').value)
-                self.sim.boot()
-            self.drives.wait_for_drives()
-            self.drives.configure()
+                simulate = (self.crane, g('can.channel').value,
+                            g('simulation.initial_angles').value, g('simulation.home').value)
+            self.core.configure(simulate)
         except (DriveError, can.CanError, OSError, ValueError) as err:
             self.get_logger().error(f'configure failed: {err}')
             self._close()
-            self.set_mode('unconfigured', f'configure failed: {err}')
+            self.core.set_mode('unconfigured', f'configure failed: {err}')
             return FAIL
-        self.set_mode('inactive', 'configured')
+        self.core.set_mode('inactive', 'configured')
         self.get_logger().info(
-            f"configured {len(self.configs)} drives on {g('can.interface').value}:"
-            f"{g('can.channel').value}" + (' (simulated)' if self.sim else ''))
+            f"configured {len(self.core.configs)} drives on {g('can.interface').value}:"
+            f"{g('can.channel').value}" + (' (simulated)' if self.core.sim else ''))
         return OK
-
-    def _enable(self, why):
-        """OPERATION ENABLED at the present position; the follower holds there."""
-        self.set_mode('busy', why)
-        self.drives.clear_faults()
-        held = self.drives.enable()
-        with self._lock:
-            self.follower = CommandFollower(self.limits, self._to_rad(held))
-            self.emcy_since = time.monotonic()
-            self._last_cycle = None
-        if self.estop:
-            self._quick_stop('emergency stop (cdpc/estop)')
-        else:
-            self.set_mode('run', why)
 
     def on_activate(self, state):
         """OPERATION ENABLED holding the present position, then SYNC and commands."""
         try:
-            self._enable('activated')
+            self.core.enable('activated')
         except (DriveError, can.CanError) as err:
             self.get_logger().error(f'activate failed: {err}')
-            self._disable()
-            self.set_mode('inactive', f'activate failed: {err}')
+            self.core.disable()
+            self.core.set_mode('inactive', f'activate failed: {err}')
             return FAIL
         self.get_logger().info('drives in OPERATION ENABLED, holding the present position')
         return super().on_activate(state)
 
-    def _disable(self):
-        self.set_mode('busy', 'stopping')
-        with self._lock:
-            targets = self._counts(self.follower.targets) if self.follower else None
-        left = self.drives.quick_stop(targets)
-        left += self.drives.disable(targets)
-        if left:
-            self.get_logger().error(f'drive(s) {sorted(set(left))} did not stop and disable')
-
     def on_deactivate(self, state):
         """Quick stop, then disable voltage; the heartbeat goes on."""
-        self._disable()
-        self.set_mode('inactive', 'deactivated')
+        self.core.disable()
+        self.core.set_mode('inactive', 'deactivated')
         return super().on_deactivate(state)
 
     def _goodbye(self):
-        """Say goodbye to the drives, then close the bus (every exit).
-
-        Quick stop, disable, clear 0x1016, NMT pre-operational, end the heartbeat.
-        """
-        if self.drives is not None and self.drives.network is not None:
-            self.set_mode('busy', 'goodbye')
-            targets = self._counts(self.follower.targets) if self.follower else None
-            problems = self.drives.goodbye(targets)
-            for problem in problems:
-                self.get_logger().error(f'goodbye: {problem}')
-            if not problems:
-                self.get_logger().info('goodbye: drives quick-stopped, disabled and '
-                                       'pre-operational')
+        """Say goodbye to the drives (every exit), stop the loop, close the bus."""
+        self.core.goodbye()
         self._close()
 
     def _close(self):
         if self.loop is not None:
             self.loop.stop()
             self.loop = None
-        if self.drives is not None:
-            self.drives.close()
-            self.drives = None
-        if self.sim is not None:
-            self.sim.close()
-            self.sim = None
-        self.follower = None
+        self.core.close()
 
     def on_cleanup(self, state):
         """Say goodbye to the drives, then close the bus."""
         self._goodbye()
-        self.set_mode('unconfigured', 'cleaned up')
+        self.core.set_mode('unconfigured', 'cleaned up')
         return OK
 
     def on_shutdown(self, state):
         """Say goodbye to the drives from any state."""
         self._goodbye()
-        self.set_mode('unconfigured', 'shut down')
+        self.core.set_mode('unconfigured', 'shut down')
         return OK
 
     def on_error(self, state):
         """Say goodbye to the drives; the node can be configured again."""
         self._goodbye()
-        self.set_mode('unconfigured', 'error')
+        self.core.set_mode('unconfigured', 'error')
         return OK
 
     def close_on_exit(self):
         """SIGINT, SIGTERM: the goodbye before the process ends (node_common.run)."""
         self._goodbye()
 
-    # -- the cycle (its own thread, from configure to the goodbye) -------------------------------
+    # -- the SYNC loop (its own thread, from configure to the goodbye) ----------------------------
     def _start_loop(self):
-        self.loop = PeriodicLoop(self.drives.rate, self._cycle, 'cdpc-sync',
-                                 on_error=lambda err: report_loop_error(
+        self.loop = PeriodicLoop(self.core.drives.rate, self.core.cycle,
+                                 'cdpc-sync', on_error=lambda err: report_loop_error(
                                      self, self.loop, 'SYNC cycle', err),
                                  priority=self.get_parameter('realtime_priority').value).start()
         warn_if_not_realtime(self, self.loop)
 
-    def _cycle(self):
-        drives = self.drives
-        if drives is None:
-            return
-        with drives.bus_lock:
-            drives.heartbeat()
-        with self._lock:
-            if self.mode not in ENABLED or self.follower is None:
-                return
-            now = time.monotonic()
-            late, self._last_cycle = (now - self._last_cycle if self._last_cycle else 0.0), now
-            snap = drives.snapshot()
-            answered = min(st.tpdo_sync for st in snap.values())
-            if answered > self._published:      # every drive answered a SYNC not yet told
-                self._published = answered
-                self._publish_states(answered, snap)
-            master = drives.master
-            if late + master.master_heartbeat_period >= master.consumer_time \
-                    and self.mode != 'quick_stop':
-                self._quick_stop(f'the bridge stalled for {late * 1e3:.0f} ms: with a heartbeat '
-                                 f'period before it, master.consumer_time '
-                                 f'({master.consumer_time * 1e3:.0f} ms) may have run out and the '
-                                 'drives stopped by themselves')
-            elif late > 0.5 * master.consumer_time:
-                self.stalls += 1        # the drives still heard the master: go on, caught up
-                self.get_logger().warning(
-                    f'the SYNC cycle stalled for {late * 1e3:.0f} ms (the drives hold their '
-                    'targets; the commands are caught up at the winch limits)',
-                    throttle_duration_sec=5.0)
-            if self._check_faults():
-                return
-            self.cycles += 1
-            if self.mode == 'quick_stop':
-                cw, targets, fresh = c.CW_QUICK_STOP, self.follower.targets, True
-            else:
-                watchdog = self.follower.watchdog
-                targets, fresh = self.follower.sync(now)
-                if watchdog != self.follower.watchdog:
-                    self.status.publish_state()
-                cw = c.CW_ENABLE_OPERATION
-                if self.follower.halted and self.follower.stopped:
-                    cw |= c.CW_HALT_BIT
-            try:
-                with drives.bus_lock:
-                    if fresh:
-                        drives.send_rpdos({n: cw for n in drives.nodes}, self._counts(targets))
-                    drives.send_sync()
-            except can.CanError as err:
-                drives.report_bus_error(f'CAN bus error on send: {err}')
-
-    def _check_faults(self):
-        """Quick-stop on a new fault (heartbeat, EMCY, FAULT, left OE, bus error)."""
-        new = self.drives.check(self.emcy_since, enabled=self.mode in ('run', 'halted'))
-        if new and self.mode != 'quick_stop':
-            self._quick_stop('; '.join(f'drive {n}: {why}' for n, why in sorted(new.items())),
-                             fault=True)
-            return True
-        return False
-
-    def _quick_stop(self, reason, fault=False):
-        with self._lock:
-            snap = self.drives.snapshot()
-            self.follower.hold(self._to_rad({n: st.position for n, st in snap.items()}))
-            self.mode, self.reason = 'quick_stop', reason
-            try:   # now, not at the next cycle
-                with self.drives.bus_lock:
-                    self.drives.send_cycle({n: c.CW_QUICK_STOP for n in snap},
-                                           self._counts(self.follower.targets))
-            except can.CanError as err:
-                self.get_logger().error(f'quick stop not sent: {err}')
-        (self.get_logger().error if fault else self.get_logger().warning)(f'quick stop: {reason}')
-        self.status.publish_state()
-
-    def _halted(self, reason):
-        self.mode, self.reason = 'halted', reason
-        self.get_logger().error(f'halted: {reason}', throttle_duration_sec=1.0)
-        self.status.publish_state()
-
-    # -- units ----------------------------------------------------------------------------------
-    def _to_rad(self, counts):
-        return np.array([cfg.to_rad(counts[cfg.node_id]) for cfg in self.configs])
-
-    def _counts(self, q):
-        return {cfg.node_id: cfg.to_counts(qi) for cfg, qi in zip(self.configs, q)}
-
-    def _publish_states(self, stamp, snap):
-        q, qd, eff = [], [], []
-        for cfg in self.configs:
-            st = snap[cfg.node_id]
-            q.append(cfg.to_rad(st.position))
-            qd.append(st.velocity / cfg.counts_per_rad if self.drives.has_velocity[cfg.node_id]
-                      else math.nan)
-            eff.append(cfg.effort(st.torque))
-        if not all(self.drives.has_torque.values()):
-            eff = None
+    def _publish_states(self, stamp, q, qd, effort):
         self.pub_states.publish(joint_state(Time(seconds=stamp).to_msg(), WINCH_NAMES, q, qd,
-                                            eff))
+                                            effort))
 
     # -- inputs ---------------------------------------------------------------------------------
     def _start_command_thread(self):
@@ -382,88 +244,35 @@ class MotorBridgeNode(LifecycleNode):
         try:
             q, qd = joint_command(msg, WINCH_NAMES)
         except ValueError as err:
-            self.get_logger().warning(f'ignoring motor command: {err}', throttle_duration_sec=2.0)
+            self._log('warning', f'ignoring motor command: {err}', 2.0)
             return
-        with self._lock:
-            follower, drives = self.follower, self.drives
-            if self.mode != 'run' or follower is None or drives is None:
-                return
-            seen = (follower.captured, follower.waiting, follower.watchdog)
-            reason = follower.on_command(now, q, qd, lost, stamp_seconds(msg.header.stamp))
-            if reason:
-                self._halted(reason)
-            elif seen != (follower.captured, follower.waiting, follower.watchdog):
-                self.status.publish_state()
-            targets = follower.next_targets(now)
-            try:   # the RPDOs go out now; the drives apply them at the next SYNC
-                with drives.bus_lock:
-                    drives.send_rpdos({n: c.CW_ENABLE_OPERATION for n in drives.nodes},
-                                      self._counts(targets))
-            except can.CanError as err:
-                drives.report_bus_error(f'CAN bus error on send: {err}')
+        self.core.on_command(now, q, qd, lost, stamp_seconds(msg.header.stamp))
 
     def _check_commanders(self):
         """Halt on a second publisher on cdpc/motor_commands (two commanders)."""
-        if self.mode != 'run':
+        if self.core.mode != 'run':
             return
         pubs = self._command_node.get_publishers_info_by_topic(self.command_topic)
         if len(pubs) > 1:
             who = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs))
-            with self._lock:
-                if self.follower is not None:
-                    self.follower.halt(f'{len(pubs)} publishers on {self.command_topic} ({who}): '
-                                       'only one commander may drive the winches')
-                    self._halted(self.follower.halted)
-
-    def _on_estop(self, msg):
-        if msg.data and not self.estop:
-            self.estop = True
-            if self.mode in ('run', 'halted'):
-                self._quick_stop('emergency stop (cdpc/estop)')
-        elif not msg.data:
-            self.estop = False
-        self.status.publish_state()
+            self.core.halt(f'{len(pubs)} publishers on {self.command_topic} ({who}): only one '
+                           'commander may drive the winches')
 
     # -- services -----------------------------------------------------------------------------
     def _srv_enable(self, req, res):
-        with self._lock:
-            if self.mode not in ('run', 'halted'):
-                res.success = False
-                res.message = (f'stopped ({self.reason}): call motor_bridge/recover'
-                               if self.mode == 'quick_stop' else
-                               f'not active ({self.mode}): configure and activate the bridge')
-                return res
-            self.follower.reset(self.follower.targets)   # a fresh stream must start here
-            self.mode, self.reason = 'run', 'enabled'
-        self.status.publish_state()
-        res.success, res.message = True, 'following motor commands that start at the drives'
+        res.success, res.message = self.core.resume()
         return res
 
     def _srv_halt(self, req, res):
-        with self._lock:
-            if self.mode not in ('run', 'halted'):
-                res.success, res.message = False, f'not following commands ({self.mode})'
-                return res
-            self.follower.halt('halt requested (motor_bridge/halt)')
-            self._halted(self.follower.halted)
-        res.success, res.message = True, 'stopping at the acceleration limit, then holding'
+        if self.core.halt('halt requested (motor_bridge/halt)'):
+            res.success, res.message = True, 'stopping at the acceleration limit, then holding'
+        else:
+            res.success = False
+            res.message = f'not following commands ({self.core.mode})'
         return res
 
     def _srv_recover(self, req, res):
-        if self.mode not in ENABLED:
-            res.success, res.message = False, f'not active ({self.mode}): configure and activate'
-        elif self.estop:
-            res.success, res.message = False, 'emergency stop is still active'
-        elif len(self.drives.alive()) < len(self.configs):
-            lost = sorted(set(self.drives.nodes) - set(self.drives.alive()))
-            res.success, res.message = False, f'drive(s) {lost} still send no heartbeat'
-        else:
-            try:
-                self._enable('recovered')
-                res.success, res.message = True, 'drives re-enabled at the present position'
-            except (DriveError, can.CanError) as err:
-                self._quick_stop(f'recovery failed: {err}', fault=True)
-                res.success, res.message = False, f'recovery failed: {err}'
+        res.success, res.message = self.core.recover()
         return res
 
 

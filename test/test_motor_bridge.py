@@ -77,13 +77,13 @@ class Bridge:
         self.thread.start()
 
     def up(self):
-        assert self.node.trigger_configure() == SUCCESS, self.node.reason
-        assert self.node.trigger_activate() == SUCCESS, self.node.reason
+        assert self.node.trigger_configure() == SUCCESS, self.node.core.reason
+        assert self.node.trigger_activate() == SUCCESS, self.node.core.reason
 
     def angles(self):
         """Winch angles the drives report (rad)."""
-        return np.array([cfg.to_rad(self.node.drives.snapshot()[cfg.node_id].position)
-                         for cfg in self.node.configs])
+        return np.array([cfg.to_rad(self.node.core.drives.snapshot()[cfg.node_id].position)
+                         for cfg in self.node.core.configs])
 
     def command(self, q, qd=(0.0, 0.0, 0.0), stamp=None):
         """Publish a motor command, stamped now or at ``stamp`` (s, the sender's claim)."""
@@ -101,7 +101,7 @@ class Bridge:
         """Stream commands at the held position until the bridge follows them."""
         q = self.angles() if q is None else q
         self.stream(lambda k: q, 10)
-        assert self.wait(lambda: self.node.follower.captured, 1.0)
+        assert self.wait(lambda: self.node.core.follower.captured, 1.0)
         return q
 
     def call(self, name):
@@ -124,7 +124,7 @@ class Bridge:
         return out if cob is None else [(t, m) for t, m in out if m.arbitration_id == cob]
 
     def close(self):
-        if self.node.drives is not None:
+        if self.node.core.drives is not None:
             self.node.trigger_shutdown()
         self.executor.shutdown()
         self.thread.join(timeout=5.0)
@@ -171,7 +171,7 @@ def test_configure_and_activate_frame_by_frame(bridge):
     first_hb = _first(frames, lambda m: m.arbitration_id == MASTER_HB)
     assert first_hb is not None and first_hb < first_sdo     # the master is seen from the start
     assert all(bytes(m.data) == b'\x05' for _, m in bridge.frames(cob=MASTER_HB))
-    for drive in bridge.node.configs:
+    for drive in bridge.node.core.configs:
         nid = drive.node_id
         assert _first(frames, lambda m: m.arbitration_id == 0x700 + nid and m.data[0] == 0) \
             is not None                                        # boot-up
@@ -198,7 +198,7 @@ def test_configure_and_activate_frame_by_frame(bridge):
         for comm in (0x1401, 0x1402, 0x1403, 0x1802, 0x1803):
             cobids = [v for i, s, v in writes if (i, s) == (comm, 1)]
             assert cobids and cobids[-1] & 0x80000000                     # disabled
-        sim = bridge.node.sim[nid]
+        sim = bridge.node.core.sim[nid]
         assert sim.od_value(c.MODES_DISPLAY) == c.MODE_CSP
         assert sim.consumer_time == pytest.approx(0.15) and sim.master_seen is not None
         assert sim.cycle_time(0.0) == pytest.approx(0.005)
@@ -232,7 +232,7 @@ def test_command_reaches_the_drives_after_the_next_sync(bridge):
     bridge.stream(lambda k: target, 30)   # as the kinematics node does at its rate
     assert bridge.wait(lambda: np.allclose(bridge.angles(), target, atol=2e-4), 2.0)
     frames = bridge.frames(n0)
-    for drive in bridge.node.configs:
+    for drive in bridge.node.core.configs:
         counts = drive.to_counts(target[drive.node_id - 1])
         k_rpdo = _first(frames, lambda m: m.arbitration_id == 0x200 + drive.node_id
                         and struct.unpack_from('<Hi', m.data)[1] == counts)
@@ -254,8 +254,8 @@ def test_a_command_goes_out_on_arrival_and_applies_at_the_next_sync():
     b = Bridge(control_rate=5.0, command_timeout=1.0, **{'master.heartbeat_period': 0.2})
     try:
         b.up()
-        sim = b.node.sim[1]
-        drive = b.node.configs[0]
+        sim = b.node.core.sim[1]
+        drive = b.node.core.configs[0]
         n_sync = len(b.frames(cob=0x80))
         assert b.wait(lambda: len(b.frames(cob=0x80)) > n_sync, 1.0)
         q = b.angles() + np.array([0.01, -0.01, 0.005])
@@ -315,7 +315,7 @@ def test_malformed_commands_are_ignored_and_the_stream_goes_on(bridge):
     target = q0 + np.array([0.02, -0.02, 0.01])
     bridge.stream(lambda k: target, 40)
     assert bridge.wait(lambda: np.allclose(bridge.angles(), target, atol=2e-4), 2.0)
-    assert bridge.node.mode == 'run' and bridge.node._command_thread.is_alive()
+    assert bridge.node.core.mode == 'run' and bridge.node._command_thread.is_alive()
 
 
 def test_deactivate_quick_stops_then_disables_and_the_heartbeat_goes_on(bridge):
@@ -327,15 +327,15 @@ def test_deactivate_quick_stops_then_disables_and_the_heartbeat_goes_on(bridge):
     assert c.CW_QUICK_STOP in cws and cws[-1] == c.CW_DISABLE_VOLTAGE
     assert cws.index(c.CW_QUICK_STOP) < len(cws) - 1
     assert all(st.cia402_state == c.SWITCH_ON_DISABLED
-               for st in bridge.node.drives.snapshot().values())
+               for st in bridge.node.core.drives.snapshot().values())
     n1, t1 = len(bridge.sniffer.frames), time.monotonic()
     time.sleep(0.3)
     hb = bridge.frames(n1, cob=MASTER_HB)
     assert len(hb) >= 4 and not bridge.frames(n1, cob=0x80)      # heartbeat, no SYNC
-    assert all(s.master_lost is False for s in bridge.node.sim.drives.values())
+    assert all(s.master_lost is False for s in bridge.node.core.sim.drives.values())
     # a second activation maps once and follows commands
-    sim = bridge.node.sim[1]
-    assert bridge.node.trigger_activate() == SUCCESS, bridge.node.reason
+    sim = bridge.node.core.sim[1]
+    assert bridge.node.trigger_activate() == SUCCESS, bridge.node.core.reason
     assert len(sim.node.rpdo[1].callbacks) == 1
     q0 = bridge.capture()
     target = q0 + np.array([0.01, 0.01, -0.01])
@@ -354,7 +354,7 @@ def test_the_goodbye_frame_by_frame(bridge):
     took = time.monotonic() - t0
     time.sleep(0.2)
     frames = bridge.frames(n0)
-    ids = [cfg.node_id for cfg in bridge.node.configs]
+    ids = [cfg.node_id for cfg in bridge.node.core.configs]
 
     def first(pred):
         return _first(frames, pred)
@@ -373,7 +373,7 @@ def test_the_goodbye_frame_by_frame(bridge):
     assert not [1 for k, (_, m) in enumerate(frames) if k > max(nmt)
                 and m.arbitration_id in {MASTER_HB, 0x80} | {0x200 + n for n in ids}]
     assert took < 2.0
-    assert bridge.node.drives is None and bridge.node.sim is None
+    assert bridge.node.core.drives is None and bridge.node.core.sim is None
 
 
 def test_the_drives_stop_by_themselves_when_the_master_heartbeat_ends(bridge):
@@ -381,9 +381,9 @@ def test_the_drives_stop_by_themselves_when_the_master_heartbeat_ends(bridge):
     EMCY 0x8130; a heartbeat that resumes re-enables nothing until recover."""
     bridge.up()
     bridge.capture()
-    sim = bridge.node.sim
+    sim = bridge.node.core.sim
     t0 = time.monotonic()
-    bridge.node.drives.producing = False          # the bridge's heartbeat stops
+    bridge.node.core.drives.producing = False          # the bridge's heartbeat stops
     assert bridge.wait(lambda: all(sim[n].quick_stop_time(t0) for n in (1, 2, 3)), 1.0)
     last_heartbeat = bridge.frames(cob=MASTER_HB)[-1][0]
     stop = max(sim[n].quick_stop_time(t0) for n in (1, 2, 3)) - last_heartbeat
@@ -391,9 +391,10 @@ def test_the_drives_stop_by_themselves_when_the_master_heartbeat_ends(bridge):
     assert consumer <= stop <= consumer + 0.1
     assert all(sim[n].node.nmt.state == 'PRE-OPERATIONAL' for n in (1, 2, 3))
     assert all(sim[n].error_code == 0x8130 for n in (1, 2, 3))
-    bridge.node.drives.producing = True           # the bridge comes back
-    assert bridge.wait(lambda: bridge.node.mode == 'quick_stop', 1.0)
-    assert 'EMCY 0x8130' in bridge.node.reason or 'left OPERATION ENABLED' in bridge.node.reason
+    bridge.node.core.drives.producing = True           # the bridge comes back
+    assert bridge.wait(lambda: bridge.node.core.mode == 'quick_stop', 1.0)
+    reason = bridge.node.core.reason
+    assert 'EMCY 0x8130' in reason or 'left OPERATION ENABLED' in reason
     time.sleep(0.2)
     assert all(sim[n].state == c.QUICK_STOP_ACTIVE for n in (1, 2, 3))   # nothing re-enabled
     res = bridge.call('recover')
@@ -414,11 +415,11 @@ def test_fault_quick_stops_every_drive_and_latches(bridge, name, inject, words):
     bridge.up()
     period = bridge.node.get_parameter('heartbeat_period').value
     timeout = bridge.node.get_parameter('heartbeat_timeout').value
-    sim = bridge.node.sim
+    sim = bridge.node.core.sim
     t0 = time.monotonic()
     inject(sim[2])
-    assert bridge.wait(lambda: bridge.node.mode == 'quick_stop', 2.0)
-    assert words in bridge.node.reason and 'drive 2' in bridge.node.reason
+    assert bridge.wait(lambda: bridge.node.core.mode == 'quick_stop', 2.0)
+    assert words in bridge.node.core.reason and 'drive 2' in bridge.node.core.reason
     others = [1, 3] if name == 'heartbeat' else [1, 2, 3]
     assert bridge.wait(lambda: all(sim[n].quick_stop_time(t0) for n in others), 1.0)
     stop = max(sim[n].quick_stop_time(t0) for n in others) - t0
@@ -436,19 +437,19 @@ def test_fault_quick_stops_every_drive_and_latches(bridge, name, inject, words):
     held = bridge.angles()
     bridge.command(held + 0.01)
     time.sleep(0.1)
-    assert bridge.node.mode == 'quick_stop'
+    assert bridge.node.core.mode == 'quick_stop'
     assert np.allclose(bridge.angles(), held, atol=1e-3)
     assert not bridge.call('enable').success
     if name == 'heartbeat':
         res = bridge.call('recover')
         assert not res.success and 'heartbeat' in res.message
         sim[2].reconnect()
-        assert bridge.wait(lambda: bridge.node.drives.heartbeat_age(2) < 0.5 * timeout, 2.0)
+        assert bridge.wait(lambda: bridge.node.core.drives.heartbeat_age(2) < 0.5 * timeout, 2.0)
     res = bridge.call('recover')
     assert res.success, res.message
-    assert bridge.node.mode == 'run'
+    assert bridge.node.core.mode == 'run'
     assert all(st.cia402_state == c.OPERATION_ENABLED
-               for st in bridge.node.drives.snapshot().values())
+               for st in bridge.node.core.drives.snapshot().values())
     q = bridge.capture()
     bridge.stream(lambda k: q + 0.01, 20)
     assert bridge.wait(lambda: np.allclose(bridge.angles(), q + 0.01, atol=2e-4), 1.0)
@@ -463,7 +464,7 @@ def test_controller_states_from_error_frames(bridge, cls, data, state, stops):
     bridge.up()
     bridge.capture()
     t0 = time.monotonic()
-    bridge.node.sim[1].inject_bus_error(cls, data)
+    bridge.node.core.sim[1].inject_bus_error(cls, data)
 
     def diag():
         return any(kv.key == 'controller_state' and kv.value == state
@@ -472,34 +473,36 @@ def test_controller_states_from_error_frames(bridge, cls, data, state, stops):
 
     assert bridge.wait(diag, 2.0)
     if stops:
-        assert bridge.node.mode == 'quick_stop' and state in bridge.node.reason
-        sim = bridge.node.sim
+        assert bridge.node.core.mode == 'quick_stop' and state in bridge.node.core.reason
+        sim = bridge.node.core.sim
         assert all(sim[n].quick_stop_time(t0) for n in (1, 2, 3))
     else:
         time.sleep(0.1)
-        assert bridge.node.mode == 'run'
+        assert bridge.node.core.mode == 'run'
 
 
 def test_estop_quick_stops_all_drives(bridge):
     bridge.up()
     t0 = time.monotonic()
     bridge.pub_estop.publish(Bool(data=True))
-    sim = bridge.node.sim
+    sim = bridge.node.core.sim
     assert bridge.wait(lambda: all(sim[n].quick_stop_time(t0) for n in (1, 2, 3)), 1.0)
-    assert 'emergency stop' in bridge.node.reason
+    assert 'emergency stop' in bridge.node.core.reason
     assert not bridge.call('recover').success        # estop still active
     bridge.pub_estop.publish(Bool(data=False))
-    assert bridge.wait(lambda: not bridge.node.estop, 2.0)
+    assert bridge.wait(lambda: not bridge.node.core.estop, 2.0)
     assert bridge.call('recover').success
 
 
 def test_watchdog_stops_and_holds(bridge):
     bridge.up()
     q = bridge.capture()
-    bridge.stream(lambda k: q + 0.002 * k, 40)            # a moving command stream ...
-    t_last = time.monotonic()
-    assert bridge.wait(lambda: bridge.node.follower.watchdog, 2.0)   # ... that stops
-    assert time.monotonic() - t_last > bridge.node.get_parameter('command_timeout').value - 5e-3
+    bridge.stream(lambda k: q + 0.002 * k, 39)            # a moving command stream ...
+    bridge.command(q + 0.002 * 39)
+    t_last = time.monotonic()                              # ... sent last now
+    assert bridge.wait(lambda: bridge.node.core.follower.watchdog, 2.0)   # ... that stops
+    # no earlier than command_timeout after it (it cannot have arrived before it was sent)
+    assert time.monotonic() - t_last > bridge.node.get_parameter('command_timeout').value - 1e-3
     time.sleep(0.05)
     held = bridge.angles()
     time.sleep(0.1)
@@ -513,12 +516,12 @@ def test_a_stream_that_does_not_start_at_the_drives_is_ignored(bridge):
     bridge.up()
     q = bridge.angles()
     bridge.stream(lambda k: q + 0.5, 20)
-    assert bridge.node.mode == 'run' and bridge.node.follower.waiting
+    assert bridge.node.core.mode == 'run' and bridge.node.core.follower.waiting
     assert np.allclose(bridge.angles(), q, atol=1e-9)
     assert bridge.wait(lambda: bridge.bridge_states[-1].state == BridgeState.READY
                        and 'starts at the drives' in bridge.bridge_states[-1].reason, 1.0)
     bridge.capture(q)
-    assert not bridge.node.follower.waiting
+    assert not bridge.node.core.follower.waiting
 
 
 def test_a_jump_by_the_bridge_clock_halts_whatever_its_stamp(bridge):
@@ -526,16 +529,16 @@ def test_a_jump_by_the_bridge_clock_halts_whatever_its_stamp(bridge):
     bridge.up()
     q = bridge.capture()
     bridge.command(q + np.array([8.0, 0.0, 0.0]), stamp=time.time() + 1e6)
-    assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
-    assert 'jumps' in bridge.node.reason and "bridge's time" in bridge.node.reason
+    assert bridge.wait(lambda: bridge.node.core.mode == 'halted', 1.0)
+    assert 'jumps' in bridge.node.core.reason and "bridge's time" in bridge.node.core.reason
     time.sleep(0.2)
     assert np.allclose(bridge.angles(), q, atol=1e-3)
     assert bridge.bridge_states[-1].state == BridgeState.HALTED
     assert bridge.call('enable').success
     bridge.capture(q)
     bridge.command(q, qd=(0.0, 99.0, 0.0))
-    assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
-    assert 'exceeds winches.max_velocity' in bridge.node.reason
+    assert bridge.wait(lambda: bridge.node.core.mode == 'halted', 1.0)
+    assert 'exceeds winches.max_velocity' in bridge.node.core.reason
     assert bridge.call('halt').success and bridge.call('enable').success
 
 
@@ -544,8 +547,8 @@ def test_chatter_halts(bridge):
     bridge.up()
     q = bridge.capture()
     bridge.stream(lambda k: q + np.array([0.28 * (k % 2), 0.0, 0.0]), 30)
-    assert bridge.wait(lambda: bridge.node.mode == 'halted', 1.0)
-    assert 'reversed' in bridge.node.reason
+    assert bridge.wait(lambda: bridge.node.core.mode == 'halted', 1.0)
+    assert 'reversed' in bridge.node.core.reason
     time.sleep(0.1)
     # the targets only ever moved at the acceleration limit: 1/2 a t^2 over the ~30 ms that
     # five reversals take is 0.18 rad (peaks of 9.2 rad/s and 268 reversals without the check)
@@ -558,8 +561,8 @@ def test_a_command_outside_the_winch_range_halts():
         b.up()
         q = b.capture()
         b.stream(lambda k: q + np.array([0.02 * (k + 1), 0.0, 0.0]), 10)
-        assert b.wait(lambda: b.node.mode == 'halted', 1.0)
-        assert 'outside the winch range' in b.node.reason
+        assert b.wait(lambda: b.node.core.mode == 'halted', 1.0)
+        assert 'outside the winch range' in b.node.core.reason
         assert np.max(b.angles()) <= 400.0 + 1e-3
     finally:
         b.close()
@@ -571,8 +574,9 @@ def test_a_second_publisher_on_the_command_topic_halts(bridge):
     other = rclpy.create_node('second_commander')
     try:
         other.create_publisher(JointState, 'cdpc/motor_commands', CONTROL_QOS)
-        assert bridge.wait(lambda: bridge.node.mode == 'halted', 3.0)
-        assert '2 publishers' in bridge.node.reason and 'second_commander' in bridge.node.reason
+        assert bridge.wait(lambda: bridge.node.core.mode == 'halted', 3.0)
+        reason = bridge.node.core.reason
+        assert '2 publishers' in reason and 'second_commander' in reason
     finally:
         other.destroy_node()
 
@@ -604,7 +608,7 @@ def test_bad_configuration_is_refused_at_start_or_configure(overrides, words):
         b = Bridge(**overrides)
         try:
             assert b.node.trigger_configure() == FAILURE
-            raise DriveConfigError(b.node.reason)
+            raise DriveConfigError(b.node.core.reason)
         finally:
             b.close()
 
@@ -616,12 +620,12 @@ def test_a_missing_drive_is_named_and_configure_can_be_retried():
     try:
         devices.boot()
         assert b.node.trigger_configure() == FAILURE
-        assert 'no boot-up or heartbeat from drive node id(s) [3]' in b.node.reason
+        assert 'no boot-up or heartbeat from drive node id(s) [3]' in b.node.core.reason
         late = SimulatedDrives(b.channel, [3])   # the third drive is powered on
         try:
             late.boot()
-            assert b.node.trigger_configure() == SUCCESS, b.node.reason
-            assert b.node.trigger_activate() == SUCCESS, b.node.reason
+            assert b.node.trigger_configure() == SUCCESS, b.node.core.reason
+            assert b.node.trigger_activate() == SUCCESS, b.node.core.reason
             assert devices[1].od_value(c.MODES_DISPLAY) == c.MODE_CSP
         finally:
             b.node.trigger_shutdown()
@@ -639,11 +643,11 @@ def test_drives_with_only_what_cia402_requires(tmp_path):
     devices = SimulatedDrives(b.channel, [1, 2, 3], eds=eds)
     try:
         devices.boot()
-        assert b.node.trigger_configure() == SUCCESS, b.node.reason
-        warnings = b.node.drives.warnings
+        assert b.node.trigger_configure() == SUCCESS, b.node.core.reason
+        warnings = b.node.core.drives.warnings
         assert any('0x1006' in w and 'drive 1' in w for w in warnings), warnings
         assert any('0x60C2' in w and 'drive 3' in w for w in warnings), warnings
-        assert b.node.trigger_activate() == SUCCESS, b.node.reason
+        assert b.node.trigger_activate() == SUCCESS, b.node.core.reason
         q = b.capture()
         b.stream(lambda k: q + 0.01, 20)
         assert b.wait(lambda: np.allclose(b.angles(), q + 0.01, atol=2e-4), 1.0)
@@ -662,15 +666,15 @@ def test_an_eds_that_lacks_a_required_object_is_refused_before_the_bus(tmp_path,
     try:
         n0 = len(b.sniffer.frames)
         assert b.node.trigger_configure() == FAILURE
-        assert words in b.node.reason and 'drive 1' in b.node.reason
+        assert words in b.node.core.reason and 'drive 1' in b.node.core.reason
         assert len(b.sniffer.frames) == n0          # nothing was sent
         if missing[0] in (0x1016, 0x6007):
             b.node.set_parameters([Parameter('drives.allow_unsupervised', value=True)])
             devices = SimulatedDrives(b.channel, [1, 2, 3], eds=eds)
             try:
                 devices.boot()
-                assert b.node.trigger_configure() == SUCCESS, b.node.reason
-                assert any('allow_unsupervised' in w for w in b.node.drives.warnings)
+                assert b.node.trigger_configure() == SUCCESS, b.node.core.reason
+                assert any('allow_unsupervised' in w for w in b.node.core.drives.warnings)
                 b.node.trigger_cleanup()
             finally:
                 devices.close()
@@ -682,7 +686,7 @@ def test_socketcan_absent_fails_clearly_then_virtual_configures():
     b = Bridge(**{'can.interface': 'socketcan', 'simulate_drives': False})
     try:
         assert b.node.trigger_configure() == FAILURE
-        assert 'SocketCAN' in b.node.reason or 'can0' in b.node.reason
+        assert 'SocketCAN' in b.node.core.reason or 'can0' in b.node.core.reason
         b.node.set_parameters([Parameter('can.interface', value='virtual'),
                                Parameter('simulate_drives', value=True)])
         assert b.node.trigger_configure() == SUCCESS
@@ -696,12 +700,12 @@ def test_a_short_stall_is_counted_and_the_bridge_goes_on(bridge):
     heartbeat period before): the drives still heard the master; the bridge goes on."""
     bridge.up()
     bridge.capture()
-    stalls = bridge.node.stalls
-    with bridge.node._lock:
+    stalls = bridge.node.core.stalls
+    with bridge.node.core._lock:
         time.sleep(0.085)
-    assert bridge.wait(lambda: bridge.node.stalls == stalls + 1, 1.0)
+    assert bridge.wait(lambda: bridge.node.core.stalls == stalls + 1, 1.0)
     time.sleep(0.1)
-    assert bridge.node.mode == 'run', bridge.node.reason
+    assert bridge.node.core.mode == 'run', bridge.node.core.reason
 
 
 def test_a_stalled_bridge_quick_stops_when_it_resumes(bridge):
@@ -710,10 +714,10 @@ def test_a_stalled_bridge_quick_stops_when_it_resumes(bridge):
     not re-enable them."""
     bridge.up()
     bridge.capture()
-    with bridge.node._lock:           # the cycle thread cannot run
+    with bridge.node.core._lock:           # the cycle thread cannot run
         time.sleep(0.12)
-    assert bridge.wait(lambda: bridge.node.mode == 'quick_stop', 1.0)
-    assert 'stalled' in bridge.node.reason
+    assert bridge.wait(lambda: bridge.node.core.mode == 'quick_stop', 1.0)
+    assert 'stalled' in bridge.node.core.reason
 
 
 def test_an_estop_during_a_catch_up_ends_it(bridge):
@@ -722,13 +726,13 @@ def test_an_estop_during_a_catch_up_ends_it(bridge):
     q0 = bridge.capture()
     time.sleep(0.3)                                   # 0.3 s of silence (watchdog)
     bridge.stream(lambda k: q0 + np.array([8.0, -4.0, 2.0]), 3)
-    assert bridge.wait(lambda: bridge.node.follower.lag > 1.0, 1.0), bridge.node.reason
+    assert bridge.wait(lambda: bridge.node.core.follower.lag > 1.0, 1.0), bridge.node.core.reason
     bridge.pub_estop.publish(Bool(data=True))
-    assert bridge.wait(lambda: bridge.node.mode == 'quick_stop', 1.0)
-    assert bridge.node.follower.lag == 0.0
-    n = bridge.node.follower.catch_up_cycles
+    assert bridge.wait(lambda: bridge.node.core.mode == 'quick_stop', 1.0)
+    assert bridge.node.core.follower.lag == 0.0
+    n = bridge.node.core.follower.catch_up_cycles
     time.sleep(0.1)
-    assert bridge.node.follower.catch_up_cycles == n
+    assert bridge.node.core.follower.catch_up_cycles == n
     bridge.pub_estop.publish(Bool(data=False))
 
 
@@ -764,10 +768,10 @@ def test_every_invalid_lifecycle_transition_is_refused_in_every_state(bridge):
         .success
     refuse_all_but({T.TRANSITION_CLEANUP, T.TRANSITION_ACTIVATE, T.TRANSITION_INACTIVE_SHUTDOWN})
     assert call(change, ChangeState.Request(transition=Transition(label='activate'))).success
-    assert bridge.node.mode == 'run'
+    assert bridge.node.core.mode == 'run'
     refuse_all_but({T.TRANSITION_DEACTIVATE, T.TRANSITION_ACTIVE_SHUTDOWN})
     assert all(st.cia402_state == c.OPERATION_ENABLED
-               for st in bridge.node.drives.snapshot().values())
+               for st in bridge.node.core.drives.snapshot().values())
     assert call(change, ChangeState.Request(
         transition=Transition(id=T.TRANSITION_ACTIVE_SHUTDOWN))).success
     assert state() == 'finalized'
