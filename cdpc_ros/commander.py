@@ -290,6 +290,14 @@ class CraneCommander(Node):
         return self._call(GetState, 'motor_bridge/get_state',
                           GetState.Request()).current_state.label
 
+    def call_service(self, kind, name: str, request, timeout: float = 20.0):
+        """Call a service of the crane's processes by type and name; its response.
+
+        For what has no method here, e.g. the simulated crane's ``cdpc_plant/steady_payload``
+        (std_srvs/Trigger). Raises TimeoutError when it is not there or does not answer.
+        """
+        return self._call(kind, name, request, timeout)
+
     def bridge_service(self, name: str):
         """Call motor_bridge/enable, halt or recover: (success, message)."""
         res = self._call(Trigger, f'motor_bridge/{name}', Trigger.Request())

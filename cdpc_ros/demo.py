@@ -93,6 +93,21 @@ def check_alive(procs):
                              f'ends:\n{p.output()[-1500:]}')
 
 
+def steady(crane):
+    """Still the simulated payload before a run: the plant's swing is undamped.
+
+    A swing one run leaves (an unshaped run leaves about 80 mm) would otherwise last into every
+    later run and add to its sway at the place. Returns the simulated crane's message.
+    """
+    from std_srvs.srv import Trigger
+
+    res = crane.call_service(Trigger, 'cdpc_plant/steady_payload', Trigger.Request())
+    if not res.success:
+        raise StageError(f'cdpc_plant/steady_payload: {res.message}')
+    crane.spin_for(0.2)
+    return res.message
+
+
 def one_run(crane, procs, args, mode, shaping, mass):
     """One pick-and-place; returns its description and time window (wall clock, for the bag)."""
     tolerance = 0.05 if mode == 'none' else 0.002   # uncompensated: about a centimetre off
@@ -107,6 +122,7 @@ def one_run(crane, procs, args, mode, shaping, mass):
     check_alive(procs)
     if not result.success:
         raise StageError(f'move to the start {result.status.value}: {result.message}')
+    steady(crane)
     wall0 = time.time()
     if not crane.pick_and_place(pick, place, mass):
         raise StageError(f'pick_and_place refused ({mode}, {shaping}, {mass} kg)')

@@ -9,6 +9,7 @@ its small swing has the period of the linearised pendulum on the compliant hoist
 """
 
 import math
+import os
 import time
 
 import numpy as np
@@ -16,7 +17,7 @@ import pytest
 
 mujoco = pytest.importorskip('mujoco')
 
-from cdpc_ros.model.kinematics import inverse_kinematics  # noqa: E402
+from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics  # noqa: E402
 from cdpc_ros.motion import swing_period  # noqa: E402
 from cdpc_ros.paths import config_path, default_crane  # noqa: E402
 from cdpc_ros.sim.plant import Plant, PlantConfig  # noqa: E402
@@ -121,6 +122,36 @@ def test_energy_is_conserved_without_damping(crane):
     assert abs(p.swing) > 0.05                    # and it still swings
 
 
+def test_steadying_the_payload_stills_the_swing_and_nothing_else(crane):
+    """cdpc_plant/steady_payload: a 0.1 rad swing taken away; the crane then rests (crane.yaml's
+    damping: the swing's is zero, it would last for ever)."""
+    cfg = PlantConfig.from_yaml(config_path('crane.yaml'))
+    assert cfg.swing_damping == 0.0
+    ik = inverse_kinematics(crane, (0.2, 1.1), 5.0, 2.4, 'exact')
+    p = _settled(cfg, ik, 5.0, offset=0.0)
+    still = p.payload.copy()
+    p.data.qpos[p._q['swing']] += 0.1
+    p.data.qvel[p._v['swing']] = 0.2
+    mujoco.mj_forward(p.model, p.data)
+    for _ in range(37):                      # swinging, somewhere in its period
+        p.step(0.01)
+    swing, rate = p.steady_payload()
+    assert abs(swing) > 0.01 or abs(rate) > 0.01
+    # at rest: plumb below the hoist point H, the model's equilibrium at these pay-outs
+    assert p.swing == pytest.approx(0.0, abs=1e-6)
+    assert np.max(np.abs(p.data.qvel)) < 1e-6
+    h = p.data.site_xpos[p._site['H']]
+    assert p.payload[0] == pytest.approx(h[0], abs=1e-6)
+    assert p.pose[1] == pytest.approx(ik.theta, abs=1e-5)
+    # and stays still: over the next 4 s it moves by under 1 % of the swing it had
+    xs = []
+    for _ in range(400):
+        p.step(0.01)
+        xs.append(p.payload[0])
+    assert np.ptp(xs) < 1e-5, np.ptp(xs)
+    assert np.hypot(*(p.payload - still)) < 1e-6
+
+
 def test_a_slack_cable_exerts_nothing(crane, cfg):
     ik = inverse_kinematics(crane, (0.2, 1.2), 5.0, 2.4, 'exact')
     p = _settled(cfg, ik, 5.0, offset=0.0)
@@ -183,3 +214,38 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
                 / cfg.rated_torque * 1e3
             assert snap[cfg.node_id].torque == pytest.approx(permille, abs=0.5)
         assert min(sim.plant.tensions) > 0
+
+
+def _sensitivity():
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'scripts',
+                        'sensitivity_table.py')
+    spec = importlib.util.spec_from_file_location('sensitivity_table', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_model_error_table_measures_what_the_model_predicts(crane, cfg):
+    """docs/model.md's model-error table: the nominal plant lands on target; a 10 % heavier
+    payload lands where the forward model puts it for that mass (both independent of the
+    table's code), and the table lists each error the issue asks for."""
+    st = _sensitivity()
+    assert np.max(st.payload_errors(crane, cfg, 1.0)) < 1e-6
+    got = st.payload_errors(crane, cfg, 1.1)
+    want = []
+    for target, py in st.TARGETS:
+        for ml in st.MASSES:
+            if ml == 0.0:
+                continue
+            ik = inverse_kinematics(crane, target, ml, py, 'exact')
+            fk = forward_kinematics(crane, ik.motor_angles, 1.1 * ml, guess=(
+                ik.p[0], ik.p[1], ik.theta, ik.drum_angle))
+            want.append(np.hypot(*(fk.end_effector - np.asarray(target))))
+    np.testing.assert_allclose(got, want, atol=2e-6)
+    assert np.max(got) > 1e-4                 # a payload mass error does cost something
+    labels = [label for label, _, _ in st.errors(cfg)]
+    for words in ('payload mass +10', 'platform mass -10', 'centre of mass +5 mm',
+                  'hoist drum radius r_h +1 %', 'exit point A3 +5 mm'):
+        assert any(words in label for label in labels), words

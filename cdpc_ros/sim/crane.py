@@ -186,6 +186,11 @@ class SimulatedCrane:
         with self._lock:
             self.plant.set_payload_mass(mass)
 
+    def steady_payload(self):
+        """Still the payload's swing (:meth:`Plant.steady_payload`), under the plant's lock."""
+        with self._lock:
+            return self.plant.steady_payload()
+
     def measured(self):
         """(time, payload xy, platform xy, theta, tensions) of the plant, under its lock."""
         with self._lock:

@@ -32,7 +32,10 @@ HOIST_DEPTH = 20.0
 class PlantConfig:
     """The crane as the plant sees it (SI units), from crane.yaml and drives.yaml.
 
-    ``from_yaml`` reads the files; every field is the parameter of the same name there.
+    ``from_yaml`` reads the files; every field is the parameter of the same name there, except
+    ``mass_offset``: where the platform's mass really is, relative to the model's C (m, platform
+    frame; C also places the hoist point H, which it does not move), for the study of model
+    errors (scripts/sensitivity_table.py).
     """
 
     exit_points: tuple
@@ -52,6 +55,7 @@ class PlantConfig:
     swing_damping: float = 0.0
     timestep: float = 0.00025
     min_payload_mass: float = 1e-6
+    mass_offset: tuple = (0.0, 0.0)
 
     @classmethod
     def from_yaml(cls, crane_yaml, **overrides):
@@ -102,7 +106,7 @@ def mjcf(cfg, payload_mass):
     a = np.reshape(cfg.exit_points, (3, 2))
     b = np.reshape(cfg.anchor_points, (3, 2))
     hx, hy = cfg.hoist_point
-    cx, cy = cfg.center_of_mass
+    cx, cy = np.add(cfg.center_of_mass, cfg.mass_offset)
     d = 1.0 / cfg.loop_ratio
     armature = cfg.drum_inertia * (cfg.gear_ratio / cfg.hoist_drum_radius) ** 2
     ml = max(payload_mass, cfg.min_payload_mass)
@@ -224,6 +228,22 @@ class Plant:
             zeta = cfg.swing_damping if name == 'swing' else cfg.structural_damping
             dof = self._v[name]
             m.dof_damping[dof] = 2.0 * zeta * w * full[dof, dof]
+
+    def steady_payload(self, seconds=10.0):
+        """Still the payload, as a hand on the rope and a wait would: the crane comes to rest.
+
+        The rope is put plumb and not turning in the base frame (the swing angle, relative to the
+        platform, becomes -theta and its rate -theta_dot), then :meth:`settle` brings every
+        degree of freedom to rest at the present pay-outs (within ``seconds`` of plant time).
+        Returns the swing angle (rad) and rate (rad/s) taken away.
+        """
+        q, v = self.data.qpos, self.data.qvel
+        was = (self.swing, float(v[self._v['swing']] + v[self._v['theta']]))
+        q[self._q['swing']] = -q[self._q['theta']]
+        v[self._v['swing']] = -v[self._v['theta']]
+        self.mujoco.mj_forward(self.model, self.data)
+        self.settle(seconds)
+        return was
 
     # -- time -----------------------------------------------------------------------------------
     def step(self, duration):

@@ -8,10 +8,14 @@ udp_multicast``). With ``--ros`` it also publishes what measuring instruments wo
 ``--rate`` Hz: ``cdpc/payload_measured`` (geometry_msgs/PointStamped, a motion-capture system),
 ``cdpc/platform_measured`` (geometry_msgs/PoseStamped) and ``cdpc/cable_tensions_measured``
 (sensor_msgs/JointState efforts, load cells), in frame ``cdpc_base``; it takes the payload on the
-hook from ``cdpc/payload_mass`` (the gripper). Prints ``ready`` once the drives are on the bus.
+hook from ``cdpc/payload_mass`` (the gripper), and ``cdpc_plant/steady_payload``
+(std_srvs/Trigger) stills the payload's swing as a hand on the rope would (the demo's runs start
+from a still payload: the plant's swing is undamped). Prints ``ready`` once the drives are on
+the bus.
 """
 
 import argparse
+import math
 import signal
 import sys
 import threading
@@ -80,6 +84,17 @@ class Instruments:
                                       lambda m: crane.set_payload_mass(m.data), LATCHED_QOS)
         self._make = (PointStamped, xy_to_point, planar_pose, joint_state, CABLE_NAMES)
         self.node.create_timer(1.0 / rate, self.publish)
+        from std_srvs.srv import Trigger
+
+        self.node.create_service(Trigger, 'cdpc_plant/steady_payload', self._steady)
+
+    def _steady(self, req, res):
+        """Still the simulated payload's swing (cdpc_plant/steady_payload, simulation only)."""
+        swing, rate = self.crane.steady_payload()
+        res.success = True
+        res.message = (f'payload steadied: swing {math.degrees(swing):.3f} deg, '
+                       f'{math.degrees(rate):.3f} deg/s taken away')
+        return res
 
     def publish(self):
         """One sample of every instrument."""
