@@ -261,9 +261,18 @@ def start_crane(out, channel):
     ]
 
 
-def make_ready(crane, timeout=20.0):
-    """Release the estop and recover the bridge until goals can start; True if so."""
+def make_ready(crane, timeout=20.0, steady=1.0):
+    """Release the estop and recover the bridge until goals can start; True if so.
+
+    The conditions must hold for ``steady`` s: the kinematics node takes the bridge's state again
+    at its next repetition (every 0.5 s) after an impostor left.
+    """
     from cdpc_interfaces.msg import BridgeState
+
+    def ready():
+        return crane.status() is not None and crane.status().state in ('idle', 'aborted') \
+            and crane.bridge() is not None and crane.bridge().state == BridgeState.FOLLOWING \
+            and crane.bridge().header.frame_id != HOSTILE_TAG
 
     deadline = time.monotonic() + timeout
     crane.estop(False)
@@ -272,12 +281,12 @@ def make_ready(crane, timeout=20.0):
         if bridge is not None and bridge.state in (BridgeState.STOPPED, BridgeState.HALTED) \
                 and bridge.header.frame_id != HOSTILE_TAG:
             crane.bridge_service('recover' if bridge.state == BridgeState.STOPPED else 'enable')
-        if crane.spin_until(lambda: crane.status() is not None
-                            and crane.status().state in ('idle', 'aborted')
-                            and crane.bridge() is not None
-                            and crane.bridge().state == BridgeState.FOLLOWING
-                            and crane.bridge().header.frame_id != HOSTILE_TAG, 1.0):
-            return True
+        if crane.spin_until(ready, 1.0):
+            since = time.monotonic()
+            while ready() and time.monotonic() - since < steady:
+                crane.spin_for(0.05)
+            if ready():
+                return True
     return False
 
 

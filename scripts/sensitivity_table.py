@@ -1,0 +1,109 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""What a model error costs: the payload error when the true crane differs from crane.yaml.
+
+The exact compensation is computed for the nominal crane (config/crane.yaml); the MuJoCo plant
+(cdpc_ros.sim.plant, whose equations are its own) plays the true crane with one parameter off,
+is given the nominal cable lengths and settles. The table gives, per error, the largest and the
+mean distance of the settled payload from its target over the targets and payloads of
+docs/model.md's first table (a payload mass error needs a payload: 0 kg is left out of those
+rows).
+
+``scripts/with_env.sh python scripts/sensitivity_table.py`` prints it; ``--update
+docs/model.md`` rewrites the part between ``<!-- sensitivity-table -->`` and
+``<!-- /sensitivity-table -->``.
+"""
+
+import argparse
+import dataclasses
+import re
+
+import numpy as np
+
+from cdpc_ros.model.kinematics import inverse_kinematics
+from cdpc_ros.paths import config_path, default_crane
+from cdpc_ros.sim.plant import Plant, PlantConfig
+
+TARGETS = [((0.0, 1.0), 2.4), ((0.4, 1.0), 2.4), ((-0.5, 0.6), 2.4), ((0.5, 1.6), 2.6)]
+MASSES = [0.0, 2.0, 5.0, 10.0]
+
+
+def _shift(points, index, axis, delta):
+    out = list(points)
+    out[2 * index + axis] += delta
+    return tuple(out)
+
+
+def errors(cfg):
+    """List the true cranes: (label, PlantConfig, payload mass factor)."""
+    com = cfg.center_of_mass
+    out = [('none (the plant is crane.yaml)', cfg, 1.0),
+           ('payload mass +10 %', cfg, 1.1), ('payload mass -10 %', cfg, 0.9),
+           ('platform mass +10 %', dataclasses.replace(cfg, platform_mass=cfg.platform_mass
+                                                       * 1.1), 1.0),
+           ('platform mass -10 %', dataclasses.replace(cfg, platform_mass=cfg.platform_mass
+                                                       * 0.9), 1.0),
+           ("platform's centre of mass +5 mm in x", dataclasses.replace(
+               cfg, mass_offset=(0.005, 0.0)), 1.0),
+           ("platform's centre of mass +5 mm in y", dataclasses.replace(
+               cfg, mass_offset=(0.0, 0.005)), 1.0),
+           ('hoist point H +5 mm in x', dataclasses.replace(
+               cfg, center_of_mass=(com[0] + 0.005, com[1]), mass_offset=(-0.005, 0.0)), 1.0),
+           ('hoist drum radius r_h +1 %', dataclasses.replace(
+               cfg, hoist_drum_radius=cfg.hoist_drum_radius * 1.01), 1.0)]
+    for i in range(3):
+        for axis, name in ((0, 'x'), (1, 'y')):
+            out.append((f'exit point A{i + 1} +5 mm in {name}', dataclasses.replace(
+                cfg, exit_points=_shift(cfg.exit_points, i, axis, 0.005)), 1.0))
+    return out
+
+
+def payload_errors(crane, true_cfg, mass_factor):
+    """Distances (m) of the settled payload from each target, per (target, mass)."""
+    out = []
+    for target, py in TARGETS:
+        for ml in MASSES:
+            if mass_factor != 1.0 and ml == 0.0:
+                continue
+            ik = inverse_kinematics(crane, target, ml, py, 'exact')
+            plant = Plant(true_cfg, ml * mass_factor, (ik.p[0], ik.p[1], ik.theta,
+                                                       ik.hoist_length))
+            plant.set_payouts(ik.unstretched)
+            plant.settle(60.0)
+            out.append(float(np.hypot(*(plant.payload - np.asarray(target)))))
+    return np.array(out)
+
+
+def table():
+    """Build the markdown rows."""
+    crane = default_crane()
+    cfg = PlantConfig.from_yaml(config_path('crane.yaml'))
+    rows = ['| the true crane differs by | largest payload error (mm) | mean (mm) |',
+            '|---|---|---|']
+    for label, true_cfg, factor in errors(cfg):
+        e = payload_errors(crane, true_cfg, factor) * 1e3
+        rows.append(f'| {label} | {e.max():.2f} | {e.mean():.2f} |')
+    return '\n'.join(rows)
+
+
+def main():
+    """Print the table, or write it into a markdown file."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--update', help='markdown file to rewrite between the markers')
+    args = p.parse_args()
+    text = table()
+    print(text)
+    if not args.update:
+        return
+    with open(args.update, encoding='utf-8') as f:
+        doc = f.read()
+    new, n = re.subn(r'(<!-- sensitivity-table -->\n).*?(<!-- /sensitivity-table -->)',
+                     lambda m: m.group(1) + text + '\n' + m.group(2), doc, flags=re.S)
+    if n != 1:
+        raise SystemExit(f'{args.update}: no <!-- sensitivity-table --> markers')
+    with open(args.update, 'w', encoding='utf-8') as f:
+        f.write(new)
+
+
+if __name__ == '__main__':
+    main()
