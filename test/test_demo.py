@@ -47,6 +47,10 @@ def test_table_values(demo):
         # the 0.5 s place dwell, seen through cdpc/motion_status (10 Hz and on change, latched
         # depth 1: a loaded machine's recorder can miss the first status of the dwell)
         assert 0.2 < r['dwell_s'] < 0.6 and r['cycle_s'] > 5
+    # every run starts from a still payload (cdpc_plant/steady_payload): the ZV-shaped run
+    # leaves a fraction of the unshaped run's sway, both measured on the plant
+    assert by['exact', 'zv']['residual_sway_mm'] < 3.0
+    assert by['exact', 'zv']['residual_sway_mm'] < 0.2 * by['exact', 'none']['residual_sway_mm']
     # shaping costs cycle time, within the 25 %
     assert by['exact', 'zv']['cycle_s'] > by['exact', 'none']['cycle_s']
     assert by['exact', 'zv']['cycle_s'] < 1.25 * by['exact', 'none']['cycle_s']
