@@ -10,6 +10,9 @@ test: setup
 demo: setup
 	@bash scripts/with_env.sh python -m cdpc_ros.demo $(DEMO_ARGS)
 
+lint: setup
+	@bash scripts/with_env.sh python -m pytest -q test/test_lint.py
+
 bench: setup
 	@bash scripts/with_env.sh python -m bench.run_all $(BENCH_ARGS)
 
