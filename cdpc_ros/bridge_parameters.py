@@ -59,6 +59,9 @@ PARAMETERS = (
     ('chatter.window', 1.0, 'window of the reversal count (s)', dict(low=0.05, high=60.0)),
     ('chatter.min_amplitude', 0.01, 'smallest swing between two turning points that counts as a '
      'reversal (rad)', dict(low=1e-6, high=100.0)),
+    ('stop_jerk', 8000.0, 'jerk of a halt\'s or the watchdog\'s stop (rad/s^3): the deceleration '
+     'reaches winches.max_acceleration in max_acceleration / stop_jerk s', dict(low=100.0,
+                                                                                high=1e7)),
     ('drives.node_ids', [1, 2, 3], 'CANopen node ids of winch 1, 2, 3', {}),
     ('drives.counts_per_revolution', [4096, 4096, 4096], 'encoder counts per motor revolution',
      {}),
@@ -76,7 +79,8 @@ PARAMETERS = (
 #: Parameters that change what the drives do: refused while the drives are enabled.
 SAFETY = ('command_timeout', 'jump_tolerance', 'max_lag', 'command_extrapolation',
           'chatter.max_reversals',
-          'chatter.window', 'chatter.min_amplitude', 'heartbeat_period', 'heartbeat_timeout',
+          'chatter.window', 'chatter.min_amplitude', 'stop_jerk', 'heartbeat_period',
+          'heartbeat_timeout',
           'master.node_id', 'master.heartbeat_period', 'master.consumer_time',
           'master.abort_option', 'drives.allow_unsupervised', 'drives.eds', 'drives.node_ids',
           'drives.counts_per_revolution', 'drives.gear_ratio', 'drives.sign', 'drives.offset',
@@ -151,7 +155,8 @@ def follower_limits(values, crane):
         chatter_reversals=int(values['chatter.max_reversals']),
         chatter_window=float(values['chatter.window']),
         chatter_amplitude=float(values['chatter.min_amplitude']),
-        extrapolation=float(values['command_extrapolation']))
+        extrapolation=float(values['command_extrapolation']),
+        stop_jerk=float(values['stop_jerk']))
 
 
 def validate(values, crane):

@@ -194,6 +194,37 @@ def test_a_halt_while_moving_decelerates_and_never_moves_toward_the_command():
     assert stop[1] / stop[0] == pytest.approx(v0[1] / v0[0])
 
 
+@pytest.mark.parametrize('jerk', [8000.0, 2000.0])
+def test_a_halt_with_a_stop_jerk_ramps_its_deceleration_and_stops_on_the_path(jerk):
+    """The halt's deceleration rises by jerk x T per cycle up to the limit (then steps to zero at
+    rest); the stop is longer than at the limit at once by about v a / (2 j)."""
+    limits = FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX,
+                            min_angle=-400.0, max_angle=400.0, stop_jerk=jerk)
+    r = Run(limits)
+    times = jittered(60)
+    stream(r, times)
+    r.until(times[-1])
+    n = len(r.targets)
+    x0, v0 = r.x[-1].copy(), r.velocity()[-1].copy()
+    assert r.command(times[-1] + 0.001, x0 - 5.0)        # a jump backwards: halt
+    r.until(times[-1] + 0.5)
+    r.assert_within_limits()
+    v = r.velocity()[n - 1:, 0]
+    moving = v[v > 0]
+    decel = -np.diff(np.concatenate([[v0[0]], moving])) / T
+    # by hand: from the deceleration it had (the stream's own, if any), + j T per cycle, capped
+    # at the limit (the last cycle may brake less, to rest)
+    d0 = max(0.0, (abs(r.velocity()[-len(v) - 2, 0]) - abs(v0[0])) / T)
+    want = np.minimum(d0 + jerk * T * np.arange(1, len(decel) + 1), AMAX)
+    np.testing.assert_allclose(decel[:-1], want[:-1], rtol=1e-9)
+    assert decel[-1] <= want[-1] + 1e-9
+    assert np.all(v >= -1e-12) and v[-1] == 0.0          # never toward the jump, stopped
+    stop = r.x[-1, 0] - x0[0]
+    at_once = v0[0] ** 2 / (2 * AMAX)
+    assert at_once < stop < at_once + v0[0] * AMAX / (2 * jerk) + 2 * v0[0] * T
+    assert (r.x[-1] - x0)[1] / stop == pytest.approx(v0[1] / v0[0])   # all winches together
+
+
 def test_chatter_halts_and_a_planned_stream_with_reversals_does_not():
     """Finding 3: two targets 0.28 rad apart alternating at 200 Hz."""
     r = Run()
@@ -301,6 +332,7 @@ def test_braking_speed_and_stopping_distance_are_inverse_and_exact_for_discrete_
     (dict(cycle=0.0), 'cycle'), (dict(max_velocity=-1.0), 'max_velocity'),
     (dict(jump_tolerance=0.5), 'jump_tolerance'), (dict(max_lag=math.nan), 'max_lag'),
     (dict(min_angle=1.0, max_angle=0.0), 'min_angle'), (dict(chatter_reversals=0), 'chatter'),
+    (dict(stop_jerk=0.0), 'stop_jerk'), (dict(stop_jerk=math.nan), 'stop_jerk'),
 ])
 def test_bad_limits_are_refused(kwargs, words):
     args = dict(cycle=T, max_velocity=VMAX, max_acceleration=AMAX)

@@ -97,6 +97,7 @@ class CommandFollower:
         if np.ndim(position) != 1 or not all(math.isfinite(v) for v in x):
             raise ValueError(f'position must be finite winch angles, got {position!r}')
         self._x, self._v = x, [0.0] * len(x)
+        self._v_before = list(self._v)     # the targets' velocity the cycle before
         self.halted = ''
         self.waiting = False
         self.captured = False
@@ -135,7 +136,7 @@ class CommandFollower:
         return not any(self._v)
 
     def halt(self, reason):
-        """Halt (latched): the targets decelerate at the acceleration limit and hold.
+        """Halt (latched): the targets decelerate (jerk-limited, see _stop) and hold.
 
         Returns the reason. A second halt keeps the first reason.
         """
@@ -153,6 +154,7 @@ class CommandFollower:
         self.halt('quick stop')
         self._x = [float(v) for v in position]
         self._v = [0.0] * len(self._x)
+        self._v_before = list(self._v)
 
     # -- commands -------------------------------------------------------------------------------
     def on_command(self, now, q, qd=None, lost=0, stamp=None):
@@ -390,6 +392,7 @@ class CommandFollower:
             and not self.watchdog
         if limited and following:
             self.catch_up_cycles += 1
+        self._v_before = self._v
         self._x, self._v = targets, velocity
         self.lag = max(abs(a - b) for a, b in zip(self._aim(now)[0], targets)) if following \
             else 0.0
@@ -447,12 +450,21 @@ class CommandFollower:
         return [min(max(vi + s * (wi - vi), l), h) for wi, vi, l, h in zip(want, v, lo, hi)]
 
     def _stop(self):
-        """Decelerate at the acceleration limit, all winches together; at rest, stay put."""
-        v = self._v
+        """Decelerate, all winches together; at rest, stay put.
+
+        The fastest winch's deceleration rises by ``stop_jerk`` x cycle per cycle from the one of
+        the last cycle (none if it was not slowing down) to the acceleration limit.
+        """
+        lim, v = self.limits, self._v
         fastest = max((abs(w) for w in v), default=0.0)
         if fastest == 0.0:
             return list(self._x), list(v), False
-        keep = max(0.0, 1.0 - self.limits.max_acceleration * self.limits.cycle / fastest)
+        decel = lim.max_acceleration
+        if math.isfinite(lim.stop_jerk):
+            before = max((abs(w) for w in self._v_before), default=0.0)
+            slowing = max(0.0, (before - fastest) / lim.cycle)
+            decel = min(decel, slowing + lim.stop_jerk * lim.cycle)
+        keep = max(0.0, 1.0 - decel * lim.cycle / fastest)
         return self._stepped(self._x, [w * keep for w in v], limited=False)
 
     def _stepped(self, x, velocity, limited):

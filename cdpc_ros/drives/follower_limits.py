@@ -42,6 +42,9 @@ class FollowerLimits:
     extrapolation : float
         A command overdue by more than the stream's period is carried on at its velocity for at
         most this long (s); then the targets stop on it (0: no extrapolation).
+    stop_jerk : float
+        Jerk of a halt's or the watchdog's stop (rad/s^3): its deceleration rises to
+        max_acceleration at this rate. ``inf``: at once (the deceleration steps).
     """
 
     cycle: float
@@ -56,6 +59,7 @@ class FollowerLimits:
     chatter_window: float = 1.0
     chatter_amplitude: float = 0.01
     extrapolation: float = 0.05
+    stop_jerk: float = math.inf
 
     def __post_init__(self):
         positive = ('cycle', 'max_velocity', 'max_acceleration', 'command_timeout',
@@ -75,6 +79,9 @@ class FollowerLimits:
         if not (isinstance(self.chatter_reversals, int) and self.chatter_reversals >= 1):
             raise ValueError(f'chatter_reversals must be an integer >= 1, got '
                              f'{self.chatter_reversals!r}')
+        if not (self.stop_jerk > 0 and not math.isnan(self.stop_jerk)):
+            raise ValueError(f'stop_jerk must be > 0 rad/s^3 (inf: none), got '
+                             f'{self.stop_jerk!r}')
         if not self.min_angle < self.max_angle:
             raise ValueError(f'min_angle {self.min_angle} must be below max_angle '
                              f'{self.max_angle}')
