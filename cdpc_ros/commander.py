@@ -51,6 +51,9 @@ TRANSITIONS = {'configure': Transition.TRANSITION_CONFIGURE,
                'deactivate': Transition.TRANSITION_DEACTIVATE,
                'cleanup': Transition.TRANSITION_CLEANUP,
                'shutdown': Transition.TRANSITION_ACTIVE_SHUTDOWN}
+#: The lifecycle state each transition ends in.
+TRANSITION_TARGETS = {'configure': 'inactive', 'activate': 'active', 'deactivate': 'inactive',
+                      'cleanup': 'unconfigured', 'shutdown': 'finalized'}
 
 
 class GoalStatus(enum.Enum):
@@ -281,9 +284,43 @@ class CraneCommander(Node):
                                SetParameters.Request(parameters=params)).results)
 
     def bridge_transition(self, label: str, timeout: float = 30.0) -> bool:
-        """Run a lifecycle transition of the motor bridge (configure, activate, ...)."""
+        """Run a lifecycle transition of the motor bridge (configure, activate, ...).
+
+        A request can be lost while DDS still matches a new client to the service (the server
+        was discovered, its reader not yet matched): without an answer within 10 s the bridge's
+        state is asked, and the request sent again only if the bridge is still where it was.
+        """
         req = ChangeState.Request(transition=Transition(id=TRANSITIONS[label]))
-        return bool(self._call(ChangeState, 'motor_bridge/change_state', req, timeout).success)
+        deadline = time.monotonic() + timeout
+        before = None
+        while True:
+            left = deadline - time.monotonic()
+            try:
+                return bool(self._call(ChangeState, 'motor_bridge/change_state', req,
+                                       min(10.0, max(left, 0.1))).success)
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    raise
+            state = self._settled_state(deadline)
+            if before is None:
+                before = state
+            if state == TRANSITION_TARGETS[label]:
+                return True
+            if state != before:
+                return False
+
+    def _settled_state(self, deadline):
+        """Return the bridge's lifecycle state once no transition runs (the last at deadline)."""
+        state = ''
+        while time.monotonic() < deadline:
+            try:
+                state = self.bridge_lifecycle_state()
+            except TimeoutError:
+                continue
+            if state in TRANSITION_TARGETS.values() or state == 'unconfigured':
+                return state
+            self.spin_for(0.1)
+        return state
 
     def bridge_lifecycle_state(self) -> str:
         """Return the motor bridge's lifecycle state label."""
