@@ -304,12 +304,10 @@ class KinematicsNode(Node):
             return
         if now - self._winch_publishers[0] > 0.5:     # who publishes them, twice a second
             self._winch_publishers = (now, self._publisher_names('cdpc/winch_states'))
-        pubs = self._winch_publishers[1]
-        if pubs and pubs != [self.p('bridge_node')]:
-            self.get_logger().warning(
-                f'ignoring winch states: published by {pubs}, trusted only from '
-                f"{self.p('bridge_node')!r} alone (parameter bridge_node)",
-                throttle_duration_sec=5.0)
+        untrusted = self._untrusted('cdpc/winch_states', self._winch_publishers[1])
+        if untrusted:
+            self.get_logger().warning(f'ignoring winch states: {untrusted}',
+                                      throttle_duration_sec=5.0)
             return
         # judged by the bridge's SYNC stamps: states that arrive in a burst are not jumps
         why = self.watch.add(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, q, now,
@@ -335,10 +333,9 @@ class KinematicsNode(Node):
             # discovery has not named a publisher yet: judged again in 0.2 s
             self._unjudged = msg
             return
-        if pubs and pubs != [self.p('bridge_node')]:
+        why = self._untrusted('cdpc/bridge_state', pubs)
+        if why:
             # an impersonated bridge: nobody can tell which state is the bridge's
-            why = (f'cdpc/bridge_state is published by {pubs}, trusted only from '
-                   f"{self.p('bridge_node')!r} alone (parameter bridge_node)")
             self.get_logger().warning(f'not following: {why}', throttle_duration_sec=5.0)
             with self._lock:
                 # the bridge may well follow: a stop it can follow, not a held command
@@ -395,6 +392,13 @@ class KinematicsNode(Node):
     _estimate_time = _markers_time = 0.0
     _winch_publishers = (-1.0, [])
     _unjudged = None            # a bridge state whose publisher discovery has not named yet
+
+    def _untrusted(self, topic, pubs):
+        """Say why topic's publishers are not trusted ('' if bridge_node alone, or none known)."""
+        if not pubs or pubs == [self.p('bridge_node')]:
+            return ''
+        return (f'{topic} is published by {pubs}, trusted only from '
+                f"{self.p('bridge_node')!r} alone (parameter bridge_node)")
 
     def _publisher_names(self, topic):
         """Names of the nodes that publish on topic, sorted."""
