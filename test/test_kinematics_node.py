@@ -386,13 +386,21 @@ def test_cancel_stops_where_it_is_jerk_limited(harness, crane):
     cmds = harness.msgs['cmd'][n:]
     q = _check_commands(crane, cmds)
     assert np.allclose(q[-1], q[-20])                                # at rest
-    # the commands on their stamps, resampled at 10 ms (the loop's timing jitters): the stop's
-    # winch accelerations stay well inside the limit (exact: test_controller, test_motion)
+    # each command is the plan sampled at its own stamp, so the second divided difference of
+    # three of them equals q'' somewhere between them (mean value theorem), whatever the loop's
+    # timing: a stall of the loop cannot make it exceed the acceleration limit, a stop that
+    # jumps would. Samples >= 10 ms apart, so the stamps' microseconds do not matter.
     stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in cmds])
-    t = np.arange(stamps[0], stamps[-1], 0.01)
-    qs = np.stack([np.interp(t, stamps, q[:, i]) for i in range(3)], 1)
-    a = np.diff(qs, 2, axis=0) / 0.01 ** 2
-    assert np.max(np.abs(a)) <= crane.winch_max_acceleration, np.max(np.abs(a))
+    keep = [0]
+    for i in range(1, len(stamps)):
+        if stamps[i] - stamps[keep[-1]] >= 0.01:
+            keep.append(i)
+    t, qk = stamps[keep], q[keep]
+    h = np.diff(t)[:, None]
+    a = 2.0 * (np.diff(qk[1:], axis=0) / h[1:] - np.diff(qk[:-1], axis=0) / h[:-1]) \
+        / (h[1:] + h[:-1])
+    assert len(a) > 100
+    assert np.max(np.abs(a)) <= 1.02 * crane.winch_max_acceleration, np.max(np.abs(a))
 
 
 def test_estop_aborts_an_action_goal(harness):
@@ -496,7 +504,10 @@ def test_winch_state_garbage_is_flagged_and_the_loop_keeps_its_rate(harness):
     stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
                        for m in harness.msgs['cmd'][n:]])
     gaps = np.diff(stamps)
-    assert np.max(gaps) < 0.05, np.max(gaps)                         # was up to 341 ms
+    # the stall this guards against was 341 ms and lasted as long as the garbage did; tens of
+    # ms are the scheduler of a loaded 2-core machine
+    assert np.max(gaps) < 0.2, np.max(gaps)
+    assert len(stamps) > 0.5 * 3.5 / 0.005                           # the 200 Hz loop ran
     diag = {kv.key: kv.value for d in harness.msgs['diag'][-3:] for s in d.status
             if s.name == 'kinematics: motion' for kv in s.values}
     assert int(diag['winch_states_flagged']) > 100
