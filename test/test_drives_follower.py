@@ -403,3 +403,34 @@ def test_stamped_commands_keep_the_plans_timeline_however_they_arrive(stamped):
         assert r.f.max_lag_seen < 0.03
     else:
         assert wobble > 1e-3
+
+
+def test_the_command_stream_places_stamped_commands_at_the_smallest_delay_and_counts_lost():
+    """CommandStream on its own: the period counts lost commands, the clock is stamp + offset."""
+    from cdpc_ros.drives.command_stream import CommandStream
+    s = CommandStream(LIMITS)
+    rng = np.random.default_rng(5)
+    delays = 0.003 + rng.uniform(0.0, 0.004, 40)        # transport delay of each command (s)
+    delays[7] = 0.001                                   # the fastest one sets the offset
+    for k, d in enumerate(delays):
+        stamp = 100.0 + 0.01 * k                          # sender's clock, 100 Hz
+        tau = s.arrive(500.0 + 0.01 * k + d, 0, stamp)     # bridge clock 400 s ahead
+        offset = 400.0 + min(delays[:k + 1])
+        assert tau == pytest.approx(stamp + offset, abs=1e-9)
+    # without stamps: 10 commands sent in 0.2 s with every second one lost
+    s = CommandStream(LIMITS)
+    for k in range(11):
+        s.arrive(0.02 * k, lost=0 if k == 0 else 1)
+    assert s.period == pytest.approx(0.01)
+    assert s.sent == 21
+
+
+def test_check_command_names_what_is_wrong():
+    from cdpc_ros.drives.follower_limits import check_command
+    assert check_command(LIMITS, 3, [1, 2, 3], [0, 0, 1])[2] == ''
+    assert 'malformed' in check_command(LIMITS, 3, [1, 2], None)[2]
+    assert 'malformed' in check_command(LIMITS, 3, ['a', 2, 3], None)[2]
+    assert 'outside the winch range' in check_command(LIMITS, 3, [1, 2, 401.0], None)[2]
+    assert 'not 3 finite' in check_command(LIMITS, 3, [1, 2, 3], [0, math.nan, 0])[2]
+    assert 'not 3 finite' in check_command(LIMITS, 3, [1, 2, 3], ['x', 0, 0])[2]
+    assert 'winch 2: commanded velocity' in check_command(LIMITS, 3, [1, 2, 3], [0, -41, 0])[2]

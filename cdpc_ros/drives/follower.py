@@ -39,13 +39,13 @@ The rules, all judged by the bridge's clock and limits, never by the sender's st
   velocity, all winches together, and at rest they stay put.
 """
 
-from collections import deque
 import math
 
 import numpy as np
 
-from .follower_limits import _fmt, _ReversalCounter, braking_speed, FollowerLimits
-from .follower_limits import stopping_distance
+from .command_stream import CommandStream
+from .follower_limits import _fmt, _ReversalCounter, braking_speed, check_command
+from .follower_limits import FollowerLimits, scaled_velocity, step, stopping_distance
 
 __all__ = ['CommandFollower', 'FollowerLimits']
 
@@ -80,9 +80,6 @@ class CommandFollower:
     (the follower runs at every command and every SYNC).
     """
 
-    #: Commands whose arrival times give the stream's period (their mean spacing).
-    STREAM_SAMPLES = 64
-
     def __init__(self, limits, position):
         self.limits = limits
         self.max_lag_seen = 0.0
@@ -103,21 +100,9 @@ class CommandFollower:
         self.captured = False
         self.watchdog = False
         self.lag = 0.0
-        self._command = None       # (arrival time, q, commanded velocity or None)
-        self._accepted = None      # (arrival time, q) of the last accepted command
         self._pending = None       # (targets, velocity, limited) computed since the last SYNC
-        self._previous_q = None    # the accepted command before the last one
-        self._previous_qd = None   # and its velocity field
-        self._tau = 0.0            # the command clock of the last command (see _clock)
-        self._stamp = None         # header stamp of the last command (s, sender's clock)
-        self._previous_tau = None  # the command clock of the command before
-        self._offset = None        # bridge clock - sender's stamp, the smallest seen (s)
-        self._delays = deque(maxlen=self.OFFSET_WINDOW)
         self._synced_at = None     # time of the last SYNC
-        self._arrivals = deque(maxlen=self.STREAM_SAMPLES + 1)
-        self._sent_at = deque(maxlen=self.STREAM_SAMPLES + 1)   # commands sent, at each arrival
-        self._sent = 0
-        self._period = None        # mean time between commands sent (see on_command)
+        self.stream = CommandStream(self.limits)   # the accepted commands, their period and time
         self._reversals = [_ReversalCounter(self.limits.chatter_amplitude) for _ in x]
 
     @property
@@ -174,7 +159,8 @@ class CommandFollower:
         stamp : float, optional
             The command's header stamp (s, the sender's clock): the time it is meant for.
             Stamps that increase place each command on the bridge's clock at ``stamp +
-            offset``, the offset the smallest transport delay seen (see :meth:`_clock`);
+            offset``, the offset the smallest transport delay seen (see
+            :meth:`CommandClock.place`);
             without them (0, None, or not increasing) the arrivals and the stream's period do.
 
         After it, :meth:`next_targets` gives the targets the next SYNC should apply.
@@ -183,25 +169,9 @@ class CommandFollower:
         if self.halted:
             return self.halted
         n = len(self._x)
-        try:
-            q = [float(v) for v in q]
-        except (TypeError, ValueError):
-            return self.halt(f'malformed command {q!r}: expected {n} finite winch angles')
-        if len(q) != n or not all(math.isfinite(v) for v in q):
-            return self.halt(f'malformed command {q!r}: expected {n} finite winch angles')
-        for i, qi in enumerate(q):
-            if not lim.min_angle <= qi <= lim.max_angle:
-                return self.halt(f'winch {i + 1}: command {_fmt(qi)} rad is outside the winch '
-                                 f'range [{_fmt(lim.min_angle)}, {_fmt(lim.max_angle)}] rad')
-        if qd is not None:
-            qd = [float(v) for v in qd]
-            if len(qd) != n or not all(math.isfinite(v) for v in qd):
-                return self.halt(f'commanded velocities {qd!r} are not {n} finite numbers')
-            for i, v in enumerate(qd):
-                if abs(v) > lim.max_velocity * 1.001:
-                    return self.halt(f'winch {i + 1}: commanded velocity {_fmt(v)} rad/s '
-                                     f'exceeds winches.max_velocity {_fmt(lim.max_velocity)} '
-                                     'rad/s')
+        q, qd, why = check_command(lim, n, q, qd)
+        if why:
+            return self.halt(why)
         x = self._x
         if not self.captured:
             # only a stream that starts at the targets is followed; a far one is never approached
@@ -209,11 +179,11 @@ class CommandFollower:
                 self.waiting = True
                 return ''
             self.captured, self.waiting = True, False
-        elif self._accepted is not None:
+        elif self.stream.command is not None:
             # the bridge's time since the last command, at least the stream's own period
             # (commands that arrive bunched each still stand for one period of the commander)
-            t_last, q_last = self._accepted
-            period = self._period or 0.0
+            t_last, q_last, _ = self.stream.command
+            period = self.stream.period or 0.0
             span = max(now - t_last, (1 + max(int(lost), 0)) * period, 0.0) + lim.cycle
             self.lost += max(int(lost), 0)
             reach = lim.jump_tolerance * lim.max_velocity * span
@@ -239,125 +209,10 @@ class CommandFollower:
                     return self.halt(f'winch {i + 1}: the command reversed {count} times within '
                                      f'{_fmt(lim.chatter_window)} s (more than '
                                      f'chatter.max_reversals = {lim.chatter_reversals}): chatter')
-        self._arrivals.append(now)
-        self._sent += 1 + max(int(lost), 0)
-        if len(self._arrivals) >= 2:
-            # the mean over the window: bunched arrivals cancel out (a median would not)
-            a = self._arrivals
-            self._period = (a[-1] - a[0]) / max(self._sent - self._sent_at[0], 1)
-        self._sent_at.append(self._sent)
-        self._previous_q = None if self._accepted is None else self._accepted[1]
-        self._previous_qd = None if self._command is None else self._command[2]
-        self._previous_tau = None if self._command is None else self._tau
-        self._tau = self._clock(now, lost, stamp)
-        self._command = (now, q, qd)
-        self._accepted = (now, q)
+        self.stream.accept(now, q, qd, lost, stamp)
         self.watchdog = False
         self._pending = None
         return ''
-
-    #: How fast the command clock follows the arrivals (per command), without stamps.
-    CLOCK_GAIN = 0.02
-    #: Commands whose delays (arrival - stamp) are kept to see a lasting rise of the delay.
-    OFFSET_WINDOW = 400
-    #: A rise of the smallest delay over the window by more than this (s) is taken up (the
-    #: sender's clock stepped against the bridge's, or the network got slower); a smaller one
-    #: is not, so that the timeline never moves while the transport is steady.
-    OFFSET_SHIFT = 0.002
-
-    def _clock(self, now, lost, stamp=None):
-        """Return when the stream meant this command, on the bridge's clock (the command clock).
-
-        With increasing stamps: ``stamp + offset``, the offset the smallest ``now - stamp`` seen
-        (it falls at once to a smaller one; it rises only to the smallest of the last
-        OFFSET_WINDOW when that is more than OFFSET_SHIFT above it). A
-        command that arrives late (a busy executor, a delayed network) keeps its place on the
-        plan's timeline, so the drives follow the plan's time exactly, however the arrivals
-        jitter: a timeline that wobbles with the arrivals would move the payload unevenly and
-        set it swinging.
-
-        Without them: one stream period after the last command's (more for lost ones), pulled
-        a fiftieth of the way to the arrival, at most one period after it; restarted at the
-        arrival after a pause longer than the extrapolation.
-        """
-        if stamp and math.isfinite(stamp) and (self._stamp is None or stamp > self._stamp):
-            self._stamp = stamp
-            delay = now - stamp
-            delays = self._delays
-            delays.append(delay)
-            if self._offset is None or delay < self._offset:
-                self._offset = delay
-            if len(delays) == delays.maxlen and self._sent % 50 == 0:
-                low = min(delays)
-                if low > self._offset + self.OFFSET_SHIFT:
-                    self._offset = low
-            return stamp + self._offset
-        period = self._period
-        if self._command is None or period is None or \
-                now - self._tau > self.limits.extrapolation + 2.0 * period * (1 + lost):
-            return now
-        tau = self._tau + period * (1 + max(int(lost), 0))
-        tau += self.CLOCK_GAIN * (now - tau)
-        return min(tau, now + period)
-
-    def stream_period(self):
-        """Mean time between the last commands the stream sent (s), or None before two."""
-        return self._period
-
-    def _aim(self, now):
-        """Where the command is (rad) and how fast it moves (rad/s) at a SYNC at ``now``.
-
-        The command carried from its time on the command clock to ``now`` at its velocity (and
-        braking, to rest, if it was braking), for at most ``extrapolation`` s; beyond that, and
-        without a velocity field, it is a point to stop on.
-        """
-        t, q, qd = self._command
-        period = max(self._period or 0.0, self.limits.cycle)
-        age = now - self._tau          # since the stream meant it (the command clock)
-        vf = self._feed_forward(now)
-        if qd is None:                # no velocity field: no deceleration known, no extrapolation
-            return q, (vf if now - t <= period else [0.0] * len(q))
-        if age <= 0.0:
-            return q, vf
-        horizon = self.limits.extrapolation
-        ahead = min(age, horizon)
-        # a commander that was braking is carried on braking, to rest and never beyond: its
-        # deceleration from the last two velocity fields
-        prev = self._previous_qd
-        # the time between the last two commands on the command clock (their stamps' spacing
-        # where they have stamps): their arrivals' spacing jitters with the transport
-        gap = max(self._tau - self._previous_tau, 1e-3) if self._previous_tau is not None \
-            else period
-        aim, vel = [], []
-        for i, (qi, wi) in enumerate(zip(q, vf)):
-            ai = (wi - prev[i]) / gap if prev is not None else 0.0
-            if wi * ai < 0:
-                tau = min(ahead, -wi / ai)
-                aim.append(qi + wi * tau + 0.5 * ai * tau * tau)
-                vel.append(wi + ai * tau)
-            else:
-                aim.append(qi + wi * ahead)
-                vel.append(wi)
-        if age > horizon + period:
-            vel = [0.0] * len(q)    # the stream paused: stop where it was going
-        return aim, vel
-
-    def _feed_forward(self, now):
-        """Velocity at which the command moves (rad/s): the velocity field, or the stream's."""
-        t, q, qd = self._command
-        period = self._period
-        n = len(q)
-        if period is None:
-            return [0.0] * n
-        if qd is None:
-            # from the positions: over the time between the two arrivals, or the stream's
-            # period when they came closer (a burst)
-            if self._previous_q is None:
-                return [0.0] * n
-            gap = max(self._arrivals[-1] - self._arrivals[-2], period, 1e-3)
-            qd = [(a - b) / gap for a, b in zip(q, self._previous_q)]
-        v = self.limits.max_velocity
-        return [min(max(w, -v), v) for w in qd]
 
     # -- the cycle ------------------------------------------------------------------------------
     def next_targets(self, now):
@@ -380,34 +235,35 @@ class CommandFollower:
             True when no command since the last SYNC computed them (the caller has not sent
             them yet).
         """
-        if self._command is not None and not self.halted and not self.watchdog \
-                and now - self._command[0] > self.limits.command_timeout:
+        command = self.stream.command
+        if command is not None and not self.halted and not self.watchdog \
+                and now - command[0] > self.limits.command_timeout:
             self.watchdog = True
             self._pending = None
         fresh = self._pending is None
         targets, velocity, limited = self._plan(now) if fresh else self._pending
         self._pending = None
         self._synced_at = now
-        following = self._command is not None and self.captured and not self.halted \
+        following = command is not None and self.captured and not self.halted \
             and not self.watchdog
         if limited and following:
             self.catch_up_cycles += 1
         self._v_before = self._v
         self._x, self._v = targets, velocity
-        self.lag = max(abs(a - b) for a, b in zip(self._aim(now)[0], targets)) if following \
+        self.lag = max(abs(a - b) for a, b in zip(self.stream.aim(now)[0], targets)) if following \
             else 0.0
         self.max_lag_seen = max(self.max_lag_seen, self.lag)
         return np.array(targets), fresh
 
     def _plan(self, now):
         """(targets, velocity, limited) for the next SYNC, as lists."""
-        if self.halted or self.watchdog or self._command is None or not self.captured:
+        if self.halted or self.watchdog or self.stream.command is None or not self.captured:
             return self._stop()
         lim = self.limits
         x, v, dt = self._x, self._v, lim.cycle
         # the SYNC these targets are for: the next one after the last (not the arrival's time)
         at = max(now, self._synced_at + dt) if self._synced_at is not None else now
-        q, vf = self._aim(at)
+        q, vf = self.stream.aim(at)
         a, vmax = lim.max_acceleration, lim.max_velocity
         da = a * dt
         want, lo, hi = [], [], []
@@ -428,26 +284,8 @@ class CommandFollower:
             lo.append(low2)
             hi.append(high2)
         if all(l <= w <= h for w, l, h in zip(want, lo, hi)):
-            return self._stepped(x, want, limited=False)
-        return self._stepped(x, self._scaled(v, want, lo, hi), limited=True)
-
-    @staticmethod
-    def _scaled(v, want, lo, hi):
-        """``v + s (want - v)`` with the largest s in [0, 1] inside [lo, hi] for every winch.
-
-        Falls back on each winch clipped to its own interval where v itself is outside one.
-        """
-        if any(vi < l - 1e-12 or vi > h + 1e-12 for vi, l, h in zip(v, lo, hi)):
-            return [min(max(w, l), h) for w, l, h in zip(want, lo, hi)]
-        s = 1.0
-        for wi, vi, l, h in zip(want, v, lo, hi):
-            di = wi - vi
-            if di > 0:
-                s = min(s, (h - vi) / di)
-            elif di < 0:
-                s = min(s, (l - vi) / di)
-        s = max(s, 0.0)
-        return [min(max(vi + s * (wi - vi), l), h) for wi, vi, l, h in zip(want, v, lo, hi)]
+            return step(lim, x, want, limited=False)
+        return step(lim, x, scaled_velocity(v, want, lo, hi), limited=True)
 
     def _stop(self):
         """Decelerate, all winches together; at rest, stay put.
@@ -465,12 +303,4 @@ class CommandFollower:
             slowing = max(0.0, (before - fastest) / lim.cycle)
             decel = min(decel, slowing + lim.stop_jerk * lim.cycle)
         keep = max(0.0, 1.0 - decel * lim.cycle / fastest)
-        return self._stepped(self._x, [w * keep for w in v], limited=False)
-
-    def _stepped(self, x, velocity, limited):
-        """Step x at velocity for one cycle, kept inside the winch range."""
-        lim = self.limits
-        dt = lim.cycle
-        new = [min(max(xi + w * dt, lim.min_angle), lim.max_angle)
-               for xi, w in zip(x, velocity)]
-        return new, [(b - a) / dt for a, b in zip(x, new)], limited
+        return step(lim, self._x, [w * keep for w in v], limited=False)

@@ -146,3 +146,82 @@ class _ReversalCounter:
         while self.times and self.times[0] < since:
             self.times.popleft()
         return len(self.times)
+
+
+def check_command(limits, n, q, qd=None):
+    """Validate one motor command against the winches' range and velocity limit.
+
+    Parameters
+    ----------
+    limits : FollowerLimits
+    n : int
+        Number of winches.
+    q : array_like, shape (n,)
+        Commanded winch angles (rad).
+    qd : array_like, shape (n,), optional
+        Commanded winch velocities (rad/s).
+
+    Returns
+    -------
+    q : list of float or None
+    qd : list of float or None
+    reason : str
+        Why the command is refused ('' when it is valid): malformed, not finite, outside
+        ``[min_angle, max_angle]``, or a velocity above ``max_velocity`` (0.1 % tolerance).
+    """
+    lim = limits
+    try:
+        q = [float(v) for v in q]
+    except (TypeError, ValueError):
+        return None, None, f'malformed command {q!r}: expected {n} finite winch angles'
+    if len(q) != n or not all(math.isfinite(v) for v in q):
+        return None, None, f'malformed command {q!r}: expected {n} finite winch angles'
+    for i, qi in enumerate(q):
+        if not lim.min_angle <= qi <= lim.max_angle:
+            return None, None, (f'winch {i + 1}: command {_fmt(qi)} rad is outside the winch '
+                                f'range [{_fmt(lim.min_angle)}, {_fmt(lim.max_angle)}] rad')
+    if qd is not None:
+        try:
+            qd = [float(v) for v in qd]
+        except (TypeError, ValueError):
+            return None, None, f'commanded velocities {qd!r} are not {n} finite numbers'
+        if len(qd) != n or not all(math.isfinite(v) for v in qd):
+            return None, None, f'commanded velocities {qd!r} are not {n} finite numbers'
+        for i, v in enumerate(qd):
+            if abs(v) > lim.max_velocity * 1.001:
+                return None, None, (f'winch {i + 1}: commanded velocity {_fmt(v)} rad/s '
+                                    f'exceeds winches.max_velocity {_fmt(lim.max_velocity)} '
+                                    'rad/s')
+    return q, qd, ''
+
+
+def scaled_velocity(v, want, lo, hi):
+    """``v + s (want - v)`` with the largest s in [0, 1] inside [lo, hi] for every winch.
+
+    All lists of rad/s, one entry per winch: the winches' joint-space step keeps its direction
+    where the limits ``[lo, hi]`` allow it. Falls back on each winch clipped to its own interval
+    where v itself is outside one.
+    """
+    if any(vi < l - 1e-12 or vi > h + 1e-12 for vi, l, h in zip(v, lo, hi)):
+        return [min(max(w, l), h) for w, l, h in zip(want, lo, hi)]
+    s = 1.0
+    for wi, vi, l, h in zip(want, v, lo, hi):
+        di = wi - vi
+        if di > 0:
+            s = min(s, (h - vi) / di)
+        elif di < 0:
+            s = min(s, (l - vi) / di)
+    s = max(s, 0.0)
+    return [min(max(vi + s * (wi - vi), l), h) for wi, vi, l, h in zip(want, v, lo, hi)]
+
+
+def step(limits, x, velocity, limited):
+    """Step the targets ``x`` (rad) at ``velocity`` (rad/s) for one cycle, inside the range.
+
+    Returns ``(targets, velocity, limited)``: the new targets, the velocity they moved at (the
+    range may have clipped them), and ``limited`` passed through.
+    """
+    dt = limits.cycle
+    new = [min(max(xi + w * dt, limits.min_angle), limits.max_angle)
+           for xi, w in zip(x, velocity)]
+    return new, [(b - a) / dt for a, b in zip(x, new)], limited
