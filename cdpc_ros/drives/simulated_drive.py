@@ -16,6 +16,8 @@ heartbeat; when the master falls silent for the consumer time the drive sends EM
 NMT pre-operational (0x1029:01 = 0, CiA 301's default, so no RPDO is applied until the master
 starts it again) and applies 0x6007 (1 fault, 2 disable voltage, 3 quick stop). The ``inject_*``
 methods raise each fault the bridge must handle.
+
+The motion is in :mod:`.csp_axis`, the heartbeat watch in :mod:`.heartbeat_consumer`.
 """
 
 import logging
@@ -27,6 +29,8 @@ import can
 import canopen
 
 from . import cia402 as c
+from .csp_axis import CspAxis
+from .heartbeat_consumer import HeartbeatConsumer
 from .od import load, sim_dictionary
 from .pdo import PdoLayout, send_frame
 
@@ -53,8 +57,8 @@ def frame_time(timestamp, now=None, wall=None):
     return now - age if 0.0 <= age < 1.0 else now
 
 
-class SimulatedDrive:
-    """One simulated winch drive.
+class SimulatedDrive(CspAxis, HeartbeatConsumer):
+    """One simulated winch drive: a CANopen device whose motion is a :class:`CspAxis`.
 
     Parameters
     ----------
@@ -78,19 +82,11 @@ class SimulatedDrive:
         od = load(eds, node_id) if eds else sim_dictionary(node_id)
         self.node = canopen.LocalNode(node_id, od)
         network.add_node(self.node)
-        self.max_velocity = float(max_velocity)
-        self.max_acceleration = float(max_acceleration)
-        self.position = float(position)
-        self.velocity = 0.0
+        CspAxis.__init__(self, position, max_velocity, max_acceleration)
         self.state = c.NOT_READY
         self.controlword = 0
         self.target = int(position)
         self.error_code = 0
-        self.torque = 0
-        self.torque_source = None  # f(drive) -> per mille of rated torque (a plant), else servo
-        self.continuous = False    # moved by advance() between SYNCs (a real-time plant)
-        self._aim = (0.0, 0.0, 0.0)   # (velocity, until, period) of the interpolation
-        self._advanced = None      # time of the last advance()
         self.connected = True
         self.last_sync = None
         self.on_event = on_event
@@ -99,8 +95,6 @@ class SimulatedDrive:
         self.rpdos = 0            # RPDO frames received
         self.tpdos = 0            # TPDO frames sent
         self.rpdo_listeners = []  # f(time.monotonic(), {index: value}) on every RPDO
-        self.master_seen = None   # time.monotonic() of the master's last heartbeat
-        self.master_lost = False
         self._lock = threading.RLock()
         self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
         self._tpdos = []          # PdoLayout of the synchronous TPDOs, read at NMT start
@@ -109,7 +103,6 @@ class SimulatedDrive:
         self.node.add_read_callback(self._on_read)
         network.subscribe(0x80, self._on_sync)
         network.subscribe(0, self._on_nmt)
-        self._master_cob = None
         self._arm_consumer()
         self._set_od(c.MODES_DISPLAY, 0)
 
@@ -166,51 +159,6 @@ class SimulatedDrive:
             value = var.raw
         self._od_cache[key] = value
         return value
-
-    # -- the master's heartbeat (consumer, 0x1016) ------------------------------------------------
-    def _arm_consumer(self, entry=None):
-        """Watch the master named by 0x1016:01 (``id << 16 | ms``); 0 stops watching."""
-        if entry is None:
-            entry = self.od_value(c.CONSUMER_HEARTBEAT_TIME, 1) or 0
-        if self._master_cob is not None:
-            self.network.unsubscribe(self._master_cob, self._on_master_heartbeat)
-            self._master_cob = None
-        self.master_seen, self.master_lost = None, False
-        master, ms = (entry >> 16) & 0x7F, entry & 0xFFFF
-        self.consumer_time = ms * 1e-3 if master and ms else None
-        if self.consumer_time is not None:
-            self._master_cob = 0x700 + master
-            self.network.subscribe(self._master_cob, self._on_master_heartbeat)
-
-    def _on_master_heartbeat(self, can_id, data, timestamp):
-        if self.connected:
-            self.master_seen = time.monotonic()   # monitoring starts at the first one
-            self.master_lost = False              # watched again; nothing is re-enabled
-
-    def watch_master(self, now):
-        """Act on a lost master (called by the drives' monitor thread); True when it did."""
-        if self.consumer_time is None or self.master_seen is None or self.master_lost \
-                or now - self.master_seen <= self.consumer_time:
-            return False
-        self.master_lost = True      # a drive cut off the bus loses its master too
-        self._event(now, 'MASTER HEARTBEAT LOST')
-        with self._lock:
-            self.error_code = 0x8130
-            self._set_od(c.ERROR_REGISTER, 0x11)       # generic + communication
-            if self.connected:
-                self.node.emcy.send(0x8130, 0x11)
-            behaviour = self.od_value(c.ERROR_BEHAVIOR, 1)
-            if behaviour in (None, 0) and self.node.nmt.state == 'OPERATIONAL':
-                self.node.nmt.state = 'PRE-OPERATIONAL'
-            action = self.od_value(c.ABORT_CONNECTION_OPTION)
-            if action == 1:
-                self._set_state(c.FAULT_REACTION)
-                self._set_state(c.FAULT)
-            elif action == 2:
-                self._set_state(c.SWITCH_ON_DISABLED)
-            elif action == 3 and self.state == c.OPERATION_ENABLED:
-                self._set_state(c.QUICK_STOP_ACTIVE)
-        return True
 
     # -- NMT, PDO -------------------------------------------------------------------------------
     def boot(self):
@@ -314,80 +262,6 @@ class SimulatedDrive:
             else:
                 self._track(dt)
         self._send_tpdos()
-
-    def _latch(self, now, dt):
-        """Take a SYNC in continuous mode: aim at the target over one period."""
-        self.advance(now)
-        if dt > 0 and self.state == c.OPERATION_ENABLED and \
-                self.od_value(c.MODES_DISPLAY) == c.MODE_CSP:
-            self._aim = ((self.target - self.position) / dt, now + dt, dt)
-        else:
-            self._aim = (0.0, now, 0.0)
-
-    def advance(self, now):
-        """Move continuously to ``now`` (continuous mode, a real-time plant attached).
-
-        Between SYNCs the drive interpolates its target linearly over one interpolation period
-        (0x60C2), as a CSP drive does on its own clock: its position has no steps however the
-        SYNC frames arrive, its velocity and acceleration stay within its limits. Quick stop
-        decelerates at 0x6085; disabled, the brake holds.
-        """
-        with self._lock:
-            last, self._advanced = self._advanced, now
-            dt = now - last if last is not None else 0.0
-            if dt <= 0:
-                return
-            velocity, until, period = self._aim
-            if self.state == c.OPERATION_ENABLED:
-                # a SYNC late by up to a period: the drive rides on at the same velocity
-                want = velocity if now <= until + period else 0.0
-            elif self.state == c.QUICK_STOP_ACTIVE:
-                want = 0.0
-            else:
-                self.velocity = 0.0
-                self._update_torque(0.0, dt)
-                return
-            self._move_toward(want, dt)
-
-    def _track(self, dt):
-        """Cyclic synchronous position tracking with velocity and acceleration limits."""
-        if dt <= 0:
-            return
-        if self.state == c.OPERATION_ENABLED and self.od_value(c.MODES_DISPLAY) == c.MODE_CSP:
-            want = (self.target - self.position) / dt
-        elif self.state == c.QUICK_STOP_ACTIVE:
-            want = 0.0
-        else:
-            self.velocity = 0.0    # brake engaged
-            self._update_torque(0.0, dt)
-            return
-        self._move_toward(want, dt)
-
-    def _move_toward(self, want, dt):
-        """Move dt (s) toward velocity want within the limits (quick stop at 0x6085).
-
-        Checks the following error window (0x6065) while enabled and sets the torque actual.
-        """
-        dec = self.od_value(c.QUICK_STOP_DECELERATION) or self.max_acceleration
-        acc = dec if self.state == c.QUICK_STOP_ACTIVE else self.max_acceleration
-        dv = max(-acc * dt, min(acc * dt, want - self.velocity))
-        self.velocity = max(-self.max_velocity, min(self.max_velocity, self.velocity + dv))
-        self.position += self.velocity * dt
-        window = self.od_value(c.FOLLOWING_ERROR_WINDOW)
-        if self.state == c.OPERATION_ENABLED and window and \
-                abs(self.target - self.position) > window:
-            self._fault(0x8611)
-        self._update_torque(dv / max(acc * dt, 1e-9), dt)
-
-    def _update_torque(self, demand, dt):
-        """Set torque actual (per mille): the plant's load, or the servo's effort.
-
-        Without a plant attached the effort is proportional to the acceleration demand.
-        """
-        if self.torque_source is not None:
-            self.torque = int(max(-32768, min(32767, round(self.torque_source(self)))))
-        else:
-            self.torque = int(max(-3000, min(3000, 100.0 * demand)))
 
     def _send_tpdos(self):
         values = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
