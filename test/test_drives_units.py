@@ -251,3 +251,21 @@ def test_eds_per_drive():
     assert MasterConfig(eds=('a', 'b', 'c')).eds_for(1, 3) == 'b'
     with pytest.raises(DriveConfigError, match='names 2 files for 3 drives'):
         MasterConfig(eds=('a', 'b')).eds_for(0, 3)
+
+
+def test_a_drive_state_names_its_fault_in_order_of_precedence():
+    """DriveState.fault_cause: heartbeat, then a new EMCY, FAULT, left enabled, the bus."""
+    from cdpc_ros.drives.master import DriveState
+    enabled = c.STATUSWORD_OF[c.OPERATION_ENABLED]
+    fault = c.STATUSWORD_OF[c.FAULT]
+    ok = DriveState(statusword=enabled)
+    assert ok.fault_cause(0.01, 0.1, enabled=True) == ''
+    assert ok.fault_cause(0.25, 0.1) == 'heartbeat lost (250 ms > 100 ms)'
+    assert ok.fault_cause(math.inf, 0.1).startswith('heartbeat lost')
+    emcy = DriveState(statusword=fault, emcy_code=0x2310, emcy_time=5.0)
+    assert emcy.fault_cause(0.0, 0.1, since=4.0).startswith('EMCY 0x2310')
+    assert emcy.fault_cause(0.0, 0.1, since=6.0) == 'drive in FAULT'      # EMCY already handled
+    off = DriveState(statusword=c.STATUSWORD_OF[c.SWITCH_ON_DISABLED])
+    assert off.fault_cause(0.0, 0.1) == ''
+    assert 'left OPERATION ENABLED by itself' in off.fault_cause(0.0, 0.1, enabled=True)
+    assert ok.fault_cause(0.0, 0.1, bus_error='CAN bus-off') == 'CAN bus-off'

@@ -31,7 +31,7 @@ from .backends import backend
 from .can_errors import decode
 from .config import DriveConfig, MasterConfig
 from .configure import configure_drive, DriveSdo
-from .errors import DriveConfigError, DriveNotResponding
+from .errors import DriveConfigError
 from .pdo import send_frame
 
 #: Longest wait of the receive thread for a frame (s): what closing the bus may wait for it.
@@ -57,6 +57,34 @@ class DriveState:
     def cia402_state(self):
         """Device state decoded from the statusword."""
         return c.state_of(self.statusword)
+
+    def fault_cause(self, heartbeat_age: float, heartbeat_timeout: float, since: float = 0.0,
+                    enabled: bool = False, bus_error: str = '') -> str:
+        """Why this drive is faulty, or '' (the first that applies, in this order).
+
+        Parameters
+        ----------
+        heartbeat_age : float
+            Seconds since its last heartbeat (inf: none yet).
+        heartbeat_timeout : float
+            Largest heartbeat age that is not a fault (s).
+        since : float
+            EMCY frames before this time.monotonic() are ignored (already handled).
+        enabled : bool
+            The drive should be in OPERATION ENABLED: having left it is a fault.
+        bus_error : str
+            A latched bus fault that stops every drive ('' if none).
+        """
+        if heartbeat_age > heartbeat_timeout:
+            return (f'heartbeat lost ({heartbeat_age * 1e3:.0f} ms > '
+                    f'{heartbeat_timeout * 1e3:.0f} ms)')
+        if self.emcy_code and self.emcy_time > since:
+            return f'EMCY 0x{self.emcy_code:04X} ({c.EMCY_NAMES.get(self.emcy_code, "?")})'
+        if self.cia402_state in (c.FAULT, c.FAULT_REACTION):
+            return 'drive in FAULT'
+        if enabled and self.cia402_state != c.OPERATION_ENABLED:
+            return f'left OPERATION ENABLED by itself ({self.cia402_state})'
+        return bus_error
 
 
 class WinchDrives:
@@ -162,29 +190,7 @@ class WinchDrives:
         DriveNotResponding
             Naming the drives that sent nothing.
         """
-        missing = []
-        boot = self.master.boot_timeout
-        for nid, node in self.nodes.items():
-            if node.nmt.timestamp is not None:   # boot-up or heartbeat seen since open()
-                continue
-            try:
-                node.nmt.wait_for_heartbeat(timeout=min(boot, 0.5))
-                continue
-            except canopen.nmt.NmtError:
-                pass
-            # reset communication: a present drive boots up. The boot-up is caught by a
-            # callback armed before the reset (NmtMaster.wait_for_bootup starts listening only
-            # after the command, and misses a drive that answers at once)
-            booted = self._booted[nid]
-            booted.clear()
-            node.nmt.send_command(0x82)
-            if not booted.wait(boot):
-                missing.append(nid)
-        if missing:
-            raise DriveNotResponding(
-                f'no boot-up or heartbeat from drive node id(s) {missing} within {boot} s on '
-                f'{self.master.interface}:{self.master.channel} (check power, wiring, '
-                'termination, node ids and bitrate)')
+        sequences.wait_for_drives(self)
 
     def configure(self):
         """Configure every drive by SDO (cdpc_ros.drives.configure).
@@ -350,19 +356,8 @@ class WinchDrives:
             for nid, st in self.states.items():
                 if st.fault:
                     continue
-                age = self.heartbeat_age(nid)
-                cause = ''
-                if age > self.heartbeat_timeout:
-                    cause = (f'heartbeat lost ({age * 1e3:.0f} ms > '
-                             f'{self.heartbeat_timeout * 1e3:.0f} ms)')
-                elif st.emcy_code and st.emcy_time > since:
-                    cause = f'EMCY 0x{st.emcy_code:04X} ({c.EMCY_NAMES.get(st.emcy_code, "?")})'
-                elif st.cia402_state in (c.FAULT, c.FAULT_REACTION):
-                    cause = 'drive in FAULT'
-                elif enabled and st.cia402_state != c.OPERATION_ENABLED:
-                    cause = f'left OPERATION ENABLED by itself ({st.cia402_state})'
-                elif bus_error:
-                    cause = bus_error
+                cause = st.fault_cause(self.heartbeat_age(nid), self.heartbeat_timeout, since,
+                                       enabled, bus_error)
                 if cause:
                     st.fault = cause
                     new[nid] = cause

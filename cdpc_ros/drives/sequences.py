@@ -1,6 +1,6 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""The CiA 402 sequences of the drive group: enable, quick stop, disable and the goodbye.
+"""The sequences of the drive group: wait for the drives, enable, quick stop, disable, goodbye.
 
 Each runs cycles synchronously (RPDOs, SYNC, the master's heartbeat when due) under the group's
 bus lock, and each step has a bounded time; a drive that does not get there is named. They are
@@ -10,9 +10,10 @@ methods of :class:`cdpc_ros.drives.master.WinchDrives`.
 import time
 
 import can
+import canopen
 
 from . import cia402 as c
-from .errors import DriveError
+from .errors import DriveError, DriveNotResponding
 
 #: How long a disable may take (s).
 DISABLE_TIMEOUT = 0.3
@@ -148,3 +149,39 @@ def goodbye(group, targets=None):
             problems.append(f'drive {nid}: NMT pre-operational not sent: {err}')
     group.producing = False
     return problems
+
+
+def wait_for_drives(group):
+    """Wait for a boot-up or heartbeat of every drive of ``group``; reset a silent one once.
+
+    A drive seen since the bus opened passes at once; one heard within 0.5 s too; a silent one
+    gets an NMT reset communication and boot_timeout to boot up.
+
+    Raises
+    ------
+    DriveNotResponding
+        Naming the drives that sent nothing.
+    """
+    missing = []
+    boot = group.master.boot_timeout
+    for nid, node in group.nodes.items():
+        if node.nmt.timestamp is not None:   # boot-up or heartbeat seen since open()
+            continue
+        try:
+            node.nmt.wait_for_heartbeat(timeout=min(boot, 0.5))
+            continue
+        except canopen.nmt.NmtError:
+            pass
+        # reset communication: a present drive boots up. The boot-up is caught by a
+        # callback armed before the reset (NmtMaster.wait_for_bootup starts listening only
+        # after the command, and misses a drive that answers at once)
+        booted = group._booted[nid]
+        booted.clear()
+        node.nmt.send_command(0x82)
+        if not booted.wait(boot):
+            missing.append(nid)
+    if missing:
+        raise DriveNotResponding(
+            f'no boot-up or heartbeat from drive node id(s) {missing} within {boot} s on '
+            f'{group.master.interface}:{group.master.channel} (check power, wiring, '
+            'termination, node ids and bitrate)')
