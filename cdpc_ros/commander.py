@@ -302,6 +302,8 @@ class CraneCommander(Node):
                 if time.monotonic() >= deadline:
                     raise
             state = self._settled_state(deadline)
+            if state is None:
+                raise TimeoutError(f'the motor bridge did not finish {label} within {timeout} s')
             if before is None:
                 before = state
             if state == TRANSITION_TARGETS[label]:
@@ -310,8 +312,7 @@ class CraneCommander(Node):
                 return False
 
     def _settled_state(self, deadline):
-        """Return the bridge's lifecycle state once no transition runs (the last at deadline)."""
-        state = ''
+        """Return the bridge's lifecycle state once no transition runs (None at the deadline)."""
         while time.monotonic() < deadline:
             try:
                 state = self.bridge_lifecycle_state()
@@ -320,7 +321,7 @@ class CraneCommander(Node):
             if state in TRANSITION_TARGETS.values() or state == 'unconfigured':
                 return state
             self.spin_for(0.1)
-        return state
+        return None
 
     def bridge_lifecycle_state(self) -> str:
         """Return the motor bridge's lifecycle state label."""

@@ -13,19 +13,15 @@ commands, monitors and status out (cdpc_ros.kinematics_outputs).
 import threading
 import time
 
-from cdpc_interfaces.action import MoveTo as MoveToAction, PickAndPlace as PickAndPlaceAction
 from cdpc_interfaces.msg import BridgeState
-from cdpc_interfaces.srv import MoveTo, PickAndPlace
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from . import kinematics_parameters as kp
 from . import trajectory as tj
 from .controller import MotionController, WinchWatch
-from .conversions import joint_positions, point_to_xy, WINCH_NAMES, xy_to_point
+from .conversions import joint_positions, WINCH_NAMES
+from .kinematics_goals import GoalInterface
 from .kinematics_outputs import KinematicsOutputs
 from .loop import IdleJob, PeriodicLoop
 from .markers import marker_steps
@@ -67,8 +63,6 @@ class KinematicsNode(Node):
         self.watch = WinchWatch(self.crane.winch_max_velocity, slack=5.0 / self.rate)
         self.no_bridge = g('start_from_home')
         self._lock = threading.RLock()      # the controller, the pending goal
-        self._reserved = False              # a request is being planned
-        self._pending = self._active = None
         self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
         self._start_tried = 0.0
         self.out = KinematicsOutputs(self, self.crane, g('frame_id'))
@@ -78,16 +72,7 @@ class KinematicsNode(Node):
                                  CONTROL_QOS)
         subscribe_estop(self, self._on_estop)
         self.create_subscription(BridgeState, 'cdpc/bridge_state', self._on_bridge, LATCHED_QOS)
-        requests = ReentrantCallbackGroup()
-        self.create_service(MoveTo, 'cdpc/move_to', self._srv_move_to, callback_group=requests)
-        self.create_service(PickAndPlace, 'cdpc/pick_and_place', self._srv_pick_and_place,
-                            callback_group=requests)
-        self._actions = [ActionServer(
-            self, kind, f'cdpc/{name}', self._execute, callback_group=requests,
-            goal_callback=lambda goal, n=name: self._on_goal(n, goal),
-            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
-            for kind, name in ((MoveToAction, 'move_to'), (PickAndPlaceAction, 'pick_and_place'))]
-        self.create_timer(0.1, self._feedback)
+        self.goals = GoalInterface(self)    # services, actions, feedback: one goal at a time
         self.create_timer(0.2, lambda: self._unjudged is not None
                           and self._on_bridge(self._unjudged))
         self.create_timer(1.0, lambda: self._submit('diagnostics', self._diagnostics_steps()))
@@ -133,111 +118,6 @@ class KinematicsNode(Node):
         self.ctl.start_home(task, ik, self.ctl.payload_mass)
         self.ctl.set_following(True)
 
-    # -- requests: planned and checked in the control loop's idle time ---------------------------
-    def _plan(self, kind, args):
-        """Plan and check a request; returns (plan, target, extra). Raises ValueError."""
-        with self._lock:
-            refusal = self.ctl.refusal() or ('refused: busy planning another request'
-                                             if self._reserved else '')
-            if refusal:
-                raise ValueError(refusal)
-            self._reserved = True
-            planner, start, mass, theta = self.planner(), self.ctl.task.copy(), \
-                self.ctl.payload_mass, self.ctl.ik.theta if self.ctl.ik else None
-        try:
-            build = planner.move(start, *args) if kind == 'move_to' else \
-                planner.pick_and_place(start, mass, *args)
-
-            def steps():
-                made = yield from build
-                plan, extra = made if isinstance(made, tuple) else (made, None)
-                yield from tj.iter_check_plan(self.crane, plan, 1.0 / self.rate, planner.mode,
-                                              theta_guess=theta)
-                return plan, extra
-            job = IdleJob(steps())
-            try:
-                plan, extra = self.loop.submit(job).wait(self.p('plan_check_timeout'))
-            except (RuntimeError, TimeoutError) as err:
-                job.cancel(err)
-                raise ValueError(f'the plan could not be checked: {err}') from None
-            except ValueError:
-                raise
-            except Exception as err:  # noqa: B902 - a request must never end the node
-                self.get_logger().error(f'{kind} request failed: {type(err).__name__}: {err}')
-                raise ValueError(f'internal error: {type(err).__name__}: {err}') from None
-            target = args[0] if kind == 'move_to' else args[1]
-            return plan, point_to_xy_any(target), extra
-        except ValueError:
-            self._reserved = False
-            raise
-
-    def _begin(self, kind, plan, target):
-        with self._lock:
-            self._reserved = False
-            refusal = self.ctl.refusal()   # an estop may have come while the plan was checked
-            if refusal:
-                raise ValueError(refusal)
-            self.ctl.begin(plan, kind, target, time.monotonic())
-        self.get_logger().info(f'{kind} accepted: {plan.duration:.2f} s')
-
-    def _srv_move_to(self, req, res):
-        try:
-            plan, target, ik = self._plan('move_to', (point_to_xy(req.target), req.payload_mass,
-                                                      req.platform_height))
-            self._begin('move_to', plan, target)
-            res.accepted, res.duration = True, plan.duration
-            res.platform_target, res.theta, res.hoist_length = xy_to_point(ik.p), ik.theta, \
-                ik.hoist_length
-        except ValueError as err:
-            res = MoveTo.Response(accepted=False, message=str(err))
-        return res
-
-    def _srv_pick_and_place(self, req, res):
-        try:
-            plan, target, _ = self._plan('pick_and_place', (
-                point_to_xy(req.pick), point_to_xy(req.place), req.payload_mass, req.clearance))
-            self._begin('pick_and_place', plan, target)
-            res.accepted, res.duration = True, plan.duration
-        except ValueError as err:
-            res = PickAndPlace.Response(accepted=False, message=str(err))
-        return res
-
-    # -- actions ------------------------------------------------------------------------------
-    def _on_goal(self, kind, goal):
-        args = (point_to_xy(goal.target), goal.payload_mass, goal.platform_height) \
-            if kind == 'move_to' else (point_to_xy(goal.pick), point_to_xy(goal.place),
-                                       goal.payload_mass, goal.clearance)
-        try:
-            plan, target, _ = self._plan(kind, args)
-        except ValueError as err:
-            self.get_logger().warning(f'{kind} goal rejected: {err}')
-            return GoalResponse.REJECT
-        self._pending = (kind, plan, target)
-        return GoalResponse.ACCEPT
-
-    def _on_accepted(self, handle):
-        kind, plan, target = self._pending
-        self._pending = None
-        try:
-            self._begin(kind, plan, target)
-        except ValueError as err:
-            self._active = {'handle': handle, 'kind': kind, 'future': Future(),
-                            'refused': str(err)}
-        else:
-            self._active = {'handle': handle, 'kind': kind, 'future': Future(), 'refused': ''}
-        handle.execute()
-
-    async def _execute(self, handle):
-        return await self._active['future']
-
-    def _on_cancel(self, handle):
-        active = self._active
-        if active is None or active['handle'] is not handle:
-            return CancelResponse.REJECT
-        with self._lock:
-            self._planned_stop()
-        return CancelResponse.ACCEPT
-
     def _planned_stop(self, reason=None):
         """Replace the rest of the plan by its jerk-limited stop, checked in idle time.
 
@@ -261,38 +141,6 @@ class KinematicsNode(Node):
                 with self._lock:
                     self.ctl.abort(f'{what}; the stop leaves the limits ({err}): held at once')
         self._submit('stop check', check())
-
-    def _feedback(self):
-        """Publish the active goal's feedback (10 Hz), and its result when the motion ends."""
-        active = self._active
-        if active is None:
-            return
-        handle, kind = active['handle'], active['kind']
-        result_type = (MoveToAction if kind == 'move_to' else PickAndPlaceAction).Result
-        with self._lock:
-            outcome = (False, active['refused']) if active['refused'] else self.ctl.result
-            phase, progress, estimate = self.ctl.feedback()
-            error = self.ctl.goal_error()
-        if outcome is None:
-            fb = (MoveToAction if kind == 'move_to' else PickAndPlaceAction).Feedback(
-                phase=phase, progress=float(progress))
-            if estimate is not None:
-                fb.payload = xy_to_point(estimate)
-            handle.publish_feedback(fb)
-            return
-        success, message = outcome
-        result = result_type(success=success, message=message,
-                             error=float('nan') if error is None else error)
-        if estimate is not None:
-            result.final_payload = xy_to_point(estimate)
-        if handle.is_cancel_requested and not success:
-            handle.canceled()
-        elif success:
-            handle.succeed()
-        else:
-            handle.abort()
-        self._active = None
-        active['future'].set_result(result)
 
     # -- inputs ---------------------------------------------------------------------------------
     def _on_winch_states(self, msg):
@@ -469,15 +317,9 @@ class KinematicsNode(Node):
     def close_on_exit(self):
         """Stop the control loop before the node goes (called by node_common.run)."""
         self.loop.stop()
-        for server in self._actions:
-            server.destroy()
+        self.goals.destroy()
         with self._lock:
             self.ctl.plan = None          # no ruckig trajectory outlives the node
-
-
-def point_to_xy_any(xy):
-    """Return an (x, y) array from a Point or a sequence."""
-    return point_to_xy(xy) if hasattr(xy, 'x') else xy
 
 
 def main(args=None):

@@ -58,3 +58,18 @@ def test_no_answer_at_all_times_out():
     fake = FakeBridge([], ['unconfigured'])            # never an answer
     with pytest.raises(TimeoutError):
         CraneCommander.bridge_transition(fake, 'configure', timeout=0.05)
+
+
+def test_a_bridge_still_transitioning_at_the_deadline_is_a_timeout_not_a_refusal():
+    fake = FakeBridge([None], ['configuring'])          # never settles
+    with pytest.raises(TimeoutError, match='did not finish configure'):
+        CraneCommander.bridge_transition(fake, 'configure', timeout=0.3)
+
+
+def test_the_deadline_passing_while_the_state_is_asked_is_a_timeout():
+    """The race of a loaded machine: the deadline passes between the answer and the state."""
+    fake = FakeBridge([], ['unconfigured'])
+    states = iter(['unconfigured', None])       # seen where it was, then no state in time
+    fake._settled_state = lambda deadline: next(states)
+    with pytest.raises(TimeoutError):
+        CraneCommander.bridge_transition(fake, 'configure', timeout=5.0)
