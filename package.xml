@@ -19,18 +19,24 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- ruckig, canopen and rosbags have no rosdep key for their Python bindings:
-       install them with `pip install -r requirements-ros.txt` (see README). -->
+  <!-- ruckig, canopen, rosbags and mujoco have no rosdep key for their Python bindings:
+       install them with pip, at the versions of requirements.txt (see README). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-scipy</test_depend>
+  <test_depend>python3-sympy</test_depend>
+  <test_depend>launch_testing</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-pydocstyle</test_depend>

@@ -3,9 +3,10 @@
 """kinematics_node: compensated, jerk-limited, sway-shaped payload motion; winch commands.
 
 Goals arrive as actions (``cdpc/move_to``, ``cdpc/pick_and_place``: feedback, result, cancel) or
-as the services of the same names. A goal is planned and checked whole (cdpc_ros.motion) before
-it is accepted; one runs at a time. The motion itself is cdpc_ros.controller.MotionController,
-stepped by the control loop at ``control_rate``; this node wires it to ROS: parameters
+as the services of the same names (cdpc_ros.kinematics_goals). A goal is planned and checked
+whole (cdpc_ros.motion) before it is accepted; one runs at a time. The motion itself is
+cdpc_ros.controller.MotionController, stepped by the control loop at ``control_rate``; this node
+wires it to ROS: parameters
 (cdpc_ros.kinematics_parameters), the measured winch angles and the bridge's state in, the
 commands, monitors and status out (cdpc_ros.kinematics_outputs).
 """

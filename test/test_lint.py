@@ -88,3 +88,59 @@ def test_no_rclpy_below_model():
             if re.search(r'^\s*(import|from)\s+rclpy', fh.read(), re.M):
                 offenders.append(f)
     assert not offenders
+
+
+#: Python modules -> their rosdep key; None: no rosdep key, pip (named in package.xml's comment).
+ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+               'can': 'python3-can', 'matplotlib': 'python3-matplotlib',
+               'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
+               'catkin_pkg': 'python3-catkin-pkg', 'sympy': 'python3-sympy',
+               'ruckig': None, 'canopen': None, 'rosbags': None, 'mujoco': None}
+#: Imports that are this repository's own modules.
+LOCAL = {'cdpc_ros', 'bench', 'helpers', 'conftest', 'dds_shm', 'derive_icr_polynomial',
+         'test_ros2_cli', 'test_ros2_cli_bridge'}
+#: Test dependencies run as tools (python -m), not imported.
+TOOLS = {'python3-flake8', 'python3-pydocstyle'}
+
+
+def _imported(*folders):
+    """Top-level names of the absolute imports under folders, without the standard library."""
+    import ast
+
+    names = set()
+    for folder in folders:
+        for f in glob.glob(os.path.join(ROOT, folder, '**', '*.py'), recursive=True):
+            with open(f, encoding='utf-8') as fh:
+                tree = ast.parse(fh.read(), f)
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Import):
+                    names |= {a.name.split('.')[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    names.add(node.module.split('.')[0])
+    return {n for n in names if n not in sys.stdlib_module_names and n not in LOCAL}
+
+
+def _keys(modules):
+    return {ROSDEP_KEYS.get(m, m) for m in modules} - {None}
+
+
+def test_package_xml_declares_what_the_code_imports():
+    """exec_depend: what cdpc_ros and launch/ import; test_depend: what the tests add."""
+    from catkin_pkg.package import parse_package
+
+    package = parse_package(os.path.join(ROOT, 'package.xml'))
+    execs = {d.name for d in package.exec_depends}
+    tests = {d.name for d in package.test_depends}
+    runtime = _imported('cdpc_ros', 'launch')
+    assert _keys(runtime) - execs == set(), 'exec_depend missing'
+    assert execs - _keys(runtime) == set(), 'exec_depend nothing imports'
+    checks = _imported('test', 'bench', 'scripts') - runtime
+    assert _keys(checks) - execs - tests == set(), 'test_depend missing'
+    assert tests - _keys(checks) - TOOLS == set(), 'test_depend nothing imports'
+    with open(os.path.join(ROOT, 'package.xml'), encoding='utf-8') as fh:
+        comment = ' '.join(re.findall(r'<!--(.*?)-->', fh.read(), re.S))
+    pip_only = sorted(m for m in runtime if ROSDEP_KEYS.get(m, '') is None)
+    assert pip_only and all(m in comment for m in pip_only), (pip_only, comment)
+    with open(os.path.join(ROOT, 'requirements.in'), encoding='utf-8') as fh:
+        wanted = fh.read()
+    assert all(re.search(rf'^{m}\b', wanted, re.M) for m in pip_only)
