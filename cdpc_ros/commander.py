@@ -23,11 +23,14 @@ fields and enums (:class:`GoalResult`, :class:`GoalStatus`), never log text. Wai
 ``spin_once``, which answers fast on these machines (ENVIRONMENT.md).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
 from dataclasses import dataclass
 import enum
 import math
 import time
-from typing import Optional, Sequence, Tuple
+from typing import Any, Optional, Sequence, Tuple, Union
 
 from action_msgs.msg import GoalStatus as ActionStatus
 from cdpc_interfaces.action import MoveTo, PickAndPlace
@@ -128,7 +131,8 @@ class CraneCommander(Node):
         self._feedback = None
 
     # -- waiting --------------------------------------------------------------------------------
-    def spin_until(self, predicate, timeout: float, step: float = 0.01) -> bool:
+    def spin_until(self, predicate: Callable[[], object], timeout: float,
+                   step: float = 0.01) -> bool:
         """Spin this node until predicate() or timeout (s); return predicate()."""
         import rclpy
 
@@ -191,7 +195,7 @@ class CraneCommander(Node):
         self._goal = (handle, handle.get_result_async(), time.monotonic())
         return True
 
-    def feedback(self):
+    def feedback(self) -> Union[MoveTo.Feedback, PickAndPlace.Feedback, None]:
         """Return the last feedback of the running goal (phase, progress, payload), or None."""
         return self._feedback
 
@@ -234,20 +238,21 @@ class CraneCommander(Node):
         """Return the motor bridge's last cdpc/bridge_state."""
         return self._bridge
 
-    def wait_for_state(self, states, timeout: float, detail: str = '') -> bool:
+    def wait_for_state(self, states: Sequence[str], timeout: float, detail: str = '') -> bool:
         """Wait until the motion status is one of states (and its detail contains detail)."""
         return self.spin_until(lambda: self._status is not None and self._status.state in states
                                and detail in self._status.detail, timeout)
 
     # -- statics --------------------------------------------------------------------------------
-    def distribute_tensions(self, x: float, y: float, payload_mass: float):
+    def distribute_tensions(self, x: float, y: float,
+                            payload_mass: float) -> DistributeTensions.Response:
         """cdpc/distribute_tensions at P = (x, y): its DistributeTensions response."""
         return self._call(DistributeTensions, 'cdpc/distribute_tensions',
                           DistributeTensions.Request(x=float(x), y=float(y),
                                                      payload_mass=float(payload_mass)))
 
     def compute_inclination(self, x: float, y: float, payload_mass: float, hoist_length: float,
-                            method: str = ''):
+                            method: str = '') -> ComputeInclination.Response:
         """cdpc/compute_inclination: its ComputeInclination response."""
         return self._call(ComputeInclination, 'cdpc/compute_inclination',
                           ComputeInclination.Request(x=float(x), y=float(y),
@@ -256,17 +261,18 @@ class CraneCommander(Node):
                                                      method=method))
 
     def compute_workspace(self, total_mass: float, max_payload_height: float,
-                          resolution: float):
+                          resolution: float) -> ComputeWorkspace.Response:
         """cdpc/compute_workspace: its ComputeWorkspace response."""
         return self._call(ComputeWorkspace, 'cdpc/compute_workspace', ComputeWorkspace.Request(
             total_mass=float(total_mass), max_payload_height=float(max_payload_height),
             resolution=float(resolution)), timeout=60.0)
 
     # -- the other nodes ------------------------------------------------------------------------
-    def set_parameters(self, node: str, **values) -> list:
-        """Set parameters of a node, e.g. ``compensation='icr'`` on ``kinematics``.
+    def set_node_parameters(self, node: str, **values: object) -> list:
+        """Set parameters of another node, e.g. ``compensation='icr'`` on ``kinematics``.
 
-        Returns the SetParametersResult of each, in order.
+        Returns the SetParametersResult of each, in order. (Not ``set_parameters``: that is
+        rclpy's Node method for this node's own parameters.)
         """
         params = []
         for name, value in values.items():
@@ -328,7 +334,7 @@ class CraneCommander(Node):
         return self._call(GetState, 'motor_bridge/get_state',
                           GetState.Request()).current_state.label
 
-    def call_service(self, kind, name: str, request, timeout: float = 20.0):
+    def call_service(self, kind: type, name: str, request: Any, timeout: float = 20.0) -> Any:
         """Call a service of the crane's processes by type and name; its response.
 
         For what has no method here, e.g. the simulated crane's ``cdpc_plant/steady_payload``
@@ -336,7 +342,7 @@ class CraneCommander(Node):
         """
         return self._call(kind, name, request, timeout)
 
-    def bridge_service(self, name: str):
+    def bridge_service(self, name: str) -> Tuple[bool, str]:
         """Call motor_bridge/enable, halt or recover: (success, message)."""
         res = self._call(Trigger, f'motor_bridge/{name}', Trigger.Request())
         return res.success, res.message

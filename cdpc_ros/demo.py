@@ -111,8 +111,8 @@ def steady(crane):
 def one_run(crane, procs, args, mode, shaping, mass):
     """One pick-and-place; returns its description and time window (wall clock, for the bag)."""
     tolerance = 0.05 if mode == 'none' else 0.002   # uncompensated: about a centimetre off
-    results = crane.set_parameters('kinematics', compensation=mode, sway_shaping=shaping,
-                                   goal_tolerance=tolerance)
+    results = crane.set_node_parameters('kinematics', compensation=mode, sway_shaping=shaping,
+                                        goal_tolerance=tolerance)
     if not all(r.successful for r in results):
         raise StageError(f'cannot set {mode}, {shaping}: {[r.reason for r in results]}')
     pick, place = args.pick, args.place

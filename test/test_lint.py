@@ -144,3 +144,31 @@ def test_package_xml_declares_what_the_code_imports():
     with open(os.path.join(ROOT, 'requirements.in'), encoding='utf-8') as fh:
         wanted = fh.read()
     assert all(re.search(rf'^{m}\b', wanted, re.M) for m in pip_only)
+
+
+def test_the_public_api_of_model_drives_and_the_commander_has_type_hints():
+    """Every public function and method: each argument and the return annotated."""
+    import ast
+
+    files = glob.glob(os.path.join(ROOT, 'cdpc_ros', 'model', '*.py')) + \
+        glob.glob(os.path.join(ROOT, 'cdpc_ros', 'drives', '*.py')) + \
+        [os.path.join(ROOT, 'cdpc_ros', 'commander.py')]
+    bare = []
+
+    def visit(body, where, cls=None):
+        for node in body:
+            if isinstance(node, ast.ClassDef) and not node.name.startswith('_'):
+                visit(node.body, where, node.name)
+            elif isinstance(node, ast.FunctionDef) and (
+                    not node.name.startswith('_') or (cls and node.name == '__init__')):
+                a = node.args
+                args = [x for x in a.posonlyargs + a.args + a.kwonlyargs
+                        if x.arg not in ('self', 'cls')] + [x for x in (a.vararg, a.kwarg) if x]
+                if any(x.annotation is None for x in args) or \
+                        (node.returns is None and node.name != '__init__'):
+                    bare.append(f'{where}:{node.lineno} {cls + "." if cls else ""}{node.name}')
+
+    for f in sorted(files):
+        with open(f, encoding='utf-8') as fh:
+            visit(ast.parse(fh.read()).body, os.path.relpath(f, ROOT))
+    assert not bare, bare

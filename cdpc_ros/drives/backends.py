@@ -7,6 +7,8 @@
 links processes on one machine. Any other python-can interface name is passed through.
 """
 
+from __future__ import annotations
+
 import errno
 
 import can
@@ -20,7 +22,7 @@ class Backend:
     name = ''
     can_simulate = False
 
-    def open(self, channel, bitrate):
+    def open(self, channel: str, bitrate: int) -> can.BusABC:
         """Open the bus.
 
         Raises
@@ -33,11 +35,11 @@ class Backend:
         except (OSError, can.CanError, ValueError, ImportError) as err:
             raise BusUnavailable(self.explain(channel, err)) from err
 
-    def options(self, bitrate):
+    def options(self, bitrate: int) -> dict:
         """Keyword arguments for can.Bus."""
         return {'bitrate': bitrate}
 
-    def explain(self, channel, err):
+    def explain(self, channel: str, err: Exception) -> str:
         """Say why the bus did not open."""
         return f'cannot open CAN interface {self.name!r} channel {channel!r}: {err}'
 
@@ -47,11 +49,11 @@ class SocketCan(Backend):
 
     name = 'socketcan'
 
-    def options(self, bitrate):
+    def options(self, bitrate: int) -> dict:
         """Bitrate is set with ip link, not by python-can."""
         return {}
 
-    def explain(self, channel, err):
+    def explain(self, channel: str, err: Exception) -> str:
         """Name the missing kernel support or the missing interface."""
         code = getattr(err, 'errno', None) or getattr(getattr(err, '__cause__', None), 'errno',
                                                       None)
@@ -74,7 +76,7 @@ class Virtual(Backend):
     name = 'virtual'
     can_simulate = True
 
-    def options(self, bitrate):
+    def options(self, bitrate: int) -> dict:
         """Drop the bitrate (the virtual bus has none) and never echo our own frames."""
         return {'receive_own_messages': False}
 
@@ -90,7 +92,7 @@ class UdpMulticast(Backend):
 
     name = 'udp_multicast'
 
-    def open(self, channel, bitrate):
+    def open(self, channel: str, bitrate: int) -> can.BusABC:
         """Open the bus on the group and port of the channel."""
         group, port = split_udp_channel(channel)
         try:
@@ -103,7 +105,7 @@ class UdpMulticast(Backend):
 UDP_PORT = 43113
 
 
-def split_udp_channel(channel):
+def split_udp_channel(channel: str) -> tuple[str, int]:
     """(group, port) of a udp_multicast channel ``group``, ``group:port`` or ``[v6]:port``."""
     text = str(channel)
     if text.startswith('['):
@@ -126,7 +128,7 @@ def split_udp_channel(channel):
 REGISTRY = {b.name: b for b in (SocketCan, Virtual, UdpMulticast)}
 
 
-def backend(name):
+def backend(name: str) -> Backend:
     """Return the backend for an interface name (python-can's own interface otherwise)."""
     if not isinstance(name, str) or not name:
         raise BusUnavailable(f'can.interface must be a python-can interface name, got {name!r}')

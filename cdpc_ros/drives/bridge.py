@@ -17,18 +17,24 @@ Every change of the mode, the follower or its targets holds one lock. Time is
 ``time.monotonic()``; winch angles are rad, drive positions counts.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
 import math
 import threading
 import time
 
 import can
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import cia402 as c
 from .errors import DriveError
 from .follower import CommandFollower
 from .master import WinchDrives
 from .simulated import SimulatedDrives
+from .config import DriveConfig, MasterConfig
+from .follower_limits import FollowerLimits
 
 #: Modes in which the drives are enabled (or quick-stopping).
 ENABLED = ('run', 'halted', 'quick_stop')
@@ -49,7 +55,8 @@ class DriveBridge:
         (rad), velocities (rad/s, NaN where the drive maps none) and efforts (N m, or None).
     """
 
-    def __init__(self, log, on_state, publish_states):
+    def __init__(self, log: Callable[[str, str, float], None], on_state: Callable[[], None],
+                 publish_states: Callable[..., None]):
         self._log, self._on_state, self._publish = log, on_state, publish_states
         self.drives = self.sim = self.follower = None
         self.configs, self.limits = [], None
@@ -62,14 +69,15 @@ class DriveBridge:
         self._published = 0.0       # SYNC stamp of the last winch states
         self._lock = threading.RLock()
 
-    def set_mode(self, mode, reason):
+    def set_mode(self, mode: str, reason: str) -> None:
         """Change the mode (under the lock) and report the state."""
         with self._lock:
             self.mode, self.reason = mode, reason
         self._on_state()
 
     # -- configure, enable, stop, goodbye ---------------------------------------------------------
-    def open(self, configs, master, limits):
+    def open(self, configs: Sequence[DriveConfig], master: MasterConfig,
+             limits: FollowerLimits) -> None:
         """Open the bus of the drives of ``configs`` and start the master's heartbeat.
 
         Raises DriveError, can.CanError or OSError (the caller closes).
@@ -78,7 +86,7 @@ class DriveBridge:
         self.drives = WinchDrives(configs, master, lambda text: self._log('warning', text, 0.0))
         self.drives.open()
 
-    def configure(self, simulate=None):
+    def configure(self, simulate: tuple | None = None) -> None:
         """Find every drive and configure it by SDO.
 
         ``simulate``: (crane, channel, initial angles, home) to boot simulated drives for that
@@ -90,7 +98,7 @@ class DriveBridge:
         self.drives.wait_for_drives()
         self.drives.configure()
 
-    def enable(self, why):
+    def enable(self, why: str) -> None:
         """OPERATION ENABLED at the present position; the follower holds there."""
         self.set_mode('busy', why)
         self.drives.clear_faults()
@@ -104,7 +112,7 @@ class DriveBridge:
         else:
             self.set_mode('run', why)
 
-    def disable(self):
+    def disable(self) -> None:
         """Quick stop, then disable voltage; the heartbeat goes on."""
         self.set_mode('busy', 'stopping')
         with self._lock:
@@ -114,7 +122,7 @@ class DriveBridge:
         if left:
             self._log('error', f'drive(s) {sorted(set(left))} did not stop and disable', 0.0)
 
-    def goodbye(self):
+    def goodbye(self) -> None:
         """Quick stop, disable, clear 0x1016, NMT pre-operational, end the heartbeat.
 
         The caller then stops its SYNC loop and calls :meth:`close`.
@@ -129,7 +137,7 @@ class DriveBridge:
                 self._log('info', 'goodbye: drives quick-stopped, disabled and pre-operational',
                           0.0)
 
-    def close(self):
+    def close(self) -> None:
         """Close the bus and the simulated drives (no goodbye)."""
         if self.drives is not None:
             self.drives.close()
@@ -140,7 +148,7 @@ class DriveBridge:
         self.follower = None
 
     # -- the SYNC cycle ---------------------------------------------------------------------------
-    def cycle(self, now=None):
+    def cycle(self, now: float | None = None) -> None:
         """One SYNC cycle: heartbeat, winch states, the stall rule, faults, RPDOs, SYNC.
 
         ``now`` (s, monotonic) defaults to the time the cycle holds the lock: a cycle that waited
@@ -217,7 +225,7 @@ class DriveBridge:
         self._publish(stamp, q, qd, eff if all(self.drives.has_torque.values()) else None)
 
     # -- stops ------------------------------------------------------------------------------------
-    def quick_stop(self, reason, fault=False):
+    def quick_stop(self, reason: str, fault: bool = False) -> None:
         """Quick-stop every drive now (not at the next cycle) and latch the mode."""
         with self._lock:
             snap = self.drives.snapshot()
@@ -232,7 +240,7 @@ class DriveBridge:
         self._log('error' if fault else 'warning', f'quick stop: {reason}', 0.0)
         self._on_state()
 
-    def halt(self, reason):
+    def halt(self, reason: str) -> bool:
         """Halt the follower (it decelerates, then holds) if it follows; True if it did."""
         with self._lock:
             if self.mode not in ('run', 'halted') or self.follower is None:
@@ -246,7 +254,7 @@ class DriveBridge:
         self._log('error', f'halted: {reason}', 1.0)
         self._on_state()
 
-    def set_estop(self, active):
+    def set_estop(self, active: bool) -> None:
         """Take the emergency stop: quick stop while enabled; released, recover is needed."""
         if active and not self.estop:
             self.estop = True
@@ -257,7 +265,8 @@ class DriveBridge:
         self._on_state()
 
     # -- commands ---------------------------------------------------------------------------------
-    def on_command(self, now, q, qd, lost, stamp):
+    def on_command(self, now: float, q: Sequence[float], qd: Sequence[float] | None, lost: int,
+                   stamp: float | None) -> None:
         """Judge a motor command that arrived (rad, rad/s) and send the targets at once.
 
         ``lost``: commands lost on the way (DDS sequence numbers); ``stamp``: the sender's (s).
@@ -281,7 +290,7 @@ class DriveBridge:
                 drives.report_bus_error(f'CAN bus error on send: {err}')
 
     # -- the services -----------------------------------------------------------------------------
-    def resume(self):
+    def resume(self) -> tuple[bool, str]:
         """motor_bridge/enable: follow again a stream that starts at the drives; (ok, message)."""
         with self._lock:
             if self.mode not in ('run', 'halted'):
@@ -293,7 +302,7 @@ class DriveBridge:
         self._on_state()
         return True, 'following motor commands that start at the drives'
 
-    def recover(self):
+    def recover(self) -> tuple[bool, str]:
         """motor_bridge/recover: re-enable after a quick stop; (ok, message)."""
         if self.mode not in ENABLED:
             return False, f'not active ({self.mode}): configure and activate'
@@ -310,11 +319,11 @@ class DriveBridge:
         return True, 'drives re-enabled at the present position'
 
     # -- units ------------------------------------------------------------------------------------
-    def to_rad(self, counts):
+    def to_rad(self, counts: Mapping[int, float]) -> np.ndarray:
         """Drive positions by node id (counts) to winch angles (rad), in winch order."""
         return np.array([cfg.to_rad(counts[cfg.node_id]) for cfg in self.configs])
 
-    def counts(self, q):
+    def counts(self, q: ArrayLike) -> dict[int, int]:
         """Winch angles (rad) to drive positions by node id (counts)."""
         return {cfg.node_id: cfg.to_counts(qi) for cfg, qi in zip(self.configs, q)}
 

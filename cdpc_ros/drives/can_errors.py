@@ -7,7 +7,11 @@ arbitration id holds the error classes and its data the details. The controller 
 ``ip -details link show can0`` prints: error-active, error-warning, error-passive, bus-off.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+
+import can
 
 # error classes (arbitration id bits)
 TX_TIMEOUT = 0x001
@@ -68,7 +72,7 @@ class BusError:
     counters: object = None
 
 
-def decode(msg):
+def decode(msg: can.Message) -> BusError:
     """Decode a python-can error frame (``msg.is_error_frame``) into a :class:`BusError`."""
     cls = msg.arbitration_id & 0x1FFFFFFF
     data = bytes(msg.data) + bytes(8 - min(len(msg.data), 8))

@@ -2,6 +2,8 @@
 # Licensed under the Apache License, Version 2.0.
 """CiA 402 drive profile: the objects the bridge uses, controlwords and the state machine."""
 
+from __future__ import annotations
+
 # Communication profile (CiA 301)
 DEVICE_TYPE = 0x1000
 ERROR_REGISTER = 0x1001
@@ -77,7 +79,7 @@ SW_TARGET_REACHED = 0x0400
 SW_FOLLOWING_ERROR = 0x2000
 
 
-def state_of(statusword):
+def state_of(statusword: int) -> str:
     """Decode the device state of a CiA 402 statusword."""
     for mask, value, state in _STATES:
         if statusword & mask == value:
@@ -85,7 +87,7 @@ def state_of(statusword):
     return 'UNKNOWN'
 
 
-def next_transition(state, controlword):
+def next_transition(state: str, controlword: int) -> str:
     """Return the state a CiA 402 device goes to on controlword (power drive state machine).
 
     Returns the new state (unchanged when the controlword commands no transition there).

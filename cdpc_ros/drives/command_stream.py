@@ -10,8 +10,13 @@ bridge's clock (the *command clock*, ``tau``), and carries the last one on to a 
 (:meth:`CommandStream.aim`).
 """
 
+from __future__ import annotations
+
 from collections import deque
+from collections.abc import Sequence
 import math
+
+from .follower_limits import FollowerLimits
 
 __all__ = ['CommandStream']
 
@@ -52,7 +57,7 @@ class CommandStream:
     #: is not, so that the timeline never moves while the transport is steady.
     OFFSET_SHIFT = 0.002
 
-    def __init__(self, limits):
+    def __init__(self, limits: FollowerLimits):
         self.limits = limits
         self.extrapolation = float(limits.extrapolation)
         self.command = None
@@ -73,7 +78,7 @@ class CommandStream:
         a = self._arrivals
         return a[-1] - a[-2] if len(a) >= 2 else math.inf
 
-    def arrive(self, now: float, lost: int = 0, stamp: float = None) -> float:
+    def arrive(self, now: float, lost: int = 0, stamp: float | None = None) -> float:
         """Count a command that arrived at ``now`` and return its command clock (s).
 
         Parameters
@@ -98,14 +103,15 @@ class CommandStream:
         self.tau = self.place(now, lost, stamp)
         return self.tau
 
-    def accept(self, now: float, q, qd=None, lost: int = 0, stamp: float = None) -> None:
+    def accept(self, now: float, q: Sequence[float], qd: Sequence[float] | None = None,
+               lost: int = 0, stamp: float | None = None) -> None:
         """Take a command the follower accepted (``q`` rad, ``qd`` rad/s or None) at ``now``."""
         if self.command is not None:
             self.previous_q, self.previous_qd = self.command[1], self.command[2]
         self.arrive(now, lost, stamp)
         self.command = (now, list(q), None if qd is None else list(qd))
 
-    def place(self, now: float, lost: int, stamp: float = None) -> float:
+    def place(self, now: float, lost: int, stamp: float | None = None) -> float:
         """Return when the stream meant this command, on the bridge's clock (the command clock).
 
         With increasing stamps: ``stamp + offset``, the offset the smallest ``now - stamp`` seen
@@ -140,7 +146,7 @@ class CommandStream:
         tau += self.CLOCK_GAIN * (now - tau)
         return min(tau, now + period)
 
-    def aim(self, now: float):
+    def aim(self, now: float) -> tuple[list[float], list[float]]:
         """Where the command is (rad) and how fast it moves (rad/s) at a SYNC at ``now``.
 
         The command carried from its time on the command clock to ``now`` at its velocity (and
@@ -178,7 +184,7 @@ class CommandStream:
             vel = [0.0] * len(q)    # the stream paused: stop where it was going
         return aim, vel
 
-    def feed_forward(self, now: float):
+    def feed_forward(self, now: float) -> list[float]:
         """Velocity at which the command moves (rad/s): the velocity field, or the stream's."""
         t, q, qd = self.command
         period = self.period

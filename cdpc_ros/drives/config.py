@@ -2,6 +2,8 @@
 # Licensed under the Apache License, Version 2.0.
 """Configuration of the drive chain: each drive's units, and the master's own settings."""
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 import math
 
@@ -39,19 +41,19 @@ class DriveConfig:
             raise DriveConfigError(f'drive {self.node_id}: rated_torque must be > 0')
 
     @property
-    def counts_per_rad(self):
+    def counts_per_rad(self) -> float:
         """Drive counts per winch radian (signed)."""
         return self.sign * self.gear_ratio * self.counts_per_revolution / (2 * math.pi)
 
-    def to_counts(self, q):
+    def to_counts(self, q: float) -> int:
         """Winch angle (rad) to drive position (counts)."""
         return int(round(q * self.counts_per_rad + self.offset))
 
-    def to_rad(self, counts):
+    def to_rad(self, counts: float) -> float:
         """Drive position (counts) to winch angle (rad)."""
         return (counts - self.offset) / self.counts_per_rad
 
-    def effort(self, torque_per_mille):
+    def effort(self, torque_per_mille: float) -> float:
         """Torque actual (per mille of rated) to winch torque (N m)."""
         return self.sign * torque_per_mille * 1e-3 * self.rated_torque * self.gear_ratio
 
@@ -128,7 +130,7 @@ class MasterConfig:
             raise DriveConfigError(f'heartbeat_timeout {self.heartbeat_timeout} s must exceed '
                                    f'heartbeat_period {self.heartbeat_period} s')
 
-    def eds_for(self, index, count):
+    def eds_for(self, index: int, count: int) -> str | None:
         """Return the EDS path of the index-th of count drives, or None."""
         if not self.eds:
             return None
@@ -140,6 +142,6 @@ class MasterConfig:
         return self.eds[index]
 
     @property
-    def consumer_entry(self):
+    def consumer_entry(self) -> int:
         """0x1016:01 of every drive: the master's node id << 16 | consumer time in ms."""
         return (int(self.node_id) << 16) | int(round(self.consumer_time * 1e3))

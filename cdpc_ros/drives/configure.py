@@ -11,25 +11,31 @@ and what it does when the master is lost (0x6007); then the mode it reports, its
 statusword. A missing optional object is a warning naming it; a missing required one fails.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import canopen
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
 from . import cia402 as c
 from .errors import DriveConfigError, DriveNotResponding
 from .od import entry, MISSING_ABORTS
 from .pdo import PdoLayout
+from .config import MasterConfig
 
 
 class DriveSdo:
     """SDO access to one drive with errors in the bridge's terms."""
 
-    def __init__(self, node, nid):
+    def __init__(self, node: canopen.RemoteNode, nid: int):
         self.node, self.nid = node, nid
 
-    def read(self, index, subindex=0):
+    def read(self, index: int, subindex: int = 0) -> int:
         """Read an object (raises DriveNotResponding / DriveConfigError)."""
         return self._access(index, subindex)
 
-    def write(self, index, value, subindex=0, optional=False):
+    def write(self, index: int, value: int, subindex: int = 0, optional: bool = False) -> bool:
         """Write an object; with ``optional``, a missing object returns False instead."""
         return self._access(index, subindex, value, optional)
 
@@ -55,7 +61,9 @@ class DriveSdo:
             raise DriveConfigError(f'drive {self.nid} refused SDO {name}: {err}') from None
 
 
-def configure_drive(node, nid, master, od, warn):
+def configure_drive(node: canopen.RemoteNode, nid: int, master: MasterConfig,
+                    od: canopen.ObjectDictionary,
+                    warn: Callable[[str], None]) -> tuple[PdoLayout, list[PdoLayout], bool, bool]:
     """Configure one drive; returns (RPDO1 layout, [TPDO layouts], has velocity, has torque).
 
     ``node`` is the canopen RemoteNode, ``master`` the MasterConfig, ``od`` its dictionary,

@@ -13,6 +13,8 @@ The host class provides the CiA 402 side: ``state``, ``target``, ``od_value(inde
 subindex)``, ``_fault(code)`` and a re-entrant ``_lock``.
 """
 
+from __future__ import annotations
+
 from . import cia402 as c
 
 __all__ = ['CspAxis']
@@ -41,7 +43,8 @@ class CspAxis:
         Moved by :meth:`advance` between SYNCs (a real-time plant) rather than once per SYNC.
     """
 
-    def __init__(self, position=0, max_velocity=1e9, max_acceleration=1e12):
+    def __init__(self, position: float = 0, max_velocity: float = 1e9,
+                 max_acceleration: float = 1e12):
         self.max_velocity = float(max_velocity)
         self.max_acceleration = float(max_acceleration)
         self.position = float(position)
@@ -61,7 +64,7 @@ class CspAxis:
         else:
             self._aim = (0.0, now, 0.0)
 
-    def advance(self, now):
+    def advance(self, now: float) -> None:
         """Move continuously to ``now`` (continuous mode, a real-time plant attached).
 
         Between SYNCs the drive interpolates its target linearly over one interpolation period

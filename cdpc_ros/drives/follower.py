@@ -39,9 +39,12 @@ The rules, all judged by the bridge's clock and limits, never by the sender's st
   velocity, all winches together, and at rest they stay put.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .command_stream import CommandStream
 from .follower_limits import _fmt, _ReversalCounter, braking_speed, check_command
@@ -80,7 +83,7 @@ class CommandFollower:
     (the follower runs at every command and every SYNC).
     """
 
-    def __init__(self, limits, position):
+    def __init__(self, limits: FollowerLimits, position: ArrayLike):
         self.limits = limits
         self.max_lag_seen = 0.0
         self.catch_up_cycles = 0
@@ -88,7 +91,7 @@ class CommandFollower:
         self.reset(position)
 
     # -- state ----------------------------------------------------------------------------------
-    def reset(self, position):
+    def reset(self, position: ArrayLike) -> None:
         """Rest at ``position`` (rad) and wait for a stream that starts there; clear a halt."""
         x = [float(v) for v in np.asarray(position, dtype=float).ravel()]
         if np.ndim(position) != 1 or not all(math.isfinite(v) for v in x):
@@ -106,21 +109,21 @@ class CommandFollower:
         self._reversals = [_ReversalCounter(self.limits.chatter_amplitude) for _ in x]
 
     @property
-    def targets(self):
+    def targets(self) -> np.ndarray:
         """Targets the drives took at the last SYNC (rad)."""
         return np.array(self._x)
 
     @property
-    def velocity(self):
+    def velocity(self) -> np.ndarray:
         """The targets' velocity over the last cycle (rad/s)."""
         return np.array(self._v)
 
     @property
-    def stopped(self):
+    def stopped(self) -> bool:
         """Whether the targets are at rest."""
         return not any(self._v)
 
-    def halt(self, reason):
+    def halt(self, reason: str) -> str:
         """Halt (latched): the targets decelerate (jerk-limited, see _stop) and hold.
 
         Returns the reason. A second halt keeps the first reason.
@@ -131,7 +134,7 @@ class CommandFollower:
         self._pending = None
         return self.halted
 
-    def hold(self, position):
+    def hold(self, position: ArrayLike) -> None:
         """Hold ``position`` at rest: the drives stopped by themselves (quick stop).
 
         Latches a halt (``'quick stop'``) unless one is latched already.
@@ -142,7 +145,8 @@ class CommandFollower:
         self._v_before = list(self._v)
 
     # -- commands -------------------------------------------------------------------------------
-    def on_command(self, now, q, qd=None, lost=0, stamp=None):
+    def on_command(self, now: float, q: ArrayLike, qd: ArrayLike | None = None, lost: int = 0,
+                   stamp: float | None = None) -> str:
         """Judge a command that arrived at ``now``; returns a halt reason or ''.
 
         Parameters
@@ -215,7 +219,7 @@ class CommandFollower:
         return ''
 
     # -- the cycle ------------------------------------------------------------------------------
-    def next_targets(self, now):
+    def next_targets(self, now: float) -> np.ndarray:
         """Targets for the next SYNC (rad), from the state at the last SYNC.
 
         The same until the next command or SYNC: the caller sends them when a command arrives.
@@ -224,7 +228,7 @@ class CommandFollower:
             self._pending = self._plan(now)
         return np.array(self._pending[0])
 
-    def sync(self, now):
+    def sync(self, now: float) -> tuple[np.ndarray, bool]:
         """Commit the targets that the SYNC going out at ``now`` applies.
 
         Returns

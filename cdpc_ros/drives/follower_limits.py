@@ -6,7 +6,10 @@ Braking speeds and stopping distances of a target stepped once per SYNC cycle at
 acceleration, and the reversal counter of the chatter rule; :mod:`.follower` applies them.
 """
 
+from __future__ import annotations
+
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 
@@ -87,7 +90,7 @@ class FollowerLimits:
                              f'{self.max_angle}')
 
     @property
-    def max_step(self):
+    def max_step(self) -> float:
         """Largest target step in one cycle (rad)."""
         return self.max_velocity * self.cycle
 
@@ -97,7 +100,7 @@ def _fmt(x):
     return f'{x:.4g}' if math.isfinite(x) else str(x)
 
 
-def braking_speed(distance, acceleration, cycle):
+def braking_speed(distance: float, acceleration: float, cycle: float) -> float:
     """Largest speed (rad/s) from which discrete steps stop within ``distance`` (rad).
 
     With the speed lowered by ``acceleration * cycle`` every cycle and the position advanced by
@@ -108,7 +111,7 @@ def braking_speed(distance, acceleration, cycle):
     return -at2 + math.sqrt(at2 * at2 + 2.0 * acceleration * max(distance, 0.0))
 
 
-def stopping_distance(speed, acceleration, cycle):
+def stopping_distance(speed: float, acceleration: float, cycle: float) -> float:
     """Distance (rad) that discrete steps cover from ``speed`` while braking at ``acceleration``.
 
     The inverse of :func:`braking_speed`: ``v^2 / (2 a) + v T / 2``.
@@ -148,7 +151,9 @@ class _ReversalCounter:
         return len(self.times)
 
 
-def check_command(limits, n, q, qd=None):
+def check_command(limits: FollowerLimits, n: int, q: Sequence[float],
+                  qd: Sequence[float] | None = None
+                  ) -> tuple[list[float] | None, list[float] | None, str]:
     """Validate one motor command against the winches' range and velocity limit.
 
     Parameters
@@ -195,7 +200,8 @@ def check_command(limits, n, q, qd=None):
     return q, qd, ''
 
 
-def scaled_velocity(v, want, lo, hi):
+def scaled_velocity(v: Sequence[float], want: Sequence[float], lo: Sequence[float],
+                    hi: Sequence[float]) -> list[float]:
     """``v + s (want - v)`` with the largest s in [0, 1] inside [lo, hi] for every winch.
 
     All lists of rad/s, one entry per winch: the winches' joint-space step keeps its direction
@@ -215,7 +221,8 @@ def scaled_velocity(v, want, lo, hi):
     return [min(max(vi + s * (wi - vi), l), h) for wi, vi, l, h in zip(want, v, lo, hi)]
 
 
-def step(limits, x, velocity, limited):
+def step(limits: FollowerLimits, x: Sequence[float], velocity: Sequence[float],
+         limited: bool) -> tuple[list[float], list[float], bool]:
     """Step the targets ``x`` (rad) at ``velocity`` (rad/s) for one cycle, inside the range.
 
     Returns ``(targets, velocity, limited)``: the new targets, the velocity they moved at (the

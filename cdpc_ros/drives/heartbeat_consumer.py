@@ -14,6 +14,8 @@ voltage, 3 quick stop).
 ``_set_od``, ``_set_state``, ``_event`` and a re-entrant ``_lock``.
 """
 
+from __future__ import annotations
+
 import time
 
 from . import cia402 as c
@@ -48,7 +50,7 @@ class HeartbeatConsumer:
             self.master_seen = time.monotonic()   # monitoring starts at the first one
             self.master_lost = False              # watched again; nothing is re-enabled
 
-    def watch_master(self, now):
+    def watch_master(self, now: float) -> bool:
         """Act on a lost master (called by the drives' monitor thread); True when it did."""
         if self.consumer_time is None or self.master_seen is None or self.master_lost \
                 or now - self.master_seen <= self.consumer_time:

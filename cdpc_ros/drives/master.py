@@ -18,6 +18,9 @@ EMCY frames, FAULT statuswords, drives that left OPERATION ENABLED and CAN error
 latches the first fault per drive. Every change of the group's state holds its lock.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import math
 import threading
@@ -33,6 +36,7 @@ from .config import DriveConfig, MasterConfig
 from .configure import configure_drive, DriveSdo
 from .errors import DriveConfigError
 from .pdo import send_frame
+from .can_errors import BusError
 
 #: Longest wait of the receive thread for a frame (s): what closing the bus may wait for it.
 NOTIFIER_CYCLE = 0.05
@@ -54,7 +58,7 @@ class DriveState:
     fault: str = ''            # latched cause, '' when healthy
 
     @property
-    def cia402_state(self):
+    def cia402_state(self) -> str:
         """Device state decoded from the statusword."""
         return c.state_of(self.statusword)
 
@@ -98,7 +102,8 @@ class WinchDrives:
         Takes warning texts (the bridge's logger); they are also kept in ``warnings``.
     """
 
-    def __init__(self, configs, master=None, warn=None):
+    def __init__(self, configs: Sequence[DriveConfig], master: MasterConfig | None = None,
+                 warn: Callable[[str], None] | None = None):
         ids = [cfg.node_id for cfg in configs]
         if len(set(ids)) != len(ids):
             raise DriveConfigError(f'drive node ids must differ, got {ids}')
@@ -128,14 +133,14 @@ class WinchDrives:
         self._lock = threading.Lock()       # the drives' states and the bus state
         self.bus_lock = threading.RLock()   # one cycle or sequence on the bus at a time
 
-    def warn(self, text):
+    def warn(self, text: str) -> None:
         """Keep and pass on a warning."""
         self.warnings.append(text)
         if self._warn is not None:
             self._warn(text)
 
     # -- configure --------------------------------------------------------------------------------
-    def load_dictionaries(self):
+    def load_dictionaries(self) -> None:
         """Each drive's dictionary from its EDS (or the built-in one), checked before the bus.
 
         Raises
@@ -151,7 +156,7 @@ class WinchDrives:
                     self.warn(f'drive {cfg.node_id} ({path}) lacks optional object {text}')
             self.dictionaries[cfg.node_id] = od
 
-    def open(self):
+    def open(self) -> None:
         """Check the dictionaries, open the bus and start the canopen network.
 
         Raises
@@ -182,7 +187,7 @@ class WinchDrives:
                 st.emcy_code, st.emcy_time = err.code, time.monotonic()
         return cb
 
-    def wait_for_drives(self):
+    def wait_for_drives(self) -> None:
         """Wait for a boot-up or heartbeat of every drive; reset a silent one once.
 
         Raises
@@ -192,7 +197,7 @@ class WinchDrives:
         """
         sequences.wait_for_drives(self)
 
-    def configure(self):
+    def configure(self) -> None:
         """Configure every drive by SDO (cdpc_ros.drives.configure).
 
         Raises
@@ -233,7 +238,7 @@ class WinchDrives:
         return cb
 
     # -- the master's heartbeat -------------------------------------------------------------------
-    def heartbeat(self, now=None):
+    def heartbeat(self, now: float | None = None) -> bool:
         """Send the master's heartbeat if it is due (call at least every cycle).
 
         Returns whether one went out. It is sent from the caller's thread (the bridge's cycle),
@@ -253,12 +258,12 @@ class WinchDrives:
         return True
 
     # -- cycle ------------------------------------------------------------------------------------
-    def start(self):
+    def start(self) -> None:
         """NMT start every drive (PDOs begin with the next SYNC)."""
         for node in self.nodes.values():
             node.nmt.state = 'OPERATIONAL'
 
-    def send_rpdos(self, controlwords, targets):
+    def send_rpdos(self, controlwords: Mapping[int, int], targets: Mapping[int, float]) -> None:
         """Send RPDO1 of every drive (controlword, target counts); applied at the next SYNC.
 
         Raises
@@ -273,31 +278,32 @@ class WinchDrives:
                                                       c.TARGET_POSITION: int(targets[nid])}))
             self.frames_sent['rpdo'] += 1
 
-    def send_sync(self):
+    def send_sync(self) -> None:
         """Send SYNC: every drive applies its last RPDOs and answers with its TPDOs."""
         send_frame(self.network, self.network.sync.cob_id, b'')
         self.frames_sent['sync'] += 1
         self.sync_stamp = time.time()
 
-    def send_cycle(self, controlwords, targets):
+    def send_cycle(self, controlwords: Mapping[int, int], targets: Mapping[int, float]) -> None:
         """Send the RPDOs of every drive (see send_rpdos), then SYNC."""
         self.send_rpdos(controlwords, targets)
         self.send_sync()
 
     # -- the CiA 402 sequences (cdpc_ros.drives.sequences) ----------------------------------------
-    def enable(self):
+    def enable(self) -> dict[int, int]:
         """NMT start and OPERATION ENABLED at the present position; returns the held counts."""
         return sequences.enable(self)
 
-    def quick_stop(self, targets=None, timeout=1.0):
+    def quick_stop(self, targets: Mapping[int, float] | None = None,
+                   timeout: float = 1.0) -> list[int]:
         """Quick stop every drive until it is at rest; returns the drives that did not stop."""
         return sequences.quick_stop(self, targets, timeout)
 
-    def disable(self, targets=None):
+    def disable(self, targets: Mapping[int, float] | None = None) -> list[int]:
         """Disable voltage on every drive (from quick stop: the brakes hold)."""
         return sequences.disable(self, targets)
 
-    def goodbye(self, targets=None):
+    def goodbye(self, targets: Mapping[int, float] | None = None) -> list[str]:
         """Quick stop, disable, clear 0x1016, NMT pre-operational, end the heartbeat.
 
         Returns the problems met (each names the drive); never raises.
@@ -305,29 +311,29 @@ class WinchDrives:
         return sequences.goodbye(self, targets)
 
     # -- state ------------------------------------------------------------------------------------
-    def snapshot(self):
+    def snapshot(self) -> dict[int, DriveState]:
         """Copy every drive's state (thread-safe)."""
         with self._lock:
             return {nid: DriveState(**vars(st)) for nid, st in self.states.items()}
 
-    def positions(self):
+    def positions(self) -> dict[int, int]:
         """Position actual of every drive (counts)."""
         return {nid: st.position for nid, st in self.snapshot().items()}
 
-    def heartbeat_age(self, nid):
+    def heartbeat_age(self, nid: int) -> float:
         """Seconds since the last heartbeat of a drive (inf if none)."""
         ts = self.nodes[nid].nmt.timestamp
         return math.inf if not ts else time.time() - ts
 
-    def nmt_state(self, nid):
+    def nmt_state(self, nid: int) -> str:
         """NMT state of a drive as its heartbeat reports it."""
         return self.nodes[nid].nmt.state
 
-    def alive(self):
+    def alive(self) -> list[int]:
         """Node ids whose heartbeat is within heartbeat_timeout."""
         return [nid for nid in self.nodes if self.heartbeat_age(nid) <= self.heartbeat_timeout]
 
-    def report_bus_error(self, error):
+    def report_bus_error(self, error: BusError | str) -> None:
         """Record a bus problem: a decoded error frame (BusError) or a text (a send failure).
 
         An error that stops the drives is latched until :meth:`clear_faults`.
@@ -344,7 +350,7 @@ class WinchDrives:
                 state = f', controller {error.state}' if error.state else ''
                 self.bus_error = f'CAN {error.text}{state}'
 
-    def check(self, since=0.0, enabled=False):
+    def check(self, since: float = 0.0, enabled: bool = False) -> dict[int, str]:
         """Detect faults; latch the first cause per drive. Returns {node id: new cause}.
 
         since : EMCY frames before this time.monotonic() are ignored (already handled).
@@ -363,7 +369,7 @@ class WinchDrives:
                     new[nid] = cause
         return new
 
-    def clear_faults(self):
+    def clear_faults(self) -> None:
         """Forget latched faults and bus errors (after a successful recovery)."""
         with self._lock:
             for st in self.states.values():
@@ -371,7 +377,7 @@ class WinchDrives:
                 st.emcy_code = 0
             self.bus_error = ''
 
-    def close(self):
+    def close(self) -> None:
         """Stop the heartbeat and the network, close the bus (idempotent)."""
         self.producing = False
         if self.network is not None:

@@ -9,6 +9,8 @@ the EDS alone, what a drive lacks for the bridge; the same objects are listed in
 docs/hardware.md.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
 
@@ -36,7 +38,7 @@ class Need:
     why: str
 
     @property
-    def name(self):
+    def name(self) -> str:
         """``0x1016:01`` or ``0x6040``."""
         return f'0x{self.index:04X}' + (f':{self.subindex:02X}' if self.subindex else '')
 
@@ -80,7 +82,7 @@ MISSING_ABORTS = (0x06020000, 0x06090011)
 PDO_BYTES = 8
 
 
-def load(path, node_id):
+def load(path: str, node_id: int) -> canopen.ObjectDictionary:
     """Read an EDS (or DCF) for one node.
 
     Raises
@@ -95,14 +97,15 @@ def load(path, node_id):
                                f'{type(err).__name__}: {err}') from None
 
 
-def sim_dictionary(node_id):
+def sim_dictionary(node_id: int) -> canopen.ObjectDictionary:
     """Load the shipped EDS of the simulated drives for one node id."""
     from ..paths import config_path
 
     return load(config_path(SIM_EDS), node_id)
 
 
-def entry(od, index, subindex=0):
+def entry(od: canopen.ObjectDictionary, index: int,
+          subindex: int = 0) -> canopen.objectdictionary.ODVariable | None:
     """Return the ODVariable at index/subindex, or None."""
     try:
         obj = od[index]
@@ -128,7 +131,8 @@ def _why_unusable(var, need):
     return ''
 
 
-def check_dictionary(od, node_id, allow_unsupervised=False):
+def check_dictionary(od: canopen.ObjectDictionary, node_id: int,
+                     allow_unsupervised: bool = False) -> list[str]:
     """Check what a drive's dictionary lacks for the bridge.
 
     Returns
@@ -166,7 +170,7 @@ def check_dictionary(od, node_id, allow_unsupervised=False):
     return optional
 
 
-def interpolation_period(rate):
+def interpolation_period(rate: float) -> tuple[int, int]:
     """0x60C2 (value, index) for a cycle of ``1 / rate`` s: ``value * 10**index`` s.
 
     The value is UNSIGNED8 (1..255) and the index an exponent of ten; the representation with

@@ -9,9 +9,12 @@ thousands of PDOs a second. A :class:`PdoLayout` is read from a configured canop
 ``struct.Struct``: the same bytes canopen would put on the bus.
 """
 
+from __future__ import annotations
+
 import struct
 
 import can
+import canopen
 from canopen.objectdictionary import ODVariable
 
 #: struct codes of the whole-byte CANopen data types a winch PDO maps.
@@ -34,7 +37,7 @@ class PdoLayout:
         per-variable access).
     """
 
-    def __init__(self, pdo_map):
+    def __init__(self, pdo_map: canopen.pdo.PdoMap):
         codes = []
         self.indices = []
         for var in pdo_map:
@@ -49,11 +52,11 @@ class PdoLayout:
         self.cob_id = pdo_map.cob_id
         self.struct = struct.Struct('<' + ''.join(codes))
 
-    def unpack(self, data):
+    def unpack(self, data: bytes) -> dict[int, int]:
         """Return {index: value} of a received frame's data."""
         return dict(zip(self.indices, self.struct.unpack_from(data)))
 
-    def pack(self, values):
+    def pack(self, values: dict[int, int]) -> bytes:
         """Frame data for {index: value} (every mapped index must be given)."""
         return self.struct.pack(*(values[i] for i in self.indices))
 
@@ -77,7 +80,7 @@ class Frame(can.Message):
                      error_state_indicator=self.error_state_indicator)
 
 
-def send_frame(network, can_id, data):
+def send_frame(network: canopen.Network, can_id: int, data: bytes) -> None:
     """Send a data frame on a canopen Network, as ``network.send_message`` does, as a Frame."""
     msg = Frame(is_extended_id=can_id > 0x7FF, arbitration_id=can_id, data=data)
     with network.send_lock:

@@ -7,7 +7,11 @@ bus lock, and each step has a bounded time; a drive that does not get there is n
 methods of :class:`cdpc_ros.drives.master.WinchDrives`.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
 import time
+from typing import TYPE_CHECKING
 
 import can
 import canopen
@@ -15,11 +19,15 @@ import canopen
 from . import cia402 as c
 from .errors import DriveError, DriveNotResponding
 
+if TYPE_CHECKING:
+    from .master import WinchDrives
+
 #: How long a disable may take (s).
 DISABLE_TIMEOUT = 0.3
 
 
-def run_cycles(group, controlword, until=None, timeout=1.0, targets=None):
+def run_cycles(group: WinchDrives, controlword: int, until: Callable[[dict], bool] | None = None,
+               timeout: float = 1.0, targets: Mapping[int, float] | None = None) -> bool:
     """Send cycles of one controlword until ``until(snapshot)`` or the timeout.
 
     The targets are ``targets`` (counts per node id) or each drive's present position. Returns
@@ -44,7 +52,7 @@ def _all_in(*states):
     return lambda snap: all(st.cia402_state in states for st in snap.values())
 
 
-def enable(group):
+def enable(group: WinchDrives) -> dict[int, int]:
     """NMT start, fault reset, then shutdown, switch on, enable operation at the present position.
 
     Returns the held positions (counts per node id).
@@ -70,7 +78,8 @@ def enable(group):
     return group.positions()
 
 
-def quick_stop(group, targets=None, timeout=1.0):
+def quick_stop(group: WinchDrives, targets: Mapping[int, float] | None = None,
+               timeout: float = 1.0) -> list[int]:
     """Quick stop (transition 11) every drive that answers until it is at rest.
 
     Returns the node ids of the drives still in OPERATION ENABLED or silent.
@@ -100,7 +109,7 @@ def quick_stop(group, targets=None, timeout=1.0):
                   if nid not in alive or st.cia402_state == c.OPERATION_ENABLED)
 
 
-def disable(group, targets=None):
+def disable(group: WinchDrives, targets: Mapping[int, float] | None = None) -> list[int]:
     """Disable voltage (transitions 9, 12) until every drive is SWITCH ON DISABLED.
 
     Returns the node ids of the drives that are not.
@@ -114,7 +123,7 @@ def disable(group, targets=None):
                   if st.cia402_state not in (c.SWITCH_ON_DISABLED, c.FAULT))
 
 
-def goodbye(group, targets=None):
+def goodbye(group: WinchDrives, targets: Mapping[int, float] | None = None) -> list[str]:
     """End the master in order: every exit of the bridge runs it.
 
     In order: quick stop; disable; clear each drive's 0x1016:01 (a planned goodbye is not a lost
@@ -151,7 +160,7 @@ def goodbye(group, targets=None):
     return problems
 
 
-def wait_for_drives(group):
+def wait_for_drives(group: WinchDrives) -> None:
     """Wait for a boot-up or heartbeat of every drive of ``group``; reset a silent one once.
 
     A drive seen since the bus opened passes at once; one heard within 0.5 s too; a silent one

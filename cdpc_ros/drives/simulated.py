@@ -8,6 +8,9 @@ drives alone in a process (benches, tests); with ``--plant`` the process becomes
 crane (``cdpc_ros.sim.process``: the drives move the MuJoCo plant).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
 import logging
 import os
 import sys
@@ -18,6 +21,8 @@ import canopen
 
 from .backends import backend
 from .simulated_drive import frame_time, SimulatedDrive
+from .config import DriveConfig
+from ..model.params import CraneParams
 
 log = logging.getLogger(__name__)
 
@@ -33,8 +38,11 @@ class SimulatedDrives:
     #: How often the monitor thread looks at the master's heartbeat age (s).
     MONITOR_PERIOD = 0.005
 
-    def __init__(self, channel, node_ids, positions=None, max_velocity=1e9,
-                 max_acceleration=1e12, interface='virtual', eds=None, on_event=None):
+    def __init__(self, channel: str, node_ids: Sequence[int],
+                 positions: Sequence[int] | None = None, max_velocity: float = 1e9,
+                 max_acceleration: float = 1e12, interface: str = 'virtual',
+                 eds: str | None = None,
+                 on_event: Callable[[float, int, str], None] | None = None):
         self.network = canopen.Network(backend(interface).open(channel, 1_000_000))
         self.network.NOTIFIER_CYCLE = 0.05   # closing waits at most this for the receive thread
         self.network.connect()
@@ -48,8 +56,11 @@ class SimulatedDrives:
         self._monitor.start()
 
     @classmethod
-    def for_crane(cls, crane, configs, channel, initial_angles=None, home=(0.0, 1.4, 2.4),
-                  interface='virtual', eds=None, on_event=None):
+    def for_crane(cls, crane: CraneParams, configs: Sequence[DriveConfig], channel: str,
+                  initial_angles: Sequence[float] | None = None,
+                  home: Sequence[float] = (0.0, 1.4, 2.4), interface: str = 'virtual',
+                  eds: str | None = None,
+                  on_event: Callable[[float, int, str], None] | None = None) -> SimulatedDrives:
         """Drives for a crane: positions of its pose at power-on, its winch limits in counts.
 
         Parameters
@@ -85,7 +96,7 @@ class SimulatedDrives:
                 except Exception as err:  # noqa: B902 - the monitor must go on
                     log.warning('drive %d: master monitor: %s', d.id, err)
 
-    def boot(self):
+    def boot(self) -> None:
         """Power every drive on (boot-up messages)."""
         for d in self.drives.values():
             d.boot()
@@ -93,7 +104,7 @@ class SimulatedDrives:
     def __getitem__(self, node_id):
         return self.drives[node_id]
 
-    def close(self):
+    def close(self) -> None:
         """Stop the monitor and the heartbeats, and disconnect."""
         self._stop.set()
         self._monitor.join(timeout=1.0)
@@ -102,7 +113,7 @@ class SimulatedDrives:
         self.network.disconnect()
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> None:
     """Run simulated drives in their own process until SIGINT or SIGTERM (benches, tests).
 
     ``python -m cdpc_ros.drives.simulated --interface udp_multicast --ids 1 2 3 --counts 0 0 0``.

@@ -20,6 +20,9 @@ methods raise each fault the bridge must handle.
 The motion is in :mod:`.csp_axis`, the heartbeat watch in :mod:`.heartbeat_consumer`.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
 import logging
 import struct
 import threading
@@ -41,7 +44,8 @@ _STOPPED = (c.QUICK_STOP_ACTIVE, c.SWITCH_ON_DISABLED, c.READY, c.SWITCHED_ON,
             c.FAULT_REACTION, c.FAULT)
 
 
-def frame_time(timestamp, now=None, wall=None):
+def frame_time(timestamp: float | None, now: float | None = None,
+               wall: float | None = None) -> float:
     """Return the time.monotonic() at which a frame stamped ``timestamp`` arrived.
 
     python-can stamps a received frame with the wall clock (time.time()) of its arrival: the
@@ -75,8 +79,9 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         Called with ``(time.monotonic(), node id, event)`` on every state change and fault.
     """
 
-    def __init__(self, network, node_id, position=0, max_velocity=1e9, max_acceleration=1e12,
-                 eds=None, on_event=None):
+    def __init__(self, network: canopen.Network, node_id: int, position: float = 0,
+                 max_velocity: float = 1e9, max_acceleration: float = 1e12, eds: str | None = None,
+                 on_event: Callable[[float, int, str], None] | None = None):
         self.id = node_id
         self.network = network
         od = load(eds, node_id) if eds else sim_dictionary(node_id)
@@ -107,7 +112,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         self._set_od(c.MODES_DISPLAY, 0)
 
     # -- object dictionary ---------------------------------------------------------------------
-    def has(self, index, subindex=0):
+    def has(self, index: int, subindex: int = 0) -> bool:
         """Whether the drive's dictionary has the object."""
         try:
             obj = self.node.object_dictionary[index]
@@ -142,7 +147,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
             value, = struct.unpack('<I', data)
             self._arm_consumer(value)
 
-    def od_value(self, index, subindex=0):
+    def od_value(self, index: int, subindex: int = 0) -> int | None:
         """Return an object's value as the drive holds it (what the master configured).
 
         None if the drive has no such object.
@@ -161,7 +166,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         return value
 
     # -- NMT, PDO -------------------------------------------------------------------------------
-    def boot(self):
+    def boot(self) -> None:
         """Power on: INITIALISING -> boot-up message -> PRE-OPERATIONAL; SWITCH ON DISABLED."""
         self.node.nmt.send_command(0x81)   # to INITIALISING, sends the boot-up message
         self.node.nmt.send_command(0x80)   # to PRE-OPERATIONAL, heartbeat from 0x1017
@@ -205,7 +210,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         return cb
 
     # -- the drive --------------------------------------------------------------------------------
-    def statusword(self):
+    def statusword(self) -> int:
         """Return the CiA 402 statusword of the present state."""
         sw = c.STATUSWORD_OF[self.state] | 0x0200   # bit 9: remote
         if self.state == c.OPERATION_ENABLED and abs(self.target - self.position) < 1.0:
@@ -237,7 +242,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         self.node.emcy.send(code, 0x01)
         self._set_state(c.FAULT)
 
-    def cycle_time(self, now):
+    def cycle_time(self, now: float) -> float:
         """Return the CSP cycle (s): 0x60C2, else 0x1006, else the time since the last SYNC."""
         value = self.od_value(c.INTERPOLATION_PERIOD, 1)
         index = self.od_value(c.INTERPOLATION_PERIOD, 2)
@@ -276,31 +281,31 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
                 log.warning('drive %d: TPDO not sent: %s', self.id, err)
 
     # -- faults -----------------------------------------------------------------------------------
-    def inject_heartbeat_loss(self):
+    def inject_heartbeat_loss(self) -> None:
         """Fall silent (power or wiring lost): no heartbeat, PDO or SDO answers."""
         self.connected = False
         self.node.nmt.stop_heartbeat()
         self.network.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
         self._event(time.monotonic(), 'SILENT')
 
-    def reconnect(self):
+    def reconnect(self) -> None:
         """Undo inject_heartbeat_loss: the drive answers again and resumes its heartbeat."""
         self.network.subscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
         self.connected = True
         self.node.nmt.start_heartbeat(self.od_value(c.PRODUCER_HEARTBEAT_TIME))
         self._event(time.monotonic(), 'RECONNECTED')
 
-    def inject_emcy(self, code=0x4310):
+    def inject_emcy(self, code: int = 0x4310) -> None:
         """Send an EMCY frame (e.g. over-temperature) without changing state."""
         self.node.emcy.send(code, 0x01)
         self._event(time.monotonic(), f'EMCY {code:#06x}')
 
-    def inject_fault(self, code=0x2310):
+    def inject_fault(self, code: int = 0x2310) -> None:
         """Go to FAULT with an EMCY (e.g. over-current)."""
         with self._lock:
             self._fault(code)
 
-    def inject_bus_error(self, arbitration_id=0x080, data=bytes(8)):
+    def inject_bus_error(self, arbitration_id: int = 0x080, data: bytes = bytes(8)) -> None:
         """Put an error frame on the bus, as a controller reports a bus error.
 
         Default: a bus error, class 0x80 (cdpc_ros.drives.can_errors has the others).
@@ -309,7 +314,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
                                           is_extended_id=True, data=data))
         self._event(time.monotonic(), f'ERROR FRAME 0x{arbitration_id:X}')
 
-    def quick_stop_time(self, since):
+    def quick_stop_time(self, since: float) -> float | None:
         """First time after since at which the drive left OPERATION ENABLED (or None)."""
         for t, state in self.events:
             if t >= since and state in _STOPPED:

@@ -7,17 +7,21 @@ the drum angle phi of D_p is counter-clockwise and positive phi hoists the paylo
 A cable vector points from B_i to A_i (eq. 1), so tensions pull the platform towards A_i.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .params import check_finite
+from .params import CraneParams
 
 #: The skew matrix E of eq. 42: ``E @ v`` turns v by +90 degrees.
 E = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 
-def rotation(theta):
+def rotation(theta: ArrayLike) -> np.ndarray:
     """Rotation matrix bR_p of eq. 2.
 
     Parameters
@@ -36,7 +40,7 @@ def rotation(theta):
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
-def check_pose(crane, p, theta=0.0):
+def check_pose(crane: CraneParams, p: ArrayLike, theta: float = 0.0) -> tuple[float, float, float]:
     """Validate a platform pose: finite, every anchor below its exit point, inside the frame.
 
     Raises
@@ -66,7 +70,8 @@ def check_pose(crane, p, theta=0.0):
     return px, py, th
 
 
-def cable_vectors(crane, p, theta):
+def cable_vectors(crane: CraneParams, p: ArrayLike,
+                  theta: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cable vectors, lengths and unit vectors of eqs. 1 and 3.
 
     Parameters
@@ -95,7 +100,7 @@ def cable_vectors(crane, p, theta):
     return l_vec, length, l_vec / length[..., None], rb
 
 
-def drum_angle_from_hoist_length(crane, hoist_length):
+def drum_angle_from_hoist_length(crane: CraneParams, hoist_length: ArrayLike) -> np.ndarray:
     """Drum angle phi of D_p (rad) that gives the hoist length h_l (m).
 
     The hoist drum turns phi / gear_ratio; positive phi winds the hoist cable up:
@@ -104,12 +109,12 @@ def drum_angle_from_hoist_length(crane, hoist_length):
     return crane.gear_ratio * (crane.hoist_zero_length - np.asarray(hoist_length)) / crane.r_h
 
 
-def hoist_length_from_drum_angle(crane, phi):
+def hoist_length_from_drum_angle(crane: CraneParams, phi: ArrayLike) -> np.ndarray:
     """Hoist length h_l (m) for a drum angle phi (rad); inverse of drum_angle_from_hoist_length."""
     return crane.hoist_zero_length - crane.r_h * np.asarray(phi) / crane.gear_ratio
 
 
-def effective_lengths(crane, length, phi):
+def effective_lengths(crane: CraneParams, length: ArrayLike, phi: ArrayLike) -> np.ndarray:
     """Cable lengths as the winches see them, with the loop drum's rotation.
 
     Turning D_p by phi pays strand 1 out and takes strand 2 in, so
@@ -129,7 +134,7 @@ def effective_lengths(crane, length, phi):
     return length + delta
 
 
-def motor_angles(crane, unstretched):
+def motor_angles(crane: CraneParams, unstretched: ArrayLike) -> np.ndarray:
     """Winch angles (rad) that pay out the unstretched effective lengths (m): q = L0 / r_w.
 
     Zero winch angle is zero cable paid out; drive offsets and signs live in the drive config.
@@ -137,18 +142,19 @@ def motor_angles(crane, unstretched):
     return np.asarray(unstretched, dtype=float) / crane.winch_radius
 
 
-def unstretched_lengths(crane, q):
+def unstretched_lengths(crane: CraneParams, q: ArrayLike) -> np.ndarray:
     """Unstretched lengths (m) paid out by winch angles q (rad): inverse of motor_angles."""
     return np.asarray(q, dtype=float) * crane.winch_radius
 
 
-def hoist_point(crane, p, theta):
+def hoist_point(crane: CraneParams, p: ArrayLike, theta: ArrayLike) -> np.ndarray:
     """Hoist point H in the base frame, eqs. 70 and 73: ``h = p + R(theta) ph`` (m)."""
     p = np.asarray(p, dtype=float)
     return p + np.einsum('...jk,k->...j', rotation(theta), crane.h)
 
 
-def end_effector(crane, p, theta, hoist_length):
+def end_effector(crane: CraneParams, p: ArrayLike, theta: ArrayLike,
+                 hoist_length: ArrayLike) -> np.ndarray:
     """End-effector (payload) point E, eqs. 69 and 72: ``e = h + [0, -h_l]`` (m)."""
     e = hoist_point(crane, p, theta)
     return e - np.stack([np.zeros_like(np.asarray(hoist_length, float)),

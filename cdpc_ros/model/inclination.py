@@ -19,15 +19,19 @@ straight from the line equations 59-60: ``lambda = b_y - a_y``, ``mu = a_x - b_x
 ``nu = a_y b_x - a_x b_y``.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .geometry import check_pose, end_effector
 from .params import check_finite, check_mass, GRAVITY
 from .statics import equilibria, select_equilibrium
 from .wrench import hoisting_delta_t
+from .params import CraneParams
 
 
 def _lin_to_poly(alpha, beta, gamma):
@@ -38,7 +42,8 @@ def _lin_to_poly(alpha, beta, gamma):
     return np.array([alpha + gamma, 2.0 * beta, gamma - alpha])
 
 
-def icr_polynomial(crane, p, payload_mass, loaded=True):
+def icr_polynomial(crane: CraneParams, p: ArrayLike, payload_mass: float,
+                   loaded: bool = True) -> np.ndarray:
     """Coefficients C_0..C_6 of eq. 68 (increasing powers of t = tan(theta/2)).
 
     Parameters
@@ -85,7 +90,7 @@ def icr_polynomial(crane, p, payload_mass, loaded=True):
     return out
 
 
-def icr_point(crane, p, theta):
+def icr_point(crane: CraneParams, p: ArrayLike, theta: ArrayLike) -> np.ndarray:
     """Instantaneous centre of rotation I (eqs. 59-64), base frame (m), shape (..., 2)."""
     from .geometry import rotation
 
@@ -102,7 +107,8 @@ def icr_point(crane, p, theta):
     return np.stack([ix, iy], -1)
 
 
-def icr_moment(crane, p, theta, payload_mass, loaded=True):
+def icr_moment(crane: CraneParams, p: ArrayLike, theta: ArrayLike, payload_mass: float,
+               loaded: bool = True) -> np.ndarray:
     """Left side of eq. 56, m_12 + m_w (N m), evaluated directly (no polynomial)."""
     from .geometry import hoist_point, rotation
 
@@ -114,7 +120,8 @@ def icr_moment(crane, p, theta, payload_mass, loaded=True):
     return crane.r_p * hoisting_delta_t(crane, payload_mass, loaded) + m_w
 
 
-def icr_roots(crane, p, payload_mass, loaded=True):
+def icr_roots(crane: CraneParams, p: ArrayLike, payload_mass: float,
+              loaded: bool = True) -> list[float]:
     """Every real inclination in (-pi/2, pi/2) that solves eq. 68 (rad), sorted.
 
     Real roots of the polynomial are polished by Newton steps; roots where the lines L_12 and
@@ -152,12 +159,12 @@ class Inclination:
     end_effector_loaded: np.ndarray
 
     @property
-    def theta_parasitic(self):
+    def theta_parasitic(self) -> float:
         """theta_m - theta_n (rad)."""
         return self.theta_loaded - self.theta_natural
 
     @property
-    def positioning_error(self):
+    def positioning_error(self) -> float:
         """|e_m - e_n| (m), the payload displacement caused by the hoisting torque."""
         return float(np.linalg.norm(self.end_effector_loaded - self.end_effector_natural))
 
@@ -166,7 +173,8 @@ def _closest(roots, theta_ref=0.0):
     return min(roots, key=lambda r: abs(r - theta_ref))
 
 
-def inclination(crane, p, payload_mass, hoist_length, method='exact'):
+def inclination(crane: CraneParams, p: ArrayLike, payload_mass: float, hoist_length: float,
+                method: str = 'exact') -> Inclination:
     """theta_n, theta_m, theta_p and the end-effector points e_n, e_m (eqs. 69-73).
 
     Parameters

@@ -15,10 +15,13 @@ payload point, with linear-elastic cables (eq. 17, ``t_i = k_i (L_i(r) - L0_i)``
 with the total stiffness as Jacobian) or rigid cables.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import geometry as geo
 from .inclination import icr_moment
@@ -29,6 +32,7 @@ from .statics import equilibrium_residual, stable_equilibrium
 from .wrench import external_wrench, hoisting_delta_t, wrench_matrix
 from .stiffness import active_stiffness, load_stiffness, positive_definite, stiffness_at
 from .stiffness import total_stiffness
+from .params import CraneParams
 
 MODES = ('exact', 'icr', 'none')
 
@@ -47,8 +51,10 @@ class IKSolution:
     motor_angles: np.ndarray
 
 
-def inverse_kinematics(crane, target, payload_mass, platform_height, mode='exact',
-                       theta_guess=None, elastic=True, hoist_length=None):
+def inverse_kinematics(crane: CraneParams, target: ArrayLike, payload_mass: float,
+                       platform_height: float, mode: str = 'exact',
+                       theta_guess: float | None = None, elastic: bool = True,
+                       hoist_length: float | None = None) -> IKSolution:
     """Compensated inverse kinematics.
 
     Parameters
@@ -278,8 +284,9 @@ def _initial_guess(crane, s):
     return np.array([p[0], p[1], 0.0, phi])
 
 
-def forward_kinematics(crane, motor_angles, payload_mass, guess=None, elastic=True, tol=1e-9,
-                       maxiter=60):
+def forward_kinematics(crane: CraneParams, motor_angles: ArrayLike, payload_mass: float,
+                       guess: ArrayLike | None = None, elastic: bool = True, tol: float = 1e-9,
+                       maxiter: int = 60) -> FKSolution:
     """Forward geometrico-static model: winch angles to the equilibrium pose.
 
     Parameters
@@ -479,6 +486,7 @@ def _solve_rigid(crane, s, ml, r, tol, maxiter):
     return full, t, max(res, fres), it
 
 
-def is_stable(crane, p, theta, tensions, payload_mass):
+def is_stable(crane: CraneParams, p: ArrayLike, theta: float, tensions: ArrayLike,
+              payload_mass: float) -> bool:
     """Total stiffness positive definite at a pose (see stiffness.total_stiffness)."""
     return bool(positive_definite(total_stiffness(crane, p, theta, tensions, payload_mass)))

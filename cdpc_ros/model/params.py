@@ -8,6 +8,9 @@ The parameter names are those of ``config/crane.yaml`` (dotted ROS parameter nam
 which is what the nodes pass.
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 import math
@@ -119,7 +122,7 @@ class CraneParams:
         self._validate()
 
     @classmethod
-    def from_parameters(cls, params):
+    def from_parameters(cls, params: Mapping[str, object]) -> CraneParams:
         """Build a crane from a flat dict of dotted parameter names (see :data:`PARAMETERS`).
 
         Raises
@@ -142,7 +145,7 @@ class CraneParams:
             winch_min_angle=float(v['winches.min_angle']),
             winch_max_angle=float(v['winches.max_angle']))
 
-    def to_parameters(self):
+    def to_parameters(self) -> dict[str, object]:
         """Return the flat ``{dotted name: value}`` dict that :meth:`from_parameters` reads."""
         return {
             'geometry.exit_points': self.a.ravel().tolist(),
@@ -160,7 +163,7 @@ class CraneParams:
             'winches.min_angle': self.winch_min_angle, 'winches.max_angle': self.winch_max_angle,
         }
 
-    def replace(self, **dotted):
+    def replace(self, **dotted: object) -> CraneParams:
         """Return a copy with some parameters changed, given by dotted name with '.' as '__'."""
         params = self.to_parameters()
         for key, value in dotted.items():
@@ -215,7 +218,7 @@ class CraneParams:
                 f'{loop.tolist()} with r_p = {self.r_p}')
 
     @cached_property
-    def scalars(self):
+    def scalars(self) -> dict:
         """Plain-float copies of the geometry for the scalar kernels (computed once)."""
         return {
             'a': [tuple(map(float, ai)) for ai in self.a],
@@ -229,22 +232,22 @@ class CraneParams:
         }
 
     @cached_property
-    def tables(self):
+    def tables(self) -> dict:
         """Per-crane cache of derived tables, filled by the model modules (e.g. the scan)."""
         return {}
 
     @property
-    def frame_x(self):
+    def frame_x(self) -> tuple[float, float]:
         """Horizontal extent of the frame (min, max of the exit points' x), m."""
         return float(self.a[:, 0].min()), float(self.a[:, 0].max())
 
     @property
-    def loop_delta_t_per_kg(self):
+    def loop_delta_t_per_kg(self) -> float:
         """Cable-loop tension difference per kg of hoisted payload, g r_h / (ratio r_p), N/kg."""
         return GRAVITY * self.r_h / (self.gear_ratio * self.r_p)
 
 
-def flatten_ros_parameters(tree, prefix=''):
+def flatten_ros_parameters(tree: Mapping[str, object], prefix: str = '') -> dict[str, object]:
     """Flatten a nested ``ros__parameters`` dict into dotted names."""
     flat = {}
     for key, value in tree.items():
@@ -256,7 +259,7 @@ def flatten_ros_parameters(tree, prefix=''):
     return flat
 
 
-def load_yaml(path, node_name=None):
+def load_yaml(path: str, node_name: str | None = None) -> CraneParams:
     """Read a crane from a ROS 2 parameter file (``/**: ros__parameters:`` or ``<node>: ...``).
 
     Parameters
@@ -282,7 +285,7 @@ def load_yaml(path, node_name=None):
     return CraneParams.from_parameters(crane_params)
 
 
-def check_finite(name, value):
+def check_finite(name: str, value: float) -> float:
     """Raise a ValueError naming ``name`` unless ``value`` is a finite number."""
     try:
         x = float(value)
@@ -293,7 +296,7 @@ def check_finite(name, value):
     return x
 
 
-def check_mass(name, value, upper=None):
+def check_mass(name: str, value: float, upper: float | None = None) -> float:
     """Raise a ValueError unless ``value`` is a finite mass >= 0 (and <= upper when given)."""
     x = check_finite(name, value)
     if x < 0:

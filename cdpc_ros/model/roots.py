@@ -7,6 +7,9 @@ bracket, the secant method kept inside bounds, and the roots of a function sampl
 (sign changes and the pairs an extremum hides).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
 import math
 
 import numpy as np
@@ -14,7 +17,9 @@ import numpy as np
 _RTOL = 4 * np.finfo(float).eps
 
 
-def brent(f, xa, xb, fa=None, fb=None, xtol=2e-12, rtol=4 * np.finfo(float).eps, maxiter=100):
+def brent(f: Callable[[float], float], xa: float, xb: float, fa: float | None = None,
+          fb: float | None = None, xtol: float = 2e-12, rtol: float = 4 * np.finfo(float).eps,
+          maxiter: int = 100) -> float:
     """Root of a scalar f in [xa, xb] by Brent's method, with f(xa), f(xb) given when known.
 
     The iteration of scipy.optimize.brentq (inverse quadratic interpolation, secant steps and
@@ -68,7 +73,8 @@ def brent(f, xa, xb, fa=None, fb=None, xtol=2e-12, rtol=4 * np.finfo(float).eps,
     raise ValueError(f'no convergence in {maxiter} steps')
 
 
-def newton_in(fs, lo, hi, flo, fhi, step_tol=1e-8, maxiter=8):
+def newton_in(fs: Callable[[float], tuple[float, float]], lo: float, hi: float, flo: float,
+              fhi: float, step_tol: float = 1e-8, maxiter: int = 8) -> float:
     """Root of f in the bracket [lo, hi] (f(lo), f(hi) of opposite signs) by safeguarded Newton.
 
     ``fs(x)`` returns ``(f(x), f'(x))``. Starts from the secant point of the bracket, keeps the
@@ -163,7 +169,8 @@ def _roots_in(f, grid, values, interval, xtol=1e-14):
             brent(f, xm, grid[i + 1], fa=fm, xtol=xtol, rtol=_RTOL)]
 
 
-def find_roots(f, grid, values, xtol=1e-14):
+def find_roots(f: Callable[[float], float], grid: Sequence[float], values: Sequence[float],
+               xtol: float = 1e-14) -> list[float]:
     """Find all roots of a smooth scalar f on a sampled interval.
 
     Sign changes are refined with Brent's method. A sampled minimum of |f| that keeps its
@@ -186,7 +193,8 @@ def find_roots(f, grid, values, xtol=1e-14):
                   for r in _roots_in(f, grid, values, iv, xtol))
 
 
-def secant(f, x0, x1, tol=1e-14, maxiter=50, bounds=(-math.pi / 2, math.pi / 2)):
+def secant(f: Callable[[float], float], x0: float, x1: float, tol: float = 1e-14,
+           maxiter: int = 50, bounds: tuple[float, float] = (-math.pi / 2, math.pi / 2)) -> float:
     """Root of a scalar f by the secant method from x0, x1, kept inside bounds.
 
     Raises

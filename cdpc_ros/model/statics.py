@@ -9,10 +9,14 @@ scanning (-pi/2, pi/2) (:func:`equilibria`), by a local solve from a guess
 :mod:`.certified` (:func:`stable_equilibrium`).
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .certified import _certified_root, _curvature_bound, _outward_intervals, _sample_table
 from .certified import _slope_bound
@@ -23,6 +27,7 @@ from .params import check_mass
 from .roots import _roots_in, find_roots, newton_in, secant
 from .stiffness import stiffness_at
 from .wrench import external_wrench, wrench_matrix
+from .params import CraneParams
 
 
 @dataclass(frozen=True)
@@ -53,18 +58,20 @@ class Equilibrium:
     stiffness: np.ndarray = None
 
     @property
-    def taut(self):
+    def taut(self) -> bool:
         """All tensions positive (a cable cannot push)."""
         return bool(np.all(self.tensions > 0))
 
 
-def equilibrium_residual(crane, p, theta, tensions, payload_mass, loaded=True):
+def equilibrium_residual(crane: CraneParams, p: ArrayLike, theta: float, tensions: ArrayLike,
+                         payload_mass: float, loaded: bool = True) -> np.ndarray:
     """Residual ``W t + w_e`` of eq. 10 (shape (4,)): force (N), moments (N m)."""
     w = wrench_matrix(crane, p, theta)
     return w @ np.asarray(tensions, float) + external_wrench(crane, theta, payload_mass, loaded)
 
 
-def equilibria(crane, p, payload_mass, loaded=True, samples=SCAN_SAMPLES):
+def equilibria(crane: CraneParams, p: ArrayLike, payload_mass: float, loaded: bool = True,
+               samples: int = SCAN_SAMPLES) -> list[Equilibrium]:
     """Every equilibrium (theta, t) of the platform with P held, theta in (-pi/2, pi/2).
 
     Solves eq. 10 for the inclination and the three tensions: the drum row fixes delta_t
@@ -108,7 +115,8 @@ def _equilibrium(crane, k, px, py, th, ml, check_stability=True, tensions=None):
     return Equilibrium(float(th), np.array(t), t[1] - t[0], float(res), stable, kmat)
 
 
-def equilibrium_near(crane, p, payload_mass, theta_guess, loaded=True, check_stability=True):
+def equilibrium_near(crane: CraneParams, p: ArrayLike, payload_mass: float, theta_guess: float,
+                     loaded: bool = True, check_stability: bool = True) -> Equilibrium:
     """Find the equilibrium nearest to theta_guess by a local solve (a control loop's warm start).
 
     One unknown (theta) instead of four: the secant method on the consistency function, then the
@@ -127,7 +135,7 @@ def equilibrium_near(crane, p, payload_mass, theta_guess, loaded=True, check_sta
     return _equilibrium(crane, k, px, py, th, ml, check_stability)
 
 
-def select_equilibrium(equilibria_list):
+def select_equilibrium(equilibria_list: Sequence[Equilibrium]) -> Equilibrium | None:
     """Pick the equilibrium the crane settles in: stable, all cables taut, smallest |theta|.
 
     Raises
@@ -153,7 +161,8 @@ def _taut_stable(crane, k, px, py, th, ml):
     return eq if eq.stable else None
 
 
-def stable_equilibrium(crane, p, payload_mass, loaded=True):
+def stable_equilibrium(crane: CraneParams, p: ArrayLike, payload_mass: float,
+                       loaded: bool = True) -> Equilibrium | None:
     """Return the stable equilibrium at P: ``select_equilibrium(equilibria(...))``, lazily.
 
     First :func:`_certified_root`: Newton's method from theta = 0 on f and its slope, with a bound
@@ -220,7 +229,7 @@ def stable_equilibrium(crane, p, payload_mass, loaded=True):
     return best
 
 
-def tension_margin(crane, tensions):
+def tension_margin(crane: CraneParams, tensions: ArrayLike) -> tuple[float, bool]:
     """Smallest distance of a tension to [t_min, t_max] (N): negative when outside.
 
     Parameters

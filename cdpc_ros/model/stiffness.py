@@ -12,16 +12,22 @@ Sign note: the paper's eqs. 25 and 29 carry a sign slip (d l_i = -dp - R E b_i d
 the formulas below follow eq. 1 and are checked against finite differences in the tests.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .geometry import cable_vectors, E, rotation
 from .params import GRAVITY
 from .wrench import wrench_matrix
+from .params import CraneParams
 
 
-def active_stiffness(crane, p, theta, tensions):
+def active_stiffness(crane: CraneParams, p: ArrayLike, theta: ArrayLike,
+                     tensions: ArrayLike) -> np.ndarray:
     """Active stiffness K_a = -sum t_i dw_i/dr (eqs. 23-36).
 
     Parameters
@@ -56,13 +62,13 @@ def active_stiffness(crane, p, theta, tensions):
     return ka  # drum column and row: eqs. 30, 33-36 are zero
 
 
-def passive_stiffness(crane, p, theta):
+def passive_stiffness(crane: CraneParams, p: ArrayLike, theta: ArrayLike) -> np.ndarray:
     """Passive stiffness K_p = W K_l W^T of eqs. 21-22, shape (..., 4, 4)."""
     w = wrench_matrix(crane, p, theta)
     return np.einsum('...ij,j,...kj->...ik', w, crane.k, w)
 
 
-def load_stiffness(crane, theta, payload_mass):
+def load_stiffness(crane: CraneParams, theta: ArrayLike, payload_mass: float) -> np.ndarray:
     """Load stiffness K_g = -d w_g / dr of the platform and payload weights, shape (..., 4, 4).
 
     Only the (theta, theta) entry is non-zero: ``-g (m (R c)_y + m_l (R h)_y)``, positive when the
@@ -76,12 +82,14 @@ def load_stiffness(crane, theta, payload_mass):
     return kg
 
 
-def stiffness(crane, p, theta, tensions):
+def stiffness(crane: CraneParams, p: ArrayLike, theta: ArrayLike,
+              tensions: ArrayLike) -> np.ndarray:
     """Return the paper's stiffness K = K_a + K_p (eq. 16), shape (..., 4, 4)."""
     return active_stiffness(crane, p, theta, tensions) + passive_stiffness(crane, p, theta)
 
 
-def stiffness_at(crane, px, py, theta, tensions, payload_mass):
+def stiffness_at(crane: CraneParams, px: float, py: float, theta: float, tensions: Sequence[float],
+                 payload_mass: float) -> tuple[np.ndarray, bool]:
     """K = K_a + K_p (eq. 16) and the stability test at one pose, in plain floats.
 
     The same sums as :func:`active_stiffness` and :func:`passive_stiffness` written out for one
@@ -172,7 +180,7 @@ def _cholesky_positive(a00, a01, a02, a03, a11, a12, a13, a22, a23, a33):
     return a33 - l30 * a03 - l31 * l31 * d1 - l32 * l32 * d2 > 0
 
 
-def positive_definite(k):
+def positive_definite(k: ArrayLike) -> np.ndarray:
     """Whether a (stack of) stiffness matrix is positive definite, shape (..., 4, 4) -> (...).
 
     The symmetric part is tested: K_a + K_p + K_g is symmetric up to rounding (eq. 16 + K_g).
@@ -181,6 +189,7 @@ def positive_definite(k):
     return np.linalg.eigvalsh(sym)[..., 0] > 0   # eigenvalues in ascending order
 
 
-def total_stiffness(crane, p, theta, tensions, payload_mass):
+def total_stiffness(crane: CraneParams, p: ArrayLike, theta: ArrayLike, tensions: ArrayLike,
+                    payload_mass: float) -> np.ndarray:
     """K_a + K_p + K_g: the Hessian of the potential energy; positive definite when stable."""
     return stiffness(crane, p, theta, tensions) + load_stiffness(crane, theta, payload_mass)

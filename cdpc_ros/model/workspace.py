@@ -16,14 +16,18 @@ theta = 0, then feasibility (t_min <= t_i <= t_max) and stability (total stiffne
 definite).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .params import check_finite, GRAVITY
 from .consistency import _consistency, _Kernel, _tensions
 from .stiffness import positive_definite, total_stiffness
+from .params import CraneParams
 
 
 @dataclass(frozen=True)
@@ -51,7 +55,7 @@ class TwoCableFrame:
     p_offset_y: float
 
 
-def two_cable_frame(crane):
+def two_cable_frame(crane: CraneParams) -> TwoCableFrame:
     """Dimensions of the two-cable model; requires exit points at one height, B_i on one line.
 
     Raises
@@ -79,7 +83,8 @@ def _check_mass(total_mass):
     return m
 
 
-def zeta(t_max, l_b, l_p, m, x):
+def zeta(t_max: float, l_b: float, l_p: float, m: float,
+         x: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """zeta_12 and zeta_3 of eqs. 46-47 (NaN outside the validity domains), 1/N/m."""
     mg = m * GRAVITY
     x = np.asarray(x, float)
@@ -91,7 +96,8 @@ def zeta(t_max, l_b, l_p, m, x):
     return z12, z3
 
 
-def upper_boundaries(t_max, l_b, l_p, h_b, m, x):
+def upper_boundaries(t_max: float, l_b: float, l_p: float, h_b: float, m: float,
+                     x: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """y_12(x) and y_3(x) of eq. 45 (m), NaN outside eqs. 48-51's domains.
 
     Parameters
@@ -112,7 +118,8 @@ def upper_boundaries(t_max, l_b, l_p, h_b, m, x):
     return z12 * mg * core + h_b, z3 * mg * core + h_b
 
 
-def validity_domains(t_max, l_b, l_p, m):
+def validity_domains(t_max: float, l_b: float, l_p: float,
+                     m: float) -> tuple[tuple[float, float], tuple[float, float]]:
     """Domains of eq. 45: ((x_lb12, x_ub12), (x_lb3, x_ub3)) from eqs. 48-51 (m)."""
     mg = m * GRAVITY
     d12 = ((l_b - l_p) * (mg - 4 * t_max) / (2 * mg), (l_b - l_p) * (mg + 4 * t_max) / (2 * mg))
@@ -120,7 +127,8 @@ def validity_domains(t_max, l_b, l_p, m):
     return d12, d3
 
 
-def boundary_minima(t_max, l_b, l_p, h_b, m):
+def boundary_minima(t_max: float, l_b: float, l_p: float, h_b: float,
+                    m: float) -> tuple[tuple[float, float], tuple[float, float]]:
     """Minima m_i = (x_i, y_i) of y_12 and y_3 over |x| <= (l_b - l_p)/2 (eq. 52).
 
     dy_i/dx = 0 is a cubic in x (derived in docs/model.md); its real roots inside the domain and
@@ -166,7 +174,8 @@ class RequiredHeight:
     minimum_3: tuple
 
 
-def required_height(crane, total_mass, max_payload_height):
+def required_height(crane: CraneParams, total_mass: float,
+                    max_payload_height: float) -> RequiredHeight:
     """Compute the required distance from the ceiling h_c and building height h_b (eqs. 52-55).
 
     Parameters
@@ -197,7 +206,8 @@ def required_height(crane, total_mass, max_payload_height):
     return RequiredHeight(h_c, h_c + hl, m12, m3)
 
 
-def boundary_curves(crane, total_mass, samples=201):
+def boundary_curves(crane: CraneParams, total_mass: float,
+                    samples: int = 201) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. 45 sampled over the frame: platform point x (base frame), y_12 and y_3 of P (m)."""
     m = _check_mass(total_mass)
     f = two_cable_frame(crane)
@@ -207,7 +217,8 @@ def boundary_curves(crane, total_mass, samples=201):
     return x + f.x0 - f.p_offset_x, y12 - f.p_offset_y, y3 - f.p_offset_y
 
 
-def workspace_grid(crane, payload_mass, x, y, iterations=30):
+def workspace_grid(crane: CraneParams, payload_mass: float, x: ArrayLike, y: ArrayLike,
+                   iterations: int = 30) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Compute the static workspace of the full model on a grid (eq. 37, eqs. 10-13), vectorised.
 
     Parameters

@@ -9,13 +9,17 @@ the hoisting torque ``m_fr = -m_l g r_h / ratio`` that the loop balances with ``
 8).
 """
 
+from __future__ import annotations
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .geometry import cable_vectors, rotation
 from .params import GRAVITY
+from .params import CraneParams
 
 
-def wrench_matrix(crane, p, theta):
+def wrench_matrix(crane: CraneParams, p: ArrayLike, theta: ArrayLike) -> np.ndarray:
     """Wrench matrix W of eq. 11.
 
     Parameters
@@ -37,7 +41,7 @@ def wrench_matrix(crane, p, theta):
     return np.concatenate([np.swapaxes(u, -1, -2), moment[..., None, :], drum[..., None, :]], -2)
 
 
-def hoisting_delta_t(crane, payload_mass, loaded=True):
+def hoisting_delta_t(crane: CraneParams, payload_mass: float, loaded: bool = True) -> float:
     """Loop tension difference t2 - t1 (N) that holds the payload, from eq. 8.
 
     ``r_p delta_t + m_fr = 0`` with ``m_fr = -m_l g r_h / ratio``; zero when not ``loaded``
@@ -46,7 +50,8 @@ def hoisting_delta_t(crane, payload_mass, loaded=True):
     return crane.loop_delta_t_per_kg * payload_mass if loaded else 0.0
 
 
-def external_wrench(crane, theta, payload_mass, loaded=True):
+def external_wrench(crane: CraneParams, theta: ArrayLike, payload_mass: float,
+                    loaded: bool = True) -> np.ndarray:
     """External wrench w_e of eq. 12, extended with the payload.
 
     Parameters
