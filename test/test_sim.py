@@ -171,6 +171,27 @@ def test_a_slack_cable_exerts_nothing(crane, cfg):
                                           - p.model.tendon_lengthspring[2, 1]), rel=1e-12)
 
 
+def test_a_ramp_is_the_rest_lengths_set_at_every_timestep(crane, cfg):
+    """Plant.ramp against set_payouts + one mj_step per timestep, written out here."""
+    ik = inverse_kinematics(crane, (0.1, 1.1), 5.0, 2.4, 'exact')
+    a, b = _settled(cfg, ik, 5.0), _settled(cfg, ik, 5.0)
+    haul = np.array([0.004, -0.003, 0.002])              # m over one 5 ms cycle: a fast move
+    start, dt = a.payouts.copy(), a.model.opt.timestep
+    for cycle in range(3):
+        n = int(round(0.005 / dt))
+        begin = start + cycle * haul
+        for i in range(1, n + 1):
+            a.model.tendon_lengthspring[:, 1] = begin + haul * (i / n) + a._offsets
+            mujoco.mj_step(a.model, a.data)
+        b.ramp(begin + haul, 0.005)
+    # the same rest lengths up to rounding (summed in another order)
+    assert np.allclose(a.data.qpos, b.data.qpos, rtol=0, atol=1e-12)
+    assert np.allclose(a.data.qvel, b.data.qvel, rtol=0, atol=1e-9)
+    assert np.allclose(b.payouts, start + 3 * haul, rtol=0, atol=1e-15)
+    assert b.time == pytest.approx(a.time + 3 * 0.005)     # a.time: settle only, not advanced
+    assert np.max(np.abs(b.data.qpos - _settled(cfg, ik, 5.0).data.qpos)) > 1e-4   # it moved
+
+
 def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(crane, cfg):
     """The simulated crane on a virtual bus, driven by the master as the bridge drives it."""
     from cdpc_ros.drives import cia402 as c

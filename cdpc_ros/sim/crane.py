@@ -172,12 +172,7 @@ class SimulatedCrane:
         the strands (253 Hz for the default crane with an empty hook): the strands go slack and
         spike.
         """
-        duration = min(duration, MAX_ADVANCE)
-        start = self.plant.payouts.copy()
-        n = max(1, int(round(duration / self.plant.model.opt.timestep)))
-        for i in range(1, n + 1):
-            self.plant.set_payouts(start + (payouts - start) * (i / n))
-            self.plant.step(duration / n)
+        self.plant.ramp(payouts, min(duration, MAX_ADVANCE))
         self._tensions = self.plant.tensions
         self.steps += 1
 

@@ -246,6 +246,25 @@ class Plant:
         return was
 
     # -- time -----------------------------------------------------------------------------------
+    def ramp(self, payouts, duration):
+        """Advance by duration (s), the pay-outs (m) moving linearly to ``payouts`` over it.
+
+        One timestep of the model at a time, the springs' rest lengths set before each: the
+        same as :meth:`set_payouts` then :meth:`step` of one timestep, ``round(duration /
+        timestep)`` times (at least once), with the ramp computed in one go.
+        """
+        m, d = self.model, self.data
+        n = max(1, int(round(duration / m.opt.timestep)))
+        target = np.asarray(payouts, dtype=float)
+        rests = (self.payouts + self._offsets) + \
+            np.outer(np.arange(1, n + 1) / n, target - self.payouts)
+        springs, step = m.tendon_lengthspring, self.mujoco.mj_step
+        for rest in rests:
+            springs[:, 1] = rest
+            step(m, d)
+        self.payouts = target.copy()
+        self.time += n * m.opt.timestep
+
     def step(self, duration):
         """Advance by duration (s) in timesteps of the model."""
         n = max(1, int(round(duration / self.model.opt.timestep)))
