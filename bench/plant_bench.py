@@ -11,12 +11,20 @@ the winches (a 2 cm/s haul on every cable, then back), 5 kg on the hook:
   real-time plant runs);
 - ``drives + loop``: the simulated crane in lockstep behind its three simulated drives on a
   virtual CAN bus, driven by the bridge's master (WinchDrives: RPDOs, SYNC, TPDOs, heartbeats) as
-  fast as it answers: plant, drives and protocol together.
+  fast as it answers: plant, drives and protocol together;
+- ``simulated crane process, real time (CPU)``: ``python -m cdpc_ros.sim.process`` as make demo
+  runs it (real-time thread, udp_multicast), driven at 200 Hz by a master in this process: wall
+  seconds per CPU second of that process, i.e. how many such cranes one core carries; and the
+  same with its ROS instruments publishing at 100 Hz.
 
-The issue's goal: a real-time factor of at least 20 with the drives and the loop running.
+The goal: a real-time factor of at least 20 with the drives and the loop running.
 """
 
 import argparse
+import os
+import signal
+import subprocess
+import sys
 import time
 
 
@@ -86,6 +94,62 @@ def lockstep(cfg, crane, seconds):
         return done / wall
 
 
+def _cpu_seconds(pid):
+    """User + system CPU time of a process so far (s), from /proc/<pid>/stat."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def realtime(cfg, crane, seconds, ros=False):
+    """The simulated hardware as make demo runs it, driven in real time: its CPU share.
+
+    ``python -m cdpc_ros.sim.process`` (plant, drives, real-time thread; with ``ros`` the
+    measuring instruments at 100 Hz) on udp_multicast, driven by the bridge's master from this
+    process at 200 Hz for ``seconds``. Returns crane seconds per CPU second of that process: how
+    many such cranes one core carries in real time.
+    """
+    from cdpc_ros.drives import cia402 as c
+    from cdpc_ros.drives.config import MasterConfig
+    from cdpc_ros.drives.master import WinchDrives
+
+    configs = read_drives_yaml(config_path('drives.yaml'))
+    channel = f'239.74.163.9:{45000 + os.getpid() % 5000}'
+    cmd = [sys.executable, '-m', 'cdpc_ros.sim.process', '--interface', 'udp_multicast',
+           '--channel', channel, '--home', '0.0', '1.2', '2.4', '--payload-mass', '5.0',
+           '--realtime-priority', '0'] + (['--ros'] if ros else [])
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    master = WinchDrives(configs, MasterConfig(interface='udp_multicast', channel=channel,
+                                               rate=200.0, boot_timeout=5.0))
+    try:
+        if proc.stdout.readline().strip() != 'ready':
+            raise RuntimeError('the simulated crane did not start')
+        master.open()
+        master.wait_for_drives()
+        master.configure()
+        targets = dict(master.enable())
+        cycles = int(seconds * 200)
+        step = [round(0.02 / crane.winch_radius * cfg_.counts_per_rad / 200) for cfg_ in configs]
+        cpu0, t0 = _cpu_seconds(proc.pid), time.monotonic()
+        for k in range(cycles):
+            sign = -1 if k < cycles // 2 else 1
+            targets = {cfg_.node_id: targets[cfg_.node_id] + sign * s
+                       for cfg_, s in zip(configs, step)}
+            master.heartbeat()
+            with master.bus_lock:
+                master.send_cycle({nid: c.CW_ENABLE_OPERATION for nid in targets}, targets)
+            time.sleep(max(0.0, t0 + (k + 1) / 200 - time.monotonic()))
+        wall, cpu = time.monotonic() - t0, _cpu_seconds(proc.pid) - cpu0
+        if master.check(enabled=True):
+            raise RuntimeError(f'the drives faulted: {master.check(enabled=True)}')
+        return wall / cpu
+    finally:
+        master.goodbye()
+        master.close()
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+
+
 def main(argv=None):
     """Print the real-time factors and their ratio to the bare baseline and to the goal."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
@@ -96,7 +160,9 @@ def main(argv=None):
     cfg = PlantConfig.from_yaml(config_path('crane.yaml'))
     rows = [('bare MuJoCo (rest lengths held)', bare(cfg, crane, seconds)),
             ('plant (rest lengths ramped per step)', ramped(cfg, crane, seconds)),
-            ('drives + loop (lockstep, virtual bus)', lockstep(cfg, crane, seconds / 2))]
+            ('drives + loop (lockstep, virtual bus)', lockstep(cfg, crane, seconds / 2)),
+            ('simulated crane process, real time (CPU)', realtime(cfg, crane, seconds / 2)),
+            ('the same with its ROS instruments', realtime(cfg, crane, seconds / 2, ros=True))]
     base = rows[0][1]
     print(f'\nplant_bench: crane seconds per wall second over {seconds:g} s of crane time '
           f'(timestep {cfg.timestep * 1e3:g} ms)')

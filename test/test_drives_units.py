@@ -269,3 +269,32 @@ def test_a_drive_state_names_its_fault_in_order_of_precedence():
     assert off.fault_cause(0.0, 0.1) == ''
     assert 'left OPERATION ENABLED by itself' in off.fault_cause(0.0, 0.1, enabled=True)
     assert ok.fault_cause(0.0, 0.1, bus_error='CAN bus-off') == 'CAN bus-off'
+
+
+def test_a_csp_axis_never_moves_its_clock_back():
+    """CspAxis.advance at a time before the last (a plant sampling after a SYNC latched) is a
+    no-op: the motion of the overlap is not integrated twice."""
+    import threading
+
+    from cdpc_ros.drives.csp_axis import CspAxis
+
+    class Axis(CspAxis):
+        state, target, _lock = c.OPERATION_ENABLED, 0, threading.RLock()
+
+        def od_value(self, index, subindex=0):
+            return c.MODE_CSP if index == c.MODES_DISPLAY else None
+
+        def _fault(self, code):
+            raise AssertionError(f'fault {code:#x}')
+
+    def run(times):
+        a = Axis(0.0, max_velocity=1e6, max_acceleration=1e9)
+        a.target = 1000
+        a._latch(0.0, 0.005)         # 1000 counts over one 5 ms cycle: 2e5 counts/s
+        for t in times:
+            a.advance(t)
+        return a.position
+
+    straight = run([0.001, 0.002, 0.003])
+    assert straight == pytest.approx(600.0, abs=1e-6)              # 3 ms at 2e5 counts/s
+    assert run([0.001, 0.002, 0.0015, 0.003]) == straight          # 1.5 ms: before 2 ms

@@ -183,13 +183,28 @@ def test_a_ramp_is_the_rest_lengths_set_at_every_timestep(crane, cfg):
         for i in range(1, n + 1):
             a.model.tendon_lengthspring[:, 1] = begin + haul * (i / n) + a._offsets
             mujoco.mj_step(a.model, a.data)
-        b.ramp(begin + haul, 0.005)
+        b.ramp(begin + haul, n)
     # the same rest lengths up to rounding (summed in another order)
     assert np.allclose(a.data.qpos, b.data.qpos, rtol=0, atol=1e-12)
     assert np.allclose(a.data.qvel, b.data.qvel, rtol=0, atol=1e-9)
     assert np.allclose(b.payouts, start + 3 * haul, rtol=0, atol=1e-15)
     assert b.time == pytest.approx(a.time + 3 * 0.005)     # a.time: settle only, not advanced
     assert np.max(np.abs(b.data.qpos - _settled(cfg, ik, 5.0).data.qpos)) > 1e-4   # it moved
+
+
+def test_the_plants_time_follows_uneven_advances_exactly(crane, cfg):
+    """Advances of 0.1 to 1.9 ms on 0.25 ms steps: plant time = their sum, within a step."""
+    ik = inverse_kinematics(crane, (0.1, 1.1), 5.0, 2.4, 'exact')
+    p = _settled(cfg, ik, 5.0)
+    rng = np.random.default_rng(11)
+    t0, total, start = p.time, 0.0, p.payouts.copy()
+    for k in range(400):
+        dt = rng.uniform(0.0001, 0.0019)
+        total += dt
+        p.advance(start - 0.02 * total, dt)         # hauled in at 2 cm/s
+        assert total - cfg.timestep - 1e-12 <= p.time - t0 <= total + 1e-12
+    # the rest lengths follow the haul on the plant's own clock
+    assert np.allclose(p.payouts, start - 0.02 * total, atol=0.02 * cfg.timestep + 1e-12)
 
 
 def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(crane, cfg):

@@ -70,10 +70,15 @@ class CspAxis:
         Between SYNCs the drive interpolates its target linearly over one interpolation period
         (0x60C2), as a CSP drive does on its own clock: its position has no steps however the
         SYNC frames arrive, its velocity and acceleration stay within its limits. Quick stop
-        decelerates at 0x6085; disabled, the brake holds.
+        decelerates at 0x6085; disabled, the brake holds. A time at or before the last one it
+        moved to (the plant's thread sampling while a SYNC latched a later time) moves nothing:
+        the drive's clock never runs back, so no stretch of its motion is counted twice.
         """
         with self._lock:
-            last, self._advanced = self._advanced, now
+            last = self._advanced
+            if last is not None and now <= last:
+                return
+            self._advanced = now
             dt = now - last if last is not None else 0.0
             if dt <= 0:
                 return
@@ -125,6 +130,7 @@ class CspAxis:
         Without a plant attached the effort is proportional to the acceleration demand.
         """
         if self.torque_source is not None:
-            self.torque = int(max(-32768, min(32767, round(self.torque_source(self)))))
+            t = round(self.torque_source(self))
+            self.torque = -32768 if t < -32768 else 32767 if t > 32767 else t
         else:
             self.torque = int(max(-3000, min(3000, 100.0 * demand)))

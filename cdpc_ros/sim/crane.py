@@ -15,6 +15,7 @@ does (SimulatedDrive.advance), however the SYNC frames arrive.
 """
 
 import contextlib
+import math
 import threading
 import time
 
@@ -24,8 +25,13 @@ from ..drives.config import DriveConfig
 from ..drives.simulated import frame_time, SimulatedDrives
 from .plant import Plant, PlantConfig
 
-#: How often the real-time thread advances the plant (s).
+#: How often the real-time thread advances the plant (s). Each wake costs this process about
+#: 0.1 ms of CPU, but a plant that trails the drives by a CSP cycle (a 5 ms wake) reads
+#: positions the drives reached after a SYNC it has not got to: the cables jerk and spike.
 REALTIME_STEP = 0.001
+#: How finely an advance samples the drives' continuous motion (s of plant time): a late wake
+#: (a busy machine) is sampled at this step, not in one piece.
+SUBSTEP = 0.001
 #: Longest advance (s): a process stalled for longer loses plant time instead.
 MAX_ADVANCE = 0.1
 #: Without a SYNC for this long (s) the plant runs on by the wall clock alone (a master lost or
@@ -71,7 +77,7 @@ class SimulatedCrane:
         self.configs = list(configs)
         self.cfg = plant_cfg
         self.plant = self._power_on(plant_cfg, home, payload_mass)
-        self._tensions = self.plant.tensions     # of the last step, for the drives' TPDOs
+        self._tensions = self.plant.tensions.tolist()   # of the last step, for the TPDOs
         self._lock = threading.Lock()
         scale = min(abs(cfg.counts_per_rad) for cfg in self.configs)
         counts = [cfg.to_counts(s / plant_cfg.winch_radius)
@@ -112,15 +118,18 @@ class SimulatedCrane:
     def _torque_of(self, cfg):
         """Torque actual of a drive: its cable's tension on the winch drum, at the motor."""
         index = self.configs.index(cfg)
+        # per mille of rated torque per N: the tension on the winch drum (N m at the winch),
+        # through the gear, signed as the drive counts
+        per_newton = cfg.sign * self.cfg.winch_radius / (cfg.gear_ratio * cfg.rated_torque) * 1e3
 
         def torque(drive):
-            winch = self._tensions[index] * self.cfg.winch_radius      # N m at the winch
-            return cfg.sign * winch / (cfg.gear_ratio * cfg.rated_torque) * 1e3
+            return self._tensions[index] * per_newton
         return torque
 
     def payouts(self):
         """Return the winches' pay-outs (m) from the drives' actual positions."""
-        return np.array([cfg.to_rad(drive.position) * self.cfg.winch_radius
+        r = self.cfg.winch_radius
+        return np.array([cfg.to_rad(drive.position) * r
                          for cfg, drive in zip(self.configs, self.drives.drives.values())])
 
     def _on_sync(self, can_id, data, timestamp):
@@ -157,10 +166,14 @@ class SimulatedCrane:
                 self.held += 1
                 continue
             self.longest_gap = max(self.longest_gap, now - last)
-            for drive in self.drives.drives.values():
-                drive.advance(now)
-            with self._lock:
-                self.advance(self.payouts(), now - last)
+            # the drives' motion sampled every SUBSTEP, the plant ramped between the samples
+            pieces = max(1, int(math.ceil((now - last) / SUBSTEP - 1e-9)))
+            for k in range(1, pieces + 1):
+                t = last + (now - last) * k / pieces
+                for drive in self.drives.drives.values():
+                    drive.advance(t)
+                with self._lock:
+                    self.advance(self.payouts(), (now - last) / pieces)
             last = now
 
     def advance(self, payouts, duration):
@@ -171,10 +184,12 @@ class SimulatedCrane:
         held for longer than a timestep make a staircase that rings the loop drum's mode against
         the strands (253 Hz for the default crane with an empty hook): the strands go slack and
         spike.
+
+        The plant's time follows the advances exactly (:meth:`Plant.advance`).
         """
-        self.plant.ramp(payouts, min(duration, MAX_ADVANCE))
-        self._tensions = self.plant.tensions
         self.steps += 1
+        if self.plant.advance(payouts, min(duration, MAX_ADVANCE)):
+            self._tensions = self.plant.tensions.tolist()
 
     def set_payload_mass(self, mass):
         """Set the payload on the hook (kg): a gripper."""

@@ -184,6 +184,7 @@ class Plant:
         self._k = np.array(cfg.stiffness)
         self.payouts = np.zeros(3)
         self.time = 0.0
+        self._owed = 0.0        # time advanced but not yet stepped (s, less than a timestep)
         px, py, th, hl = pose
         for name, value in (('px', px), ('py', py), ('theta', th), ('hoist', hl)):
             self.data.qpos[self._q[name]] = value
@@ -246,15 +247,34 @@ class Plant:
         return was
 
     # -- time -----------------------------------------------------------------------------------
-    def ramp(self, payouts, duration):
-        """Advance by duration (s), the pay-outs (m) moving linearly to ``payouts`` over it.
+    def advance(self, payouts, duration):
+        """Advance by ``duration`` (s), the pay-outs (m) ramped to ``payouts``; True if it stepped.
+
+        The plant's time follows the advances exactly: the part of a timestep an advance leaves
+        over is carried to the next (1.15 ms of 0.25 ms steps is not rounded to 1.25 or 1.0 ms,
+        which would play the winches' motion faster or slower than they made it). An advance
+        shorter than what is left of a timestep only adds to the carry.
+        """
+        timestep = self.model.opt.timestep
+        self._owed += float(duration)
+        n = int(self._owed / timestep + 1e-6)
+        if n < 1:
+            return False
+        self._owed -= n * timestep
+        self.ramp(payouts, n)
+        return True
+
+    def ramp(self, payouts, steps):
+        """Advance ``steps`` timesteps (>= 1), the pay-outs (m) moving linearly to ``payouts``.
 
         One timestep of the model at a time, the springs' rest lengths set before each: the
-        same as :meth:`set_payouts` then :meth:`step` of one timestep, ``round(duration /
-        timestep)`` times (at least once), with the ramp computed in one go.
+        same as :meth:`set_payouts` then :meth:`step` of one timestep, ``steps`` times, with the
+        ramp computed in one go.
         """
         m, d = self.model, self.data
-        n = max(1, int(round(duration / m.opt.timestep)))
+        n = int(steps)
+        if n < 1:
+            raise ValueError(f'a ramp takes at least one timestep, got {steps!r}')
         target = np.asarray(payouts, dtype=float)
         rests = (self.payouts + self._offsets) + \
             np.outer(np.arange(1, n + 1) / n, target - self.payouts)
