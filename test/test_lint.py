@@ -172,3 +172,45 @@ def test_the_public_api_of_model_drives_and_the_commander_has_type_hints():
         with open(f, encoding='utf-8') as fh:
             visit(ast.parse(fh.read()).body, os.path.relpath(f, ROOT))
     assert not bare, bare
+
+
+def test_no_import_cycle_between_the_modules_of_cdpc_ros():
+    """Module-level relative imports form no cycle (TYPE_CHECKING blocks and imports inside
+    functions, which run later, aside; ``from . import x`` depends on module x, not on the
+    package)."""
+    import ast
+
+    root = os.path.join(ROOT, 'cdpc_ros')
+    mods = {}
+    for f in glob.glob(os.path.join(root, '**', '*.py'), recursive=True):
+        name = '.'.join(['cdpc_ros'] + os.path.relpath(f[:-3], root).split(os.sep))
+        mods[name[:-len('.__init__')] if name.endswith('.__init__') else name] = f
+    graph = {m: set() for m in mods}
+    for m, f in mods.items():
+        with open(f, encoding='utf-8') as fh:
+            tree = ast.parse(fh.read())
+        package = m if f.endswith('__init__.py') else m.rsplit('.', 1)[0]
+        for node in tree.body:
+            if not (isinstance(node, ast.ImportFrom) and node.level > 0):
+                continue
+            parts = package.split('.')
+            base = '.'.join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module
+                                                                     else []))
+            subs = [f'{base}.{a.name}' for a in node.names if f'{base}.{a.name}' in mods]
+            graph[m] |= set(subs) if subs else ({base} & set(mods))
+    state, cycles = {}, []
+
+    def visit(u, path):
+        state[u] = 'open'
+        for v in sorted(graph[u]):
+            if state.get(v) == 'open':
+                cycles.append(path[path.index(v):] + [v])
+            elif v not in state:
+                visit(v, path + [v])
+        state[u] = 'done'
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert sum(len(g) for g in graph.values()) > 50          # the walk saw the imports
+    assert not cycles, cycles
