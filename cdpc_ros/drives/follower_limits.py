@@ -175,29 +175,32 @@ def check_command(limits: FollowerLimits, n: int, q: Sequence[float],
         ``[min_angle, max_angle]``, or a velocity above ``max_velocity`` (0.1 % tolerance).
     """
     lim = limits
-    try:
-        q = [float(v) for v in q]
-    except (TypeError, ValueError):
-        return None, None, f'malformed command {q!r}: expected {n} finite winch angles'
-    if len(q) != n or not all(math.isfinite(v) for v in q):
-        return None, None, f'malformed command {q!r}: expected {n} finite winch angles'
+    given, q = q, _finite(q, n)
+    if q is None:
+        return None, None, f'malformed command {given!r}: expected {n} finite winch angles'
     for i, qi in enumerate(q):
         if not lim.min_angle <= qi <= lim.max_angle:
             return None, None, (f'winch {i + 1}: command {_fmt(qi)} rad is outside the winch '
                                 f'range [{_fmt(lim.min_angle)}, {_fmt(lim.max_angle)}] rad')
     if qd is not None:
-        try:
-            qd = [float(v) for v in qd]
-        except (TypeError, ValueError):
-            return None, None, f'commanded velocities {qd!r} are not {n} finite numbers'
-        if len(qd) != n or not all(math.isfinite(v) for v in qd):
-            return None, None, f'commanded velocities {qd!r} are not {n} finite numbers'
+        given, qd = qd, _finite(qd, n)
+        if qd is None:
+            return None, None, f'commanded velocities {given!r} are not {n} finite numbers'
         for i, v in enumerate(qd):
             if abs(v) > lim.max_velocity * 1.001:
                 return None, None, (f'winch {i + 1}: commanded velocity {_fmt(v)} rad/s '
                                     f'exceeds winches.max_velocity {_fmt(lim.max_velocity)} '
                                     'rad/s')
     return q, qd, ''
+
+
+def _finite(values, n):
+    """``values`` as n finite floats, or None."""
+    try:
+        out = [float(v) for v in values]
+    except (TypeError, ValueError):
+        return None
+    return out if len(out) == n and all(math.isfinite(v) for v in out) else None
 
 
 def scaled_velocity(v: Sequence[float], want: Sequence[float], lo: Sequence[float],
