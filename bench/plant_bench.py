@@ -102,7 +102,7 @@ def _cpu_seconds(pid):
 
 
 def realtime(cfg, crane, seconds, ros=False):
-    """The simulated hardware as make demo runs it, driven in real time: its CPU share.
+    """Drive the simulated hardware as make demo runs it, in real time; return its CPU share.
 
     ``python -m cdpc_ros.sim.process`` (plant, drives, real-time thread; with ``ros`` the
     measuring instruments at 100 Hz) on udp_multicast, driven by the bridge's master from this

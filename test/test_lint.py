@@ -194,8 +194,8 @@ def test_no_import_cycle_between_the_modules_of_cdpc_ros():
             if not (isinstance(node, ast.ImportFrom) and node.level > 0):
                 continue
             parts = package.split('.')
-            base = '.'.join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module
-                                                                     else []))
+            module = [node.module] if node.module else []
+            base = '.'.join(parts[:len(parts) - node.level + 1] + module)
             subs = [f'{base}.{a.name}' for a in node.names if f'{base}.{a.name}' in mods]
             graph[m] |= set(subs) if subs else ({base} & set(mods))
     state, cycles = {}, []
