@@ -9,9 +9,10 @@ the winches (a 2 cm/s haul on every cable, then back), 5 kg on the hook:
   measured in the same run);
 - ``plant``: the simulated crane's advance, the rest lengths ramped at every timestep (what the
   real-time plant runs);
-- ``drives + loop``: the simulated crane in lockstep behind its three simulated drives on a
-  virtual CAN bus, driven by the bridge's master (WinchDrives: RPDOs, SYNC, TPDOs, heartbeats) as
-  fast as it answers: plant, drives and protocol together;
+- ``drives + loop``: the simulated crane in lockstep behind its three simulated drives on an
+  ``inline`` CAN bus (python-can's virtual bus, received in the sender's thread), driven by the
+  bridge's master (WinchDrives: RPDOs, SYNC, TPDOs, heartbeats) as fast as it answers: plant,
+  drives and protocol together;
 - ``simulated crane process, real time (CPU)``: ``python -m cdpc_ros.sim.process`` as make demo
   runs it (real-time thread, udp_multicast), driven at 200 Hz by a master in this process: wall
   seconds per CPU second of that process, i.e. how many such cranes one core carries; and the
@@ -21,6 +22,7 @@ The goal: a real-time factor of at least 20 with the drives and the loop running
 """
 
 import argparse
+import gc
 import os
 import signal
 import subprocess
@@ -158,11 +160,17 @@ def main(argv=None):
     seconds = 2.0 if args.quick else 10.0
     crane = default_crane()
     cfg = PlantConfig.from_yaml(config_path('crane.yaml'))
-    rows = [('bare MuJoCo (rest lengths held)', bare(cfg, crane, seconds)),
-            ('plant (rest lengths ramped per step)', ramped(cfg, crane, seconds)),
-            ('drives + loop (lockstep, virtual bus)', lockstep(cfg, crane, seconds / 2)),
-            ('simulated crane process, real time (CPU)', realtime(cfg, crane, seconds / 2)),
-            ('the same with its ROS instruments', realtime(cfg, crane, seconds / 2, ros=True))]
+    runs = [('bare MuJoCo (rest lengths held)', lambda: bare(cfg, crane, seconds)),
+            ('plant (rest lengths ramped per step)', lambda: ramped(cfg, crane, seconds)),
+            ('drives + loop (lockstep, inline bus)', lambda: lockstep(cfg, crane, seconds / 2)),
+            ('simulated crane process, real time (CPU)',
+             lambda: realtime(cfg, crane, seconds / 2)),
+            ('the same with its ROS instruments',
+             lambda: realtime(cfg, crane, seconds / 2, ros=True))]
+    rows = []
+    for name, run in runs:
+        gc.collect()        # each from a clean heap: a plant left over slows the next by a third
+        rows.append((name, run()))
     base = rows[0][1]
     print(f'\nplant_bench: crane seconds per wall second over {seconds:g} s of crane time '
           f'(timestep {cfg.timestep * 1e3:g} ms)')

@@ -32,11 +32,11 @@ def _wait(predicate, timeout=2.0):
 class Rig:
     """A DriveBridge, its SYNC loop in a thread, and what it reported."""
 
-    def __init__(self):
+    def __init__(self, interface='virtual'):
         self.crane = default_crane()
         channel = f'drive_bridge_test_{next(_channels)}'
         values = {name: default for name, default, *_ in bp.PARAMETERS}
-        values.update({'can.interface': 'virtual', 'can.channel': channel,
+        values.update({'can.interface': interface, 'can.channel': channel,
                        'heartbeat_timeout': 0.5, 'master.consumer_time': 0.5})
         self.configs, master, limits = bp.validate(values, self.crane)
         self.logs, self.states, self.published = [], 0, []
@@ -73,12 +73,13 @@ class Rig:
 
 
 @pytest.fixture
-def rig():
-    r = Rig()
+def rig(request):
+    r = Rig(getattr(request, 'param', 'virtual'))
     yield r
     r.close()
 
 
+@pytest.mark.parametrize('rig', ['virtual', 'inline'], indirect=True)
 def test_enable_follow_estop_recover_and_goodbye(rig):
     core = rig.core
     assert core.mode == 'unconfigured' and core.drives is not None

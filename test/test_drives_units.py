@@ -298,3 +298,39 @@ def test_a_csp_axis_never_moves_its_clock_back():
     straight = run([0.001, 0.002, 0.003])
     assert straight == pytest.approx(600.0, abs=1e-6)              # 3 ms at 2e5 counts/s
     assert run([0.001, 0.002, 0.0015, 0.003]) == straight          # 1.5 ms: before 2 ms
+
+
+def test_an_inline_bus_receives_in_the_senders_thread_and_a_virtual_one_hears_it():
+    """backend('inline'): frames reach its listeners before send returns, on the sender's
+    thread; an ordinary virtual bus of the same channel receives them as before."""
+    import threading
+
+    import can
+
+    from cdpc_ros.drives.backends import InlineBus
+
+    channel = f'inline_units_{threading.get_ident()}'
+    inline = backend('inline').open(channel, 1000000)
+    plain = backend('virtual').open(channel, 1000000)
+    got = []
+
+    class Record(can.Listener):
+        def on_message_received(self, msg):
+            got.append((msg.arbitration_id, bytes(msg.data), threading.get_ident()))
+
+    class Broken(can.Listener):
+        def on_message_received(self, msg):
+            raise RuntimeError('a listener that fails')
+
+    try:
+        assert isinstance(inline, InlineBus) and backend('inline').can_simulate
+        inline.deliver_to([Broken(), Record()])        # one failing listener stops nothing
+        plain.send(can.Message(arbitration_id=0x181, data=b'\x01\x02', is_extended_id=False))
+        assert got == [(0x181, b'\x01\x02', threading.get_ident())]    # already, this thread
+        inline.send(can.Message(arbitration_id=0x80, data=b'', is_extended_id=False))
+        heard = plain.recv(1.0)
+        assert heard is not None and heard.arbitration_id == 0x80
+        assert len(got) == 1                            # its own frame is not received
+    finally:
+        inline.shutdown()
+        plain.shutdown()

@@ -3,17 +3,24 @@
 """CAN backends chosen by name, as python-can chooses its interfaces.
 
 ``socketcan`` is the hardware path (``can0`` after ``ip link set can0 up type can bitrate ...``);
-``virtual`` links buses inside one process (the simulated drives run there); ``udp_multicast``
-links processes on one machine. Any other python-can interface name is passed through.
+``virtual`` links buses inside one process (the simulated drives run there), and ``inline`` is
+the same bus received in the sender's thread (lockstep simulation); ``udp_multicast`` links
+processes on one machine. Any other python-can interface name is passed through.
 """
 
 from __future__ import annotations
 
 import errno
+import logging
+import queue
 
 import can
+import can.interfaces.virtual
+import canopen
 
 from .errors import BusUnavailable
+
+log = logging.getLogger(__name__)
 
 
 class Backend:
@@ -81,6 +88,67 @@ class Virtual(Backend):
         return {'receive_own_messages': False}
 
 
+class _Handover(queue.Queue):
+    """A virtual bus's receive queue that hands each frame to its listeners at once.
+
+    In the sender's thread, before ``send`` returns; until :meth:`InlineBus.deliver_to` names the
+    listeners it queues, as python-can's virtual bus does.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.listeners = None
+
+    def put(self, item, block=True, timeout=None):
+        listeners = self.listeners
+        if listeners is None:
+            return super().put(item, block, timeout)
+        for listener in list(listeners):
+            try:
+                listener.on_message_received(item)
+            except Exception:  # noqa: B902 - one listener failed, not the sender's send
+                log.exception('inline bus: a listener failed on frame 0x%X', item.arbitration_id)
+        return None
+
+
+class InlineBus(can.interfaces.virtual.VirtualBus):
+    """python-can's virtual bus, each frame received in its sender's thread.
+
+    Every frame still crosses the bus (the same channels, copies and timestamps as ``virtual``),
+    but no receive thread wakes for it: a SYNC reaches the drives, their TPDOs reach the master
+    and the plant steps before the master's ``send`` returns. For lockstep simulation, where the
+    thread handoffs of ``virtual`` cost more than the plant.
+    """
+
+    def __init__(self, channel: str = 'channel-0', **kwargs: object):
+        super().__init__(channel=channel, **kwargs)
+        with can.interfaces.virtual.channels_lock:
+            handover = _Handover()
+            self.channel[self.channel.index(self.queue)] = handover
+            self.queue = handover
+
+    def deliver_to(self, listeners: list) -> None:
+        """Hand received frames to ``listeners`` (a Notifier's list, kept by reference)."""
+        self.queue.listeners = listeners
+
+
+class Inline(Virtual):
+    """:class:`InlineBus`: the virtual bus received in the sender's thread (lockstep runs)."""
+
+    name = 'inline'
+
+    def open(self, channel: str, bitrate: int) -> can.BusABC:
+        """Open an inline bus on the channel (shared with ``virtual`` buses of that name)."""
+        return InlineBus(channel=channel, **self.options(bitrate))
+
+
+def attach(network: canopen.Network) -> None:
+    """After ``network.connect()``: an inline bus delivers to the network's listeners at once."""
+    deliver = getattr(network.bus, 'deliver_to', None)
+    if deliver is not None:
+        deliver(network.notifier.listeners)
+
+
 class UdpMulticast(Backend):
     """python-can's UDP multicast bus: links processes on one machine (loopback).
 
@@ -125,7 +193,7 @@ def split_udp_channel(channel: str) -> tuple[str, int]:
     return group, port
 
 
-REGISTRY = {b.name: b for b in (SocketCan, Virtual, UdpMulticast)}
+REGISTRY = {b.name: b for b in (SocketCan, Virtual, Inline, UdpMulticast)}
 
 
 def backend(name: str) -> Backend:

@@ -30,7 +30,7 @@ import can
 import canopen
 
 from . import cia402 as c, od as odm, sequences
-from .backends import backend
+from .backends import attach, backend
 from .can_errors import decode
 from .config import DriveConfig, MasterConfig
 from .configure import configure_drive, DriveSdo
@@ -169,6 +169,7 @@ class WinchDrives:
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE   # bounds the wait at disconnect
         self.network.connect()
         self.network.notifier.add_listener(_ErrorFrames(self))
+        attach(self.network)
         for cfg in self.configs:
             node = canopen.RemoteNode(cfg.node_id, self.dictionaries[cfg.node_id])
             node.sdo.RESPONSE_TIMEOUT = self.master.sdo_timeout

@@ -19,7 +19,7 @@ import time
 
 import canopen
 
-from .backends import backend
+from .backends import attach, backend
 from .simulated_drive import frame_time, SimulatedDrive
 from .config import DriveConfig
 from ..model.params import CraneParams
@@ -46,6 +46,7 @@ class SimulatedDrives:
         self.network = canopen.Network(backend(interface).open(channel, 1_000_000))
         self.network.NOTIFIER_CYCLE = 0.05   # closing waits at most this for the receive thread
         self.network.connect()
+        attach(self.network)
         positions = positions or [0] * len(node_ids)
         self.drives = {nid: SimulatedDrive(self.network, nid, pos, max_velocity, max_acceleration,
                                            eds, on_event)

@@ -223,19 +223,20 @@ class SimulatedCrane:
 
 @contextlib.contextmanager
 def lockstep_with_master(cfg, configs, channel, home=(0.0, 1.2, 2.4), payload_mass=5.0,
-                         rate=200.0):
-    """Run a SimulatedCrane in lockstep with the bridge's master on a virtual bus, drives enabled.
+                         rate=200.0, interface='inline'):
+    """Run a SimulatedCrane in lockstep with the bridge's master in this process, drives enabled.
 
     Yields ``(sim, master, held)``: ``held`` maps each node id to its drive's position (counts)
     when enabled. Both are closed on exit. Each SYNC the master sends advances the plant by one
-    CSP cycle.
+    CSP cycle. On ``inline`` (the default) that happens before the master's send returns, with
+    no receive thread between them; ``virtual`` hands every frame to a receive thread.
     """
     from ..drives.config import MasterConfig
     from ..drives.master import WinchDrives
 
-    sim = SimulatedCrane(cfg, configs, channel, 'virtual', home=home, payload_mass=payload_mass,
+    sim = SimulatedCrane(cfg, configs, channel, interface, home=home, payload_mass=payload_mass,
                          lockstep=True)
-    master = WinchDrives(configs, MasterConfig(interface='virtual', channel=channel, rate=rate,
+    master = WinchDrives(configs, MasterConfig(interface=interface, channel=channel, rate=rate,
                                                boot_timeout=3.0))
     try:
         sim.boot()
