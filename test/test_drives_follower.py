@@ -434,3 +434,37 @@ def test_check_command_names_what_is_wrong():
     assert 'not 3 finite' in check_command(LIMITS, 3, [1, 2, 3], [0, math.nan, 0])[2]
     assert 'not 3 finite' in check_command(LIMITS, 3, [1, 2, 3], ['x', 0, 0])[2]
     assert 'winch 2: commanded velocity' in check_command(LIMITS, 3, [1, 2, 3], [0, -41, 0])[2]
+
+
+@pytest.mark.parametrize('late', [0.001, 0.002])
+def test_syncs_that_go_out_late_step_the_plan_by_one_cycle_and_hold_nothing_back(late):
+    """SYNCs late by up to 1 or 2 ms (a loaded bridge), a stamped smooth planned stream with
+    velocity fields: no cycle is held back by the limits, and the targets' velocity changes per
+    cycle by little more than the plan's own. Stepping each SYNC to its own time asked for up to
+    1.4x the plan's velocity and met the acceleration limit (8 and 61 cycles held back)."""
+    rng = np.random.default_rng(4)
+    f = CommandFollower(LIMITS, [0.0, 0.0, 0.0])
+    d = np.array([1.0, -1.0, 0.5])
+    span, top = 1.2, 15.0                      # s, rad/s: v = top (1 - cos(2 pi t / span)) / 2
+
+    def plan(t):
+        t = min(max(t, 0.0), span)
+        w = 2 * math.pi / span
+        return top / 2 * (t - math.sin(w * t) / w), top / 2 * (1 - math.cos(w * t))
+
+    events = [(k * T + 0.0005, 'command', k) for k in range(300)]
+    events += [(k * T + rng.uniform(0.0, late), 'sync', k) for k in range(1, 300)]
+    xs = []
+    for t, kind, k in sorted(events):
+        if kind == 'command':
+            p, v = plan(k * T)
+            assert f.on_command(t, p * d, v * d, 0, 50.0 + k * T) == ''
+            f.next_targets(t)
+        else:
+            xs.append(f.sync(t)[0])
+    dv = np.max(np.abs(np.diff(np.diff(xs, axis=0), axis=0))) / T
+    own = top / 2 * (2 * math.pi / span) * T   # the plan's largest velocity step per cycle
+    assert f.catch_up_cycles == 0
+    # the grid's phase pull: GRID_GAIN of the SYNC's jitter, at the top speed
+    assert dv <= own + CommandFollower.GRID_GAIN * top * late / T * 1.5, dv
+    assert np.allclose(xs[-1], plan(span)[0] * d, atol=1e-9)

@@ -17,6 +17,11 @@ The rules, all judged by the bridge's clock and limits, never by the sender's st
   approach it at the limits, braking so that they stop on a command that stopped (no overshoot).
   Where the limits are active the three winches are scaled together (their joint-space step keeps
   its direction) whenever that is feasible.
+- **SYNC grid.** Each SYNC's targets stand for one cycle of plan time after the last SYNC's,
+  not for the SYNC's own time: a SYNC that goes out a little late (a loaded bridge) steps the
+  plan by one cycle, as the drives (which ride on meanwhile) expect. The grid follows the SYNCs'
+  phase by ``GRID_GAIN`` of each one's deviation; a SYNC more than half a cycle off is placed at
+  its own time.
 - **Jumps.** A command that moves farther from the last accepted command than ``jump_tolerance``
   x ``max_velocity`` x (the bridge's time since that command, at least one stream period per
   command sent since, + one cycle) is a jump. The commands sent since are counted by the DDS
@@ -105,6 +110,8 @@ class CommandFollower:
         self.lag = 0.0
         self._pending = None       # (targets, velocity, limited) computed since the last SYNC
         self._synced_at = None     # time of the last SYNC
+        self._grid = None          # the plan time the last SYNC's targets stand for (s)
+        self._at = None            # the plan time of the targets computed since (s)
         self.stream = CommandStream(self.limits)   # the accepted commands, their period and time
         self._reversals = [_ReversalCounter(self.limits.chatter_amplitude) for _ in x]
 
@@ -247,7 +254,15 @@ class CommandFollower:
         fresh = self._pending is None
         targets, velocity, limited = self._plan(now) if fresh else self._pending
         self._pending = None
+        # the plan time the next targets step from: the time these stand for, pulled a fraction
+        # of the way to this SYNC's own (a late loop is followed in phase, its jitter is not);
+        # targets for a time more than half a cycle off (before the first SYNC) anchor it here
+        at = self._at
         self._synced_at = now
+        if at is None or abs(now - at) > 0.5 * self.limits.cycle:
+            self._grid = now
+        else:
+            self._grid = at + self.GRID_GAIN * (now - at)
         following = command is not None and self.captured and not self.halted \
             and not self.watchdog
         if limited and following:
@@ -261,12 +276,12 @@ class CommandFollower:
 
     def _plan(self, now):
         """(targets, velocity, limited) for the next SYNC, as lists."""
+        self._at = self._sync_time(now)
         if self.halted or self.watchdog or self.stream.command is None or not self.captured:
             return self._stop()
         lim = self.limits
         x, v, dt = self._x, self._v, lim.cycle
-        # the SYNC these targets are for: the next one after the last (not the arrival's time)
-        at = max(now, self._synced_at + dt) if self._synced_at is not None else now
+        at = self._at
         q, vf = self.stream.aim(at)
         a, vmax = lim.max_acceleration, lim.max_velocity
         da = a * dt
@@ -290,6 +305,25 @@ class CommandFollower:
         if all(l <= w <= h for w, l, h in zip(want, lo, hi)):
             return step(lim, x, want, limited=False)
         return step(lim, x, scaled_velocity(v, want, lo, hi), limited=True)
+
+    #: How much of a SYNC's deviation from the plan-time grid the grid takes up per SYNC.
+    GRID_GAIN = 0.2
+
+    def _sync_time(self, now):
+        """Return the plan time the targets of the next SYNC stand for (s).
+
+        One cycle after the last SYNC's (its grid time, see :meth:`sync`), not the SYNC's own
+        time: each SYNC steps the targets by one cycle of the plan, so a SYNC that goes out a
+        millisecond late (the drives ride on at their velocity meanwhile) asks for no more
+        velocity than the plan does, where stepping to its own time asked for 1.2x and met the
+        acceleration limit (a held-back cycle, then a catch-up: a kink in a shaped profile). A
+        SYNC later than half a cycle (a missed cycle, a stall) is placed at its own time, and the
+        targets catch up within the limits.
+        """
+        if self._grid is None:
+            return now
+        expected = self._grid + self.limits.cycle
+        return now if now - expected > 0.5 * self.limits.cycle else expected
 
     def _stop(self):
         """Decelerate, all winches together; at rest, stay put.
