@@ -108,10 +108,13 @@ def test_motion_services_accept_a_plan_and_refuse_a_target_outside(ws):
                      '"{pick: {x: -0.5, y: 0.6}, place: {x: 0.45, y: 0.9}, payload_mass: 500.0, '
                      'clearance: 0.0}"', check=True).stdout
     assert field(refused, 'accepted') == 'False' and field(refused, 'message'), refused
-    accepted = ws.run(f'{srv} "{{target: {{x: 0.45, y: 0.9}}, payload_mass: 0.0, '
-                      'platform_height: .nan}"', check=True).stdout
+    # a pick-and-place (about 18 s): the next CLI call, which takes seconds to start on a
+    # loaded machine, surely comes while it runs
+    accepted = ws.run('ros2 service call /cdpc/pick_and_place cdpc_interfaces/srv/PickAndPlace '
+                      '"{pick: {x: -0.5, y: 0.6}, place: {x: 0.45, y: 0.9}, payload_mass: 0.0, '
+                      'clearance: 0.0}"', check=True).stdout
     assert field(accepted, 'accepted') == 'True', accepted
-    assert float(field(accepted, 'duration')) > 4.0
+    assert float(field(accepted, 'duration')) > 10.0
     busy = ws.run(f'{srv} "{{target: {{x: 0.0, y: 1.3}}, payload_mass: 0.0, '
                   'platform_height: .nan}"', check=True).stdout
     assert field(busy, 'accepted') == 'False' and 'busy' in field(busy, 'message'), busy

@@ -56,7 +56,7 @@ def test_statics_node_serves_on_the_single_threaded_executor_too(statics_node, t
     try:
         client = node.create_client(DistributeTensions, '/single/cdpc/distribute_tensions')
         assert client.wait_for_service(timeout_sec=30.0), proc.output()
-        res = call(node, client, DistributeTensions.Request(x=-0.2, y=1.6, payload_mass=7.0))
+        res = call(node, client, DistributeTensions.Request(x=-0.2, y=1.6, payload_mass=7.0), 30.0)
         assert res.success, res.message
         eq = statics.stable_equilibrium(crane, (-0.2, 1.6), 7.0)
         np.testing.assert_allclose(res.tensions, eq.tensions, rtol=1e-12)
