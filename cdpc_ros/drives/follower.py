@@ -109,7 +109,6 @@ class CommandFollower:
         self.watchdog = False
         self.lag = 0.0
         self._pending = None       # (targets, velocity, limited) computed since the last SYNC
-        self._synced_at = None     # time of the last SYNC
         self._grid = None          # the plan time the last SYNC's targets stand for (s)
         self._at = None            # the plan time of the targets computed since (s)
         self.stream = CommandStream(self.limits)   # the accepted commands, their period and time
@@ -258,7 +257,6 @@ class CommandFollower:
         # of the way to this SYNC's own (a late loop is followed in phase, its jitter is not);
         # targets for a time more than half a cycle off (before the first SYNC) anchor it here
         at = self._at
-        self._synced_at = now
         if at is None or abs(now - at) > 0.5 * self.limits.cycle:
             self._grid = now
         else:
