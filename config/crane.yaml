@@ -29,7 +29,7 @@
       # Only the simulated plant (cdpc_ros.sim) reads these; the kinetostatic model has no need.
       platform_inertia: 0.06         # kg m^2 about the platform's centre of mass (assumed)
       drum_inertia: 1.0e-5           # kg m^2 of the loop drum and hoist train at the loop drum
-      structural_damping: 0.02       # damping ratio of the platform and hoist modes (assumed)
+      structural_damping: 0.02       # cables' damping ratio at the platform's translation mode (assumed)
       swing_damping: 0.0             # damping ratio of the payload's swing (air drag neglected)
     winches:
       drum_radius: 0.05              # m: cable paid out per winch radian (assumed)

@@ -18,6 +18,7 @@ import pytest
 mujoco = pytest.importorskip('mujoco')
 
 from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics  # noqa: E402
+from cdpc_ros import trajectory as tj  # noqa: E402
 from cdpc_ros.motion import swing_period  # noqa: E402
 from cdpc_ros.paths import config_path, default_crane  # noqa: E402
 from cdpc_ros.sim.plant import Plant, PlantConfig  # noqa: E402
@@ -161,6 +162,11 @@ def test_a_slack_cable_exerts_nothing(crane, cfg):
         mujoco.mj_forward(p.model, p.data)
         assert p.tensions[2] == 0.0
         accelerations.append(p.data.qacc.copy())
+        # nor does its damper when the crane moves; the taut cables' dampers pull
+        p.data.qvel[:] = 0.05
+        mujoco.mj_forward(p.model, p.data)
+        assert p.data.actuator_force[2] == 0.0 and np.all(p.data.actuator_force[:2] != 0.0)
+        p.data.qvel[:] = 0.0
     # the same dynamics however slack, and not those of the taut crane
     assert np.allclose(accelerations[0], accelerations[1], rtol=0, atol=1e-12)
     p.set_payouts(ik.unstretched)
@@ -171,17 +177,30 @@ def test_a_slack_cable_exerts_nothing(crane, cfg):
                                           - p.model.tendon_lengthspring[2, 1]), rel=1e-12)
 
 
-def test_a_ramp_is_the_rest_lengths_set_at_every_timestep(crane, cfg):
-    """Plant.ramp against set_payouts + one mj_step per timestep, written out here."""
+@pytest.mark.parametrize('haul, watched', [
+    ((0.004, -0.003, 0.002), True), ((0.0004, -0.0003, 0.0002), False)])
+def test_a_ramp_is_the_rest_lengths_set_at_every_timestep(crane, cfg, haul, watched):
+    """Plant.ramp against set_payouts + one mj_step per timestep, written out here.
+
+    A fast haul (m per 5 ms cycle) slackens cable 3: its damper is then gated at every step; a
+    slow one keeps every cable taut and the dampers as they were for the ramp.
+    """
     ik = inverse_kinematics(crane, (0.1, 1.1), 5.0, 2.4, 'exact')
     a, b = _settled(cfg, ik, 5.0), _settled(cfg, ik, 5.0)
-    haul = np.array([0.004, -0.003, 0.002])              # m over one 5 ms cycle: a fast move
+    damping = a.model.actuator_gainprm[:, 0].copy()
+    haul = np.array(haul)
+    gated, gate = [], b._gate
+    b._gate = lambda: (gated.append(1), gate())
     start, dt = a.payouts.copy(), a.model.opt.timestep
     for cycle in range(3):
         n = int(round(0.005 / dt))
         begin = start + cycle * haul
+        a.data.ctrl[:] = haul / (n * dt)         # the cable dampers follow the pay-out rate
         for i in range(1, n + 1):
-            a.model.tendon_lengthspring[:, 1] = begin + haul * (i / n) + a._offsets
+            rest = begin + haul * (i / n) + a._offsets
+            a.model.tendon_lengthspring[:, 1] = rest
+            damper = np.where(a.data.ten_length > rest, damping, 0.0)   # off while slack
+            a.model.actuator_gainprm[:, 0], a.model.actuator_biasprm[:, 2] = damper, -damper
             mujoco.mj_step(a.model, a.data)
         b.ramp(begin + haul, n)
     # the same rest lengths up to rounding (summed in another order)
@@ -190,6 +209,7 @@ def test_a_ramp_is_the_rest_lengths_set_at_every_timestep(crane, cfg):
     assert np.allclose(b.payouts, start + 3 * haul, rtol=0, atol=1e-15)
     assert b.time == pytest.approx(a.time + 3 * 0.005)     # a.time: settle only, not advanced
     assert np.max(np.abs(b.data.qpos - _settled(cfg, ik, 5.0).data.qpos)) > 1e-4   # it moved
+    assert (len(gated) > 3 * n) is watched
 
 
 def test_the_plants_time_follows_uneven_advances_exactly(crane, cfg):
@@ -285,3 +305,68 @@ def test_the_model_error_table_measures_what_the_model_predicts(crane, cfg):
     for words in ('payload mass +10', 'platform mass -10', 'centre of mass +5 mm',
                   'hoist drum radius r_h +1 %', 'exit point A3 +5 mm'):
         assert any(words in label for label in labels), words
+
+
+def _replay(cfg, crane, segment, mass, after):
+    """The payload (x, y, m) every 5 ms along a segment and ``after`` s beyond, on a plant.
+
+    The plan's task states through the model's inverse kinematics, as the kinematics node
+    commands them, the plant settled at the segment's start first.
+    """
+    task = segment.sample(0.0)[0]
+    ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], 'exact', hoist_length=task[2])
+    p = Plant(cfg, mass, (ik.p[0], ik.p[1], ik.theta, ik.hoist_length))
+    p.set_payouts(ik.unstretched)
+    p.settle()
+    out, theta, t = [], ik.theta, 0.0
+    while t < segment.duration + after:
+        t += 0.005
+        task = segment.sample(t)[0]
+        ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], 'exact',
+                                theta_guess=theta, hoist_length=task[2])
+        theta = ik.theta
+        p.advance(ik.unstretched, 0.005)
+        out.append(p.payload)
+    return np.array(out)
+
+
+def test_the_cables_damp_vibration_and_not_motion(crane):
+    """Kelvin-Voigt cables: a cable mode rings down; a moving platform feels no drag.
+
+    A 1 mm pay-out step on cable 1 rings the platform: 1 s on, cable 1's tension ripple (about
+    its slow trend) is below a tenth of the undamped plant's, which keeps its own. A traverse
+    with the cables following it swings the payload by a metre, the same with damping and
+    without to 0.1 mm: no damper acts on a motion that does not stretch the cables.
+    """
+    ik = inverse_kinematics(crane, (0.2, 1.2), 5.0, 2.4, 'exact')
+
+    def ripple(w):
+        n = np.arange(len(w))
+        return np.ptp(w - np.polynomial.polynomial.polyval(
+            n, np.polynomial.polynomial.polyfit(n, w, 2)))
+
+    ripples = {}
+    for damping in (0.02, 0.0):
+        cfg = PlantConfig.from_yaml(config_path('crane.yaml'), structural_damping=damping)
+        p = Plant(cfg, 5.0, (ik.p[0], ik.p[1], ik.theta, ik.hoist_length))
+        p.set_payouts(ik.unstretched)
+        p.settle()
+        p.set_payouts(ik.unstretched + [0.001, 0.0, 0.0])
+        tension = []
+        for _ in range(1100):
+            p.step(0.001)
+            tension.append(p.tensions[0])
+        ripples[damping] = ripple(np.array(tension[:100])), ripple(np.array(tension[1000:]))
+    assert ripples[0.0][1] > 0.8 * ripples[0.0][0] > 1.0                    # N: it rings on
+    assert ripples[0.02][1] < 0.1 * ripples[0.0][1]
+    limits = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
+    a = inverse_kinematics(crane, (-0.4, 0.5), 5.0, 2.4, 'exact')
+    b = inverse_kinematics(crane, (0.4, 0.5), 5.0, 2.4, 'exact')
+    seg = tj.plan_segment('traverse', np.array([-0.4, 2.4, a.hoist_length]),
+                          np.array([0.4, 2.4, b.hoist_length]), 5.0, limits)
+    damped, undamped = (_replay(PlantConfig.from_yaml(config_path('crane.yaml'),
+                                                      structural_damping=z), crane, seg, 5.0, 2.0)
+                        for z in (0.02, 0.0))
+    assert np.ptp(undamped[:, 0]) > 0.5
+    assert np.max(np.abs(damped - undamped)) < 1e-4
+

@@ -17,6 +17,12 @@ r_h / (N r_p): cable 2 from H to the payload (h_l), cable 1 from the payload to 
 depth D below H (D - h_l). Their tensions then pull the payload up by (t2 - t1) N r_p / r_h,
 the drum balance r_p (t2 - t1) = m_l g r_h / N, without a drum coordinate. The drum train's
 inertia J (at the loop drum) is the hoist slide's armature J (N / r_h)^2.
+
+Damping is the cables' own (Kelvin-Voigt): a velocity actuator on each tendon pulls
+b_i (dL_i/dt - dL0_i/dt), its control the winch's pay-out rate, switched off while the cable is
+slack (MuJoCo's tendon damping would act on a slack cable too). A platform that moves with its
+cables is not dragged, as joint damping on x, y and theta would drag it; only the swing joint
+has damping of its own (``swing_damping``, zero by default).
 """
 
 from dataclasses import dataclass
@@ -26,6 +32,8 @@ import numpy as np
 
 #: Depth of the site S below the hoist point (m): longer than any hoist cable.
 HOIST_DEPTH = 20.0
+#: Stretch (m) within which a cable is watched at every timestep for turning slack or taut.
+SLACK_MARGIN = 1e-4
 
 
 @dataclass(frozen=True)
@@ -151,6 +159,11 @@ def mjcf(cfg, payload_mass):
       <site site="A3"/><site site="B3"/>
     </spatial>
   </tendon>
+  <actuator>
+    <velocity name="damper1" tendon="cable1" kv="1"/>
+    <velocity name="damper2" tendon="cable2" kv="1"/>
+    <velocity name="damper3" tendon="cable3" kv="1"/>
+  </actuator>
 </mujoco>'''
 
 
@@ -196,6 +209,37 @@ class Plant:
         self.payouts = np.asarray(payouts, dtype=float)
         rest = self.payouts + self._offsets
         self.model.tendon_lengthspring[:, 1] = rest
+        self._pay_out_at(np.zeros(3))
+
+    def _pay_out_at(self, rates):
+        """Set the cable dampers for pay-out ``rates`` (m/s): taut cables damped, slack ones not.
+
+        A cable's damper pulls b_i (dL_i/dt - dL0_i/dt), the rate of its stretch, only while the
+        cable is taut (L_i > L0_i at the last step); a slack cable's damper is off, as its spring
+        is.
+        """
+        self.data.ctrl[:] = rates
+        self._gate()
+
+    def _gate(self):
+        """Turn each cable's damper on if it is taut at the last step, off if it is slack."""
+        m, d = self.model, self.data
+        b = np.where(d.ten_length > m.tendon_lengthspring[:, 1], self._b, 0.0)
+        m.actuator_gainprm[:, 0] = b
+        m.actuator_biasprm[:, 2] = -b
+
+    def _may_go_slack(self, seconds):
+        """Tell whether a damped cable could turn slack or taut within ``seconds`` (s).
+
+        Its stretch is within twice what its stretch rate covers in that time, plus
+        SLACK_MARGIN: then the dampers are gated at every timestep, not once for the ramp.
+        """
+        d = self.data
+        if not np.any(self._b > 0.0):
+            return False
+        stretch = d.ten_length - self.model.tendon_lengthspring[:, 1]
+        reach = 2.0 * np.abs(d.ten_velocity - d.ctrl) * seconds + SLACK_MARGIN
+        return bool(np.any(np.abs(stretch) <= reach))
 
     def set_payload_mass(self, mass):
         """Set the payload on the hook (kg): a gripper taking it up or letting it go."""
@@ -203,32 +247,25 @@ class Plant:
         self.set_damping()
 
     def set_damping(self):
-        """Joint damping from the damping ratios, at each degree of freedom's own frequency.
+        """Damp the cables (Kelvin-Voigt) and the swing from the damping ratios.
 
-        Platform x, y: the cables' summed stiffness on the platform and payload; theta: that
-        stiffness at the anchors' mean distance on the platform's inertia; hoist: the loop
-        strands' stiffness through the pulley ratio on the payload and the drum train; swing:
-        sqrt(g / h_l) on the pendulum. c = 2 zeta w M, with M the present joint-space inertia.
+        Each cable pulls b_i times its stretch rate besides its spring, b_i = 2 zeta k_i / w,
+        with w = sqrt(sum k / M_x) the platform's translation mode (M_x the present joint-space
+        inertia of x, platform and payload): the platform's and hoist's vibrations decay, and a
+        platform moving with its cables feels no drag. The swing, which no cable's stretch
+        follows, is damped at its joint: c = 2 zeta w M, w = sqrt(g / h_l).
         """
         mj, m, d, cfg = self.mujoco, self.model, self.data, self.cfg
         mj.mj_forward(m, d)
         full = np.zeros((m.nv, m.nv))
         mj.mj_fullM(m, d, full)
-        k = sum(cfg.stiffness)
-        b = np.reshape(cfg.anchor_points, (3, 2))
-        reach = float(np.mean(np.hypot(b[:, 0] - cfg.center_of_mass[0],
-                                       b[:, 1] - cfg.center_of_mass[1])))
-        hl = max(self.hoist_length, 0.05)
-        omega = {'px': math.sqrt(k / full[self._v['px'], self._v['px']]),
-                 'py': math.sqrt(k / full[self._v['py'], self._v['py']]),
-                 'theta': math.sqrt(k * reach * reach / full[self._v['theta'], self._v['theta']]),
-                 'hoist': math.sqrt((cfg.stiffness[0] + cfg.stiffness[1]) * cfg.loop_ratio ** 2
-                                    / full[self._v['hoist'], self._v['hoist']]),
-                 'swing': math.sqrt(9.81 / hl)}
-        for name, w in omega.items():
-            zeta = cfg.swing_damping if name == 'swing' else cfg.structural_damping
-            dof = self._v[name]
-            m.dof_damping[dof] = 2.0 * zeta * w * full[dof, dof]
+        px, swing = self._v['px'], self._v['swing']
+        w_x = math.sqrt(sum(cfg.stiffness) / full[px, px])
+        w_swing = math.sqrt(9.81 / max(self.hoist_length, 0.05))
+        m.dof_damping[:] = 0.0
+        m.dof_damping[swing] = 2.0 * cfg.swing_damping * w_swing * full[swing, swing]
+        self._b = 2.0 * cfg.structural_damping * np.array(cfg.stiffness) / w_x
+        self._pay_out_at(d.ctrl.copy())
 
     def steady_payload(self, seconds=10.0):
         """Still the payload, as a hand on the rope and a wait would: the crane comes to rest.
@@ -278,17 +315,31 @@ class Plant:
         target = np.asarray(payouts, dtype=float)
         rests = (self.payouts + self._offsets) + \
             np.outer(np.arange(1, n + 1) / n, target - self.payouts)
+        self._pay_out_at((target - self.payouts) / (n * m.opt.timestep))
         springs, step = m.tendon_lengthspring, self.mujoco.mj_step
-        for rest in rests:
-            springs[:, 1] = rest
-            step(m, d)
+        if self._may_go_slack(n * m.opt.timestep):
+            for rest in rests:
+                springs[:, 1] = rest
+                self._gate()
+                step(m, d)
+        else:
+            for rest in rests:
+                springs[:, 1] = rest
+                step(m, d)
         self.payouts = target.copy()
         self.time += n * m.opt.timestep
+        self._pay_out_at(np.zeros(3))
 
     def step(self, duration):
         """Advance by duration (s) in timesteps of the model."""
         n = max(1, int(round(duration / self.model.opt.timestep)))
-        self.mujoco.mj_step(self.model, self.data, nstep=n)
+        self._pay_out_at(np.zeros(3))
+        if self._may_go_slack(n * self.model.opt.timestep):
+            for _ in range(n):
+                self._gate()
+                self.mujoco.mj_step(self.model, self.data)
+        else:
+            self.mujoco.mj_step(self.model, self.data, nstep=n)
         self.time += n * self.model.opt.timestep
 
     def settle(self, seconds=30.0, tolerance=1e-9):
@@ -299,8 +350,10 @@ class Plant:
         at rest are all below ``tolerance`` (m/s^2, rad/s^2) or after ``seconds`` of plant time.
         """
         mj, m, d = self.mujoco, self.model, self.data
-        saved = m.dof_damping.copy()
+        saved = m.dof_damping.copy(), self._b
         m.dof_damping[:] = 0.0
+        self._b = np.zeros(3)
+        self._pay_out_at(np.zeros(3))
         full = np.zeros((m.nv, m.nv))
         mj.mj_fullM(m, d, full)
         mass = np.diag(full).copy()
@@ -323,7 +376,8 @@ class Plant:
                 break
             d.qvel[:] = moving
         d.qvel[:] = 0.0
-        m.dof_damping[:] = saved
+        m.dof_damping[:], self._b = saved
+        self._pay_out_at(np.zeros(3))
         mj.mj_forward(m, d)
         self.time += spent
         return spent
@@ -353,9 +407,10 @@ class Plant:
 
     @property
     def tensions(self):
-        """Cable tensions k_i max(0, L_i - L0_i) (N)."""
+        """Pull of each cable (N): its spring k_i (L_i - L0_i) and damper while taut, >= 0."""
         stretch = self.data.ten_length - self.model.tendon_lengthspring[:, 1]
-        return self._k * np.maximum(stretch, 0.0)
+        pull = self._k * stretch - self.data.actuator_force
+        return np.where(stretch > 0.0, np.maximum(pull, 0.0), 0.0)
 
     def energy(self):
         """Return the kinetic plus potential total (J), with the cable springs."""
@@ -364,4 +419,4 @@ class Plant:
         return float(self.data.energy[0] + self.data.energy[1])
 
 
-__all__ = ['HOIST_DEPTH', 'mjcf', 'Plant', 'PlantConfig']
+__all__ = ['HOIST_DEPTH', 'SLACK_MARGIN', 'mjcf', 'Plant', 'PlantConfig']
