@@ -45,6 +45,10 @@ SHAPE_TRAVEL = 1e-3
 #: Smallest hoist change (m) that makes a shaped move go up first or down last.
 HOIST_CHANGE = 0.01
 
+#: Time step (s) of the reference's samples on which a ZV shaper is fitted to the schedule of
+#: swing periods (cdpc_ros.shaping.zv_on_schedule).
+SCHEDULE_STEP = 0.005
+
 #: Shortest time (s) over which the hoist takes up a payload at the pick: its weight moves from
 #: the ground to the cables (their stretch) over it, not in one control cycle.
 TAKE_UP = 0.5
@@ -114,9 +118,54 @@ class Planner:
         return shaping.impulses(self.shaping, period)
 
     def segment(self, label, start, end, payload_mass, mass_end=None, iks=(None, None)):
-        """Plan a jerk-limited segment, shaped if it moves the payload horizontally."""
-        return tj.plan_segment(label, start, end, payload_mass, self.limits,
-                               self.shaper(start, end, payload_mass, *iks), mass_end)
+        """Plan a jerk-limited segment, shaped if it moves the payload horizontally.
+
+        A generator that yields between inverse kinematics solutions (see
+        :meth:`scheduled_zv`); returns (through StopIteration) the Segment.
+        """
+        seg = tj.plan_segment(label, start, end, payload_mass, self.limits,
+                              self.shaper(start, end, payload_mass, *iks), mass_end)
+        if seg.shaped and self.shaping == 'zv':
+            seg = yield from self.scheduled_zv(seg)
+        return seg
+
+    #: Poses along a shaped segment at which the swing's period is computed for its schedule.
+    SCHEDULE_POSES = 9
+
+    def scheduled_zv(self, seg):
+        """Return the segment with its ZV impulses for the period at each pose along it.
+
+        The swing's period (:func:`swing_period`) at SCHEDULE_POSES poses of the ZV-shaped
+        segment, evenly in time, interpolated between them, gives the schedule of frequencies
+        on which :func:`cdpc_ros.shaping.zv_on_schedule` cancels the swing. A generator that
+        yields before each pose; a pose without an inverse kinematics solution keeps the
+        constant-period ZV (the plan's check reports that pose).
+        """
+        times = np.linspace(0.0, seg.duration, self.SCHEDULE_POSES)
+        omegas, theta = [], None
+        for t in times:
+            yield
+            task = seg.sample(t)[0]
+            try:
+                ik = inverse_kinematics(self.crane, (task[0], 0.0), seg.payload_mass, task[1],
+                                        self.mode, theta_guess=theta, hoist_length=task[2])
+            except ValueError:
+                return seg
+            theta = ik.theta
+            omegas.append(2.0 * math.pi / swing_period(self.crane, ik, seg.payload_mass))
+        ref, step = seg.reference, SCHEDULE_STEP
+        n = int(math.ceil((ref.duration + 1.3 * seg.shaper[-1][0]) / step)) + 1
+        samples = step * np.arange(n + 1)
+        reference = np.empty(n + 1)
+        for k, t in enumerate(samples):
+            if k % 200 == 0:
+                yield
+            reference[k] = ref.at(min(t, ref.duration))[0][0]
+        yield
+        omega = np.interp(samples[:-1] + 0.5 * step, times, omegas)
+        impulses = shaping.zv_on_schedule(reference, omega, step, seg.shaper)
+        return tj.Segment(seg.label, seg.start, seg.end, seg.payload_mass,
+                          ref.duration + impulses[-1][0], ref, tuple(impulses), seg.mass_end)
 
     def move(self, start, target, payload_mass, platform_height=math.nan):
         """Plan a move of the payload to target (a generator: see the module docstring).
@@ -148,12 +197,14 @@ class Planner:
         yield
         corner = self.corner(start, end, ml)
         if corner is None:
-            return tj.Plan([self.segment('move', start, end, ml, iks=(None, ik))]), ik
+            only = yield from self.segment('move', start, end, ml, iks=(None, ik))
+            return tj.Plan([only]), ik
         yield
         up_first = end[2] < start[2]
         labels = ('hoist', 'traverse') if up_first else ('traverse', 'lower')
-        return tj.Plan([self.segment(labels[0], start, corner, ml),
-                        self.segment(labels[1], corner, end, ml, iks=(None, ik))]), ik
+        first = yield from self.segment(labels[0], start, corner, ml)
+        second = yield from self.segment(labels[1], corner, end, ml, iks=(None, ik))
+        return tj.Plan([first, second]), ik
 
     def corner(self, start, end, payload_mass):
         """Where a shaped move turns, or None for a straight one.
@@ -203,19 +254,19 @@ class Planner:
             PICK_AND_PLACE_PHASES
         # the payload is attached: same hook position, to the loaded IK's hoist length, the load
         # taken up as the hoist shortens (its mass ramps from empty to ml, over TAKE_UP at least)
-        take_up = seg(take, pt['at_pick'], pt['at_pick_loaded'], empty, ml)
+        take_up = yield from seg(take, pt['at_pick'], pt['at_pick_loaded'], empty, ml)
         take_up.duration = max(take_up.duration, TAKE_UP)
         return tj.Plan([
-            seg(lift_, start, pt['above_now'], empty),
-            seg(traverse1, pt['above_now'], pt['above_pick'], empty,
-                iks=(iks['above_now'], iks['above_pick'])),
-            seg(lower1, pt['above_pick'], pt['at_pick'], empty),
+            (yield from seg(lift_, start, pt['above_now'], empty)),
+            (yield from seg(traverse1, pt['above_now'], pt['above_pick'], empty,
+                            iks=(iks['above_now'], iks['above_pick']))),
+            (yield from seg(lower1, pt['above_pick'], pt['at_pick'], empty)),
             tj.dwell(wait1, pt['at_pick'], empty, self.dwell),
             take_up,
-            seg(lift2, pt['at_pick_loaded'], pt['above_pick_loaded'], ml),
-            seg(traverse2, pt['above_pick_loaded'], pt['above_place'], ml,
-                iks=(iks['above_pick_loaded'], iks['above_place'])),
-            seg(lower2, pt['above_place'], pt['at_place'], ml),
+            (yield from seg(lift2, pt['at_pick_loaded'], pt['above_pick_loaded'], ml)),
+            (yield from seg(traverse2, pt['above_pick_loaded'], pt['above_place'], ml,
+                            iks=(iks['above_pick_loaded'], iks['above_place']))),
+            (yield from seg(lower2, pt['above_place'], pt['at_place'], ml)),
             tj.dwell(wait2, pt['at_place'], ml, self.dwell),
         ])
 

@@ -19,6 +19,8 @@ limits and ends where it does, later by the shaper's length.
 
 import math
 
+import numpy as np
+
 from .model.params import GRAVITY
 
 #: The shapers by name; 'none' is no shaping.
@@ -91,3 +93,110 @@ def residual(shaper, period, damping=0.0):
     c = sum(a * math.exp(damping * w * (t - last)) * math.cos(wd * t) for t, a in shaper)
     s = sum(a * math.exp(damping * w * (t - last)) * math.sin(wd * t) for t, a in shaper)
     return math.hypot(c, s)
+
+
+def zv_on_schedule(reference, omega, step, guess):
+    """Return ZV impulses for a pendulum whose frequency changes along the motion.
+
+    A fixed ZV shaper cancels the swing of a pendulum of one period. Along a traverse the
+    payload's period changes with the pose (the hoist length and the hoist point's compliance
+    change with the platform's inclination: 0.4 to 0.6 % over the default crane's 0.95 m
+    traverse), and the swing a ZV shaper leaves is then about 1 % of the unshaped one (1 to 2 mm
+    where the unshaped swing is 90 mm). This keeps the two impulses of ZV, ``(0, 1 - A)`` and
+    ``(d, A)``, and chooses A and d so that the linear pendulum ``x'' = w(t)^2 (H(t) - x)``,
+    with ``H = (1 - A) r(t) + A r(t - d)`` and ``w(t)`` the frequency at the motion's pose at
+    time t, ends the motion at rest: zero vibration on the schedule of frequencies.
+
+    The response is linear in H: the state at the end is ``(1 - A) Y(0) + A Y(d)``, ``Y(d)`` the
+    response to the reference delayed by d, computed with the adjoint of the exact
+    discretisation (H linear and w constant over each ``step``). d is the root of
+    ``Y(0) x Y(d) = 0`` with ``Y(0) . Y(d) < 0`` nearest the guess, and
+    ``A = |Y(0)| / (|Y(0)| + |Y(d)|)``.
+
+    Parameters
+    ----------
+    reference : array_like, shape (n + 1,)
+        The unshaped reference's shaped coordinate (m) at times ``k step``, k = 0..n, held at its
+        end value over the last 1.3 guessed delays at least (the delayed copy must end too).
+    omega : array_like, shape (n,)
+        The swing's angular frequency (rad/s) at the pose the shaped motion has at the middle of
+        each step, ``(k + 1/2) step``.
+    step : float
+        Time step of the samples (s).
+    guess : sequence of (float, float)
+        The ZV impulses for a constant period (:func:`impulses`), where the search starts.
+
+    Returns
+    -------
+    list of (float, float)
+        ``[(0, 1 - A), (d, A)]``; the guess itself when no such pair is found within 30 % of it.
+
+    Raises
+    ------
+    ValueError
+        If the guess is not two impulses, step is not > 0, the shapes do not match, omega is
+        not > 0 and finite, or the reference is not held at its end for long enough.
+    """
+    if len(guess) != 2:
+        raise ValueError(f'a ZV guess is two impulses, got {guess!r}')
+    h = float(step)
+    if not (math.isfinite(h) and h > 0):
+        raise ValueError(f'the step must be > 0 s, got {step!r}')
+    r = np.asarray(reference, dtype=float)
+    w = np.asarray(omega, dtype=float)
+    if r.ndim != 1 or w.shape != (r.size - 1,) or r.size < 2:
+        raise ValueError(f'reference must have shape (n + 1,) and omega (n,), got '
+                         f'{r.shape} and {w.shape}')
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(w)) and np.all(w > 0)):
+        raise ValueError('reference must be finite and omega finite and > 0')
+    d0 = float(guess[1][0])
+    n = w.size
+    held = int(math.ceil(1.3 * d0 / h)) + 1
+    if held > n or np.ptp(r[-held:]) > 0:
+        raise ValueError(f'the reference must be held at its end for {1.3 * d0:.3f} s '
+                         f'(1.3 times the guessed delay)')
+    t = h * np.arange(n + 1)
+    # the adjoint: the end state's weights of each step's slope of H
+    c, s = np.cos(w * h), np.sin(w * h)
+    weights = np.empty((n, 2))
+    l11, l12, l21, l22 = 1.0, 0.0, 0.0, 1.0
+    for k in range(n - 1, -1, -1):
+        ck, sk, wk = float(c[k]), float(s[k]), float(w[k])
+        g1, g2 = -sk / wk, 1.0 - ck
+        weights[k] = (l11 * g1 + l12 * g2, l21 * g1 + l22 * g2)
+        # L <- L M_k, M_k = [[c, s / w], [-w s, c]]
+        l11, l12 = l11 * ck - l12 * wk * sk, l11 * sk / wk + l12 * ck
+        l21, l22 = l21 * ck - l22 * wk * sk, l21 * sk / wk + l22 * ck
+    weights[:, 1] /= float(w[-1])          # (u, v / w): the swing's amplitude components
+
+    def response(delay):
+        shifted = np.interp(t - delay, t, r)
+        return np.diff(shifted) / h @ weights
+
+    y0 = response(0.0)
+
+    def cross(delay):
+        y = response(delay)
+        return float(y0[0] * y[1] - y0[1] * y[0]), y
+
+    grid = d0 * np.linspace(0.7, 1.3, 61)
+    values = [cross(d) for d in grid]
+    best = None
+    for (da, (fa, ya)), (db, (fb, yb)) in zip(zip(grid, values), zip(grid[1:], values[1:])):
+        if fa * fb <= 0 and float(y0 @ ya) < 0 and float(y0 @ yb) < 0:
+            lo, hi, flo = da, db, fa
+            for _ in range(32):             # to 1e-10 of the guess's delay
+                mid = 0.5 * (lo + hi)
+                fm, _ = cross(mid)
+                if (fm <= 0) == (flo <= 0):
+                    lo, flo = mid, fm
+                else:
+                    hi = mid
+            d = 0.5 * (lo + hi)
+            if best is None or abs(d - d0) < abs(best - d0):
+                best = d
+    if best is None:
+        return [tuple(map(float, g)) for g in guess]
+    yd = response(best)
+    a = float(np.hypot(*y0) / (np.hypot(*y0) + np.hypot(*yd)))
+    return [(0.0, 1.0 - a), (float(best), a)]

@@ -93,6 +93,79 @@ def test_zvd_is_robust_to_a_frequency_error_and_zv_is_not():
     assert left['zvd'] < 0.2 * left['zv'] and left['zv'] > 0.03
 
 
+def _ltv_residual(segment, omega, settle=0.5):
+    """Swing amplitude (m) left after a segment by an independent time-varying pendulum.
+
+    x'' = w(t)^2 (X(t) - x), X the segment's E_x, integrated by scipy; the amplitude after the
+    end is sqrt((x - X)^2 + (x' / w)^2).
+    """
+    def f(t, y):
+        return [y[1], omega(t) ** 2 * (segment.sample(t)[0][0] - y[0])]
+
+    x0 = segment.sample(0.0)[0][0]
+    end = segment.duration + settle
+    sol = solve_ivp(f, (0.0, end), [x0, 0.0], max_step=2e-3, rtol=1e-10, atol=1e-12)
+    x, v = sol.y[:, -1]
+    return math.hypot(x - segment.sample(end)[0][0], v / omega(end))
+
+
+def test_zv_on_a_schedule_cancels_a_pendulum_whose_period_changes():
+    """The frequency falls by 0.6 % along a 0.9 m traverse at 1.75 m hoist: the ZV shaper for
+    the mean period leaves a swing, the scheduled ZV under 5 % of it. With a constant frequency
+    the scheduled ZV is the classic one."""
+    hoist = 1.75
+    start, end = np.array([-0.45, 2.4, hoist]), np.array([0.45, 2.4, hoist])
+    ref = tj.plan_segment('t', start, end, 0.0, LIMITS).reference
+    w0 = math.sqrt(GRAVITY / hoist)
+    span = ref.duration + 1.5
+
+    def omega(t):
+        return w0 * (1.0 - 0.006 * min(max(t / span, 0.0), 1.0))
+
+    plain = shaping.impulses('zv', 2 * math.pi / omega(0.5 * span))
+
+    def segment(shaper):
+        return tj.Segment('t', start, end, 0.0, ref.duration + shaper[-1][0], ref, tuple(shaper))
+
+    step = 0.005
+    t = step * np.arange(int((ref.duration + 2.0) / step) + 1)
+    samples = np.array([ref.at(min(ti, ref.duration))[0][0] for ti in t])
+    midpoints = np.array([omega(ti + 0.5 * step) for ti in t[:-1]])
+    scheduled = shaping.zv_on_schedule(samples, midpoints, step, plain)
+    assert len(scheduled) == 2 and scheduled[0][0] == 0.0
+    assert sum(a for _, a in scheduled) == pytest.approx(1.0, abs=1e-12)
+    unshaped = _ltv_residual(tj.Segment('t', start, end, 0.0, ref.duration, ref), omega)
+    left_plain = _ltv_residual(segment(plain), omega)
+    left = _ltv_residual(segment(scheduled), omega)
+    assert unshaped > 0.05 and left_plain > 5e-4
+    assert left < 0.05 * left_plain
+    # one frequency: A = 1/2, d = half its period
+    constant = shaping.zv_on_schedule(samples, np.full(t.size - 1, w0), step, plain)
+    assert constant[1][1] == pytest.approx(0.5, abs=1e-4)
+    assert constant[1][0] == pytest.approx(math.pi / w0, rel=1e-4)
+
+
+@pytest.mark.parametrize('args, words', [
+    ((np.zeros(401), np.full(400, 3.0), 0.005, shaping.impulses('zvd', 2.0)), 'two impulses'),
+    ((np.zeros(401), np.full(400, 3.0), 0.0, shaping.impulses('zv', 2.0)), 'step must be > 0'),
+    ((np.zeros(401), np.full(401, 3.0), 0.005, shaping.impulses('zv', 2.0)), 'shape'),
+    ((np.zeros((2, 3)), np.full(2, 3.0), 0.005, shaping.impulses('zv', 2.0)), 'shape'),
+    ((np.zeros(401), np.full(400, -3.0), 0.005, shaping.impulses('zv', 2.0)), 'finite and > 0'),
+    ((np.full(401, math.nan), np.full(400, 3.0), 0.005, shaping.impulses('zv', 2.0)), 'finite'),
+    ((np.linspace(0, 1, 401), np.full(400, 3.0), 0.005, shaping.impulses('zv', 2.0)),
+     'held at its end for 1.300 s'),
+    ((np.zeros(201), np.full(200, 3.0), 0.005, shaping.impulses('zv', 2.0)), 'held at its end'),
+])
+def test_zv_on_a_schedule_refuses_bad_input(args, words):
+    with pytest.raises(ValueError, match=words):
+        shaping.zv_on_schedule(*args)
+
+
+def test_zv_on_a_schedule_keeps_the_guess_when_nothing_moves():
+    guess = shaping.impulses('zv', 2.0)
+    assert shaping.zv_on_schedule(np.full(401, 0.2), np.full(400, 3.0), 0.005, guess) == guess
+
+
 def test_a_shaped_reference_keeps_its_limits_and_ends_where_it_should():
     start, end = np.array([-0.4, 2.4, 1.1]), np.array([0.5, 2.3, 1.1])
     seg = tj.plan_segment('t', start, end, 0.0, LIMITS, shaping.impulses('zv', 2.1))

@@ -19,7 +19,7 @@ mujoco = pytest.importorskip('mujoco')
 
 from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics  # noqa: E402
 from cdpc_ros import trajectory as tj  # noqa: E402
-from cdpc_ros.motion import swing_period  # noqa: E402
+from cdpc_ros.motion import Planner, swing_period  # noqa: E402
 from cdpc_ros.paths import config_path, default_crane  # noqa: E402
 from cdpc_ros.sim.plant import Plant, PlantConfig  # noqa: E402
 
@@ -370,3 +370,39 @@ def test_the_cables_damp_vibration_and_not_motion(crane):
     assert np.ptp(undamped[:, 0]) > 0.5
     assert np.max(np.abs(damped - undamped)) < 1e-4
 
+
+def _drain(planning):
+    try:
+        while True:
+            next(planning)
+    except StopIteration as stop:
+        return stop.value
+
+
+@pytest.mark.parametrize('mass', [0.0, 5.0, 10.0])
+def test_scheduled_zv_leaves_no_swing_on_the_plant(crane, cfg, mass):
+    """A 0.95 m traverse shaped by the planner's ZV on the period schedule, on the plant.
+
+    The swing's period changes by about 0.5 % along it, which a ZV shaper for one period does
+    not follow: it leaves more than 0.5 mm peak-to-peak over 3 s; the scheduled one leaves less
+    than half that and below 0.4 mm, both ways. Unshaped, the payload swings by decimetres.
+    """
+    limits = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
+    planner = Planner(crane, 'exact', limits, 'zv')
+    for x0, x1 in ((-0.5, 0.45), (0.45, -0.5)):
+        start, _ = planner.task_point((x0, 0.45), mass, 2.4)
+        end, _ = planner.task_point((x1, 0.45), mass, 2.4)
+        scheduled = _drain(planner.segment('traverse', start, end, mass))
+        plain = tj.Segment(scheduled.label, start, end, mass,
+                           scheduled.reference.duration + scheduled.shaper[-1][0],
+                           scheduled.reference, planner.shaper(start, end, mass))
+        unshaped = tj.Segment(scheduled.label, start, end, mass, scheduled.reference.duration,
+                              scheduled.reference)
+        sway = {}
+        for name, seg in (('scheduled', scheduled), ('plain', plain), ('none', unshaped)):
+            x = _replay(cfg, crane, seg, mass, 3.0)[-int(3.0 / 0.005):, 0]
+            sway[name] = np.ptp(x)
+            if name != 'none':
+                assert abs(np.mean(x) - x1) < 1e-4, (name, x1)      # it arrived
+        assert sway['scheduled'] < min(4e-4, 0.5 * sway['plain']), sway
+        assert 5e-4 < sway['plain'] < 0.01 < sway['none'], sway
