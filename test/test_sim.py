@@ -22,6 +22,7 @@ from cdpc_ros import trajectory as tj  # noqa: E402
 from cdpc_ros.motion import Planner, swing_period  # noqa: E402
 from cdpc_ros.paths import config_path, default_crane  # noqa: E402
 from cdpc_ros.sim.plant import Plant, PlantConfig  # noqa: E402
+from cdpc_ros.sim.replay import place_sway, replay  # noqa: E402
 
 
 @pytest.fixture(scope='module')
@@ -308,26 +309,9 @@ def test_the_model_error_table_measures_what_the_model_predicts(crane, cfg):
 
 
 def _replay(cfg, crane, segment, mass, after):
-    """The payload (x, y, m) every 5 ms along a segment and ``after`` s beyond, on a plant.
-
-    The plan's task states through the model's inverse kinematics, as the kinematics node
-    commands them, the plant settled at the segment's start first.
-    """
-    task = segment.sample(0.0)[0]
-    ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], 'exact', hoist_length=task[2])
-    p = Plant(cfg, mass, (ik.p[0], ik.p[1], ik.theta, ik.hoist_length))
-    p.set_payouts(ik.unstretched)
-    p.settle()
-    out, theta, t = [], ik.theta, 0.0
-    while t < segment.duration + after:
-        t += 0.005
-        task = segment.sample(t)[0]
-        ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], 'exact',
-                                theta_guess=theta, hoist_length=task[2])
-        theta = ik.theta
-        p.advance(ik.unstretched, 0.005)
-        out.append(p.payload)
-    return np.array(out)
+    """The payload (x, y, m) every 5 ms along a segment and ``after`` s beyond, on a plant."""
+    assert segment.payload_mass == mass
+    return replay(crane, cfg, tj.Plan([segment]), after=after)[1]
 
 
 def test_the_cables_damp_vibration_and_not_motion(crane):
@@ -406,3 +390,38 @@ def test_scheduled_zv_leaves_no_swing_on_the_plant(crane, cfg, mass):
                 assert abs(np.mean(x) - x1) < 1e-4, (name, x1)      # it arrived
         assert sway['scheduled'] < min(4e-4, 0.5 * sway['plain']), sway
         assert 5e-4 < sway['plain'] < 0.01 < sway['none'], sway
+
+
+def test_the_demos_pick_and_place_arrives_without_swinging(crane, cfg):
+    """The demo's pick-and-place on the plant, without timing or drives, at 0, 5 and 10 kg.
+
+    Shaped (ZV on the period schedule): under 0.3 mm of sway over the place dwell and the
+    payload within 0.2 mm of the place point; unshaped it swings by centimetres; the shaped
+    cycle is at most 25 % longer.
+    """
+    start, pick, place = (-0.5, 0.9), (-0.5, 0.6), (0.45, 0.9)
+    limits = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
+    for mass in (0.0, 5.0, 10.0):
+        got = {}
+        for shaping in ('zv', 'none'):
+            planner = Planner(crane, 'exact', limits, shaping)
+            task, _ = planner.task_point(start, 0.0, 2.4)
+            plan = _drain(planner.pick_and_place(task, 0.0, pick, place, mass))
+            times, payload = replay(crane, cfg, plan)
+            got[shaping] = plan.duration, *place_sway(plan, times, payload, place)
+            # the window is the last 0.5 s, the wait at place
+            assert plan.segments[-1].label == 'wait at place'
+        (cycle, sway, error), (bare, swing, _) = got['zv'], got['none']
+        assert sway < 3e-4 and error < 2e-4, got
+        assert swing > 0.01, got
+        assert bare < cycle <= 1.25 * bare
+
+
+def test_a_replay_refuses_bad_input(crane, cfg):
+    plan = tj.Plan([tj.dwell('wait', np.array([0.0, 2.4, 1.2]), 0.0, 0.1)])
+    for period, after in ((0.0, 0.0), (math.nan, 0.0), (0.005, -1.0)):
+        with pytest.raises(ValueError, match='period must be > 0'):
+            replay(crane, cfg, plan, period=period, after=after)
+    times, payload = replay(crane, cfg, plan)
+    with pytest.raises(ValueError, match='does not cover'):
+        place_sway(plan, times + 1.0, payload, (0.0, 1.2))      # all after the plan's end
