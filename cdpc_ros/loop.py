@@ -22,6 +22,15 @@ import time
 import numpy as np
 
 
+def run_to_end(steps):
+    """Run a sliced computation (a generator, as an IdleJob's) at once; return its value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
 class IdleJob:
     """A computation run in slices in a PeriodicLoop's idle time; another thread waits for it.
 

@@ -10,6 +10,7 @@ from geometry_msgs.msg import Point
 import numpy as np
 from visualization_msgs.msg import Marker, MarkerArray
 
+from .loop import run_to_end
 from .model import geometry as geo
 
 #: (id, type, colour, line width) of each marker; ids are stable for RViz.
@@ -54,9 +55,4 @@ def marker_steps(crane, ik, frame, stamp):
 
 def crane_markers(crane, ik, frame, stamp):
     """Build the MarkerArray of a pose at once (see marker_steps)."""
-    steps = marker_steps(crane, ik, frame, stamp)
-    while True:
-        try:
-            next(steps)
-        except StopIteration as stop:
-            return stop.value
+    return run_to_end(marker_steps(crane, ik, frame, stamp))

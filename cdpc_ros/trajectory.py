@@ -15,6 +15,7 @@ import math
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, RuckigError, Trajectory
 
+from .loop import run_to_end
 from .model.kinematics import inverse_kinematics
 
 
@@ -275,12 +276,7 @@ def check_plan(crane, plan, period, mode, theta_guess=None):
     ValueError
         Naming the segment, the time and the limit that is violated.
     """
-    steps = iter_check_plan(crane, plan, period, mode, theta_guess)
-    while True:
-        try:
-            next(steps)
-        except StopIteration as stop:
-            return stop.value
+    return run_to_end(iter_check_plan(crane, plan, period, mode, theta_guess))
 
 
 def iter_check_plan(crane, plan, period, mode, theta_guess=None, chunk=4, start=0.0):

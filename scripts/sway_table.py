@@ -16,6 +16,7 @@ real time in the loop.
 import argparse
 
 from cdpc_ros import trajectory as tj
+from cdpc_ros.loop import run_to_end
 from cdpc_ros.motion import Planner
 from cdpc_ros.paths import config_path, default_crane
 from cdpc_ros.sim.plant import PlantConfig
@@ -25,19 +26,11 @@ START, PICK, PLACE = (-0.5, 0.9), (-0.5, 0.6), (0.45, 0.9)
 LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
 
 
-def _drain(planning):
-    try:
-        while True:
-            next(planning)
-    except StopIteration as stop:
-        return stop.value
-
-
 def pick_and_place(crane, shaping, mass, mode='exact'):
     """Return the demo's pick-and-place plan for one shaper and payload (kg)."""
     planner = Planner(crane, mode, LIMITS, shaping)
     start, _ = planner.task_point(START, 0.0, planner.travel_height)
-    return _drain(planner.pick_and_place(start, 0.0, PICK, PLACE, mass))
+    return run_to_end(planner.pick_and_place(start, 0.0, PICK, PLACE, mass))
 
 
 def row(crane, cfg, mode, shaping, mass):
@@ -65,6 +58,7 @@ def main(argv=None):
             cycle, sway, error = row(crane, cfg, mode, shaping, mass)
             print(f'{mode:>12s} | {shaping:>7s} | {mass:2.0f} kg | {cycle:4.1f} s | '
                   f'{cycle / base:11.3f} | {sway * 1e3:6.3f} mm | {error * 1e3:9.3f} mm')
+
 
 if __name__ == '__main__':
     main()

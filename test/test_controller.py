@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from cdpc_ros import trajectory as tj
+from cdpc_ros.loop import run_to_end
 from cdpc_ros.controller import MotionController, WinchWatch
 from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics
 from cdpc_ros.motion import MotionState, Planner
@@ -17,12 +18,7 @@ RATE = 200.0
 T = 1.0 / RATE
 
 
-def run(gen):
-    while True:
-        try:
-            next(gen)
-        except StopIteration as stop:
-            return stop.value
+run = run_to_end          # the return value of a planning generator
 
 
 @pytest.fixture

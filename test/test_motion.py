@@ -13,6 +13,7 @@ from scipy.integrate import solve_ivp
 
 from cdpc_ros import shaping
 from cdpc_ros import trajectory as tj
+from cdpc_ros.loop import run_to_end
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.model.params import GRAVITY
 from cdpc_ros.motion import MotionState, PICK_AND_PLACE_PHASES, Planner, SlewLimiter, TAKE_UP
@@ -20,13 +21,7 @@ from cdpc_ros.motion import MotionState, PICK_AND_PLACE_PHASES, Planner, SlewLim
 LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
 
 
-def run(gen):
-    """The return value of a planning generator."""
-    while True:
-        try:
-            next(gen)
-        except StopIteration as stop:
-            return stop.value
+run = run_to_end          # the return value of a planning generator
 
 
 def swing(segment, hoist, damping=0.0, settle=8.0):

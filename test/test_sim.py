@@ -19,6 +19,7 @@ mujoco = pytest.importorskip('mujoco')
 
 from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics  # noqa: E402
 from cdpc_ros import trajectory as tj  # noqa: E402
+from cdpc_ros.loop import run_to_end  # noqa: E402
 from cdpc_ros.motion import Planner, swing_period  # noqa: E402
 from cdpc_ros.paths import config_path, default_crane  # noqa: E402
 from cdpc_ros.sim.plant import Plant, PlantConfig  # noqa: E402
@@ -355,14 +356,6 @@ def test_the_cables_damp_vibration_and_not_motion(crane):
     assert np.max(np.abs(damped - undamped)) < 1e-4
 
 
-def _drain(planning):
-    try:
-        while True:
-            next(planning)
-    except StopIteration as stop:
-        return stop.value
-
-
 @pytest.mark.parametrize('mass', [0.0, 5.0, 10.0])
 def test_scheduled_zv_leaves_no_swing_on_the_plant(crane, cfg, mass):
     """A 0.95 m traverse shaped by the planner's ZV on the period schedule, on the plant.
@@ -376,7 +369,7 @@ def test_scheduled_zv_leaves_no_swing_on_the_plant(crane, cfg, mass):
     for x0, x1 in ((-0.5, 0.45), (0.45, -0.5)):
         start, _ = planner.task_point((x0, 0.45), mass, 2.4)
         end, _ = planner.task_point((x1, 0.45), mass, 2.4)
-        scheduled = _drain(planner.segment('traverse', start, end, mass))
+        scheduled = run_to_end(planner.segment('traverse', start, end, mass))
         plain = tj.Segment(scheduled.label, start, end, mass,
                            scheduled.reference.duration + scheduled.shaper[-1][0],
                            scheduled.reference, planner.shaper(start, end, mass))
@@ -406,7 +399,7 @@ def test_the_demos_pick_and_place_arrives_without_swinging(crane, cfg):
         for shaping in ('zv', 'none'):
             planner = Planner(crane, 'exact', limits, shaping)
             task, _ = planner.task_point(start, 0.0, 2.4)
-            plan = _drain(planner.pick_and_place(task, 0.0, pick, place, mass))
+            plan = run_to_end(planner.pick_and_place(task, 0.0, pick, place, mass))
             times, payload = replay(crane, cfg, plan)
             got[shaping] = plan.duration, *place_sway(plan, times, payload, place)
             # the window is the last 0.5 s, the wait at place
