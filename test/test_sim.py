@@ -23,7 +23,7 @@ from cdpc_ros.loop import run_to_end  # noqa: E402
 from cdpc_ros.motion import Planner, swing_period  # noqa: E402
 from cdpc_ros.paths import config_path, default_crane  # noqa: E402
 from cdpc_ros.sim.plant import Plant, PlantConfig  # noqa: E402
-from cdpc_ros.sim.replay import place_sway, replay  # noqa: E402
+from cdpc_ros.sim.replay import place_sway, replay, replay_through_drives  # noqa: E402
 
 
 @pytest.fixture(scope='module')
@@ -418,3 +418,29 @@ def test_a_replay_refuses_bad_input(crane, cfg):
     times, payload = replay(crane, cfg, plan)
     with pytest.raises(ValueError, match='does not cover'):
         place_sway(plan, times + 1.0, payload, (0.0, 1.2))      # all after the plan's end
+
+
+def test_the_pick_and_place_through_the_drives_arrives_without_swinging(crane, cfg):
+    """The same at 5 kg through the CANopen master and the simulated drives, in lockstep.
+
+    Planned from the pose the crane powers on in (forward kinematics of the drives' positions):
+    the counts, the drives' CSP following and the TPDOs add nothing the plan did not leave, under
+    0.3 mm of sway and 0.2 mm of error at place, as without them.
+    """
+    from cdpc_ros.sim.crane import read_drives_yaml
+
+    configs = read_drives_yaml(config_path('drives.yaml'))
+    limits = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
+    planner = Planner(crane, 'exact', limits, 'zv')
+    starts = []
+
+    def planning(start):
+        starts.append(start)
+        return run_to_end(planner.pick_and_place(start, 0.0, (-0.5, 0.6), (0.45, 0.9), 5.0))
+
+    plan, times, payload = replay_through_drives(crane, cfg, configs, (-0.5, 0.9, 2.4), planning)
+    # it started where it powered on: near the home point, the payload at rest there
+    assert abs(starts[0][0] + 0.5) < 0.03 and abs(starts[0][1] - 2.4) < 0.05
+    assert np.hypot(*(payload[0] - (starts[0][0], 0.9))) < 0.05
+    sway, error = place_sway(plan, times, payload, (0.45, 0.9))
+    assert sway < 3e-4 and error < 2e-4, (sway, error)

@@ -223,13 +223,14 @@ class SimulatedCrane:
 
 @contextlib.contextmanager
 def lockstep_with_master(cfg, configs, channel, home=(0.0, 1.2, 2.4), payload_mass=5.0,
-                         rate=200.0, interface='inline'):
+                         rate=200.0, interface='inline', master_options=None):
     """Run a SimulatedCrane in lockstep with the bridge's master in this process, drives enabled.
 
     Yields ``(sim, master, held)``: ``held`` maps each node id to its drive's position (counts)
     when enabled. Both are closed on exit. Each SYNC the master sends advances the plant by one
     CSP cycle. On ``inline`` (the default) that happens before the master's send returns, with
     no receive thread between them; ``virtual`` hands every frame to a receive thread.
+    ``master_options`` are further MasterConfig fields.
     """
     from ..drives.config import MasterConfig
     from ..drives.master import WinchDrives
@@ -237,7 +238,7 @@ def lockstep_with_master(cfg, configs, channel, home=(0.0, 1.2, 2.4), payload_ma
     sim = SimulatedCrane(cfg, configs, channel, interface, home=home, payload_mass=payload_mass,
                          lockstep=True)
     master = WinchDrives(configs, MasterConfig(interface=interface, channel=channel, rate=rate,
-                                               boot_timeout=3.0))
+                                               boot_timeout=3.0, **(master_options or {})))
     try:
         sim.boot()
         master.open()

@@ -1,18 +1,25 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""A plan played on the plant as the kinematics node commands it, without drives or ROS.
+"""A plan played on the plant as the kinematics node commands it, without ROS or real time.
 
-Every control period the plan's task state goes through the compensated inverse kinematics to
-the unstretched cable lengths, which the plant's winches pay out linearly over the period; the
-payload mass follows the plan (the gripper). No timing jitter, no drive, no command follower:
-what is left of the payload's sway is the plan's and the model's own, measured by physics that
-is not the controller's (cdpc_ros.sim.plant).
+Every control period the plan's task state goes through the compensated inverse kinematics.
+:func:`replay` hands the unstretched cable lengths to the plant's winches, which pay out linearly
+over the period; :func:`replay_through_drives` sends the winch angles as CSP targets through the
+bridge's CANopen master to the simulated CiA 402 drives, whose actual positions pay out the
+plant's cables (cdpc_ros.sim.crane in lockstep: one period per SYNC). The payload mass follows
+the plan (the gripper). No timing jitter: what is left of the payload's sway is the plan's, the
+model's and (through the drives) the protocol's, measured by physics that is not the
+controller's (cdpc_ros.sim.plant).
 """
 
 import numpy as np
 
-from ..model.kinematics import inverse_kinematics
+from ..model.kinematics import forward_kinematics, inverse_kinematics
 from .plant import Plant
+
+#: Heartbeat supervision of a lockstep replay (MasterConfig fields, s): the drives' of the
+#: master (0x1016) and the master's of the drives.
+LOCKSTEP_SUPERVISION = {'consumer_time': 5.0, 'heartbeat_timeout': 5.0}
 
 
 def replay(crane, cfg, plan, mode='exact', period=0.005, after=0.0):
@@ -68,6 +75,60 @@ def replay(crane, cfg, plan, mode='exact', period=0.005, after=0.0):
     return times, payload
 
 
+def replay_through_drives(crane, cfg, configs, home, planning, payload_mass=0.0, mode='exact',
+                          channel=None):
+    """Power the simulated crane on at home, plan from there, and play the plan through drives.
+
+    The crane powers on at rest near ``home`` (payload x, y and platform height, m); its pose
+    from the drives' positions (forward kinematics, as the kinematics node starts) is the start
+    of ``planning(start)``, which returns the Plan (task state ``(E_x, P_y, h_l)``). Each period
+    of the master's rate the master sends a heartbeat, SYNC and the CSP targets of the plan's
+    inverse kinematics, as the motor bridge does; the payload is measured after each SYNC.
+    The crane's time is the SYNCs', not the wall clock's, so the heartbeats are supervised over
+    LOCKSTEP_SUPERVISION (a slow inverse kinematics solution on a loaded machine is not a lost
+    master).
+
+    Returns ``(plan, times, payload)``: the plan, and as :func:`replay` returns them.
+
+    Raises
+    ------
+    ValueError
+        If a pose has no inverse kinematics solution; RuntimeError if a drive faults.
+    """
+    import time
+
+    from ..drives import cia402
+    from .crane import lockstep_with_master
+
+    channel = channel or f'cdpc_replay_{time.monotonic_ns()}'
+    with lockstep_with_master(cfg, configs, channel, home=home, payload_mass=payload_mass,
+                              master_options=LOCKSTEP_SUPERVISION) as (sim, master, held):
+        q = np.array([c.to_rad(held[c.node_id]) for c in configs])
+        fk = forward_kinematics(crane, q, payload_mass)
+        plan = planning(np.array([fk.end_effector[0], fk.p[1], fk.hoist_length]))
+        period = 1.0 / master.master.rate
+        mass, ik = payload_mass, None
+        n = int(np.ceil(plan.duration / period - 1e-9))
+        times, out = period * np.arange(1, n + 1), np.empty((n, 2))
+        enable = {c.node_id: cia402.CW_ENABLE_OPERATION for c in configs}
+        for k, t in enumerate(times):
+            task, now = plan.sample(t)[1], plan.mass_at(t)
+            if now != mass:
+                mass = now
+                sim.set_payload_mass(mass)
+            ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], mode,
+                                    theta_guess=None if ik is None else ik.theta,
+                                    hoist_length=task[2])
+            master.heartbeat()
+            master.send_cycle(enable, {c.node_id: c.to_counts(qi)
+                                       for c, qi in zip(configs, ik.motor_angles)})
+            out[k] = sim.measured()[1]
+        faults = master.check(enabled=True)
+        if faults:
+            raise RuntimeError(f'the drives faulted: {faults}')
+    return plan, times, out
+
+
 def place_sway(plan, times, payload, place):
     """Return (peak-to-peak x sway, distance of the mean from place) over the plan's last dwell.
 
@@ -82,4 +143,4 @@ def place_sway(plan, times, payload, place):
     return float(np.ptp(x[:, 0])), float(np.hypot(*(x.mean(axis=0) - np.asarray(place))))
 
 
-__all__ = ['place_sway', 'replay']
+__all__ = ['LOCKSTEP_SUPERVISION', 'place_sway', 'replay', 'replay_through_drives']
