@@ -63,16 +63,27 @@ def replay(crane, cfg, plan, mode='exact', period=0.005, after=0.0):
     plant.settle()
     n = int(np.ceil((plan.duration + after) / period - 1e-9))
     times, payload = period * np.arange(1, n + 1), np.empty((n, 2))
-    for k, t in enumerate(times):
-        task, now = plan.sample(t)[1], plan.mass_at(t)
-        if now != mass:
-            mass = now
-            plant.set_payload_mass(mass)
-        ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], mode,
-                                theta_guess=ik.theta, hoist_length=task[2])
+    for k, ik in enumerate(_solutions(crane, plan, times, mode, mass, plant.set_payload_mass,
+                                      ik.theta)):
         plant.advance(ik.unstretched, period)
         payload[k] = plant.payload
     return times, payload
+
+
+def _solutions(crane, plan, times, mode, mass, set_mass, theta=None):
+    """Yield the inverse kinematics of the plan at each time, set_mass(m) when its mass changes.
+
+    Each solution starts from the last one's theta (the first from ``theta``).
+    """
+    for t in times:
+        task, now = plan.sample(t)[1], plan.mass_at(t)
+        if now != mass:
+            mass = now
+            set_mass(mass)
+        ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], mode, theta_guess=theta,
+                                hoist_length=task[2])
+        theta = ik.theta
+        yield ik
 
 
 def replay_through_drives(crane, cfg, configs, home, planning, payload_mass=0.0, mode='exact',
@@ -107,18 +118,11 @@ def replay_through_drives(crane, cfg, configs, home, planning, payload_mass=0.0,
         fk = forward_kinematics(crane, q, payload_mass)
         plan = planning(np.array([fk.end_effector[0], fk.p[1], fk.hoist_length]))
         period = 1.0 / master.master.rate
-        mass, ik = payload_mass, None
         n = int(np.ceil(plan.duration / period - 1e-9))
         times, out = period * np.arange(1, n + 1), np.empty((n, 2))
         enable = {c.node_id: cia402.CW_ENABLE_OPERATION for c in configs}
-        for k, t in enumerate(times):
-            task, now = plan.sample(t)[1], plan.mass_at(t)
-            if now != mass:
-                mass = now
-                sim.set_payload_mass(mass)
-            ik = inverse_kinematics(crane, (task[0], 0.0), mass, task[1], mode,
-                                    theta_guess=None if ik is None else ik.theta,
-                                    hoist_length=task[2])
+        for k, ik in enumerate(_solutions(crane, plan, times, mode, payload_mass,
+                                          sim.set_payload_mass)):
             master.heartbeat()
             master.send_cycle(enable, {c.node_id: c.to_counts(qi)
                                        for c, qi in zip(configs, ik.motor_angles)})
