@@ -101,11 +101,12 @@ def zv_on_schedule(reference, omega, step, guess):
     A fixed ZV shaper cancels the swing of a pendulum of one period. Along a traverse the
     payload's period changes with the pose (the hoist length and the hoist point's compliance
     change with the platform's inclination: 0.4 to 0.6 % over the default crane's 0.95 m
-    traverse), and the swing a ZV shaper leaves is then about 1 % of the unshaped one (1 to 2 mm
-    where the unshaped swing is 90 mm). This keeps the two impulses of ZV, ``(0, 1 - A)`` and
-    ``(d, A)``, and chooses A and d so that the linear pendulum ``x'' = w(t)^2 (H(t) - x)``,
-    with ``H = (1 - A) r(t) + A r(t - d)`` and ``w(t)`` the frequency at the motion's pose at
-    time t, ends the motion at rest: zero vibration on the schedule of frequencies.
+    traverse), and a ZV shaper for one period then leaves 0.6 to 1.3 mm peak-to-peak on the
+    plant after that traverse, which swings by 0.6 m unshaped. This keeps the two impulses of
+    ZV, ``(0, 1 - A)`` and ``(d, A)``, and chooses A and d so that the linear pendulum
+    ``x'' = w(t)^2 (H(t) - x)``, with ``H = (1 - A) r(t) + A r(t - d)`` and ``w(t)`` the
+    frequency at the motion's pose at time t, ends the motion at rest: zero vibration on the
+    schedule of frequencies.
 
     The response is linear in H: the state at the end is ``(1 - A) Y(0) + A Y(d)``, ``Y(d)`` the
     response to the reference delayed by d, computed with the adjoint of the exact

@@ -76,7 +76,7 @@ def main(argv=None):
     print('-------------|---------|-------|--------|-------------|-----------|---------------'
           + extra[1])
     for mass in args.masses:
-        base = row(crane, cfg, None, 'exact', 'none', mass)[0]
+        base = pick_and_place(crane, 'none', mass).duration     # the unshaped cycle
         for mode, shaping in runs:
             cycle, sway, error, sway2, error2 = row(crane, cfg, configs, mode, shaping, mass)
             more = f' | {sway2 * 1e3:17.3f} mm | {error2 * 1e3:5.3f} mm' if configs else ''

@@ -265,7 +265,7 @@ class Plant:
         m.dof_damping[:] = 0.0
         m.dof_damping[swing] = 2.0 * cfg.swing_damping * w_swing * full[swing, swing]
         self._b = 2.0 * cfg.structural_damping * np.array(cfg.stiffness) / w_x
-        self._pay_out_at(d.ctrl.copy())
+        self._gate()
 
     def steady_payload(self, seconds=10.0):
         """Still the payload, as a hand on the rope and a wait would: the crane comes to rest.
