@@ -99,10 +99,15 @@ class MotionController:
         (m of payload, rad of winch)
     tracking_timeout, settle_timeout : float
         (s)
+    tracking_window : float
+        How far back (s) a measured sample is compared with the commands: the measured angles
+        come back through the bridge, the drives and the winch states, and trail the commands
+        by up to that long.
     """
 
     def __init__(self, crane, rate, command_slew=0.9, goal_tolerance=0.002,
-                 tracking_tolerance=2.0, tracking_timeout=0.5, settle_timeout=2.0):
+                 tracking_tolerance=2.0, tracking_timeout=0.5, settle_timeout=2.0,
+                 tracking_window=0.3):
         self.crane = crane
         self.period = 1.0 / float(rate)
         self.slew = SlewLimiter(command_slew * crane.winch_max_velocity, 2.0 * self.period)
@@ -120,9 +125,20 @@ class MotionController:
         self.verify_goals = True       # a goal is done only on the measured payload
         self.estimate = None           # (time, payload xy) from the measured angles
         self.result = None             # (success, message) of the last goal
-        self._sent = deque(maxlen=max(8, int(round(0.1 * rate))))   # (time, q) commanded
+        self._sent = deque()           # (time, q) commanded, the last tracking_window s
+        self.tracking_window = tracking_window
         self._off_since = None
         self._last_step = None
+
+    @property
+    def tracking_window(self):
+        """How far back (s) the measured angles are compared with the commands."""
+        return self._sent.maxlen * self.period
+
+    @tracking_window.setter
+    def tracking_window(self, seconds):
+        n = max(2, int(round(float(seconds) / self.period)))
+        self._sent = deque(self._sent, maxlen=n)
 
     # -- poses ----------------------------------------------------------------------------------
     @property
@@ -301,7 +317,7 @@ class MotionController:
             self._off_since = None
             return
         q = np.asarray(q, float)
-        off = min(float(np.max(np.abs(q - qc))) for _, qc in self._sent)
+        off = float(np.abs(np.array([qc for _, qc in self._sent]) - q).max(axis=1).min())
         if off <= self.tracking_tolerance:
             self._off_since = None
             return

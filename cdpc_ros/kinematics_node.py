@@ -28,7 +28,8 @@ from .loop import IdleJob, PeriodicLoop
 from .markers import marker_steps
 from .model.kinematics import forward_kinematics
 from .motion import MotionState, Planner
-from .node_common import declare_crane_parameters, report_loop_error, run, subscribe_estop
+from .node_common import declare_crane_parameters, report_loop_error, run, SideSubscription
+from .node_common import subscribe_estop
 from .node_common import warn_if_not_realtime
 from .qos import CONTROL_QOS, LATCHED_QOS
 
@@ -56,7 +57,7 @@ class KinematicsNode(Node):
         self._limits()                      # refuse a start with bad limits
         self.ctl = MotionController(self.crane, self.rate, g('command_slew'), g('goal_tolerance'),
                                     g('tracking_tolerance'), g('tracking_timeout'),
-                                    g('settle_timeout'))
+                                    g('settle_timeout'), g('tracking_window'))
         self.ctl.payload_mass = g('initial_payload_mass')
         self.add_post_set_parameters_callback(self._apply_parameters)
         # slack: the stamps of states that come bunched after a stalled bridge (its SYNCs bunch,
@@ -69,8 +70,10 @@ class KinematicsNode(Node):
         self.out = KinematicsOutputs(self, self.crane, g('frame_id'))
         self.decimation = g('monitor_decimation')
         self._cycles = 0
-        self.create_subscription(JointState, 'cdpc/winch_states', self._on_winch_states,
-                                 CONTROL_QOS)
+        # at the bridge's state rate: a hidden helper node and executor of its own
+        self._states = SideSubscription(self, JointState, 'cdpc/winch_states',
+                                        self._on_winch_states, CONTROL_QOS,
+                                        '_kinematics_winch_states', 'cdpc-winch-states')
         subscribe_estop(self, self._on_estop)
         self.create_subscription(BridgeState, 'cdpc/bridge_state', self._on_bridge, LATCHED_QOS)
         self.goals = GoalInterface(self)    # services, actions, feedback: one goal at a time
@@ -98,7 +101,7 @@ class KinematicsNode(Node):
         with self._lock:
             for p in params:
                 if p.name in ('goal_tolerance', 'tracking_tolerance', 'tracking_timeout',
-                              'settle_timeout'):
+                              'settle_timeout', 'tracking_window'):
                     setattr(self.ctl, p.name, float(p.value))
                 elif p.name == 'command_slew':
                     self.ctl.slew.max_rate = float(p.value) * self.crane.winch_max_velocity
@@ -159,14 +162,14 @@ class KinematicsNode(Node):
                                       throttle_duration_sec=5.0)
             return
         # judged by the bridge's SYNC stamps: states that arrive in a burst are not jumps
-        why = self.watch.add(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, q, now,
-                             self.get_clock().now().nanoseconds * 1e-9)
+        with self._lock:
+            why = self.watch.add(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, q, now,
+                                 self.get_clock().now().nanoseconds * 1e-9)
+            if not why:
+                self.ctl.on_measured(now, q)
         if why:
             self.get_logger().warning(f'implausible winch state flagged, not solved: {why}',
                                       throttle_duration_sec=2.0)
-            return
-        with self._lock:
-            self.ctl.on_measured(now, q)
 
     def _on_estop(self, msg):
         with self._lock:
@@ -321,6 +324,11 @@ class KinematicsNode(Node):
         self.goals.destroy()
         with self._lock:
             self.ctl.plan = None          # no ruckig trajectory outlives the node
+
+    def destroy_node(self):
+        """Stop the winch-state thread and its helper node, then destroy this node."""
+        self._states.destroy()
+        return super().destroy_node()
 
 
 def main(args=None):

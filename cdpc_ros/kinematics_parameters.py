@@ -27,8 +27,10 @@ PARAMETERS = (
     ('settle_timeout', 2.0, 'time after a plan\'s end for the payload to come within '
      'goal_tolerance; later aborts (s)', dict(low=0.0, high=60.0)),
     ('tracking_tolerance', 2.0, 'largest distance of the measured winch angles from the '
-     'commands of the last 0.1 s (rad); a late stream is caught up by the bridge within its '
-     'max_lag', dict(low=0.001, high=100.0)),
+     'commands of the last tracking_window (rad); a late stream is caught up by the bridge '
+     'within its max_lag', dict(low=0.001, high=100.0)),
+    ('tracking_window', 0.3, 'how long the measured winch angles may trail the commands (s): '
+     'the way back through the bridge, the drives and the winch states', dict(low=0.01, high=2.0)),
     ('tracking_timeout', 0.5, 'how long the winches may be farther than tracking_tolerance '
      'before the motion aborts (s)', dict(low=0.0, high=10.0)),
     ('start_from_home', False, 'run without a motor bridge: hold the home pose at start and '

@@ -14,14 +14,10 @@ by cdpc_ros.drives.bridge.DriveBridge. This node wires it to ROS: parameters
 (cdpc_ros.bridge_parameters), topics, services, the state topic, the SYNC loop.
 """
 
-import threading
 import time
 
 import can
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException, ShutdownException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
@@ -34,7 +30,8 @@ from .drives.bridge import DriveBridge, ENABLED
 from .drives.errors import DriveError
 from .loop import PeriodicLoop
 from .node_common import declare_crane_parameters, descriptor, guard_lifecycle
-from .node_common import report_loop_error, run, subscribe_estop, warn_if_not_realtime
+from .node_common import report_loop_error, run, SideSubscription, subscribe_estop
+from .node_common import warn_if_not_realtime
 from .node_common import REALTIME_PRIORITY_DOC
 from .qos import CONTROL_QOS
 
@@ -199,41 +196,19 @@ class MotorBridgeNode(LifecycleNode):
     def _start_command_thread(self):
         """Receive cdpc/motor_commands in a thread and executor of their own.
 
-        Every wake of a node's executor walks all of the node's entities (the lifecycle and
-        parameter services, timers, QoS event handlers): 0.1 to 0.4 ms of Python per message, at
-        the command rate. The commands arrive instead through a hidden helper node
-        (``_motor_bridge_commands``: no parameter services, no rosout) whose executor waits on
-        this one subscription; the topic is resolved by this node, so its namespace and remaps
-        apply.
+        A :class:`~cdpc_ros.node_common.SideSubscription` (``_motor_bridge_commands``, hidden):
+        this node's executor would walk every lifecycle and parameter service at each command.
+        Its SingleThreadedExecutor hands the message info (the publication sequence numbers).
         """
-        self.command_topic = self.resolve_topic_name('cdpc/motor_commands')
-        self._command_node = rclpy.create_node(
-            '_motor_bridge_commands', namespace=self.get_namespace(), context=self.context,
-            use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
-        self._command_node.create_subscription(JointState, self.command_topic, self._on_command,
-                                               CONTROL_QOS)
-        self._command_executor = SingleThreadedExecutor(context=self.context)
-        self._command_executor.add_node(self._command_node)
-        self._command_thread = threading.Thread(target=self._spin_commands,
-                                                name='cdpc-commands', daemon=True)
-        self._command_thread.start()
-
-    def _spin_commands(self):
-        while True:
-            try:
-                self._command_executor.spin()
-                return
-            except (ExternalShutdownException, ShutdownException):
-                return
-            except Exception as err:  # noqa: B902 - a bad message must not end the thread
-                self.get_logger().error(f'motor command handling failed: '
-                                        f'{type(err).__name__}: {err}', throttle_duration_sec=1.0)
+        self._commands = SideSubscription(self, JointState, 'cdpc/motor_commands',
+                                          self._on_command, CONTROL_QOS,
+                                          '_motor_bridge_commands', 'cdpc-commands')
+        self.command_topic = self._commands.topic
+        self._command_node, self._command_thread = self._commands.node, self._commands.thread
 
     def destroy_node(self):
         """Stop the command thread and its helper node, then destroy this node."""
-        self._command_executor.shutdown(timeout_sec=1.0)
-        self._command_thread.join(timeout=2.0)
-        self._command_node.destroy_node()
+        self._commands.destroy()
         return super().destroy_node()
 
     def _on_command(self, msg, info):

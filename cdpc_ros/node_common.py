@@ -11,6 +11,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ShutdownException
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 try:
@@ -178,6 +179,52 @@ def make_executor(node, threads=1):
         SingleThreadedExecutor(context=context)
     node.get_logger().info(f"spun by rclpy's {EXECUTORS[kind]}")
     return executor
+
+
+class SideSubscription:
+    """One topic of a node received by a hidden helper node, in an executor and thread of its own.
+
+    Every wake of a node's executor walks all of the node's entities (parameter and lifecycle
+    services, actions, timers, QoS event handlers) in Python: measured on two loaded cores, 0.6 ms
+    per message for a small node's SingleThreadedExecutor and several for a node with actions,
+    at the rate of the topic. The helper node (``name``: no parameter services, no rosout; a
+    leading ``_`` hides it from ``ros2 node list``) waits on this one subscription; the topic is
+    resolved by ``node``, so its namespace and remaps apply. It is a SingleThreadedExecutor: the
+    EventsExecutor of rclpy 7.1.6 spun beside one busy-waits in its thread and hands nothing on.
+    An exception of the callback is logged (throttled) and the thread goes on.
+    """
+
+    def __init__(self, node, msg_type, topic, callback, qos, name, thread_name):
+        self.topic = node.resolve_topic_name(topic)
+        self.node = rclpy.create_node(
+            name, namespace=node.get_namespace(), context=node.context,
+            use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
+        self.node.create_subscription(msg_type, self.topic, callback, qos)
+        self._logger = node.get_logger()
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, name=thread_name, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while True:
+            try:
+                self.executor.spin()
+                return
+            except (ExternalShutdownException, ShutdownException):
+                return
+            except Exception as err:  # noqa: B902 - a bad message must not end the thread
+                self._logger.error(f'{self.topic} handling failed: {type(err).__name__}: {err}',
+                                   throttle_duration_sec=1.0)
+
+    def destroy(self):
+        """Stop the thread and destroy the helper node (once; again does nothing)."""
+        if self.node is None:
+            return
+        self.executor.shutdown(timeout_sec=1.0)
+        self.thread.join(timeout=2.0)
+        self.node.destroy_node()
+        self.node = None
 
 
 def guard_lifecycle(node):
