@@ -147,6 +147,35 @@ def test_winches_that_stop_following_abort_after_the_tracking_timeout(ctl, crane
     assert off > ctl.tracking_tolerance
 
 
+@pytest.mark.parametrize('window, aborts', [(0.1, True), (0.3, False)])
+def test_measured_angles_may_trail_the_commands_by_the_tracking_window(crane, window, aborts):
+    """Drives that follow 0.2 s late: a 0.3 s window takes them, a 0.1 s window aborts."""
+    delay = round(0.2 / T)                    # cycles the measured angles trail by
+
+    def run_with(tolerance, window):
+        c = MotionController(crane, RATE, tracking_tolerance=tolerance, tracking_window=window)
+        q = inverse_kinematics(crane, (-0.2, 1.2), 0.0, 2.4).motor_angles
+        c.start_from(forward_kinematics(crane, q, 0.0), q, 0.0)
+        c.set_following(True)
+        plan = _move(crane, c, (0.4, 1.1))
+        sent, t = [], 0.0
+        while t < plan.duration and c.state == MotionState.MOVING:
+            sent.append(c.step(t, 'exact')[0])
+            if len(sent) > delay:
+                c.on_measured(t, sent[-1 - delay])
+            t += T
+        return c, sent
+
+    _, sent = run_with(100.0, 1.0)            # what the commands move in 0.2 s, at the fastest
+    moved = max(float(np.abs(a - b).max()) for a, b in zip(sent[delay:], sent))
+    assert moved > 0.1
+    c, _ = run_with(moved / 2, window)
+    assert c.tracking_window == pytest.approx(window)
+    assert (c.state == MotionState.ABORTED) is aborts, c.detail
+    if aborts:
+        assert 'do not follow' in c.detail and 'last 100 ms' in c.detail
+
+
 def test_cancel_stops_jerk_limited_and_reports_canceled(ctl, crane):
     plan = _move(crane, ctl, (0.5, 1.1), shaping='zv')
     t, cmds = _drive(crane, ctl, 0.7)                  # still accelerating

@@ -83,17 +83,25 @@ class Workspace:
         os.killpg(proc.pid, sig)
 
     def wait_for(self, command, pattern, timeout=60.0, every=1.0):
-        """Run command until its output matches pattern; return the match (or fail)."""
+        """Run command until its output matches pattern; return the match (or fail).
+
+        Each attempt may take what is left of the timeout (at least 10 s): on two loaded cores a
+        ``ros2`` command takes 15 s and more to start beside a running crane.
+        """
         deadline = time.monotonic() + timeout
-        last = None
+        last = ''
         while time.monotonic() < deadline:
-            last = self.run(command, timeout=max(10.0, every * 10))
-            found = re.search(pattern, last.stdout + last.stderr)
+            try:
+                proc = self.run(command, timeout=max(10.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired as err:
+                last = f'(timed out after {err.timeout:.0f} s)\n{err.stdout or ""}'
+                continue
+            last = f'{proc.stdout}\n{proc.stderr}'
+            found = re.search(pattern, proc.stdout + proc.stderr)
             if found:
                 return found
             time.sleep(every)
-        raise AssertionError(f'{command!r} never printed {pattern!r}; last:\n'
-                             f'{last.stdout}\n{last.stderr}')
+        raise AssertionError(f'{command!r} never printed {pattern!r}; last:\n{last}')
 
     def stream(self, command, pattern, timeout=15.0, name='stream'):
         """Start a streaming command, wait until its output matches, stop it.
