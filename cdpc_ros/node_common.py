@@ -11,9 +11,11 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.executors import ShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.exceptions import InvalidHandle
+from rclpy.subscription import Subscription
 try:
     from rclpy.experimental import EventsExecutor
 except ImportError:          # rclpy < 7.1.4: Jazzy installations from before April 2025
@@ -182,46 +184,76 @@ def make_executor(node, threads=1):
 
 
 class SideSubscription:
-    """One topic of a node received by a hidden helper node, in an executor and thread of its own.
+    """One topic of a node, received in a thread of its own that waits on it alone.
 
-    Every wake of a node's executor walks all of the node's entities (parameter and lifecycle
-    services, actions, timers, QoS event handlers) in Python: measured on two loaded cores, 0.6 ms
-    per message for a small node's SingleThreadedExecutor and several for a node with actions,
-    at the rate of the topic. The helper node (``name``: no parameter services, no rosout; a
-    leading ``_`` hides it from ``ros2 node list``) waits on this one subscription; the topic is
-    resolved by ``node``, so its namespace and remaps apply. It is a SingleThreadedExecutor: the
-    EventsExecutor of rclpy 7.1.6 spun beside one busy-waits in its thread and hands nothing on.
-    An exception of the callback is logged (throttled) and the thread goes on.
+    Every wake of an rclpy executor walks all of its nodes' entities (parameter and lifecycle
+    services, actions, timers, QoS event handlers) in Python and runs the callback as a task:
+    measured on two loaded cores, 1.2 ms per message for a small node's SingleThreadedExecutor
+    and several for a node with actions, at the rate of the topic. Here a hidden helper node
+    (``name``: no parameter services, no rosout; a leading ``_`` hides it from ``ros2 node
+    list``) holds the subscription, and the thread waits on one wait set (the subscription and a
+    guard condition that wakes it to stop), made once, as rclpy's ``wait_for_message`` waits;
+    every message waiting is taken at a wake. The callback gets the message, and the message
+    info if it takes two arguments, as an executor would hand them. The topic is resolved by
+    ``node``, so its namespace and remaps apply. The subscription's QoS events are not served
+    (rclpy's incompatible-QoS warning is not logged for it). An exception of the callback is
+    logged (throttled) and the thread goes on.
     """
+
+    #: Longest wait (s) before the thread looks whether its context is still up.
+    POLL_S = 0.25
+    _ERRORS = (InvalidHandle, _rclpy.RCLError)
 
     def __init__(self, node, msg_type, topic, callback, qos, name, thread_name):
         self.topic = node.resolve_topic_name(topic)
         self.node = rclpy.create_node(
             name, namespace=node.get_namespace(), context=node.context,
             use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
-        self.node.create_subscription(msg_type, self.topic, callback, qos)
+        self.subscription = self.node.create_subscription(msg_type, self.topic, callback, qos)
+        self._wake = self.node.create_guard_condition(lambda: None)
         self._logger = node.get_logger()
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(self.node)
+        self._running = True
         self.thread = threading.Thread(target=self._spin, name=thread_name, daemon=True)
         self.thread.start()
 
     def _spin(self):
-        while True:
+        sub, wake, context = self.subscription, self._wake, self.node.context
+        with_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
+        timeout = int(self.POLL_S * 1e9)
+        with context.handle:
+            wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, context.handle)
+        while self._running and context.ok():
             try:
-                self.executor.spin()
-                return
-            except (ExternalShutdownException, ShutdownException):
-                return
-            except Exception as err:  # noqa: B902 - a bad message must not end the thread
-                self._logger.error(f'{self.topic} handling failed: {type(err).__name__}: {err}',
-                                   throttle_duration_sec=1.0)
+                with sub.handle, wake.handle, context.handle:
+                    wait_set.clear_entities()
+                    wait_set.add_subscription(sub.handle)
+                    wait_set.add_guard_condition(wake.handle)
+                    wait_set.wait(timeout)
+                    while self._running:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
+                        try:
+                            if with_info:
+                                sub.callback(*taken)
+                            else:
+                                sub.callback(taken[0])
+                        except Exception as err:  # noqa: B902 - a bad message must not end it
+                            self._logger.error(f'{self.topic} handling failed: '
+                                               f'{type(err).__name__}: {err}',
+                                               throttle_duration_sec=1.0)
+            except self._ERRORS:
+                return          # the subscription or the context is going
 
     def destroy(self):
         """Stop the thread and destroy the helper node (once; again does nothing)."""
         if self.node is None:
             return
-        self.executor.shutdown(timeout_sec=1.0)
+        self._running = False
+        try:
+            self._wake.trigger()
+        except self._ERRORS:
+            pass
         self.thread.join(timeout=2.0)
         self.node.destroy_node()
         self.node = None
