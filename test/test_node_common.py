@@ -151,3 +151,51 @@ def test_estop_is_heard_from_volatile_and_latched_publishers_once_in_order(execu
         tool.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_side_subscription_hands_on_every_message_with_or_without_info_and_stops():
+    """Two SideSubscriptions of one topic in a namespace: every message, in order, the info to
+    the callback that takes it (its publication sequence numbers count up); destroy ends the
+    thread, and nothing is handed on after it."""
+    from std_msgs.msg import Int32
+
+    from cdpc_ros.node_common import SideSubscription
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        owner = rclpy.create_node('side_owner', namespace='/crane', context=context)
+        tool = rclpy.create_node('side_tool', context=context)
+        pub = tool.create_publisher(Int32, '/crane/numbers', 100)
+        plain, infos = [], []
+        a = SideSubscription(owner, Int32, 'numbers', lambda msg: plain.append(msg.data), 100,
+                             '_side_plain', 'side-plain')
+        b = SideSubscription(owner, Int32, 'numbers',
+                             lambda msg, info: infos.append((msg.data, info)), 100,
+                             '_side_info', 'side-info')
+        assert a.topic == b.topic == '/crane/numbers'
+        deadline = time.monotonic() + 10.0
+        while pub.get_subscription_count() < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for k in range(50):
+            pub.publish(Int32(data=k))
+        deadline = time.monotonic() + 10.0
+        while (len(plain) < 50 or len(infos) < 50) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert plain == list(range(50))
+        assert [k for k, _ in infos] == list(range(50))
+        seq = [info['publication_sequence_number'] for _, info in infos]
+        assert seq == list(range(seq[0], seq[0] + 50))
+        names = owner.get_node_names()
+        assert '_side_plain' in names and '_side_info' in names
+        for side in (a, b):
+            side.destroy()
+            assert not side.thread.is_alive()
+            side.destroy()                              # again: nothing
+        pub.publish(Int32(data=99))
+        time.sleep(0.3)
+        assert plain[-1] == 49 and infos[-1][0] == 49
+        tool.destroy_node()
+        owner.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
