@@ -27,7 +27,7 @@ from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
 from cdpc_ros.conversions import joint_positions, joint_state, pose_theta, WINCH_NAMES
-from cdpc_ros.launching import call, spin_until
+from cdpc_ros.launching import call as _call, spin_until
 from cdpc_ros.model import kinematics as kin
 from cdpc_ros.model.statics import stable_equilibrium, tension_margin
 from cdpc_ros.qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
@@ -35,6 +35,17 @@ from cdpc_ros.qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
 #: a deep reader queue, so that the test sees every sample even when its spin falls behind
 DEEP_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
 NAN = math.nan
+
+
+#: How long a test waits for a move_to or pick_and_place answer (s): the node may take its
+#: plan_check_timeout (30 s) to plan and check a request; a test that gave up sooner would leave
+#: the motion it asked for running into the next test.
+PLAN_CALL_TIMEOUT = 40.0
+
+
+def call(node, client, request, timeout=PLAN_CALL_TIMEOUT):
+    """cdpc_ros.launching.call with the planning services' timeout."""
+    return _call(node, client, request, timeout)
 
 
 class Harness:
