@@ -174,11 +174,11 @@ def test_param_set_takes_a_good_value_and_refuses_a_bad_one(ws):
 
 
 def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
-    hz = ws.start('ros2 topic hz /cdpc/motor_commands --window 400', 'hz')
-    time.sleep(8)
-    ws.stop(hz)
-    rates = [float(r) for r in re.findall(r'average rate: (\S+)', ws.output(hz))]
-    assert rates, ws.output(hz)
+    # until it has printed four windows (a ros2 command starts slowly beside the crane)
+    _, out = ws.stream('ros2 topic hz /cdpc/motor_commands --window 400',
+                       r'(?:average rate: \S+[\s\S]*?){4}', timeout=90, name='hz')
+    rates = [float(r) for r in re.findall(r'average rate: (\S+)', out)]
+    assert rates, out
     # ros2 topic hz times arrivals in a normal-priority Python process: on the loaded 2-core
     # machine its later windows read 186-188 Hz while the stamps are 5.00 ms apart; at least one
     # window at the rate, none above it
