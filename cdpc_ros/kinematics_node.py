@@ -70,7 +70,7 @@ class KinematicsNode(Node):
         self.out = KinematicsOutputs(self, self.crane, g('frame_id'))
         self.decimation = g('monitor_decimation')
         self._cycles = 0
-        # at the bridge's state rate: a hidden helper node and executor of its own
+        # at the bridge's state rate: a hidden helper node and a thread of their own
         self._states = SideSubscription(self, JointState, 'cdpc/winch_states',
                                         self._on_winch_states, CONTROL_QOS,
                                         '_kinematics_winch_states', 'cdpc-winch-states')

@@ -194,11 +194,11 @@ class MotorBridgeNode(LifecycleNode):
 
     # -- inputs ---------------------------------------------------------------------------------
     def _start_command_thread(self):
-        """Receive cdpc/motor_commands in a thread and executor of their own.
+        """Receive cdpc/motor_commands in a thread of their own.
 
         A :class:`~cdpc_ros.node_common.SideSubscription` (``_motor_bridge_commands``, hidden):
         this node's executor would walk every lifecycle and parameter service at each command.
-        Its SingleThreadedExecutor hands the message info (the publication sequence numbers).
+        It hands _on_command the message info (the publication sequence numbers).
         """
         self._commands = SideSubscription(self, JointState, 'cdpc/motor_commands',
                                           self._on_command, CONTROL_QOS,
