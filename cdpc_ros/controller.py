@@ -22,7 +22,7 @@ from collections import deque
 
 import numpy as np
 
-from .model.kinematics import inverse_kinematics
+from .model.kinematics import forward_kinematics, inverse_kinematics
 from .motion import MotionState, SlewLimiter
 
 
@@ -150,7 +150,7 @@ class MotionController:
         """Hold the pose of measured winch angles q (rad) with its forward solution fk."""
         self.payload_mass = float(payload_mass)
         self.task = np.array([fk.end_effector[0], fk.p[1], fk.hoist_length])
-        self.ik = None
+        self.ik, self._hold = None, None
         self.slew.reset(q)
         self._sent.clear()
         self.state, self.detail = MotionState.IDLE, 'holding the measured pose'
@@ -158,7 +158,7 @@ class MotionController:
     def start_home(self, task, ik, payload_mass):
         """Hold a pose given in task space (no bridge: start_from_home)."""
         self.payload_mass = float(payload_mass)
-        self.task, self.ik = np.asarray(task, float), ik
+        self.task, self.ik, self._hold = np.asarray(task, float), ik, None
         self.slew.reset(ik.motor_angles)
         self.state, self.detail = MotionState.IDLE, 'holding the home pose (start_from_home)'
 
@@ -166,7 +166,7 @@ class MotionController:
         """Forget the pose (the bridge restarted or stopped following): wait for a measured one."""
         if self.state in (MotionState.MOVING, MotionState.STOPPING):
             self.abort(why)
-        self.task = None
+        self.task = self._hold = None
         self.state, self.detail = MotionState.WAITING, why
 
     # -- goals ----------------------------------------------------------------------------------
@@ -186,6 +186,7 @@ class MotionController:
     def begin(self, plan, goal, target, now):
         """Start a checked plan for a goal whose payload target is ``target`` (xy)."""
         self.plan, self.plan_t0, self.goal = plan, now, goal
+        self._hold = None
         self.target = np.asarray(target, float)
         self.progress, self.result = 0.0, None
         self.state, self.detail = MotionState.MOVING, plan.segments[0].label
@@ -213,11 +214,35 @@ class MotionController:
     _stop_reason = None
 
     def abort(self, reason):
-        """Abort the motion: hold the last command."""
+        """Abort the motion: hold the last command.
+
+        The last command is the slew limiter's output, which trails the plan when cycles come
+        late: that command is held exactly (not the plan's last sample, which the winches would
+        otherwise move on toward), and the pose a next plan starts from becomes its equilibrium
+        (forward model, warm-started). If it has no equilibrium the pose stays the plan's last
+        sample, which a next plan then reaches through the slew limiter.
+        """
         if self.state in (MotionState.MOVING, MotionState.STOPPING):
             self.result = (False, reason)
         self.plan = None
         self.state, self.detail = MotionState.ABORTED, reason
+        q = self.slew.value
+        if q is None or self.ik is None:
+            return
+        self._hold = q.copy()
+        if np.array_equal(q, self.ik.motor_angles):
+            return
+        ik = self.ik
+        try:
+            fk = forward_kinematics(self.crane, q, self.payload_mass,
+                                    guess=[*ik.p, ik.theta, ik.drum_angle])
+        except ValueError as err:
+            self.detail = f'{reason}; the held command has no equilibrium ({err})'
+            return
+        self.task = np.array([fk.end_effector[0], fk.p[1], fk.hoist_length])
+        self.ik = None
+
+    _hold = None     # winch angles (rad) held since an abort, until the next plan or pose
 
     def set_estop(self, active):
         """Set the emergency stop: it aborts at once and refuses goals until released."""
@@ -243,7 +268,8 @@ class MotionController:
     def step(self, now, mode):
         """Return the winch command (q, qd) of this cycle, or None before a pose exists.
 
-        Raises ValueError when the inverse kinematics fails (the caller aborts).
+        Raises ValueError when the inverse kinematics fails (the caller aborts); after an abort
+        the held command is returned even when the pose has no solution (``ik`` stays None).
         """
         if not self.holding:
             return None
@@ -261,11 +287,15 @@ class MotionController:
             if t >= duration:
                 self._finish_plan(now, t - duration)
         elif self.ik is None:
-            self.ik = inverse_kinematics(self.crane, (self.task[0], 0.0), self.payload_mass,
-                                         self.task[1], mode, hoist_length=self.task[2])
+            try:
+                self.ik = inverse_kinematics(self.crane, (self.task[0], 0.0), self.payload_mass,
+                                             self.task[1], mode, hoist_length=self.task[2])
+            except ValueError:
+                if self._hold is None:
+                    raise                 # held: the command needs no solution (monitors do)
         dt = self.period if self._last_step is None else now - self._last_step
         self._last_step = now
-        q, qd = self.slew.step(self.ik.motor_angles, dt)
+        q, qd = self.slew.step(self.ik.motor_angles if self._hold is None else self._hold, dt)
         self._sent.append((now, q))
         return q, qd
 

@@ -223,7 +223,7 @@ class KinematicsNode(Node):
         if cmd is not None:
             self.out.command(*cmd, mass, stamp=wall)
             self._cycles += 1
-            if self._cycles % self.decimation == 0:
+            if self._cycles % self.decimation == 0 and ik is not None:
                 self.out.monitors(ik, estimate)
         self.out.motion_status(self.ctl)
         latest = self.watch.latest

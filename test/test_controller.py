@@ -134,6 +134,39 @@ def test_a_bridge_that_stops_following_aborts_the_goal(ctl, crane):
     assert np.allclose(ctl.step(0.7, 'exact')[0], held)        # the command holds
 
 
+@pytest.mark.parametrize('mode', ['exact', 'none'])
+def test_an_abort_holds_the_last_command_even_when_it_trails_the_plan(ctl, crane, mode):
+    """Late cycles (every other one 100 ms late): the slew-limited command trails the plan.
+
+    After the emergency stop the command must stay where it was sent last, not move on to the
+    plan's last sample; a next plan then starts from the held pose (no step in the command).
+    """
+    _move(crane, ctl, (0.5, 1.0))
+    t, sent = 0.0, []
+    for k in range(30):
+        sent.append(ctl.step(t, mode)[0])
+        t += T + (0.1 if k % 2 else 0.0)
+    lag = float(np.abs(sent[-1] - ctl.ik.motor_angles).max())
+    assert lag > 0.5                                   # the command trails the plan
+    ctl.set_estop(True)
+    held = [ctl.step(t + k * T, mode) for k in range(1, 50)]
+    assert all(np.array_equal(q, sent[-1]) and not np.any(qd) for q, qd in held)
+    fk = forward_kinematics(crane, sent[-1], ctl.payload_mass)       # the pose held
+    assert np.allclose(ctl.task, [fk.end_effector[0], fk.p[1], fk.hoist_length], atol=1e-9)
+    ctl.set_estop(False)
+    assert ctl.state == MotionState.IDLE
+    t += 50 * T
+    assert np.array_equal(ctl.step(t, mode)[0], sent[-1])            # released: still held
+    plan = _move(crane, ctl, (0.0, 1.2))
+    ctl.plan_t0 = t
+    first = ctl.step(t + T, mode)[0]
+    ik0 = inverse_kinematics(crane, (plan.sample(0.0)[1][0], 0.0), ctl.payload_mass,
+                             plan.sample(0.0)[1][1], mode, hoist_length=plan.sample(0.0)[1][2])
+    if mode == 'exact':          # the next plan starts where the winches were held
+        assert np.abs(ik0.motor_angles - sent[-1]).max() < 1e-9
+    assert np.abs(first - sent[-1]).max() <= 0.9 * crane.winch_max_velocity * T + 1e-9
+
+
 def test_winches_that_stop_following_abort_after_the_tracking_timeout(ctl, crane):
     plan = _move(crane, ctl, (0.4, 1.1))
     t, cmds = _drive(crane, ctl, 1.0)

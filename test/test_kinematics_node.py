@@ -234,16 +234,18 @@ def test_estop_aborts_at_once_and_refuses_until_released(harness):
     assert res.accepted, res.message
     harness.spin(0.3)
     harness.pub_estop.publish(Bool(data=True))
-    assert harness.wait_state(('aborted',), 2.0, 'emergency stop')
-    n = len(harness.msgs['cmd'])
-    harness.spin(0.3)
-    held = [joint_positions(m, WINCH_NAMES) for m in harness.msgs['cmd'][n + 2:]]
-    assert held and np.ptp(np.array(held), axis=0).max() < 1e-12      # the command holds
-    refused = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
-                                                              payload_mass=0.0,
-                                                              platform_height=NAN))
-    assert not refused.accepted and 'emergency stop' in refused.message
-    harness.pub_estop.publish(Bool(data=False))
+    try:
+        assert harness.wait_state(('aborted',), 2.0, 'emergency stop')
+        n = len(harness.msgs['cmd'])
+        harness.spin(0.3)
+        held = [joint_positions(m, WINCH_NAMES) for m in harness.msgs['cmd'][n + 2:]]
+        assert held and np.ptp(np.array(held), axis=0).max() < 1e-12      # the command holds
+        refused = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
+                                                                  payload_mass=0.0,
+                                                                  platform_height=NAN))
+        assert not refused.accepted and 'emergency stop' in refused.message
+    finally:        # the tests after this one need the stop released
+        harness.pub_estop.publish(Bool(data=False))
     assert harness.wait_state(('idle',), 2.0)
 
 
