@@ -18,7 +18,7 @@ compensated inverse kinematics and a slew limiter (:meth:`MotionController.step`
 - a cancel replaces the rest of the plan by a jerk-limited stop (:meth:`~MotionController.cancel`).
 """
 
-from collections import deque
+import math
 
 import numpy as np
 
@@ -36,7 +36,10 @@ class WinchWatch:
     far future would otherwise make every true sample after it look older).
     """
 
-    def __init__(self, max_velocity, slack=0.005, max_ahead=0.5, max_age=2.0):
+    #: How old (s) a sample's stamp may be by the receiver's clock (the default max_age).
+    MAX_AGE = 2.0
+
+    def __init__(self, max_velocity, slack=0.005, max_ahead=0.5, max_age=MAX_AGE):
         self.max_velocity, self.slack = float(max_velocity), float(slack)
         self.max_ahead, self.max_age = float(max_ahead), float(max_age)
         self.latest = None          # (arrival time, q) of the last plausible sample
@@ -85,6 +88,41 @@ class WinchWatch:
         return reason
 
 
+class CommandLog:
+    """The winch commands sent over the last ``span`` s: a ring of (time, q).
+
+    Parameters
+    ----------
+    span : float
+        How long the commands are kept (s).
+    period : float
+        The time between two commands (s): the ring holds ``span / period`` of them.
+    """
+
+    def __init__(self, span, period):
+        self.size = max(2, int(math.ceil(span / period)) + 1)
+        self.t = np.full(self.size, -np.inf)
+        self.q = None
+        self._i = 0
+
+    def clear(self):
+        """Forget every command."""
+        self.t[:] = -np.inf
+
+    def append(self, t, q):
+        """Keep the command q (rad) sent at t (s)."""
+        if self.q is None:
+            self.q = np.zeros((self.size, len(q)))
+        self.t[self._i], self.q[self._i] = t, q
+        self._i = (self._i + 1) % self.size
+
+    def between(self, t0, t1):
+        """Return the commands sent in [t0, t1], shape (k, n) (in no particular order)."""
+        if self.q is None:
+            return np.zeros((0, 0))
+        return self.q[(self.t >= t0) & (self.t <= t1)]
+
+
 class MotionController:
     """State, plan and command stream of the kinematics node (see the module docstring).
 
@@ -100,14 +138,17 @@ class MotionController:
     tracking_timeout, settle_timeout : float
         (s)
     tracking_window : float
-        How far back (s) a measured sample is compared with the commands: the measured angles
-        come back through the bridge, the drives and the winch states, and trail the commands
-        by up to that long.
+        How far back (s) from the time a sample was measured it is compared with the
+        commands: the drives reach a command through the bridge's timeline and their own
+        following, and trail it by up to that long.
+    history : float
+        How old (s) a measured sample may be when it arrives: the commands are kept this much
+        longer than the window (the winch states' way back, a starved receiver).
     """
 
     def __init__(self, crane, rate, command_slew=0.9, goal_tolerance=0.002,
                  tracking_tolerance=2.0, tracking_timeout=0.5, settle_timeout=2.0,
-                 tracking_window=0.3):
+                 tracking_window=0.3, history=2.0):
         self.crane = crane
         self.period = 1.0 / float(rate)
         self.slew = SlewLimiter(command_slew * crane.winch_max_velocity, 2.0 * self.period)
@@ -125,20 +166,28 @@ class MotionController:
         self.verify_goals = True       # a goal is done only on the measured payload
         self.estimate = None           # (time, payload xy) from the measured angles
         self.result = None             # (success, message) of the last goal
-        self._sent = deque()           # (time, q) commanded, the last tracking_window s
-        self.tracking_window = tracking_window
+        self.history = float(history)
+        self.tracking_window = tracking_window      # makes _sent, the commands sent
         self._off_since = None
         self._last_step = None
 
     @property
     def tracking_window(self):
-        """How far back (s) the measured angles are compared with the commands."""
-        return self._sent.maxlen * self.period
+        """How far back (s) from its measurement a sample is compared with the commands."""
+        return self._window
 
     @tracking_window.setter
     def tracking_window(self, seconds):
-        n = max(2, int(round(float(seconds) / self.period)))
-        self._sent = deque(self._sent, maxlen=n)
+        seconds = float(seconds)
+        if not seconds > 0.0:
+            raise ValueError(f'tracking_window must be > 0 s, got {seconds}')
+        self._window = seconds
+        old = getattr(self, '_sent', None)
+        self._sent = CommandLog(seconds + self.history, self.period)
+        if old is not None and old.q is not None:       # keep what was sent, oldest first
+            for i in np.argsort(old.t):
+                if np.isfinite(old.t[i]):
+                    self._sent.append(old.t[i], old.q[i])
 
     # -- poses ----------------------------------------------------------------------------------
     @property
@@ -296,7 +345,7 @@ class MotionController:
         dt = self.period if self._last_step is None else now - self._last_step
         self._last_step = now
         q, qd = self.slew.step(self.ik.motor_angles if self._hold is None else self._hold, dt)
-        self._sent.append((now, q))
+        self._sent.append(now, q)
         return q, qd
 
     def _finish_plan(self, now, late):
@@ -341,23 +390,41 @@ class MotionController:
         """Take the payload point (xy) from the forward model of the measured winch angles."""
         self.estimate = (now, np.asarray(payload, float))
 
-    def on_measured(self, now, q):
-        """Check that the measured winch angles follow the commands; abort if not."""
-        if self.state not in (MotionState.MOVING, MotionState.STOPPING) or not self._sent:
+    def on_measured(self, now, q, at=None):
+        """Check that the measured winch angles follow the commands; abort if not.
+
+        Parameters
+        ----------
+        now : float
+            When the sample arrived (s, the controller's clock).
+        q : array_like, shape (3,)
+            Measured winch angles (rad).
+        at : float, optional
+            When the drives were sampled (s, the controller's clock: the winch state's stamp
+            placed by :class:`~cdpc_ros.stamps.StampClock`); default ``now``. The sample is
+            compared with the commands of the ``tracking_window`` before it, so that a late
+            arrival is not taken for a lag of the winches, and ``tracking_timeout`` is
+            counted in measured time.
+        """
+        if self.state not in (MotionState.MOVING, MotionState.STOPPING):
             self._off_since = None
             return
-        q = np.asarray(q, float)
-        off = float(np.abs(np.array([qc for _, qc in self._sent]) - q).max(axis=1).min())
+        at = now if at is None else min(float(at), now)
+        half = 0.5 * self.period
+        sent = self._sent.between(at - self._window - half, at + half)
+        if not len(sent):       # nothing sent in its window: measured before the motion
+            return
+        off = float(np.abs(sent - np.asarray(q, float)).max(axis=1).min())
         if off <= self.tracking_tolerance:
             self._off_since = None
             return
         if self._off_since is None:
-            self._off_since = now
-        elif now - self._off_since >= self.tracking_timeout:
+            self._off_since = at
+        elif at - self._off_since >= self.tracking_timeout:
             self.abort(f'the winches do not follow the commands: {off:.3f} rad from every '
-                       f'command of the last {len(self._sent) * self.period * 1e3:.0f} ms for '
-                       f'{(now - self._off_since) * 1e3:.0f} ms (tracking_tolerance '
-                       f'{self.tracking_tolerance} rad)')
+                       f'command of the {self._window * 1e3:.0f} ms before each measurement, '
+                       f'for {(at - self._off_since) * 1e3:.0f} ms of measurements '
+                       f'(tracking_tolerance {self.tracking_tolerance} rad)')
 
     def feedback(self):
         """Return (phase, progress, payload estimate xy or None) of the running goal."""
@@ -365,4 +432,4 @@ class MotionController:
         return self.detail, self.progress, est
 
 
-__all__ = ['MotionController', 'WinchWatch']
+__all__ = ['CommandLog', 'MotionController', 'WinchWatch']

@@ -32,6 +32,7 @@ from .node_common import declare_crane_parameters, report_loop_error, run, SideS
 from .node_common import subscribe_estop
 from .node_common import warn_if_not_realtime
 from .qos import CONTROL_QOS, LATCHED_QOS
+from .stamps import StampClock
 
 #: The forward model of the newest measured sample runs at most this often (s): the payload
 #: estimate, the goal check and the feedback need 50 Hz, not the control rate.
@@ -57,12 +58,14 @@ class KinematicsNode(Node):
         self._limits()                      # refuse a start with bad limits
         self.ctl = MotionController(self.crane, self.rate, g('command_slew'), g('goal_tolerance'),
                                     g('tracking_tolerance'), g('tracking_timeout'),
-                                    g('settle_timeout'), g('tracking_window'))
+                                    g('settle_timeout'), g('tracking_window'),
+                                    history=WinchWatch.MAX_AGE)
         self.ctl.payload_mass = g('initial_payload_mass')
         self.add_post_set_parameters_callback(self._apply_parameters)
         # slack: the stamps of states that come bunched after a stalled bridge (its SYNCs bunch,
         # each still one CSP cycle of the drives) are up to a few cycles off their motion
         self.watch = WinchWatch(self.crane.winch_max_velocity, slack=5.0 / self.rate)
+        self._state_clock = StampClock()    # the winch states' stamps on this node's clock
         self.no_bridge = g('start_from_home')
         self._lock = threading.RLock()      # the controller, the pending goal
         self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
@@ -163,10 +166,10 @@ class KinematicsNode(Node):
             return
         # judged by the bridge's SYNC stamps: states that arrive in a burst are not jumps
         with self._lock:
-            why = self.watch.add(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, q, now,
-                                 self.get_clock().now().nanoseconds * 1e-9)
-            if not why:
-                self.ctl.on_measured(now, q)
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            why = self.watch.add(stamp, q, now, self.get_clock().now().nanoseconds * 1e-9)
+            if not why:     # compared with the commands by when it was measured, not arrived
+                self.ctl.on_measured(now, q, self._state_clock.place(now, stamp))
         if why:
             self.get_logger().warning(f'implausible winch state flagged, not solved: {why}',
                                       throttle_duration_sec=2.0)
@@ -205,6 +208,7 @@ class KinematicsNode(Node):
                 self.ctl.lose_pose(f'the motor bridge is not following ({why}): starting again '
                                    'from the measured winch angles')
                 self.watch.reset()
+                self._state_clock.reset()
 
     # -- the cycle (control loop thread) --------------------------------------------------------
     def _cycle(self):

@@ -29,8 +29,9 @@ PARAMETERS = (
     ('tracking_tolerance', 2.0, 'largest distance of the measured winch angles from the '
      'commands of the last tracking_window (rad); a late stream is caught up by the bridge '
      'within its max_lag', dict(low=0.001, high=100.0)),
-    ('tracking_window', 0.3, 'how long the measured winch angles may trail the commands (s): '
-     'the way back through the bridge, the drives and the winch states', dict(low=0.01, high=2.0)),
+    ('tracking_window', 0.3, 'how long the measured winch angles may trail the commands (s), '
+     'by the time the drives were sampled (the winch states\' stamps): the bridge\'s timeline '
+     'and the drives\' following', dict(low=0.01, high=2.0)),
     ('tracking_timeout', 0.5, 'how long the winches may be farther than tracking_tolerance '
      'before the motion aborts (s)', dict(low=0.0, high=10.0)),
     ('start_from_home', False, 'run without a motor bridge: hold the home pose at start and '

@@ -9,7 +9,7 @@ import pytest
 
 from cdpc_ros import trajectory as tj
 from cdpc_ros.loop import run_to_end
-from cdpc_ros.controller import MotionController, WinchWatch
+from cdpc_ros.controller import CommandLog, MotionController, WinchWatch
 from cdpc_ros.model.kinematics import forward_kinematics, inverse_kinematics
 from cdpc_ros.motion import MotionState, Planner
 
@@ -81,6 +81,18 @@ def test_watch_refuses_stamps_far_from_its_clock_and_the_true_stream_goes_on():
     for k in range(1, 4):                                        # the true stream goes on
         assert w.add(100.4 + 0.005 * k, q, clock=100.005 + 0.005 * k) == ''
     assert w.stamp == pytest.approx(100.415)
+
+
+def test_the_command_log_keeps_the_last_span_and_finds_by_time():
+    log = CommandLog(0.1, 0.01)                       # 11 commands
+    assert log.between(0.0, 1.0).shape == (0, 0)
+    for k in range(30):
+        log.append(0.01 * k, [k, -k, 2 * k])
+    got = log.between(0.235, 0.265)
+    assert sorted(got[:, 0]) == [24, 25, 26] and np.all(got[:, 1] == -got[:, 0])
+    assert sorted(log.between(-1.0, 9.0)[:, 0]) == list(range(19, 30))   # the ring wrapped
+    log.clear()
+    assert log.between(-1.0, 9.0).shape == (0, 3)
 
 
 def test_before_a_pose_it_waits_and_refuses(crane):
@@ -202,11 +214,36 @@ def test_measured_angles_may_trail_the_commands_by_the_tracking_window(crane, wi
     _, sent = run_with(100.0, 1.0)            # what the commands move in 0.2 s, at the fastest
     moved = max(float(np.abs(a - b).max()) for a, b in zip(sent[delay:], sent))
     assert moved > 0.1
-    c, _ = run_with(moved / 2, window)
+    c, _ = run_with(moved / 3, window)      # the 0.1 s window: half of the 0.2 s off
     assert c.tracking_window == pytest.approx(window)
     assert (c.state == MotionState.ABORTED) is aborts, c.detail
     if aborts:
-        assert 'do not follow' in c.detail and 'last 100 ms' in c.detail
+        assert 'do not follow' in c.detail and 'of the 100 ms before each' in c.detail
+
+
+@pytest.mark.parametrize('arrive, lag, stamped, aborts', [
+    (0.6, 0.02, True, False),       # late on the way back, the drives on time: follows
+    (0.6, 0.02, False, True),       # the same judged by the arrivals: taken for a lag
+    (0.0, 0.6, True, True),         # drives 0.6 s behind the commands: aborts, stamps or not
+])
+def test_samples_are_judged_by_when_they_were_measured(crane, arrive, lag, stamped, aborts):
+    """The winch states' way back (a starved receiver) is not a lag of the winches."""
+    c = MotionController(crane, RATE, tracking_window=0.3)
+    q = inverse_kinematics(crane, (-0.2, 1.2), 0.0, 2.4).motor_angles
+    c.start_from(forward_kinematics(crane, q, 0.0), q, 0.0)
+    c.set_following(True)
+    plan = _move(crane, c, (0.4, 1.1))
+    sent, t = [], 0.0
+    d_lag, d_arrive = round(lag / T), round(arrive / T)
+    while t < plan.duration and c.state == MotionState.MOVING:
+        sent.append(c.step(t, 'exact')[0])
+        k = len(sent) - 1 - d_arrive            # the sample arriving now ...
+        if k - d_lag >= 0:              # ... measured at k, where the command of k - lag was
+            c.on_measured(t, sent[k - d_lag], k * T if stamped else None)
+        t += T
+    assert (c.state == MotionState.ABORTED) is aborts, c.detail
+    if not aborts:
+        assert t >= plan.duration
 
 
 def test_cancel_stops_jerk_limited_and_reports_canceled(ctl, crane):

@@ -16,6 +16,7 @@ from collections import deque
 from collections.abc import Sequence
 import math
 
+from ..stamps import StampClock
 from .follower_limits import FollowerLimits
 
 __all__ = ['CommandStream']
@@ -67,9 +68,7 @@ class CommandStream:
         self.tau = 0.0
         self.previous_tau = None
         self.sent = 0
-        self._stamp = None         # header stamp of the last command (s, sender's clock)
-        self._offset = None        # bridge clock - sender's stamp, the smallest seen (s)
-        self._delays = deque(maxlen=self.OFFSET_WINDOW)
+        self._clock = StampClock(self.OFFSET_WINDOW, self.OFFSET_SHIFT)
         self._arrivals = deque(maxlen=self.STREAM_SAMPLES + 1)
         self._sent_at = deque(maxlen=self.STREAM_SAMPLES + 1)   # commands sent, at each arrival
 
@@ -115,9 +114,9 @@ class CommandStream:
         """Return when the stream meant this command, on the bridge's clock (the command clock).
 
         With increasing stamps: ``stamp + offset``, the offset the smallest ``now - stamp`` seen
-        (it falls at once to a smaller one; it rises only to the smallest of the last
-        OFFSET_WINDOW when that is more than OFFSET_SHIFT above it). A
-        command that arrives late (a busy executor, a delayed network) keeps its place on the
+        (:class:`~cdpc_ros.stamps.StampClock`: it falls at once to a smaller one; it rises only
+        to the smallest of the last OFFSET_WINDOW when that is more than OFFSET_SHIFT above it).
+        A command that arrives late (a busy executor, a delayed network) keeps its place on the
         plan's timeline, so the drives follow the plan's time exactly, however the arrivals
         jitter: a timeline that wobbles with the arrivals would move the payload unevenly and
         set it swinging.
@@ -126,18 +125,9 @@ class CommandStream:
         command's (more for lost ones), pulled a fiftieth of the way to the arrival, at most one
         period after it; restarted at the arrival after a pause longer than the extrapolation.
         """
-        if stamp and math.isfinite(stamp) and (self._stamp is None or stamp > self._stamp):
-            self._stamp = stamp
-            delay = now - stamp
-            delays = self._delays
-            delays.append(delay)
-            if self._offset is None or delay < self._offset:
-                self._offset = delay
-            if len(delays) == delays.maxlen and self.sent % 50 == 0:
-                low = min(delays)
-                if low > self._offset + self.OFFSET_SHIFT:
-                    self._offset = low
-            return stamp + self._offset
+        placed = self._clock.place(now, stamp)
+        if placed is not None:
+            return placed
         period = self.period
         if self.command is None or period is None or \
                 now - self.tau > self.extrapolation + 2.0 * period * (1 + lost):
