@@ -3,6 +3,7 @@
 """Drive layer without a bus: CiA 402 tables, unit conversion, backends by name."""
 
 import math
+import os
 
 from hypothesis import given, strategies as st
 import pytest
@@ -227,6 +228,34 @@ def test_udp_channel_errors():
         split_udp_channel('239.1.1.1:x')
     with pytest.raises(BusUnavailable, match='not in 1..65535'):
         split_udp_channel('239.1.1.1:70000')
+
+
+def test_a_udp_bus_gets_the_frames_of_the_others_not_its_own():
+    """Like SocketCAN: what a bus sends reaches every other bus of the group, not itself.
+
+    Two buses send the same bytes (the same id, data and time stamp): each gets the other's.
+    """
+    import can
+
+    port = 43000 + os.getpid() % 500
+    a = backend('udp_multicast').open(f'239.74.163.9:{port}', 1_000_000)
+    b = backend('udp_multicast').open(f'239.74.163.9:{port}', 1_000_000)
+    try:
+        for k in range(20):
+            a.send(can.Message(arbitration_id=0x180 + k % 3, data=[k, 1, 2], timestamp=k,
+                               is_extended_id=False))
+        b.send(can.Message(arbitration_id=0x80, data=b'', is_extended_id=False, timestamp=5.0))
+        a.send(can.Message(arbitration_id=0x80, data=b'', is_extended_id=False, timestamp=5.0))
+        got_b = [b.recv(2.0) for _ in range(21)]
+        assert [m.arbitration_id for m in got_b[:20]] == [0x180 + k % 3 for k in range(20)]
+        assert [list(m.data) for m in got_b[:20]] == [[k, 1, 2] for k in range(20)]
+        assert got_b[20].arbitration_id == 0x80 and b.recv(0.3) is None
+        m = a.recv(2.0)                                    # b's SYNC, not one of its own
+        assert m is not None and m.arbitration_id == 0x80 and a.recv(0.3) is None
+        assert a.own_frames_dropped == 21 and b.own_frames_dropped == 1
+    finally:
+        a.shutdown()
+        b.shutdown()
 
 
 @pytest.mark.parametrize('kwargs, words', [

@@ -10,11 +10,15 @@ processes on one machine. Any other python-can interface name is passed through.
 
 from __future__ import annotations
 
+import collections
 import errno
 import logging
 import queue
+import threading
 
 import can
+from can.interfaces.udp_multicast import UdpMulticastBus
+from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 import can.interfaces.virtual
 import canopen
 
@@ -149,13 +153,79 @@ def attach(network: canopen.Network) -> None:
         deliver(network.notifier.listeners)
 
 
+class _UdpOwnFramesDropped(UdpMulticastBus):
+    """python-can's UDP multicast bus that does not hand a process its own frames.
+
+    Multicast loopback delivers every datagram to the socket that sent it too, and python-can
+    hands those to the bus's listeners: a SocketCAN socket does not (its own frames come back
+    only with ``CAN_RAW_RECV_OWN_MSGS``), and every frame of a cycle decoded twice costs each
+    process of a simulation about half of its bus work. The bytes of each frame sent are
+    counted and the same bytes coming back are dropped before they are decoded, once per send
+    (a frame of another process that is the same byte for byte, time stamp included, is
+    delivered in place of the dropped one). Own frames that never came back (a full socket
+    buffer) are forgotten after ``OWN_FRAMES_KEPT`` sends.
+    """
+
+    #: Sent frames not yet seen back after which the oldest ones are forgotten.
+    OWN_FRAMES_KEPT = 1024
+
+    def __init__(self, *args: object, **kwargs: object):
+        super().__init__(*args, **kwargs)
+        self._own: collections.OrderedDict[bytes, int] = collections.OrderedDict()
+        self._own_lock = threading.Lock()
+        self.own_frames_dropped = 0
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        """Send a frame to every bus of the group (and remember it, not to hand it back)."""
+        if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
+            raise can.CanOperationError('cannot send FD message over bus with CAN FD disabled')
+        data = pack_message(msg)
+        with self._own_lock:
+            self._own[data] = self._own.get(data, 0) + 1
+            while len(self._own) > self.OWN_FRAMES_KEPT:
+                self._own.popitem(last=False)
+        try:
+            self._multicast.send(data, timeout)
+        except can.CanError:
+            with self._own_lock:
+                self._forget(data)
+            raise
+
+    def _forget(self, data: bytes) -> bool:
+        n = self._own.get(data)
+        if not n:
+            return False
+        if n == 1:
+            del self._own[data]
+        else:
+            self._own[data] = n - 1
+        return True
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        result = self._multicast.recv(timeout)
+        if not result:
+            return None, False
+        data, _, timestamp = result
+        with self._own_lock:
+            if self._forget(data):
+                self.own_frames_dropped += 1
+                return None, False
+        try:
+            msg = unpack_message(data, replace={'timestamp': timestamp}, check=True)
+        except Exception as err:
+            raise can.CanOperationError('could not unpack received message') from err
+        if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
+            return None, False
+        return msg, False
+
+
 class UdpMulticast(Backend):
     """python-can's UDP multicast bus: links processes on one machine (loopback).
 
     The channel is the multicast group, optionally with a port: ``239.74.163.2:43120`` or
     ``[ff15::1]:43120``. Every bus of one port receives the frames of every group on the host
     (the socket binds the port on any address): runs that must not hear each other use
-    different ports.
+    different ports. As on SocketCAN, a bus does not receive the frames it sent itself.
     """
 
     name = 'udp_multicast'
@@ -164,7 +234,7 @@ class UdpMulticast(Backend):
         """Open the bus on the group and port of the channel."""
         group, port = split_udp_channel(channel)
         try:
-            return can.Bus(interface=self.name, channel=group, port=port)
+            return _UdpOwnFramesDropped(channel=group, port=port)
         except (OSError, can.CanError, ValueError, ImportError) as err:
             raise BusUnavailable(self.explain(channel, err)) from err
 
