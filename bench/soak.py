@@ -249,13 +249,14 @@ class Hostile:
 def start_crane(out, channel):
     """Start the simulated crane, the motor bridge and the kinematics node as processes."""
     from cdpc_ros.launching import NodeProcess
-    from cdpc_ros.paths import config_path
+    from cdpc_ros.paths import config_path, simulation_rate
 
     crane = config_path('crane.yaml')
     return [
         NodeProcess('simulated_crane', None, [], log_dir=out,
                     args=['--ros', '--channel', channel]),
-        NodeProcess('kinematics_node', crane, [], log_dir=out),
+        NodeProcess('kinematics_node', crane, ['-p', f'control_rate:={simulation_rate()}'],
+                    log_dir=out),
         NodeProcess('motor_bridge_node', crane, ['--params-file', config_path('drives_sim.yaml'),
                                                  '-p', f'can.channel:={channel}'], log_dir=out),
     ]

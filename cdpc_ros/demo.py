@@ -41,11 +41,16 @@ def parse(argv=None):
     p.add_argument('--masses', type=float, nargs='+', default=[5.0], help='payload masses (kg)')
     p.add_argument('--runs', nargs='+', default=['exact:zv', 'icr:zv', 'none:zv', 'exact:none'],
                    help='compensation:sway_shaping of each run')
-    p.add_argument('--rate', type=float, default=200.0, help='control rate (Hz)')
+    p.add_argument('--rate', type=float, default=None,
+                   help='control rate (Hz); default control_rate of config/drives_sim.yaml')
     p.add_argument('--channel', default=None, help='udp_multicast CAN channel (group:port)')
     p.add_argument('--json', help='also write the results here')
     args = p.parse_args(argv)
     args.runs = [tuple(r.split(':')) if ':' in r else (r, 'zv') for r in args.runs]
+    if args.rate is None:
+        from .paths import simulation_rate
+
+        args.rate = simulation_rate()
     if args.channel is None:   # one bus per ROS domain: demos in different domains do not mix
         args.channel = f'239.74.163.2:{43113 + int(os.environ.get("ROS_DOMAIN_ID", "0"))}'
     return args

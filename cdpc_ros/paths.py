@@ -37,3 +37,28 @@ def default_crane():
     from .model.params import load_yaml
 
     return load_yaml(config_path('crane.yaml'))
+
+
+def simulation_rate(path=None):
+    """Return the control rate (Hz) of the simulated crane: ``control_rate`` of drives_sim.yaml.
+
+    The kinematics node must run at it too when it drives the simulation (the demo, the
+    launch's ``simulate:=true``, the benches).
+
+    Raises
+    ------
+    ValueError
+        If the file has no positive ``control_rate`` under ``ros__parameters``.
+    """
+    import yaml
+
+    path = config_path('drives_sim.yaml') if path is None else path
+    with open(path, encoding='utf-8') as f:
+        doc = yaml.safe_load(f) or {}
+    for section in doc.values():
+        rate = ((section or {}).get('ros__parameters') or {}).get('control_rate')
+        if rate is not None:
+            if not (isinstance(rate, (int, float)) and rate > 0):
+                raise ValueError(f'{path}: control_rate must be a positive number, got {rate!r}')
+            return float(rate)
+    raise ValueError(f'{path}: no control_rate under ros__parameters')

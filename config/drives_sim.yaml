@@ -10,7 +10,12 @@
       channel: 239.74.163.2:43113  # group:port; simulated_crane --channel must match
       bitrate: 1000000
     simulate_drives: false
-    control_rate: 200.0          # Hz: SYNC period 5 ms (0x60C2 = 5 x 10^-3 s)
+    # Hz: SYNC period 10 ms (0x60C2 = 1 x 10^-2 s). The simulated drives and their 1 kHz plant
+    # run in Python beside the nodes: at 200 Hz a 2-core machine leaves the drives 0.2-0.3 s
+    # behind the commands and the motions abort on tracking. The kinematics node runs at this
+    # rate too where it drives the simulation (the launch's simulate:=true, the demo, the
+    # benches); hardware: drives.yaml's 200 Hz.
+    control_rate: 100.0
     heartbeat_period: 0.05       # s: the drives' heartbeat, written to their 0x1017
     # The simulated drives' heartbeats and their consumer of the bridge's run in Python threads
     # on a shared machine (seen 153 ms late under load); real drives run them in firmware: keep

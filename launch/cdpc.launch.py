@@ -5,7 +5,8 @@
 Launch arguments:
 - ``simulate:=true``: the simulated hardware as its own process (``simulated_crane``: three
   simulated CiA 402 drives with the MuJoCo plant behind them, on a udp_multicast CAN bus) and the
-  motor bridge driving it over that bus with ``config/drives_sim.yaml``; ``simulate:=false``
+  motor bridge driving it over that bus with ``config/drives_sim.yaml``, the kinematics node at
+  its ``control_rate``; ``simulate:=false``
   (default): the motor bridge on the drives of ``drives_config`` (``config/drives.yaml``,
   socketcan ``can0``).
 - ``sim_channel``: the simulated bus, ``group:port`` (default: port 43113 + ROS_DOMAIN_ID, so
@@ -21,6 +22,7 @@ once configured.
 import os
 
 from ament_index_python.packages import get_package_share_directory
+from cdpc_ros.paths import simulation_rate
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
 from launch.conditions import IfCondition
@@ -55,6 +57,13 @@ def _bridge(parameters, simulated):
     return bridge, activate, configure
 
 
+def _kinematics(parameters, simulated):
+    """Return the kinematics node for one simulate value."""
+    when = PythonExpression(["'", LaunchConfiguration('simulate'), "' == '", simulated, "'"])
+    return [Node(package='cdpc_ros', executable='kinematics_node', name='kinematics',
+                 output='screen', parameters=parameters, condition=IfCondition(when))]
+
+
 def generate_launch_description():
     """Statics, kinematics and the motor bridge (and the simulated crane) as configured."""
     share = get_package_share_directory('cdpc_ros')
@@ -87,8 +96,9 @@ def generate_launch_description():
              condition=IfCondition(simulate)),
         Node(package='cdpc_ros', executable='statics_node', name='statics', output='screen',
              parameters=[crane]),
-        Node(package='cdpc_ros', executable='kinematics_node', name='kinematics',
-             output='screen', parameters=[crane]),
+        *_kinematics([crane], 'false'),
+        # simulated: at the simulated drives' rate (control_rate of drives_sim.yaml)
+        *_kinematics([crane, {'control_rate': simulation_rate(sim_yaml)}], 'true'),
         *simulated,
         *hardware,
     ])

@@ -14,6 +14,7 @@ import time
 import pytest
 
 from helpers.ros2cli import field, needs_ros2, Workspace
+from cdpc_ros.paths import simulation_rate
 
 pytestmark = needs_ros2
 
@@ -180,9 +181,10 @@ def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
     rates = [float(r) for r in re.findall(r'average rate: (\S+)', out)]
     assert rates, out
     # ros2 topic hz times arrivals in a normal-priority Python process: on the loaded 2-core
-    # machine its later windows read 186-188 Hz while the stamps are 5.00 ms apart; at least one
+    # machine its later windows read 7 % low while the stamps are one period apart; at least one
     # window at the rate, none above it
-    assert any(abs(r - 200.0) < 10.0 for r in rates) and max(rates) < 210.0, rates
+    rate = simulation_rate()              # the launch's simulate:=true runs the kinematics at it
+    assert any(abs(r - rate) < 0.05 * rate for r in rates) and max(rates) < 1.05 * rate, rates
 
 
 def test_lifecycle_every_valid_transition_and_invalid_ones_refused(ws):
