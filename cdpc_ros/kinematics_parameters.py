@@ -27,8 +27,8 @@ PARAMETERS = (
     ('settle_timeout', 2.0, 'time after a plan\'s end for the payload to come within '
      'goal_tolerance; later aborts (s)', dict(low=0.0, high=60.0)),
     ('tracking_tolerance', 2.0, 'largest distance of the measured winch angles from the '
-     'commands of the last tracking_window (rad); a late stream is caught up by the bridge '
-     'within its max_lag', dict(low=0.001, high=100.0)),
+     'commands of the tracking_window before their measurement (rad); a late stream is caught '
+     'up by the bridge within its max_lag', dict(low=0.001, high=100.0)),
     ('tracking_window', 0.3, 'how long the measured winch angles may trail the commands (s), '
      'by the time the drives were sampled (the winch states\' stamps): the bridge\'s timeline '
      'and the drives\' following', dict(low=0.01, high=2.0)),
