@@ -10,7 +10,10 @@ import sys
 
 import pytest
 
+from cdpc_ros.paths import simulation_rate
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RATE = simulation_rate()          # the demo's control rate (Hz)
 
 
 @pytest.fixture(scope='module')
@@ -43,7 +46,7 @@ def test_table_values(demo):
         assert math.isfinite(r['residual_sway_mm']) and r['residual_sway_mm'] >= 0
         assert 0 < r['max_tension_N'] < 2000
         assert 0 < r['max_parasitic_deg'] < 5
-        assert abs(r['period_ms_median'] - 5.0) < 0.5
+        assert abs(r['period_ms_median'] - 1e3 / RATE) < 0.1e3 / RATE
         # the 0.5 s place dwell, seen through cdpc/motion_status (10 Hz and on change, latched
         # depth 1: a loaded machine's recorder can miss the first status of the dwell)
         assert 0.2 < r['dwell_s'] < 0.6 and r['cycle_s'] > 5
@@ -56,7 +59,7 @@ def test_table_values(demo):
     assert by['exact', 'zv']['cycle_s'] < 1.25 * by['exact', 'none']['cycle_s']
     assert 'compensation | shaping' in stdout
     bridge = results['bridge']
-    assert bridge['cycles'] > 200 * 4 * 15
+    assert bridge['cycles'] > RATE * 4 * 15
     assert 0 <= bridge['catch_up_cycles'] < bridge['cycles']
     assert f"{bridge['catch_up_cycles']} of {bridge['cycles']} SYNC cycles" in stdout
 
@@ -70,16 +73,16 @@ def test_bag_holds_every_topic(demo):
                   '/cdpc/payload_measured', '/cdpc/platform_measured',
                   '/cdpc/cable_tensions_measured'):
         assert counts.get(topic, 0) > 0, topic
-    # the 200 Hz streams: one message per control cycle over the recorded runs
+    # the control-rate streams: one message per control cycle over the recorded runs
     span = results['elapsed_s']
-    assert counts['/cdpc/motor_commands'] > 0.5 * 200 * span
+    assert counts['/cdpc/motor_commands'] > 0.5 * RATE * span
     assert abs(counts['/cdpc/winch_states'] - counts['/cdpc/motor_commands']) \
         < 0.1 * counts['/cdpc/motor_commands']
     # the plant's instruments at 100 Hz
     assert counts['/cdpc/payload_measured'] > 0.5 * 100 * span
-    # the monitors at a quarter of the rate (monitor_decimation 4)
+    # the monitors at 50 Hz (monitor_decimation: the rate / 50)
     ratio = counts['/cdpc/motor_commands'] / counts['/cdpc/payload_target']
-    assert 3.5 < ratio < 4.5
+    assert abs(ratio - RATE / 50) < 0.5
 
 
 def test_plots_are_written(demo):

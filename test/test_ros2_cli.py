@@ -230,7 +230,9 @@ README_COMMANDS = {
     'ros2 service call /cdpc/compute_inclination cdpc_interfaces/srv/ComputeInclination '
     '"{x: 0.3, y: 1.0, payload_mass: 5.0, method: exact}"': (r'success=True', False),
     'ros2 topic echo /cdpc/payload_measured': (r'point:\s+x: ', True),
-    'ros2 topic hz /cdpc/motor_commands': (r'average rate: (19\d|20\d)\.', True),
+    'ros2 topic hz /cdpc/motor_commands': (r'average rate: (%s)\.' % '|'.join(
+        str(n) for n in range(int(0.9 * simulation_rate()), int(1.1 * simulation_rate()) + 1)),
+        True),
     'ros2 param set /kinematics compensation icr': ('Set parameter successful', False),
     ESTOP.format('true'): ('', False),
     ESTOP.format('false'): ('', False),
