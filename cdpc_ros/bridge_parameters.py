@@ -54,6 +54,10 @@ PARAMETERS = (
     ('command_extrapolation', 0.05, 'a late command (with velocities) is carried on at its '
      'velocity for at most this long, then the drives stop (s); 0: never',
      dict(low=0.0, high=1.0)),
+    ('command_delay', 0.0, 'stamped commands are followed this long after the time their '
+     'stamps place them at (s): a jitter buffer; one that arrives up to this much later than the '
+     'fastest is followed exactly instead of extrapolated and caught up; below command_timeout',
+     dict(low=0.0, high=0.5)),
     ('chatter.max_reversals', 4, 'direction reversals of one winch\'s command allowed within '
      'chatter.window; more halts', dict(low=1, high=100, integer=True)),
     ('chatter.window', 1.0, 'window of the reversal count (s)', dict(low=0.05, high=60.0)),
@@ -78,7 +82,7 @@ PARAMETERS = (
 
 #: Parameters that change what the drives do: refused while the drives are enabled.
 SAFETY = ('command_timeout', 'jump_tolerance', 'max_lag', 'command_extrapolation',
-          'chatter.max_reversals',
+          'command_delay', 'chatter.max_reversals',
           'chatter.window', 'chatter.min_amplitude', 'stop_jerk', 'heartbeat_period',
           'heartbeat_timeout',
           'master.node_id', 'master.heartbeat_period', 'master.consumer_time',
@@ -156,7 +160,7 @@ def follower_limits(values, crane):
         chatter_window=float(values['chatter.window']),
         chatter_amplitude=float(values['chatter.min_amplitude']),
         extrapolation=float(values['command_extrapolation']),
-        stop_jerk=float(values['stop_jerk']))
+        stop_jerk=float(values['stop_jerk']), command_delay=float(values['command_delay']))
 
 
 def validate(values, crane):

@@ -31,6 +31,11 @@
     jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
     max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
     command_extrapolation: 0.05  # s a late command is carried on at its velocity, then a stop
+    # s: the jitter buffer. The nodes share two cores with the simulated drives and plant: a
+    # command reaches the bridge up to tens of ms late, and each late one, extrapolated and
+    # caught up, kinks the shaped profile (the payload swings). 60 ms later than planned, every
+    # command that is less late than that is followed exactly.
+    command_delay: 0.06
     chatter:
       max_reversals: 4           # per winch within the window; more halts
       window: 1.0                # s

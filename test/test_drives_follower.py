@@ -405,6 +405,57 @@ def test_stamped_commands_keep_the_plans_timeline_however_they_arrive(stamped):
         assert wobble > 1e-3
 
 
+@pytest.mark.parametrize('delay', [0.0, 0.05])
+def test_a_command_delay_follows_late_commands_exactly(delay):
+    """Arrivals 1 to 46 ms after their stamps (every fifth 46 ms, the ones after it bunched).
+
+    With command_delay 50 ms (a jitter buffer) the drive targets are the plan itself, command_delay
+    plus the smallest transport delay later: no cycle held back, no catch-up. Without it the
+    late commands are extrapolated and caught up at the limits, off the plan.
+    """
+    rng = np.random.default_rng(11)
+    limits = FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX, min_angle=-400.0,
+                            max_angle=400.0, command_delay=delay)
+    r = Run(limits)
+    d = np.array([1.0, -1.0, 0.5])
+    arrive = 0.0
+    for k in range(260):
+        stamp = (k + 1) * T
+        late = 0.0 if k == 0 else 0.045 if k % 5 == 4 else rng.uniform(0.0, 0.039)
+        arrive = max(arrive, stamp + 0.001 + late)          # in order (one reliable stream)
+        p, v = trapezoid(stamp)
+        r.command(arrive, p * d, v * d, stamp=stamp)
+    r.until(1.6)
+    assert not r.halts
+    r.assert_within_limits()
+    assert np.allclose(r.x[-1], 18.0 * d, atol=1e-9)
+    t = np.arange(len(r.targets)) * T - 0.001 - delay          # the plan time of each SYNC
+    plan = np.array([trapezoid(ti)[0] for ti in t])[:, None] * d
+    off = np.abs(r.x - plan)[int(0.06 / T):].max()
+    if delay:
+        assert r.f.catch_up_cycles == 0
+        assert off < 2e-3               # the cubic between 5 ms samples, at the kinks
+    else:
+        assert r.f.catch_up_cycles > 10 and off > 0.05
+
+
+def test_the_jitter_buffer_waits_on_its_first_command_and_restarts_without_stamps():
+    from cdpc_ros.drives.command_stream import CommandStream
+
+    limits = FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX,
+                            command_delay=0.05)
+    s = CommandStream(limits)
+    s.accept(10.0, [1.0, 2.0], [5.0, 0.0], stamp=1.0)      # placed at 10.05
+    assert s.aim(10.02) == ([1.0, 2.0], [0.0, 0.0])          # at rest on it until then
+    s.accept(10.005, [1.025, 2.0], [5.0, 0.0], stamp=1.005)
+    q, v = s.aim(10.0525)                                     # halfway: on the line of 5 rad/s
+    assert q == pytest.approx([1.0125, 2.0]) and v == pytest.approx([5.0, 0.0])
+    s.accept(10.01, [1.05, 2.0], [5.0, 0.0])                  # no stamp: no buffer
+    assert s.aim(10.0100001)[0] == pytest.approx([1.05, 2.0], abs=1e-5)
+    with pytest.raises(ValueError, match='command_delay'):
+        FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX, command_delay=0.1)
+
+
 def test_the_command_stream_places_stamped_commands_at_the_smallest_delay_and_counts_lost():
     """CommandStream on its own: the period counts lost commands, the clock is stamp + offset."""
     from cdpc_ros.drives.command_stream import CommandStream

@@ -57,6 +57,8 @@ class CommandStream:
     #: sender's clock stepped against the bridge's, or the network got slower); a smaller one
     #: is not, so that the timeline never moves while the transport is steady.
     OFFSET_SHIFT = 0.002
+    #: Commands kept for the jitter buffer (``command_delay``): more than it holds at 500 Hz.
+    BUFFER = 256
 
     def __init__(self, limits: FollowerLimits):
         self.limits = limits
@@ -69,6 +71,8 @@ class CommandStream:
         self.previous_tau = None
         self.sent = 0
         self._clock = StampClock(self.OFFSET_WINDOW, self.OFFSET_SHIFT)
+        self._buffer = deque(maxlen=self.BUFFER)    # (tau, q, qd) of the last commands
+        self._by_stamp = False                      # the last command was placed by its stamp
         self._arrivals = deque(maxlen=self.STREAM_SAMPLES + 1)
         self._sent_at = deque(maxlen=self.STREAM_SAMPLES + 1)   # commands sent, at each arrival
 
@@ -109,6 +113,11 @@ class CommandStream:
             self.previous_q, self.previous_qd = self.command[1], self.command[2]
         self.arrive(now, lost, stamp)
         self.command = (now, list(q), None if qd is None else list(qd))
+        buf = self._buffer
+        if not self._by_stamp or (buf and self.tau <= buf[-1][0]):
+            buf.clear()                     # the jitter buffer holds stamped commands only
+        if self._by_stamp:
+            buf.append((self.tau, self.command[1], self.command[2]))
 
     def place(self, now: float, lost: int, stamp: float | None = None) -> float:
         """Return when the stream meant this command, on the bridge's clock (the command clock).
@@ -116,18 +125,19 @@ class CommandStream:
         With increasing stamps: ``stamp + offset``, the offset the smallest ``now - stamp`` seen
         (:class:`~cdpc_ros.stamps.StampClock`: it falls at once to a smaller one; it rises only
         to the smallest of the last OFFSET_WINDOW when that is more than OFFSET_SHIFT above it).
-        A command that arrives late (a busy executor, a delayed network) keeps its place on the
-        plan's timeline, so the drives follow the plan's time exactly, however the arrivals
-        jitter: a timeline that wobbles with the arrivals would move the payload unevenly and
-        set it swinging.
+        ``command_delay`` later still (the jitter buffer, see :meth:`aim`). A command that arrives
+        late (a busy executor, a delayed network) keeps its place on the plan's timeline, so
+        the drives follow the plan's time exactly, however the arrivals jitter: a timeline that
+        wobbles with the arrivals would move the payload unevenly and set it swinging.
 
         Without them (0, None, not finite or not increasing): one stream period after the last
         command's (more for lost ones), pulled a fiftieth of the way to the arrival, at most one
         period after it; restarted at the arrival after a pause longer than the extrapolation.
         """
         placed = self._clock.place(now, stamp)
+        self._by_stamp = placed is not None
         if placed is not None:
-            return placed
+            return placed + self.limits.command_delay
         period = self.period
         if self.command is None or period is None or \
                 now - self.tau > self.extrapolation + 2.0 * period * (1 + lost):
@@ -141,9 +151,15 @@ class CommandStream:
 
         The command carried from its time on the command clock to ``now`` at its velocity (and
         braking, to rest, if it was braking), for at most ``extrapolation`` s; beyond that, and
-        without a velocity field, it is a point to stop on.
+        without a velocity field, it is a point to stop on. With ``command_delay`` the last
+        stamped command is still ahead of ``now`` while the stream is on time: the aim is then
+        between the buffered commands around ``now`` (:meth:`_buffered`).
         """
         t, q, qd = self.command
+        if self.tau > now and self.limits.command_delay > 0.0:
+            buffered = self._buffered(now)
+            if buffered is not None:
+                return buffered
         period = max(self.period or 0.0, self.limits.cycle)
         age = now - self.tau          # since the stream meant it (the command clock)
         vf = self.feed_forward(now)
@@ -173,6 +189,37 @@ class CommandStream:
         if age > horizon + period:
             vel = [0.0] * len(q)    # the stream paused: stop where it was going
         return aim, vel
+
+    def _buffered(self, now):
+        """Where the buffered commands are at ``now`` (rad, rad/s), or None (no command before).
+
+        Between the last command placed at or before ``now`` and the next one: a cubic Hermite
+        curve through both positions and velocity fields (a straight line where one has none);
+        before the first buffered command, at rest on it.
+        """
+        buf = self._buffer
+        if not buf or buf[-1][0] <= now:
+            return None
+        k = len(buf) - 1
+        while k > 0 and buf[k - 1][0] > now:
+            k -= 1
+        if k == 0:
+            return list(buf[0][1]), [0.0] * len(buf[0][1])
+        (ta, qa, va), (tb, qb, vb) = buf[k - 1], buf[k]
+        h = tb - ta
+        s = (now - ta) / h
+        vmax = self.limits.max_velocity
+        if va is None or vb is None:
+            return ([a + s * (b - a) for a, b in zip(qa, qb)],
+                    [min(max((b - a) / h, -vmax), vmax) for a, b in zip(qa, qb)])
+        s2, s3 = s * s, s * s * s
+        h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+        d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+        pos = [h00 * a + h10 * h * wa + h01 * b + h11 * h * wb
+               for a, wa, b, wb in zip(qa, va, qb, vb)]
+        vel = [min(max((d00 * a + d01 * b) / h + d10 * wa + d11 * wb, -vmax), vmax)
+               for a, wa, b, wb in zip(qa, va, qb, vb)]
+        return pos, vel
 
     def feed_forward(self, now: float) -> list[float]:
         """Velocity at which the command moves (rad/s): the velocity field, or the stream's."""

@@ -48,6 +48,11 @@ class FollowerLimits:
     stop_jerk : float
         Jerk of a halt's or the watchdog's stop (rad/s^3): its deceleration rises to
         max_acceleration at this rate. ``inf``: at once (the deceleration steps).
+    command_delay : float
+        Stamped commands are followed this long (s) after the time their stamps place them at
+        (a jitter buffer): one that arrives up to this much later than the fastest one is
+        followed exactly, between the commands before and after it, instead of extrapolated
+        and then caught up at the limits. 0: at once.
     """
 
     cycle: float
@@ -63,6 +68,7 @@ class FollowerLimits:
     chatter_amplitude: float = 0.01
     extrapolation: float = 0.05
     stop_jerk: float = math.inf
+    command_delay: float = 0.0
 
     def __post_init__(self):
         positive = ('cycle', 'max_velocity', 'max_acceleration', 'command_timeout',
@@ -79,6 +85,11 @@ class FollowerLimits:
                 and 0.0 <= self.extrapolation <= self.command_timeout):
             raise ValueError(f'extrapolation must be in [0, command_timeout] s, got '
                              f'{self.extrapolation!r}')
+        if not (math.isfinite(self.command_delay)
+                and 0.0 <= self.command_delay < self.command_timeout):
+            raise ValueError(f'command_delay must be in [0, command_timeout) s (the watchdog '
+                             f'would stop a stream still in the buffer), got '
+                             f'{self.command_delay!r}')
         if not (isinstance(self.chatter_reversals, int) and self.chatter_reversals >= 1):
             raise ValueError(f'chatter_reversals must be an integer >= 1, got '
                              f'{self.chatter_reversals!r}')
