@@ -39,9 +39,10 @@ def parse(argv=None):
     p.add_argument('--ros', action='store_true', help='publish the measured topics')
     p.add_argument('--rate', type=float, default=100.0, help='Hz of the measured topics')
     p.add_argument('--events', action='store_true', help='print the drives\' state changes')
-    p.add_argument('--realtime-priority', type=int, default=40, metavar='P',
-                   help='SCHED_FIFO priority of every thread (simulated hardware keeps its '
-                   'own time), 0 for normal scheduling; where the kernel refuses, normal')
+    p.add_argument('--realtime-priority', type=int, default=60, metavar='P',
+                   help='SCHED_FIFO priority of every thread, above the nodes\' 50 (simulated '
+                   'hardware keeps its own time, as drive firmware on its own processor does), '
+                   '0 for normal scheduling; where the kernel refuses, normal')
     p.add_argument('--plant', action='store_true', help=argparse.SUPPRESS)
     from rclpy.utilities import remove_ros_args
 
