@@ -56,6 +56,10 @@ def parse(argv=None):
     return args
 
 
+#: SCHED_FIFO priority of the demo's bag recorder (0: normal scheduling).
+RECORDER_PRIORITY = 45
+
+
 def start(args, out):
     """Start every process; returns them (the recorder first, so it is stopped last)."""
     from .launching import NodeProcess
@@ -71,9 +75,11 @@ def start(args, out):
     crane = config_path('crane.yaml')
     rate = ['-p', f'control_rate:={args.rate}']
     return bag, [
+        # SCHED_FIFO 45, below the nodes' 50 and the simulated hardware's 60: at normal
+        # priority the busy machine starves it of whole runs of the plant's measurements
         NodeProcess('bag_recorder', None, ['-p', f'output:={bag}',
                                            '-p', "topics:=['/cdpc/*', '/diagnostics']"],
-                    log_dir=logs),
+                    log_dir=logs, realtime_priority=RECORDER_PRIORITY),
         NodeProcess('simulated_crane', None, [], log_dir=logs,
                     args=['--ros', '--channel', args.channel]),
         NodeProcess('statics_node', crane, [], log_dir=logs),

@@ -6,6 +6,7 @@
 :func:`executable` does the same lookup, so the demo and the tests start exactly what users run.
 """
 
+import functools
 import os
 import signal
 import subprocess
@@ -38,7 +39,9 @@ def executable(name, package='cdpc_ros'):
 class NodeProcess:
     """One installed node running in its own process, its output in a log file."""
 
-    def __init__(self, name, params_file=None, ros_args=(), log_dir=None, env=None, args=()):
+    def __init__(self, name, params_file=None, ros_args=(), log_dir=None, env=None, args=(),
+                 realtime_priority=0):
+        """Start it; ``realtime_priority`` > 0: SCHED_FIFO for every thread, where allowed."""
         self.name = name
         cmd = [executable(name), *args]
         args = list(ros_args)
@@ -50,7 +53,8 @@ class NodeProcess:
         self._log = open(self.log_path, 'w')
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT,
                                      env=env or os.environ.copy(), start_new_session=True,
-                                     preexec_fn=_die_with_parent)
+                                     preexec_fn=functools.partial(_in_child,
+                                                                  realtime_priority))
 
     def alive(self):
         """Whether the process still runs."""
@@ -66,6 +70,16 @@ class NodeProcess:
         """Everything the process printed so far."""
         with open(self.log_path, encoding='utf-8', errors='replace') as f:
             return f.read()
+
+
+def _in_child(realtime_priority=0):
+    """In the child before exec: die with the parent; SCHED_FIFO (inherited by its threads)."""
+    _die_with_parent()
+    if realtime_priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(realtime_priority)))
+        except (OSError, AttributeError):     # not allowed here: normal scheduling
+            pass
 
 
 def _die_with_parent():

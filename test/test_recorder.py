@@ -60,3 +60,24 @@ def test_records_every_message_and_reads_back(tmp_path):
     assert counts == {t: len(m) for t, m in sent.items()}
     q = np.array([m.position for _, m in bag['/rec/joints']])
     assert np.array_equal(q[:, 0], np.arange(N))
+
+
+def test_a_node_process_asked_for_realtime_runs_every_thread_at_it(tmp_path):
+    """The demo's recorder: SCHED_FIFO set in the child before exec, inherited by its threads."""
+    from cdpc_ros.launching import NodeProcess
+
+    proc = NodeProcess('bag_recorder', None, ['-p', f'output:={tmp_path / "bag"}',
+                                              '-p', "topics:=['/rt/*']"],
+                       log_dir=str(tmp_path), realtime_priority=7)
+    try:
+        pid = proc.proc.pid
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and 'recording' not in proc.output():
+            time.sleep(0.1)                    # up: rclpy and DDS have started their threads
+        tids = os.listdir(f'/proc/{pid}/task')
+        assert 'recording' in proc.output() and len(tids) >= 4, proc.output()
+        for tid in tids:
+            assert os.sched_getscheduler(int(tid)) == os.SCHED_FIFO, tid
+            assert os.sched_getparam(int(tid)).sched_priority == 7, tid
+    finally:
+        assert proc.stop() == 0, proc.output()
