@@ -450,8 +450,10 @@ def test_the_jitter_buffer_waits_on_its_first_command_and_restarts_without_stamp
     s.accept(10.005, [1.025, 2.0], [5.0, 0.0], stamp=1.005)
     q, v = s.aim(10.0525)                                     # halfway: on the line of 5 rad/s
     assert q == pytest.approx([1.0125, 2.0]) and v == pytest.approx([5.0, 0.0])
-    s.accept(10.01, [1.05, 2.0], [5.0, 0.0])                  # no stamp: no buffer
-    assert s.aim(10.0100001)[0] == pytest.approx([1.05, 2.0], abs=1e-5)
+    s.accept(10.3, [3.0, 2.0], [5.0, 0.0], stamp=1.3)          # after a 295 ms pause
+    assert s.aim(10.1) == ([3.0, 2.0], [5.0, 0.0])   # no curve across a gap: as unbuffered
+    s.accept(10.31, [3.05, 2.0], [5.0, 0.0])                  # no stamp: no buffer
+    assert s.aim(10.3100001)[0] == pytest.approx([3.05, 2.0], abs=1e-5)
     with pytest.raises(ValueError, match='command_delay'):
         FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX, command_delay=0.1)
 

@@ -195,7 +195,9 @@ class CommandStream:
 
         Between the last command placed at or before ``now`` and the next one: a cubic Hermite
         curve through both positions and velocity fields (a straight line where one has none);
-        before the first buffered command, at rest on it.
+        before the first buffered command, at rest on it. Two commands farther apart than
+        ``extrapolation`` + one period (a gap, or a stamp far ahead) are not joined: None, and
+        :meth:`aim` goes on as without the buffer.
         """
         buf = self._buffer
         if not buf or buf[-1][0] <= now:
@@ -207,6 +209,8 @@ class CommandStream:
             return list(buf[0][1]), [0.0] * len(buf[0][1])
         (ta, qa, va), (tb, qb, vb) = buf[k - 1], buf[k]
         h = tb - ta
+        if h > self.limits.extrapolation + max(self.period or 0.0, self.limits.cycle):
+            return None     # a gap in the stream (or a stamp far ahead): not one curve
         s = (now - ta) / h
         vmax = self.limits.max_velocity
         if va is None or vb is None:
