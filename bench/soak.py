@@ -340,6 +340,12 @@ def run(duration, seed, out, channel):
         result = crane.wait_until_done(90.0) if ok else None
         report['clean_cycle'] = result.status.value if result else 'refused'
         crane.spin_for(1.0)
+        # the plan as far as the winches were measured: a starved harness takes the commands
+        # late (the kinematics node sends one every cycle, holding or not)
+        measured_until = tap.samples[-1][0] if tap.samples else 0.0
+        if not crane.spin_until(lambda: plan and plan[-1][0] >= measured_until, 60.0):
+            report['errors'].append('the harness did not take the commands up to the last '
+                                    'measured winch sample within 60 s')
     except (RuntimeError, TimeoutError) as err:
         report['errors'].append(str(err))
     finally:
@@ -354,6 +360,10 @@ def run(duration, seed, out, channel):
     report['sent'] = hostile.sent
     report['kinds'] = {f'{t}:{k}': n for (t, k), n in sorted(hostile.kinds.items())}
     plan_arr = np.array(sorted(plan)) if plan else np.zeros((0, 4))
+    # samples after the last command taken cannot be judged (their plan is unknown)
+    until = plan_arr[-1, 0] + WINDOW if len(plan_arr) else math.inf
+    report['unjudged_samples'] = sum(1 for t, _, _ in tap.samples if t > until)
+    tap.samples = [x for x in tap.samples if x[0] <= until]
     excursion = envelope_excursion(plan_arr[:, 0], plan_arr[:, 1:], tap.samples)
     np.savez_compressed(os.path.join(out, 'soak_samples.npz'), plan=plan_arr,
                         measured=np.array(tap.samples).reshape(-1, 3), excursion=excursion)
