@@ -49,7 +49,7 @@ class MotorBridgeNode(LifecycleNode):
         guard_lifecycle(self)
         self.crane = declare_crane_parameters(self)
         bp.declare(self)
-        self.declare_parameter('realtime_priority', 50, descriptor(
+        self.declare_parameter('realtime_priority', 55, descriptor(
             REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
         self._values()   # refuse a start with parameters that make no drive chain
         self.add_on_set_parameters_callback(self._on_set_parameters)

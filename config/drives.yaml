@@ -29,7 +29,7 @@
       max_reversals: 4           # per winch within the window; more halts
       window: 1.0                # s
       min_amplitude: 0.01        # rad: smaller swings are not counted
-    realtime_priority: 50        # SCHED_FIFO of the SYNC thread (needs rtprio; 0: normal)
+    realtime_priority: 55        # SCHED_FIFO of the SYNC thread, above the kinematics' 50 (0: normal)
     drives:
       eds: ['']                            # the drives' EDS file(s); [''] the built-in dictionary
       allow_unsupervised: false            # true accepts drives without 0x1016 / 0x6007
