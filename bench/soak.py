@@ -57,7 +57,8 @@ PICK_X, PICK_Y = (-0.5, 0.5), (0.6, 0.95)
 class WinchTap(can.Listener):
     """The drives' position actual (TPDO1: statusword, then 0x6064), as a third device hears it.
 
-    ``samples`` holds ``(wall time, winch index, angle in rad)``; ``last`` the newest angles.
+    ``samples`` holds ``(wall time the frame reached the socket, winch index, angle in rad)``;
+    ``last`` the newest angles.
     """
 
     def __init__(self, channel, configs):
@@ -74,7 +75,9 @@ class WinchTap(can.Listener):
         hit = self.by_cob.get(msg.arbitration_id)
         if hit is not None and len(msg.data) >= 6:
             q = hit[1].to_rad(struct.unpack_from('<i', msg.data, 2)[0])
-            self.samples.append((time.time(), hit[0], q))
+            # the socket's receive time (SO_TIMESTAMPNS, wall clock), not this thread's: at
+            # normal priority beside the crane it reads the frames up to a second late
+            self.samples.append((msg.timestamp or time.time(), hit[0], q))
             self.last[hit[0]] = q
 
     def close(self):
@@ -331,7 +334,8 @@ def run(duration, seed, out, channel):
             raise RuntimeError('the kinematics node did not start from the measured angles')
         t_end = time.monotonic() + duration
         while time.monotonic() < t_end:
-            report['cycles'].append(one_cycle(crane, hostile, rng, t_end))
+            report['cycles'].append(one_cycle(crane, hostile, rng, t_end,
+                                              every_topic=not report['cycles']))
         hostile.stop()
         if not make_ready(crane):
             raise RuntimeError(f'the crane did not recover after the soak: {crane.status()}, '
@@ -378,8 +382,12 @@ def run(duration, seed, out, channel):
     return report
 
 
-def one_cycle(crane, hostile, rng, t_end):
-    """One pick-and-place with one burst of hostile traffic; what happened."""
+def one_cycle(crane, hostile, rng, t_end, every_topic=False):
+    """One pick-and-place with one burst of hostile traffic; what happened.
+
+    ``every_topic``: the burst goes to every topic, for at least 1.5 s at 100 messages/s or
+    more (the first cycle: every topic and kind gets traffic however few cycles fit).
+    """
     cycle = {'ready': make_ready(crane), 'start': time.time()}
     pick = (float(rng.uniform(*PICK_X)), float(rng.uniform(*PICK_Y)))
     place = (float(rng.uniform(*PICK_X)), float(rng.uniform(*PICK_Y)))
@@ -387,6 +395,8 @@ def one_cycle(crane, hostile, rng, t_end):
     topics = [t for t in TOPICS if rng.random() < 0.5] or [TOPICS[rng.integers(len(TOPICS))]]
     burst_at, burst_len = rng.uniform(0.3, 6.0), rng.uniform(0.2, 3.0)
     probability = rng.uniform(0.2, 1.0)       # per topic per 5 ms: 40 to 200 messages/s
+    if every_topic:
+        topics, burst_len, probability = list(TOPICS), max(burst_len, 1.5), max(probability, 0.5)
     cycle.update(pick=pick, place=place, mass=mass, topics=topics,
                  burst=(float(burst_at), float(burst_len)))
     accepted = crane.pick_and_place(pick, place, mass)

@@ -43,6 +43,25 @@ def test_the_envelope_check_measures_what_lies_outside_the_plan():
                                atol=1e-12)
 
 
+def test_the_tap_times_a_position_by_its_frame_not_by_when_it_was_read():
+    """A starved harness reads TPDOs late: the sample keeps the socket's receive time."""
+    import struct
+
+    import can
+
+    from cdpc_ros.drives.master import DriveConfig
+
+    tap = soak.WinchTap.__new__(soak.WinchTap)      # no bus: the decoding alone
+    cfg = DriveConfig(2, 4096, 10.0, 1, 0, 1.0)
+    tap.by_cob, tap.samples, tap.last = {0x182: (1, cfg)}, [], np.full(3, np.nan)
+    counts = 40960                                    # one winch revolution
+    tap.on_message_received(can.Message(arbitration_id=0x182, is_extended_id=False,
+                                        timestamp=1234.5,
+                                        data=struct.pack('<Hi', 0x0637, counts)))
+    assert tap.samples == [(1234.5, 1, cfg.to_rad(counts))]
+    assert abs(tap.samples[0][2] - 2 * np.pi) < 1e-9
+
+
 def test_the_verdicts_name_each_failure():
     good = {'errors': [], 'alive': {'a': True}, 'exit_codes': {'a': 0}, 'tracebacks': [],
             'winch_samples': 10, 'plan_samples': 10, 'max_excursion_rad': 0.01,
