@@ -26,7 +26,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
-from cdpc_ros.conversions import joint_positions, joint_state, pose_theta, WINCH_NAMES
+from cdpc_ros.conversions import joint_positions, joint_state, pose_theta, stamp_seconds, \
+    WINCH_NAMES
 from cdpc_ros.launching import call as _call, spin_until
 from cdpc_ros.model import kinematics as kin
 from cdpc_ros.model.statics import stable_equilibrium, tension_margin
@@ -236,10 +237,13 @@ def test_estop_aborts_at_once_and_refuses_until_released(harness):
     harness.pub_estop.publish(Bool(data=True))
     try:
         assert harness.wait_state(('aborted',), 2.0, 'emergency stop')
-        n = len(harness.msgs['cmd'])
-        harness.spin(0.3)
-        held = [joint_positions(m, WINCH_NAMES) for m in harness.msgs['cmd'][n + 2:]]
-        assert held and np.ptp(np.array(held), axis=0).max() < 1e-12      # the command holds
+        aborted = stamp_seconds(harness.status().header.stamp)
+        harness.spin(0.5)
+        # the commands stamped after the abort (a loaded harness reads the ones sent before it
+        # late: their count at the abort's arrival says nothing)
+        held = [joint_positions(m, WINCH_NAMES) for m in harness.msgs['cmd']
+                if stamp_seconds(m.header.stamp) > aborted]
+        assert len(held) > 10 and np.ptp(np.array(held), axis=0).max() < 1e-12   # it holds
         refused = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
                                                                   payload_mass=0.0,
                                                                   platform_height=NAN))

@@ -11,6 +11,7 @@ while a pick-and-place moves.
 import re
 import time
 
+import numpy as np
 import pytest
 
 from helpers.ros2cli import field, needs_ros2, Workspace
@@ -181,10 +182,20 @@ def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
     rates = [float(r) for r in re.findall(r'average rate: (\S+)', out)]
     assert rates, out
     # ros2 topic hz times arrivals in a normal-priority Python process: on the loaded 2-core
-    # machine its later windows read 7 % low while the stamps are one period apart; at least one
-    # window at the rate, none above it
+    # machine it reads 7 to 55 % low (it is starved, not the node): none above the rate; the
+    # rate itself from the stamps, through ros2 topic echo
     rate = simulation_rate()              # the launch's simulate:=true runs the kinematics at it
-    assert any(abs(r - rate) < 0.05 * rate for r in rates) and max(rates) < 1.05 * rate, rates
+    assert max(rates) < 1.05 * rate, rates
+    echo = ws.start('ros2 topic echo /cdpc/motor_commands --field header.stamp', 'stamps')
+    stamp = re.compile(r'sec: (\d+)\s+nanosec: (\d+)')
+    deadline = time.monotonic() + 90.0
+    while time.monotonic() < deadline and len(stamp.findall(ws.output(echo))) < 201:
+        time.sleep(0.5)
+    ws.stop(echo)
+    stamps = [int(a) + 1e-9 * int(b) for a, b in stamp.findall(ws.output(echo))]
+    steps = np.diff(stamps)
+    assert len(steps) >= 199 and np.all(steps > 0), steps
+    assert abs(np.median(steps) - 1.0 / rate) < 0.05 / rate, np.median(steps)
 
 
 def test_lifecycle_every_valid_transition_and_invalid_ones_refused(ws):
