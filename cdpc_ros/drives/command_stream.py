@@ -113,11 +113,12 @@ class CommandStream:
             self.previous_q, self.previous_qd = self.command[1], self.command[2]
         self.arrive(now, lost, stamp)
         self.command = (now, list(q), None if qd is None else list(qd))
-        buf = self._buffer
-        if not self._by_stamp or (buf and self.tau <= buf[-1][0]):
-            buf.clear()                     # the jitter buffer holds stamped commands only
-        if self._by_stamp:
-            buf.append((self.tau, self.command[1], self.command[2]))
+        if self.limits.command_delay > 0.0:     # the jitter buffer, stamped commands only
+            buf = self._buffer
+            if not self._by_stamp or (buf and self.tau <= buf[-1][0]):
+                buf.clear()
+            if self._by_stamp:
+                buf.append((self.tau, self.command[1], self.command[2]))
 
     def place(self, now: float, lost: int, stamp: float | None = None) -> float:
         """Return when the stream meant this command, on the bridge's clock (the command clock).
