@@ -19,6 +19,9 @@ from cdpc_ros.paths import simulation_rate
 
 pytestmark = needs_ros2
 
+#: The control rate of the launch's simulate:=true (the kinematics node runs at it).
+RATE = simulation_rate()
+
 NODES = ('/cdpc_plant', '/kinematics', '/motor_bridge', '/statics')
 LAUNCH = 'ros2 launch cdpc_ros cdpc.launch.py simulate:=true'
 #: Once both nodes' volatile estop listeners have matched, five times.
@@ -184,8 +187,7 @@ def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
     # ros2 topic hz times arrivals in a normal-priority Python process: on the loaded 2-core
     # machine it reads 7 to 55 % low (it is starved, not the node): none above the rate; the
     # rate itself from the stamps, through ros2 topic echo
-    rate = simulation_rate()              # the launch's simulate:=true runs the kinematics at it
-    assert max(rates) < 1.05 * rate, rates
+    assert max(rates) < 1.05 * RATE, rates
     echo = ws.start('ros2 topic echo /cdpc/motor_commands --field header.stamp', 'stamps')
     stamp = re.compile(r'sec: (\d+)\s+nanosec: (\d+)')
     deadline = time.monotonic() + 90.0
@@ -195,7 +197,7 @@ def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
     stamps = [int(a) + 1e-9 * int(b) for a, b in stamp.findall(ws.output(echo))]
     steps = np.diff(stamps)
     assert len(steps) >= 199 and np.all(steps > 0), steps
-    assert abs(np.median(steps) - 1.0 / rate) < 0.05 / rate, np.median(steps)
+    assert abs(np.median(steps) - 1.0 / RATE) < 0.05 / RATE, np.median(steps)
 
 
 def test_lifecycle_every_valid_transition_and_invalid_ones_refused(ws):
@@ -242,8 +244,7 @@ README_COMMANDS = {
     '"{x: 0.3, y: 1.0, payload_mass: 5.0, method: exact}"': (r'success=True', False),
     'ros2 topic echo /cdpc/payload_measured': (r'point:\s+x: ', True),
     'ros2 topic hz /cdpc/motor_commands': (r'average rate: (%s)\.' % '|'.join(
-        str(n) for n in range(int(0.9 * simulation_rate()), int(1.1 * simulation_rate()) + 1)),
-        True),
+        str(n) for n in range(int(0.9 * RATE), int(1.1 * RATE) + 1)), True),
     'ros2 param set /kinematics compensation icr': ('Set parameter successful', False),
     ESTOP.format('true'): ('', False),
     ESTOP.format('false'): ('', False),
