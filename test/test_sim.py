@@ -274,6 +274,51 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
         assert min(sim.plant.tensions) > 0
 
 
+def test_the_drives_torque_actual_never_waits_for_the_plant(cfg):
+    """A TPDO's tensions while another thread holds the plant (steady_payload settles for
+    seconds): the last ones read, at once; after it, the plant's, k (L - L0) of its tendons.
+
+    A bus thread that waited would stop handling the master's heartbeats, and the drives would
+    report a lost master (EMCY 0x8130) after their consumer time.
+    """
+    import threading
+
+    from cdpc_ros.sim.crane import read_drives_yaml, SimulatedCrane
+
+    sim = SimulatedCrane(cfg, read_drives_yaml(config_path('drives_sim.yaml')),
+                         f'cdpc_sim_torque_{time.monotonic_ns()}', 'virtual', payload_mass=5.0)
+    try:
+        before = list(sim.tensions())
+        with sim._lock:
+            sim.advance(sim.plant.payouts - 0.002, 0.01)      # hauled in 2 mm: tensions rise
+        held, release = threading.Event(), threading.Event()
+
+        def hold():
+            with sim._lock:
+                held.set()
+                release.wait(5.0)
+        holder = threading.Thread(target=hold)
+        holder.start()
+        assert held.wait(2.0)
+        during = []
+        reader = threading.Thread(target=lambda: during.extend(sim.tensions()))
+        reader.start()
+        reader.join(3.0)
+        returned = not reader.is_alive()       # while the plant is still held
+        release.set()
+        holder.join()
+        reader.join()
+        assert returned and during == before
+        d, m = sim.plant.data, sim.plant.model
+        stretch = d.ten_length - m.tendon_lengthspring[:, 1]
+        after = np.array(sim.tensions())
+        assert np.all(after > np.array(before) + 1.0)
+        # spring minus damper pull, as the plant's physics has them
+        assert np.allclose(after, np.array(cfg.stiffness) * stretch - d.actuator_force, atol=1e-9)
+    finally:
+        sim.close()
+
+
 def _sensitivity():
     import importlib.util
 

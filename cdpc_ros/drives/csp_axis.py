@@ -35,7 +35,8 @@ class CspAxis:
     position, velocity : float
         Position actual (counts) and velocity actual (counts/s).
     torque : int
-        Torque actual (per mille of rated torque).
+        The servo's effort (per mille of rated torque) without a plant; :meth:`torque_actual`
+        is what the drive reports.
     torque_source : callable or None
         ``f(drive) -> per mille``: the load of a plant attached; None: the servo's effort,
         proportional to the acceleration demand.
@@ -125,12 +126,18 @@ class CspAxis:
         self._update_torque(dv / max(acc * dt, 1e-9), dt)
 
     def _update_torque(self, demand, dt):
-        """Set torque actual (per mille): the plant's load, or the servo's effort.
+        """Set the servo's effort (per mille), proportional to the acceleration demand.
 
-        Without a plant attached the effort is proportional to the acceleration demand.
+        With a plant attached the torque actual is its load, read when it is sent
+        (:meth:`torque_actual`): a real-time plant moves the drive a thousand times a second,
+        a TPDO reads it once per SYNC.
         """
-        if self.torque_source is not None:
-            t = round(self.torque_source(self))
-            self.torque = -32768 if t < -32768 else 32767 if t > 32767 else t
-        else:
+        if self.torque_source is None:
             self.torque = int(max(-3000, min(3000, 100.0 * demand)))
+
+    def torque_actual(self) -> int:
+        """Torque actual (0x6077, per mille of rated torque): the plant's load, or the effort."""
+        if self.torque_source is None:
+            return self.torque
+        t = round(self.torque_source(self))
+        return -32768 if t < -32768 else 32767 if t > 32767 else t

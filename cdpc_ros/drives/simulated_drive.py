@@ -131,7 +131,8 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
 
     def _on_read(self, index, subindex, od):
         live = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
-                c.VELOCITY_ACTUAL: int(round(self.velocity)), c.TORQUE_ACTUAL: int(self.torque),
+                c.VELOCITY_ACTUAL: int(round(self.velocity)),
+                c.TORQUE_ACTUAL: self.torque_actual(),
                 c.ERROR_CODE: self.error_code, c.CONTROLWORD: self.controlword}
         return live.get(index)
 
@@ -270,7 +271,8 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
 
     def _send_tpdos(self):
         values = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),
-                  c.VELOCITY_ACTUAL: int(round(self.velocity)), c.TORQUE_ACTUAL: int(self.torque),
+                  c.VELOCITY_ACTUAL: int(round(self.velocity)),
+                  c.TORQUE_ACTUAL: self.torque_actual(),
                   c.ERROR_CODE: self.error_code, c.MODES_DISPLAY: self.od_value(c.MODES_DISPLAY)}
         for layout in self._tpdos:
             try:

@@ -15,7 +15,6 @@ does (SimulatedDrive.advance), however the SYNC frames arrive.
 """
 
 import contextlib
-import math
 import threading
 import time
 
@@ -26,12 +25,15 @@ from ..drives.simulated import frame_time, SimulatedDrives
 from .plant import Plant, PlantConfig
 
 #: How often the real-time thread advances the plant (s). Each wake costs this process about
-#: 0.1 ms of CPU, but a plant that trails the drives by a CSP cycle (a 5 ms wake) reads
-#: positions the drives reached after a SYNC it has not got to: the cables jerk and spike.
-REALTIME_STEP = 0.001
+#: 0.15 ms of CPU (this machine: the sleep, the drives' motion and a ramp of MuJoCo steps), but a
+#: plant that trails the drives by a CSP cycle (a 5 ms wake) reads positions the drives reached
+#: after a SYNC it has not got to: the cables jerk and spike. 2 ms is under half the shortest
+#: cycle (200 Hz).
+REALTIME_STEP = 0.002
 #: How finely an advance samples the drives' continuous motion (s of plant time): a late wake
-#: (a busy machine) is sampled at this step, not in one piece.
-SUBSTEP = 0.001
+#: (a busy machine) is sampled at this step, not in one piece. Between SYNCs a drive moves at a
+#: constant velocity (SimulatedDrive.advance), which the plant's linear ramp follows exactly.
+SUBSTEP = 0.002
 #: Longest advance (s): a process stalled for longer loses plant time instead.
 MAX_ADVANCE = 0.1
 #: Without a SYNC for this long (s) the plant runs on by the wall clock alone (a master lost or
@@ -77,8 +79,9 @@ class SimulatedCrane:
         self.configs = list(configs)
         self.cfg = plant_cfg
         self.plant = self._power_on(plant_cfg, home, payload_mass)
-        self._tensions = self.plant.tensions.tolist()   # of the last step, for the TPDOs
         self._lock = threading.Lock()
+        self._tensions = self.plant.tensions.tolist()   # of the last step, for the TPDOs
+        self._stale = False     # the plant stepped since self._tensions were read
         scale = min(abs(cfg.counts_per_rad) for cfg in self.configs)
         counts = [cfg.to_counts(s / plant_cfg.winch_radius)
                   for cfg, s in zip(self.configs, self.plant.payouts)]
@@ -123,8 +126,23 @@ class SimulatedCrane:
         per_newton = cfg.sign * self.cfg.winch_radius / (cfg.gear_ratio * cfg.rated_torque) * 1e3
 
         def torque(drive):
-            return self._tensions[index] * per_newton
+            return self.tensions()[index] * per_newton
         return torque
+
+    def tensions(self):
+        """Return the plant's cable pulls at its last step (N), read once per step.
+
+        A TPDO reads them at each SYNC, the plant steps up to a thousand times between two:
+        they are read when asked for, not at every step. The bus thread that asks never waits
+        for the plant: while another thread holds it (an advance, or steady_payload's seconds of
+        settling) the last ones read are sent, as a drive's torque actual trails its current.
+        """
+        if self._stale and self._lock.acquire(blocking=False):
+            try:
+                self._tensions, self._stale = self.plant.tensions.tolist(), False
+            finally:
+                self._lock.release()
+        return self._tensions
 
     def payouts(self):
         """Return the winches' pay-outs (m) from the drives' actual positions."""
@@ -159,7 +177,8 @@ class SimulatedCrane:
 
     def _run(self):
         last = time.monotonic()
-        while not self._stop.wait(REALTIME_STEP):
+        while not self._stop.is_set():
+            time.sleep(REALTIME_STEP)   # a third of an Event wait's CPU per wake
             wall = time.monotonic()
             now = self.horizon(wall)
             if now <= last:
@@ -167,7 +186,7 @@ class SimulatedCrane:
                 continue
             self.longest_gap = max(self.longest_gap, now - last)
             # the drives' motion sampled every SUBSTEP, the plant ramped between the samples
-            pieces = max(1, int(math.ceil((now - last) / SUBSTEP - 1e-9)))
+            pieces = max(1, int((now - last) / SUBSTEP + 0.5))    # each at most 1.5 SUBSTEP
             for k in range(1, pieces + 1):
                 t = last + (now - last) * k / pieces
                 for drive in self.drives.drives.values():
@@ -189,16 +208,18 @@ class SimulatedCrane:
         """
         self.steps += 1
         if self.plant.advance(payouts, min(duration, MAX_ADVANCE)):
-            self._tensions = self.plant.tensions.tolist()
+            self._stale = True
 
     def set_payload_mass(self, mass):
         """Set the payload on the hook (kg): a gripper."""
         with self._lock:
+            self._stale = True
             self.plant.set_payload_mass(mass)
 
     def steady_payload(self):
         """Still the payload's swing (:meth:`Plant.steady_payload`), under the plant's lock."""
         with self._lock:
+            self._stale = True
             return self.plant.steady_payload()
 
     def measured(self):

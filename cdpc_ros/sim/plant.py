@@ -195,9 +195,16 @@ class Plant:
         self._site = {name: m.site(name).id for name in ('E', 'H')}
         self._offsets = np.array(cfg.tendon_offsets())
         self._k = np.array(cfg.stiffness)
+        # views into the model's and data's arrays (MuJoCo's attributes build a new view at every
+        # access, a microsecond each: the real-time plant reads them thousands of times a second)
+        self._springs = m.tendon_lengthspring[:, 1]
+        self._gain, self._bias = m.actuator_gainprm[:, 0], m.actuator_biasprm[:, 2]
+        self._length, self._rate = self.data.ten_length, self.data.ten_velocity
+        self._ctrl, self._pull = self.data.ctrl, self.data.actuator_force
         self.payouts = np.zeros(3)
         self.time = 0.0
         self._owed = 0.0        # time advanced but not yet stepped (s, less than a timestep)
+        self._fractions = {}    # steps of a ramp -> (steps, 1) fractions of its haul
         px, py, th, hl = pose
         for name, value in (('px', px), ('py', py), ('theta', th), ('hoist', hl)):
             self.data.qpos[self._q[name]] = value
@@ -207,8 +214,7 @@ class Plant:
     def set_payouts(self, payouts):
         """Unstretched effective cable lengths paid out by the winches (m): the springs' L0."""
         self.payouts = np.asarray(payouts, dtype=float)
-        rest = self.payouts + self._offsets
-        self.model.tendon_lengthspring[:, 1] = rest
+        self._springs[:] = self.payouts + self._offsets
         self._pay_out_at(np.zeros(3))
 
     def _pay_out_at(self, rates):
@@ -218,15 +224,14 @@ class Plant:
         cable is taut (L_i > L0_i at the last step); a slack cable's damper is off, as its spring
         is.
         """
-        self.data.ctrl[:] = rates
+        self._ctrl[:] = rates
         self._gate()
 
     def _gate(self):
         """Turn each cable's damper on if it is taut at the last step, off if it is slack."""
-        m, d = self.model, self.data
-        b = np.where(d.ten_length > m.tendon_lengthspring[:, 1], self._b, 0.0)
-        m.actuator_gainprm[:, 0] = b
-        m.actuator_biasprm[:, 2] = -b
+        b = np.where(self._length > self._springs, self._b, 0.0)
+        self._gain[:] = b
+        np.negative(b, out=self._bias)
 
     def _may_go_slack(self, seconds):
         """Tell whether a damped cable could turn slack or taut within ``seconds`` (s).
@@ -234,12 +239,13 @@ class Plant:
         Its stretch is within twice what its stretch rate covers in that time, plus
         SLACK_MARGIN: then the dampers are gated at every timestep, not once for the ramp.
         """
-        d = self.data
-        if not np.any(self._b > 0.0):
+        if not self._damped:
             return False
-        stretch = d.ten_length - self.model.tendon_lengthspring[:, 1]
-        reach = 2.0 * np.abs(d.ten_velocity - d.ctrl) * seconds + SLACK_MARGIN
-        return bool(np.any(np.abs(stretch) <= reach))
+        stretch = np.abs(self._length - self._springs)
+        reach = np.abs(self._rate - self._ctrl)
+        reach *= 2.0 * seconds
+        reach += SLACK_MARGIN
+        return bool((stretch <= reach).any())
 
     def set_payload_mass(self, mass):
         """Set the payload on the hook (kg): a gripper taking it up or letting it go."""
@@ -265,6 +271,7 @@ class Plant:
         m.dof_damping[:] = 0.0
         m.dof_damping[swing] = 2.0 * cfg.swing_damping * w_swing * full[swing, swing]
         self._b = 2.0 * cfg.structural_damping * np.array(cfg.stiffness) / w_x
+        self._damped = bool(np.any(self._b > 0.0))
         self._gate()
 
     def steady_payload(self, seconds=10.0):
@@ -313,22 +320,26 @@ class Plant:
         if n < 1:
             raise ValueError(f'a ramp takes at least one timestep, got {steps!r}')
         target = np.asarray(payouts, dtype=float)
-        rests = (self.payouts + self._offsets) + \
-            np.outer(np.arange(1, n + 1) / n, target - self.payouts)
-        self._pay_out_at((target - self.payouts) / (n * m.opt.timestep))
-        springs, step = m.tendon_lengthspring, self.mujoco.mj_step
-        if self._may_go_slack(n * m.opt.timestep):
+        haul = target - self.payouts
+        fractions = self._fractions.get(n)
+        if fractions is None:
+            fractions = self._fractions.setdefault(n, (np.arange(1, n + 1) / n)[:, None])
+        rests = (self.payouts + self._offsets) + fractions * haul
+        seconds = n * m.opt.timestep
+        self._pay_out_at(haul / seconds)
+        springs, step = self._springs, self.mujoco.mj_step
+        if self._may_go_slack(seconds):
             for rest in rests:
-                springs[:, 1] = rest
+                springs[:] = rest
                 self._gate()
                 step(m, d)
         else:
             for rest in rests:
-                springs[:, 1] = rest
+                springs[:] = rest
                 step(m, d)
         self.payouts = target.copy()
-        self.time += n * m.opt.timestep
-        self._pay_out_at(np.zeros(3))
+        self.time += seconds
+        self._ctrl[:] = 0.0     # at rest at these pay-outs (the dampers are gated at the next)
 
     def step(self, duration):
         """Advance by duration (s) in timesteps of the model."""
@@ -350,9 +361,9 @@ class Plant:
         at rest are all below ``tolerance`` (m/s^2, rad/s^2) or after ``seconds`` of plant time.
         """
         mj, m, d = self.mujoco, self.model, self.data
-        saved = m.dof_damping.copy(), self._b
+        saved = m.dof_damping.copy(), self._b, self._damped
         m.dof_damping[:] = 0.0
-        self._b = np.zeros(3)
+        self._b, self._damped = np.zeros(3), False
         self._pay_out_at(np.zeros(3))
         full = np.zeros((m.nv, m.nv))
         mj.mj_fullM(m, d, full)
@@ -376,7 +387,7 @@ class Plant:
                 break
             d.qvel[:] = moving
         d.qvel[:] = 0.0
-        m.dof_damping[:], self._b = saved
+        m.dof_damping[:], self._b, self._damped = saved
         self._pay_out_at(np.zeros(3))
         mj.mj_forward(m, d)
         self.time += spent
@@ -408,8 +419,8 @@ class Plant:
     @property
     def tensions(self):
         """Pull of each cable (N): its spring k_i (L_i - L0_i) and damper while taut, >= 0."""
-        stretch = self.data.ten_length - self.model.tendon_lengthspring[:, 1]
-        pull = self._k * stretch - self.data.actuator_force
+        stretch = self._length - self._springs
+        pull = self._k * stretch - self._pull
         return np.where(stretch > 0.0, np.maximum(pull, 0.0), 0.0)
 
     def energy(self):
