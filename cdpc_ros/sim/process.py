@@ -84,10 +84,18 @@ class Instruments:
         self.node.create_subscription(Float64, 'cdpc/payload_mass',
                                       lambda m: crane.set_payload_mass(m.data), LATCHED_QOS)
         self._make = (PointStamped, xy_to_point, planar_pose, joint_state, CABLE_NAMES)
-        self.node.create_timer(1.0 / rate, self.publish)
         from std_srvs.srv import Trigger
 
+        from ..loop import PeriodicLoop
+
         self.node.create_service(Trigger, 'cdpc_plant/steady_payload', self._steady)
+        # a thread of its own, not an rclpy timer: each wake of the executor costs more than
+        # the three samples it publishes, on the machine that runs the whole simulated crane
+        self.loop = PeriodicLoop(rate, self.publish, name='cdpc-plant-instruments',
+                                 on_error=self._failed)
+
+    def _failed(self, err):
+        self.node.get_logger().error(f'instruments: {err}', throttle_duration_sec=1.0)
 
     def _steady(self, req, res):
         """Still the simulated payload's swing (cdpc_plant/steady_payload, simulation only)."""
@@ -176,11 +184,13 @@ def main(argv=None):
     instruments = Instruments(crane, args.rate)
     executor = SingleThreadedExecutor()
     executor.add_node(instruments.node)
+    instruments.loop.start()
     try:
         while not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     finally:
         _ignore_late_signals()
+        instruments.loop.stop()
         executor.shutdown()
         instruments.node.destroy_node()
         rclpy.try_shutdown()
