@@ -18,7 +18,7 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from .node_common import descriptor, run
+from .node_common import declare_executor_parameter, descriptor, run
 
 
 def message_class(type_name):
@@ -58,6 +58,9 @@ class BagRecorder(Node):
             'fnmatch patterns of topics to record; [""] records every topic', read_only=True))
         self.declare_parameter('discovery_period', 0.2, descriptor(
             'how often new topics are looked for (s)', read_only=True, low=0.01, high=10.0))
+        # hundreds of messages a second: each wake of the SingleThreadedExecutor rebuilds its
+        # wait set in Python, the EventsExecutor dispatches from C++
+        declare_executor_parameter(self, 'events')
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self.output = self.get_parameter('output').value
