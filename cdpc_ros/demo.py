@@ -185,11 +185,16 @@ def scenario(args, procs):
         if not crane.wait_for_state(('idle',), 20.0, 'measured'):
             raise StageError('the kinematics node did not start from the measured winch angles')
         runs = []
+        held = bridge_statistics(crane)['catch_up_cycles']
         for mass in args.masses:
             for mode, shaping in args.runs:
                 stage(f'pick-and-place of {mass:g} kg from {tuple(args.pick)} to '
                       f'{tuple(args.place)}, compensation {mode}, shaping {shaping}')
-                runs.append(one_run(crane, procs, args, mode, shaping, mass))
+                run = one_run(crane, procs, args, mode, shaping, mass)
+                # the bridge's cycles of this run that the winch limits held back: each is a
+                # stretch where the winches left the shaped profile (late or bunched commands)
+                before, held = held, bridge_statistics(crane)['catch_up_cycles']
+                runs.append({**run, 'held_back_cycles': held - before})
         return runs, bridge_statistics(crane)
     finally:
         crane.destroy_node()
@@ -202,7 +207,7 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
           'estimate (forward model of the measured winch angles) beside it')
     head = (f'{"compensation":>12} | {"shaping":>7} | {"mass":>5} | {"plant error":>11} | '
             f'{"estimate":>9} | {"sway p-p":>9} | {"max tension":>11} | {"min margin":>10} | '
-            f'{"parasitic":>9} | {"cycle":>6} | {"period p50/p99":>14}')
+            f'{"parasitic":>9} | {"cycle":>6} | {"period p50/p99":>14} | {"held back":>9}')
     print(head)
     print('-' * len(head))
     for r in results:
@@ -210,7 +215,8 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
               f'{r["plant_error_at_place_mm"]:8.3f} mm | {r["estimate_error_at_place_mm"]:6.3f}'
               f' mm | {r["residual_sway_mm"]:6.3f} mm | {r["max_tension_N"]:9.1f} N | '
               f'{r["min_margin_N"]:8.1f} N | {r["max_parasitic_deg"]:5.3f} deg | '
-              f'{r["cycle_s"]:4.1f} s | {r["period_ms_median"]:5.2f}/{r["period_ms_p99"]:5.2f} ms')
+              f'{r["cycle_s"]:4.1f} s | {r["period_ms_median"]:5.2f}/{r["period_ms_p99"]:5.2f} '
+              f'ms | {r.get("held_back_cycles", 0):9d}')
     print(f'\n[demo] motor bridge: {bridge["catch_up_cycles"]} of {bridge["cycles"]} SYNC cycles '
           f'held back by the winch limits (late or bunched commands), largest lag '
           f'{bridge["max_lag_rad"]:.3f} rad')
