@@ -439,6 +439,47 @@ def test_a_command_delay_follows_late_commands_exactly(delay):
         assert r.f.catch_up_cycles > 10 and off > 0.05
 
 
+
+def minimum_jerk(t, dist=18.0, duration=1.2):
+    """Position (rad) and velocity (rad/s) of a minimum-jerk move, written out here."""
+    s = min(max(t / duration, 0.0), 1.0)
+    return (dist * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5),
+            dist / duration * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4))
+
+
+def test_the_jitter_buffer_joins_the_commands_of_a_sender_that_skipped_cycles():
+    """A sender whose loop ran late and skipped ahead: stamps 5 ms apart, then 40 to 80 ms gaps.
+
+    Its commands are still samples of one plan, position and velocity: the buffer's cubic
+    between them (command_delay 90 ms, more than any gap) is the plan within the cubic's error
+    (h^4/384 of the fourth derivative, under 1 mrad over 80 ms here) and no cycle is held
+    back. Run ahead to the command after a gap instead, the drives would be up to
+    command_delay ahead of the plan, held back at the limits. A pause longer than the
+    watchdog's command_timeout is not joined (the test below).
+    """
+    rng = np.random.default_rng(3)
+    limits = FollowerLimits(cycle=T, max_velocity=VMAX, max_acceleration=AMAX, min_angle=-400.0,
+                            max_angle=400.0, command_delay=0.09)
+    r = Run(limits)
+    d = np.array([1.0, -1.0, 0.5])
+    stamp, gaps = T, 0
+    while stamp < 1.5:
+        p, v = minimum_jerk(stamp)
+        r.command(stamp + 0.001 + rng.uniform(0.0, 0.003), p * d, v * d, stamp=stamp)
+        if rng.uniform() < 0.08:                    # a late loop: 8 to 16 cycles skipped
+            stamp += T * rng.integers(8, 17)
+            gaps += 1
+        else:
+            stamp += T
+    r.until(1.8)
+    assert gaps >= 5 and not r.halts
+    r.assert_within_limits()
+    t = np.arange(len(r.targets)) * T - 0.001 - 0.09           # the plan time of each SYNC
+    plan = np.array([minimum_jerk(ti)[0] for ti in t])[:, None] * d
+    assert r.f.catch_up_cycles == 0
+    assert np.abs(r.x - plan)[int(0.1 / T):].max() < 2e-3
+    assert np.allclose(r.x[-1], 18.0 * d, atol=1e-9)
+
 def test_the_jitter_buffer_waits_on_its_first_command_and_restarts_without_stamps():
     from cdpc_ros.drives.command_stream import CommandStream
 

@@ -196,9 +196,13 @@ class CommandStream:
 
         Between the last command placed at or before ``now`` and the next one: a cubic Hermite
         curve through both positions and velocity fields (a straight line where one has none);
-        before the first buffered command, at rest on it. Two commands farther apart than
-        ``extrapolation`` + one period (a gap, or a stamp far ahead) are not joined: None, and
-        :meth:`aim` goes on as without the buffer.
+        before the first buffered command, at rest on it. Commands a few periods apart (a
+        sender that missed cycles and skipped ahead: its commands are still samples of one
+        plan) are joined by the same curve. Two commands farther apart than the watchdog's
+        ``command_timeout`` (and than ``extrapolation`` + one period), a pause of the stream or
+        a stamp far ahead, are not: None, and :meth:`aim` goes on as without the buffer. Taking
+        the later one at once there would run the drives ahead of the plan by up to
+        ``command_delay``, into the winch limits.
         """
         buf = self._buffer
         if not buf or buf[-1][0] <= now:
@@ -210,8 +214,9 @@ class CommandStream:
             return list(buf[0][1]), [0.0] * len(buf[0][1])
         (ta, qa, va), (tb, qb, vb) = buf[k - 1], buf[k]
         h = tb - ta
-        if h > self.limits.extrapolation + max(self.period or 0.0, self.limits.cycle):
-            return None     # a gap in the stream (or a stamp far ahead): not one curve
+        lim = self.limits
+        if h > max(lim.command_timeout, lim.extrapolation + max(self.period or 0.0, lim.cycle)):
+            return None     # a pause of the stream (or a stamp far ahead): not one curve
         s = (now - ta) / h
         vmax = self.limits.max_velocity
         if va is None or vb is None:
