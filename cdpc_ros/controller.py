@@ -25,6 +25,12 @@ import numpy as np
 from .model.kinematics import forward_kinematics, inverse_kinematics
 from .motion import MotionState, SlewLimiter
 
+#: Longest time (s) since the last command that a late cycle's command covers at the slew rate.
+#: A control loop that ran late skips ahead to the plan's present sample: up to this long, the
+#: command is that sample (the bridge's jitter buffer joins it to the one before); beyond it the
+#: command trails the plan and catches up at the slew rate.
+LATE_CYCLE_REACH = 0.1
+
 
 class WinchWatch:
     """Plausibility of measured winch angles: jumps beyond the drives' limits are flagged.
@@ -151,7 +157,8 @@ class MotionController:
                  tracking_window=0.3, history=2.0):
         self.crane = crane
         self.period = 1.0 / float(rate)
-        self.slew = SlewLimiter(command_slew * crane.winch_max_velocity, 2.0 * self.period)
+        self.slew = SlewLimiter(command_slew * crane.winch_max_velocity,
+                                max(2.0 * self.period, LATE_CYCLE_REACH))
         self.goal_tolerance = float(goal_tolerance)
         self.tracking_tolerance = float(tracking_tolerance)
         self.tracking_timeout = float(tracking_timeout)

@@ -310,7 +310,11 @@ class SlewLimiter:
     """Limit the rate of a command vector: steps in it become ramps the drives can follow.
 
     ``step(target, dt)`` moves at most ``max_rate * dt`` per element toward target, with ``dt``
-    capped at ``max_dt`` (a late cycle moves further, but not without bound).
+    capped at ``max_dt`` (a late cycle moves further, but not without bound). The rate it
+    returns is the move over the whole ``dt``, capped or not: the velocity the command really
+    had since the last one (a late cycle's move over the capped time would be a velocity up to
+    ``dt / max_dt`` times too high, which a follower interpolating the commands by their
+    velocities overshoots).
     """
 
     def __init__(self, max_rate, max_dt):
@@ -329,11 +333,11 @@ class SlewLimiter:
         if self.value is None:
             self.reset(target)
             return self.value.copy(), np.zeros_like(target)
-        dt = min(max(dt, 0.0), self.max_dt)
-        if dt == 0.0:
+        elapsed = max(dt, 0.0)
+        if elapsed == 0.0:
             return self.value.copy(), np.zeros_like(target)
-        reach = self.max_rate * dt
+        reach = self.max_rate * min(elapsed, self.max_dt)
         new = self.value + np.clip(target - self.value, -reach, reach)
-        rate = (new - self.value) / dt
+        rate = (new - self.value) / elapsed
         self.value = new
         return new.copy(), rate

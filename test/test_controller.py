@@ -148,18 +148,21 @@ def test_a_bridge_that_stops_following_aborts_the_goal(ctl, crane):
 
 @pytest.mark.parametrize('mode', ['exact', 'none'])
 def test_an_abort_holds_the_last_command_even_when_it_trails_the_plan(ctl, crane, mode):
-    """Late cycles (every other one 100 ms late): the slew-limited command trails the plan.
+    """Late cycles (every other one 300 ms late, beyond the slew limiter's LATE_CYCLE_REACH):
+    the slew-limited command trails the plan.
 
     After the emergency stop the command must stay where it was sent last, not move on to the
     plan's last sample; a next plan then starts from the held pose (no step in the command).
     """
     _move(crane, ctl, (0.5, 1.0))
-    t, sent = 0.0, []
-    for k in range(30):
+    t, sent, lag = 0.0, [], 0.0
+    for k in range(60):
         sent.append(ctl.step(t, mode)[0])
-        t += T + (0.1 if k % 2 else 0.0)
-    lag = float(np.abs(sent[-1] - ctl.ik.motor_angles).max())
-    assert lag > 0.5                                   # the command trails the plan
+        lag = float(np.abs(sent[-1] - ctl.ik.motor_angles).max())
+        if lag > 0.5:                                  # the command trails the plan
+            break
+        t += T + (0.3 if k % 2 else 0.0)
+    assert lag > 0.5
     ctl.set_estop(True)
     held = [ctl.step(t + k * T, mode) for k in range(1, 50)]
     assert all(np.array_equal(q, sent[-1]) and not np.any(qd) for q, qd in held)
@@ -271,3 +274,30 @@ def test_lose_pose_waits_for_a_measured_one_again(ctl, crane):
     assert ctl.state == MotionState.WAITING and not ctl.holding
     assert ctl.result == (False, 'the bridge restarted')
     assert ctl.step(0.0, 'exact') is None
+
+
+def test_a_late_cycle_sends_the_plans_sample_at_the_velocity_it_moved(crane):
+    """A cycle 80 ms late (the loop skipped ahead, within LATE_CYCLE_REACH): its command is the
+    plan's sample at its time, the compensated IK of the plan evaluated here, and its velocity
+    field the move since the last command over those 80 ms, not over a capped period.
+    """
+    from cdpc_ros.controller import LATE_CYCLE_REACH
+
+    c = MotionController(crane, RATE)
+    q0 = inverse_kinematics(crane, (-0.2, 1.2), 0.0, 2.4).motor_angles
+    c.start_from(forward_kinematics(crane, q0, 0.0), q0, 0.0)
+    c.set_following(True)
+    plan = _move(crane, c, (0.4, 1.1))
+    c.plan_t0 = 0.0
+    t = 0.0
+    while t < 0.4 * plan.duration:             # on time to the middle of the move
+        q_prev, _ = c.step(t, 'exact')
+        t_prev, t = t, t + T
+    late = 0.08
+    assert late < LATE_CYCLE_REACH
+    q, qd = c.step(t_prev + late, 'exact')
+    task = plan.sample(t_prev + late)[1]
+    ik = inverse_kinematics(crane, (task[0], 0.0), 0.0, task[1], 'exact', hoist_length=task[2])
+    assert np.abs(q - q_prev).max() > 0.05                       # the winches are moving
+    assert np.allclose(q, ik.motor_angles, atol=1e-9)
+    assert np.allclose(qd, (q - q_prev) / late, rtol=1e-12)

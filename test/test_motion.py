@@ -294,6 +294,7 @@ def test_slew_limiter_ramps_a_step():
     assert np.allclose(out[0][1], [-10.0, 10.0])
     big = s.step([5.0, 5.0], 1.0)                  # a late step moves at most max_dt
     assert np.allclose(big[0], [0.1, 1.1])
+    assert np.allclose(big[1], [0.1, 0.1])         # at the velocity it had over the 1 s
 
 
 def test_motion_states_are_the_messages_constants():
