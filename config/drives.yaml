@@ -24,7 +24,7 @@
     jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
     max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
     command_extrapolation: 0.05  # s a late command is carried on at its velocity, then a stop
-    command_delay: 0.0           # s: jitter buffer (drives_sim.yaml: 0.06); 0 follows at once
+    command_delay: 0.0           # s: jitter buffer (drives_sim.yaml: 0.1); 0 follows at once
     chatter:
       max_reversals: 4           # per winch within the window; more halts
       window: 1.0                # s

@@ -27,15 +27,17 @@
       heartbeat_period: 0.05     # s
       consumer_time: 0.5         # s, written to every drive's 0x1016:01
       abort_option: 3            # the drives' 0x6007 when the bridge is lost: quick stop
-    command_timeout: 0.1         # s: watchdog, then the drives stop and hold
+    command_timeout: 0.15        # s: watchdog, then the drives stop and hold (above command_delay)
     jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
     max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
     command_extrapolation: 0.05  # s a late command is carried on at its velocity, then a stop
     # s: the jitter buffer. The nodes share two cores with the simulated drives and plant: a
-    # command reaches the bridge up to tens of ms late, and each late one, extrapolated and
-    # caught up, kinks the shaped profile (the payload swings). 60 ms later than planned, every
-    # command that is less late than that is followed exactly.
-    command_delay: 0.06
+    # command reaches the bridge tens of ms late, and the kinematics loop, late itself, skips
+    # ahead (its stamps 40 to 100 ms apart). Each command later than the buffer is extrapolated
+    # and caught up, a kink in the shaped profile (the payload swings). 100 ms later than
+    # planned, every command less late than that is followed exactly, the skipped cycles
+    # interpolated between the commands around them.
+    command_delay: 0.1
     chatter:
       max_reversals: 4           # per winch within the window; more halts
       window: 1.0                # s
