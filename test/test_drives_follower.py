@@ -439,7 +439,6 @@ def test_a_command_delay_follows_late_commands_exactly(delay):
         assert r.f.catch_up_cycles > 10 and off > 0.05
 
 
-
 def minimum_jerk(t, dist=18.0, duration=1.2):
     """Position (rad) and velocity (rad/s) of a minimum-jerk move, written out here."""
     s = min(max(t / duration, 0.0), 1.0)
@@ -479,6 +478,7 @@ def test_the_jitter_buffer_joins_the_commands_of_a_sender_that_skipped_cycles():
     assert r.f.catch_up_cycles == 0
     assert np.abs(r.x - plan)[int(0.1 / T):].max() < 2e-3
     assert np.allclose(r.x[-1], 18.0 * d, atol=1e-9)
+
 
 def test_the_jitter_buffer_waits_on_its_first_command_and_restarts_without_stamps():
     from cdpc_ros.drives.command_stream import CommandStream
