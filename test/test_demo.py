@@ -14,6 +14,8 @@ from cdpc_ros.paths import simulation_rate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RATE = simulation_rate()          # the demo's control rate (Hz)
+#: Held-back bridge cycles of a run up to which its sway and placing are judged (0.1 s).
+HELD_BACK_JUDGED = round(0.1 * RATE)
 
 
 @pytest.fixture(scope='module')
@@ -65,16 +67,18 @@ def test_shaped_sway_and_icr_where_the_winches_kept_to_the_plan(demo):
     """The exact, ZV-shaped run leaves under 3 mm of sway at the place, measured on the plant;
     the icr compensation places closer than none, by the controller's estimate.
 
-    Each is judged only on runs where the bridge held back none of the cycles: a held-back
-    cycle is a stretch where the winches left the shaped profile (a command late beyond the
-    bridge's jitter buffer, on a machine too busy to run the five processes in real time), and
-    what such a run leaves measures the machine, not the shaping or the compensation. Such runs
-    are reported as an expected failure with their figures; the plan's own sway, without
-    timing, is test_sim's (replayed through the CANopen master and the drives in lockstep).
+    Each is judged only on runs where the bridge held back at most HELD_BACK_JUDGED cycles (a
+    tenth of a second of the run): a held-back cycle is a stretch where the winches left the
+    shaped profile (a command late beyond the bridge's jitter buffer, on a machine too busy to
+    run the five processes in real time), and what a run with many leaves measures the machine,
+    not the shaping or the compensation. Such runs are reported as an expected failure with
+    their figures; the plan's own sway, without timing, is test_sim's (replayed through the
+    CANopen master and the drives in lockstep).
     """
     results, _ = demo
     by = {(r['mode'], r['shaping']): r for r in results['results']}
-    held = {k: r['held_back_cycles'] for k, r in by.items() if r['held_back_cycles'] > 0}
+    held = {k: r['held_back_cycles'] for k, r in by.items()
+            if r['held_back_cycles'] > HELD_BACK_JUDGED}
     judged = 0
     if ('exact', 'zv') not in held:
         assert by['exact', 'zv']['residual_sway_mm'] < 3.0
