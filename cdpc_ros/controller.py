@@ -25,11 +25,14 @@ import numpy as np
 from .model.kinematics import forward_kinematics, inverse_kinematics
 from .motion import MotionState, SlewLimiter
 
-#: Longest time (s) since the last command that a late cycle's command covers at the slew rate.
-#: A control loop that ran late skips ahead to the plan's present sample: up to this long, the
-#: command is that sample (the bridge's jitter buffer joins it to the one before); beyond it the
-#: command trails the plan and catches up at the slew rate.
-LATE_CYCLE_REACH = 0.1
+#: Longest time (control periods) since the last command that a late cycle's command covers at
+#: the slew rate. A control loop that ran late skips ahead to the plan's present sample: within
+#: this reach, the command is that sample (the bridge's jitter buffer joins it to the one
+#: before); beyond it the command trails the plan and catches up at the slew rate. Three
+#: periods at the slew rate (0.9 winches.max_velocity) stay below the motor bridge's jump test
+#: for commands however bunched they arrive (jump_tolerance 1.5 x max_velocity x one stream
+#: period and one cycle): a late cycle is never a jump.
+LATE_CYCLE_REACH = 3
 
 
 class WinchWatch:
@@ -158,7 +161,7 @@ class MotionController:
         self.crane = crane
         self.period = 1.0 / float(rate)
         self.slew = SlewLimiter(command_slew * crane.winch_max_velocity,
-                                max(2.0 * self.period, LATE_CYCLE_REACH))
+                                LATE_CYCLE_REACH * self.period)
         self.goal_tolerance = float(goal_tolerance)
         self.tracking_tolerance = float(tracking_tolerance)
         self.tracking_timeout = float(tracking_timeout)

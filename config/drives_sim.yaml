@@ -10,8 +10,8 @@
       channel: 239.74.163.2:43113  # group:port; simulated_crane --channel must match
       bitrate: 1000000
     simulate_drives: false
-    # Hz: SYNC period 10 ms (0x60C2 = 1 x 10^-2 s). The simulated drives and their 1 kHz plant
-    # run in Python beside the nodes: at 200 Hz a 2-core machine leaves the drives 0.2-0.3 s
+    # Hz: SYNC period 10 ms (0x60C2 = 1 x 10^-2 s). The simulated drives and their plant
+    # (advanced every 2 ms) run in Python beside the nodes: at 200 Hz a 2-core machine leaves the drives 0.2-0.3 s
     # behind the commands and the motions abort on tracking. The kinematics node runs at this
     # rate too where it drives the simulation (the launch's simulate:=true, the demo, the
     # benches); hardware: drives.yaml's 200 Hz.

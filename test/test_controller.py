@@ -148,7 +148,7 @@ def test_a_bridge_that_stops_following_aborts_the_goal(ctl, crane):
 
 @pytest.mark.parametrize('mode', ['exact', 'none'])
 def test_an_abort_holds_the_last_command_even_when_it_trails_the_plan(ctl, crane, mode):
-    """Late cycles (every other one 300 ms late, beyond the slew limiter's LATE_CYCLE_REACH):
+    """Late cycles (every other one 100 ms late, beyond the slew limiter's LATE_CYCLE_REACH):
     the slew-limited command trails the plan.
 
     After the emergency stop the command must stay where it was sent last, not move on to the
@@ -161,7 +161,7 @@ def test_an_abort_holds_the_last_command_even_when_it_trails_the_plan(ctl, crane
         lag = float(np.abs(sent[-1] - ctl.ik.motor_angles).max())
         if lag > 0.5:                                  # the command trails the plan
             break
-        t += T + (0.3 if k % 2 else 0.0)
+        t += T + (0.1 if k % 2 else 0.0)
     assert lag > 0.5
     ctl.set_estop(True)
     held = [ctl.step(t + k * T, mode) for k in range(1, 50)]
@@ -277,9 +277,10 @@ def test_lose_pose_waits_for_a_measured_one_again(ctl, crane):
 
 
 def test_a_late_cycle_sends_the_plans_sample_at_the_velocity_it_moved(crane):
-    """A cycle 80 ms late (the loop skipped ahead, within LATE_CYCLE_REACH): its command is the
-    plan's sample at its time, the compensated IK of the plan evaluated here, and its velocity
-    field the move since the last command over those 80 ms, not over a capped period.
+    """A cycle 2.5 periods late (the loop skipped ahead, within LATE_CYCLE_REACH): its command
+    is the plan's sample at its time, the compensated IK of the plan evaluated here, and its
+    velocity field the move since the last command over those 2.5 periods, not over a capped
+    time.
     """
     from cdpc_ros.controller import LATE_CYCLE_REACH
 
@@ -293,11 +294,18 @@ def test_a_late_cycle_sends_the_plans_sample_at_the_velocity_it_moved(crane):
     while t < 0.4 * plan.duration:             # on time to the middle of the move
         q_prev, _ = c.step(t, 'exact')
         t_prev, t = t, t + T
-    late = 0.08
-    assert late < LATE_CYCLE_REACH
+    late = 2.5 * T
+    assert late < LATE_CYCLE_REACH * T
     q, qd = c.step(t_prev + late, 'exact')
     task = plan.sample(t_prev + late)[1]
     ik = inverse_kinematics(crane, (task[0], 0.0), 0.0, task[1], 'exact', hoist_length=task[2])
-    assert np.abs(q - q_prev).max() > 0.05                       # the winches are moving
+    assert np.abs(q - q_prev).max() > 0.02                       # the winches are moving
     assert np.allclose(q, ik.motor_angles, atol=1e-9)
     assert np.allclose(qd, (q - q_prev) / late, rtol=1e-12)
+    # ten periods late, beyond the reach: the command moves at most the slew rate over the
+    # reach (the bridge's jump test), and its velocity field is that move over the ten periods
+    later = 10 * T
+    q2, qd2 = c.step(t_prev + late + later, 'exact')
+    reach = 0.9 * crane.winch_max_velocity * LATE_CYCLE_REACH * T
+    assert np.abs(q2 - q).max() <= reach * (1 + 1e-12)
+    assert np.allclose(qd2, (q2 - q) / later, rtol=1e-12)
