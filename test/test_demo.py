@@ -102,11 +102,12 @@ def test_bag_holds_every_topic(demo):
                   '/cdpc/payload_measured', '/cdpc/platform_measured',
                   '/cdpc/cable_tensions_measured'):
         assert counts.get(topic, 0) > 0, topic
-    # the control-rate streams: one message per control cycle over the recorded runs
+    # the control-rate streams: the bridge's winch states at every SYNC, the kinematics'
+    # commands at every control cycle it ran (a late loop skips cycles: fewer, never more)
     span = results['elapsed_s']
     assert counts['/cdpc/motor_commands'] > 0.5 * RATE * span
-    assert abs(counts['/cdpc/winch_states'] - counts['/cdpc/motor_commands']) \
-        < 0.1 * counts['/cdpc/motor_commands']
+    assert counts['/cdpc/winch_states'] > 0.5 * RATE * span
+    assert counts['/cdpc/motor_commands'] < 1.1 * counts['/cdpc/winch_states']
     # the plant's instruments at 100 Hz
     assert counts['/cdpc/payload_measured'] > 0.5 * 100 * span
     # the monitors at 50 Hz (monitor_decimation: the rate / 50)

@@ -153,11 +153,18 @@ def _move(h, target, mass, timeout=30.0):
 
 
 def _check_commands(crane, cmds):
-    """The commands' velocities, and their finite differences, within the winch limit."""
+    """The commands' velocities, and their steps, within the winch limit.
+
+    A step is at most the slew rate (0.9 winches.max_velocity) over LATE_CYCLE_REACH control
+    periods (200 Hz here): a late cycle of the loaded harness moves that far, no farther.
+    """
+    from cdpc_ros.controller import LATE_CYCLE_REACH
+
     q = np.array([joint_positions(m, WINCH_NAMES) for m in cmds])
     qd = np.array([m.velocity for m in cmds])
     assert np.max(np.abs(qd)) <= crane.winch_max_velocity + 1e-9
-    assert np.max(np.abs(np.diff(q, axis=0))) <= 2 * 0.9 * crane.winch_max_velocity / 200 + 1e-9
+    assert np.max(np.abs(np.diff(q, axis=0))) <= \
+        LATE_CYCLE_REACH * 0.9 * crane.winch_max_velocity / 200 + 1e-9
     return q
 
 
