@@ -216,7 +216,7 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
               f' mm | {r["residual_sway_mm"]:6.3f} mm | {r["max_tension_N"]:9.1f} N | '
               f'{r["min_margin_N"]:8.1f} N | {r["max_parasitic_deg"]:5.3f} deg | '
               f'{r["cycle_s"]:4.1f} s | {r["period_ms_median"]:5.2f}/{r["period_ms_p99"]:5.2f} '
-              f'ms | {r.get("held_back_cycles", 0):9d}')
+              f'ms | {r["held_back_cycles"]:9d}')
     print(f'\n[demo] motor bridge: {bridge["catch_up_cycles"]} of {bridge["cycles"]} SYNC cycles '
           f'held back by the winch limits (late or bunched commands), largest lag '
           f'{bridge["max_lag_rad"]:.3f} rad')

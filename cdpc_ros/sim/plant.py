@@ -204,7 +204,6 @@ class Plant:
         self.payouts = np.zeros(3)
         self.time = 0.0
         self._owed = 0.0        # time advanced but not yet stepped (s, less than a timestep)
-        self._fractions = {}    # steps of a ramp -> (steps, 1) fractions of its haul
         px, py, th, hl = pose
         for name, value in (('px', px), ('py', py), ('theta', th), ('hoist', hl)):
             self.data.qpos[self._q[name]] = value
@@ -239,7 +238,7 @@ class Plant:
         Its stretch is within twice what its stretch rate covers in that time, plus
         SLACK_MARGIN: then the dampers are gated at every timestep, not once for the ramp.
         """
-        if not self._damped:
+        if not self._b.any():
             return False
         stretch = np.abs(self._length - self._springs)
         reach = np.abs(self._rate - self._ctrl)
@@ -271,7 +270,6 @@ class Plant:
         m.dof_damping[:] = 0.0
         m.dof_damping[swing] = 2.0 * cfg.swing_damping * w_swing * full[swing, swing]
         self._b = 2.0 * cfg.structural_damping * np.array(cfg.stiffness) / w_x
-        self._damped = bool(np.any(self._b > 0.0))
         self._gate()
 
     def steady_payload(self, seconds=10.0):
@@ -321,10 +319,7 @@ class Plant:
             raise ValueError(f'a ramp takes at least one timestep, got {steps!r}')
         target = np.asarray(payouts, dtype=float)
         haul = target - self.payouts
-        fractions = self._fractions.get(n)
-        if fractions is None:
-            fractions = self._fractions.setdefault(n, (np.arange(1, n + 1) / n)[:, None])
-        rests = (self.payouts + self._offsets) + fractions * haul
+        rests = (self.payouts + self._offsets) + np.arange(1, n + 1)[:, None] / n * haul
         seconds = n * m.opt.timestep
         self._pay_out_at(haul / seconds)
         springs, step = self._springs, self.mujoco.mj_step
@@ -361,9 +356,9 @@ class Plant:
         at rest are all below ``tolerance`` (m/s^2, rad/s^2) or after ``seconds`` of plant time.
         """
         mj, m, d = self.mujoco, self.model, self.data
-        saved = m.dof_damping.copy(), self._b, self._damped
+        saved = m.dof_damping.copy(), self._b
         m.dof_damping[:] = 0.0
-        self._b, self._damped = np.zeros(3), False
+        self._b = np.zeros(3)
         self._pay_out_at(np.zeros(3))
         full = np.zeros((m.nv, m.nv))
         mj.mj_fullM(m, d, full)
@@ -387,7 +382,7 @@ class Plant:
                 break
             d.qvel[:] = moving
         d.qvel[:] = 0.0
-        m.dof_damping[:], self._b, self._damped = saved
+        m.dof_damping[:], self._b = saved
         self._pay_out_at(np.zeros(3))
         mj.mj_forward(m, d)
         self.time += spent
