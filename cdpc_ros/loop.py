@@ -137,6 +137,12 @@ class PeriodicLoop:
     #: latency).
     IDLE_SHARE = 0.6
 
+    #: Share of a period that idle jobs get after every step even when the step left no idle
+    #: time (an overloaded machine): a plan check then finishes late, never not at all. On two
+    #: cores at a third of their speed the loop's steps ran past IDLE_SHARE every cycle and a
+    #: pick-and-place check (0.4 s of work) did not finish within 30 s.
+    MIN_JOB_SHARE = 0.1
+
     def __init__(self, rate, step, name='cdpc-loop', on_error=None, keep=20000, priority=0):
         if not rate > 0:
             raise ValueError(f'loop rate must be > 0 Hz, got {rate}')
@@ -219,7 +225,8 @@ class PeriodicLoop:
                 self.on_error(err)
             deadline += self.period
             if self._jobs:
-                self._run_jobs(deadline - (1.0 - self.IDLE_SHARE) * self.period)
+                self._run_jobs(max(deadline - (1.0 - self.IDLE_SHARE) * self.period,
+                                   time.monotonic() + self.MIN_JOB_SHARE * self.period))
             delay = deadline - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)

@@ -87,6 +87,24 @@ def test_idle_jobs_run_in_slices_between_the_loop_steps():
         loop.submit(IdleJob(work(1)))
 
 
+def test_idle_jobs_advance_when_the_steps_leave_no_idle_time():
+    # each step takes longer than the period (an overloaded machine): no cycle has idle time,
+    # and a job still gets its minimum share after every step
+    def work(n):
+        for i in range(n):
+            time.sleep(0.0002)
+            yield i
+        return 'checked'
+
+    loop = PeriodicLoop(200.0, lambda: time.sleep(0.006)).start()
+    try:
+        job = loop.submit(IdleJob(work(50)))
+        assert job.wait(10.0) == 'checked'
+    finally:
+        loop.stop()
+    assert loop.missed > 0      # the steps did overrun: the job ran in no idle time
+
+
 def iter_then_fail():
     yield 0
     raise ValueError('a limit is violated')
