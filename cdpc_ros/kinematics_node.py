@@ -24,7 +24,7 @@ from .controller import MotionController, WinchWatch
 from .conversions import joint_positions, WINCH_NAMES
 from .kinematics_goals import GoalInterface
 from .kinematics_outputs import KinematicsOutputs
-from .loop import IdleJob, PeriodicLoop
+from .loop import IdleJob, LatestWorker, PeriodicLoop
 from .markers import marker_steps
 from .model.kinematics import forward_kinematics
 from .motion import MotionState, Planner
@@ -70,6 +70,12 @@ class KinematicsNode(Node):
         self._lock = threading.RLock()      # the controller, the pending goal
         self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
         self._start_tried = 0.0
+        # the forward model of the measured angles (the start, the payload estimate): 1 to 10 ms
+        # in one solve, too long for one slice of the loop's idle time; a thread of its own
+        self._solver = LatestWorker(lambda job: job[0](job[1]), 'cdpc-estimate',
+                                    lambda e: self.get_logger().error(
+                                        f'forward model failed: {type(e).__name__}: {e}',
+                                        throttle_duration_sec=5.0))
         self.out = KinematicsOutputs(self, self.crane, g('frame_id'))
         self.decimation = g('monitor_decimation')
         self._cycles = 0
@@ -231,15 +237,16 @@ class KinematicsNode(Node):
                 self.out.monitors(ik, estimate)
         self.out.motion_status(self.ctl)
         latest = self.watch.latest
-        if latest is not None and now - latest[0] < self.p('winch_state_timeout'):
+        if latest is not None and now - latest[0] < self.p('winch_state_timeout') \
+                and not self._solver.busy():
             if not self.ctl.holding and not self.no_bridge and self.watch.run >= 3 \
                     and now - self._start_tried > 1.0:
                 self._start_tried = now
-                self._submit('start', self._start_steps(latest[1]))
+                self._solver.offer((self._start_from, latest[1]))
             elif self.ctl.holding and self._estimated is not latest \
                     and now - self._estimate_time >= ESTIMATE_PERIOD:
                 self._estimated, self._estimate_time = latest, now
-                self._submit('estimate', self._estimate_steps(latest[1]))
+                self._solver.offer((self._estimate, latest[1]))
         if ik is not None and now - self._markers_time >= MARKERS_PERIOD:
             self._markers_time = now
             self._submit('markers', self._marker_steps(ik))
@@ -271,8 +278,8 @@ class KinematicsNode(Node):
         except RuntimeError:   # the loop is not running (start-up, shutdown)
             pass
 
-    def _start_steps(self, q):
-        yield
+    def _start_from(self, q):
+        """Start from the forward model of a measured sample (cold: several starts)."""
         with self._lock:
             mass = self.ctl.payload_mass
         try:
@@ -291,9 +298,8 @@ class KinematicsNode(Node):
 
     _guess = None
 
-    def _estimate_steps(self, q):
+    def _estimate(self, q):
         """Solve the forward model of one measured sample, warm-started (one solve)."""
-        yield
         with self._lock:
             mass = self.ctl.payload_mass
         try:
@@ -325,6 +331,7 @@ class KinematicsNode(Node):
     def close_on_exit(self):
         """Stop the control loop before the node goes (called by node_common.run)."""
         self.loop.stop()
+        self._solver.stop()
         self.goals.destroy()
         with self._lock:
             self.ctl.plan = None          # no ruckig trajectory outlives the node

@@ -10,6 +10,8 @@ than one period late, and skips ahead instead of bursting to catch up.
 Long computations that another thread waits for (a plan check) are best given to the loop as an
 :class:`IdleJob`: the loop advances it in the time left after each step, so that two busy Python
 threads never contend for the GIL (a busy executor thread would delay the loop by milliseconds).
+A computation that cannot be cut into short slices (one forward-model solve) goes to a
+:class:`LatestWorker` instead: a thread that works on the newest item only.
 """
 
 import collections
@@ -246,3 +248,65 @@ class PeriodicLoop:
         end = self.cycles % len(self._starts)
         idx = np.arange(end - n, end) % len(self._starts)
         return np.diff(self._starts[idx])
+
+
+class LatestWorker:
+    """Run ``work(item)`` in a thread of its own on the latest item handed to it.
+
+    For a computation too long to be one slice of a loop's idle time and not worth queuing (the
+    payload estimate of the latest winch sample: a forward-model solve of 1 to 6 ms). ``offer()``
+    replaces an item not started yet, so the work always starts on the newest one and never
+    piles up. Its thread waits between items; with the GIL switch interval of a running
+    PeriodicLoop, a loop that wakes while ``work`` runs waits at most that interval for the GIL.
+    An exception of ``work`` goes to ``on_error`` (the thread goes on).
+    """
+
+    def __init__(self, work, name='cdpc-worker', on_error=None):
+        self.work = work
+        self.on_error = on_error
+        self.done = 0               # items worked
+        self._item = None
+        self._wake = threading.Condition()
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def offer(self, item):
+        """Hand over an item; it replaces the one waiting, if any (returns at once)."""
+        with self._wake:
+            self._item = item
+            self._wake.notify()
+
+    def busy(self):
+        """Whether an item waits or is being worked on."""
+        return self._item is not None or self._working
+
+    _working = False
+
+    def stop(self, timeout=2.0):
+        """Stop after the item being worked on (an item waiting is dropped)."""
+        with self._wake:
+            self._stop = True
+            self._item = None
+            self._wake.notify()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def _run(self):
+        while True:
+            with self._wake:
+                while self._item is None and not self._stop:
+                    self._wake.wait()
+                if self._stop:
+                    return
+                item, self._item = self._item, None
+                self._working = True
+            try:
+                self.work(item)
+            except Exception as err:  # noqa: B902 - reported, the worker goes on
+                if self.on_error is None:
+                    raise
+                self.on_error(err)
+            finally:
+                self._working = False
+                self.done += 1

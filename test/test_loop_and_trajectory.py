@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cdpc_ros import trajectory as tj
-from cdpc_ros.loop import IdleJob, PeriodicLoop
+from cdpc_ros.loop import IdleJob, LatestWorker, PeriodicLoop
 from cdpc_ros.model.kinematics import inverse_kinematics
 
 LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
@@ -103,6 +103,46 @@ def test_idle_jobs_advance_when_the_steps_leave_no_idle_time():
     finally:
         loop.stop()
     assert loop.missed > 0      # the steps did overrun: the job ran in no idle time
+
+
+def test_latest_worker_works_on_the_newest_item_in_its_own_thread():
+    import threading
+
+    gate, seen, names, errors = threading.Event(), [], set(), []
+
+    def work(item):
+        names.add(threading.current_thread().name)
+        if item == 'boom':
+            raise ValueError('no equilibrium')
+        gate.wait(2.0)
+        seen.append(item)
+
+    worker = LatestWorker(work, 'w-test', errors.append)
+    try:
+        worker.offer(0)
+        deadline = time.monotonic() + 2.0
+        while not worker._working and time.monotonic() < deadline:
+            time.sleep(0.001)
+        for i in range(1, 6):           # while 0 is worked on: only the newest is kept
+            worker.offer(i)
+        assert worker.busy()
+        gate.set()
+        deadline = time.monotonic() + 2.0
+        while worker.busy() and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert seen == [0, 5] and not worker.busy()
+        worker.offer('boom')            # an error is reported and the worker goes on
+        deadline = time.monotonic() + 2.0
+        while not errors and time.monotonic() < deadline:
+            time.sleep(0.001)
+        worker.offer(7)
+        while seen[-1] != 7 and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert seen[-1] == 7 and names == {'w-test'}
+        assert len(errors) == 1 and isinstance(errors[0], ValueError)
+    finally:
+        worker.stop()
+    assert not worker._thread.is_alive()
 
 
 def iter_then_fail():
