@@ -82,9 +82,6 @@ def test_shaped_sway_where_the_winches_kept_to_the_plan(demo):
     assert run['residual_sway_mm'] < 3.0
 
 
-@pytest.mark.xfail(strict=False, reason='known, issue 16: on a loaded 2-core machine the icr '
-                   "run's payload estimate (the forward model run in the control loop's idle "
-                   'time) goes stale, 16 to 170 mm off at the place')
 def test_icr_places_closer_than_none_by_the_controllers_estimate(demo):
     """The icr compensation's estimate at the place is closer than no compensation's."""
     results, _ = demo
