@@ -220,6 +220,7 @@ def test_bad_parameters_are_refused(harness, name, value, words):
 def test_pick_and_place_cycle_and_busy_refusal(harness, crane):
     pick = PickAndPlace.Request(pick=Point(x=-0.5, y=0.6), place=Point(x=0.5, y=0.8),
                                 payload_mass=5.0, clearance=0.0)
+    start = len(harness.msgs['status'])
     res = call(harness.node, harness.pick, pick)
     assert res.accepted, res.message
     harness.mass = 5.0
@@ -227,7 +228,9 @@ def test_pick_and_place_cycle_and_busy_refusal(harness, crane):
                                                            payload_mass=0.0,
                                                            platform_height=NAN))
     assert not busy.accepted and 'busy' in busy.message
-    start = len(harness.msgs['status'])
+    # the latched status may still be the last motion's 'idle: done' until the first of this
+    # one arrives: wait for it to move first
+    assert harness.wait_state(('moving',), 5.0)
     assert harness.wait_state(('idle',), res.duration + 30.0, 'done')
     details = {m.detail for m in harness.msgs['status'][start:]}
     for phase in ('traverse to pick', 'lower to pick', 'wait at pick', 'take up the payload',
