@@ -264,7 +264,6 @@ class LatestWorker:
     def __init__(self, work, name='cdpc-worker', on_error=None):
         self.work = work
         self.on_error = on_error
-        self.done = 0               # items worked
         self._item = None
         self._wake = threading.Condition()
         self._stop = False
@@ -309,4 +308,3 @@ class LatestWorker:
                 self.on_error(err)
             finally:
                 self._working = False
-                self.done += 1
