@@ -118,26 +118,25 @@ def test_latest_worker_works_on_the_newest_item_in_its_own_thread():
         seen.append(item)
 
     worker = LatestWorker(work, 'w-test', errors.append)
+
+    def until(condition, timeout=2.0):
+        deadline = time.monotonic() + timeout
+        while not condition() and time.monotonic() < deadline:
+            time.sleep(0.001)
+
     try:
         worker.offer(0)
-        deadline = time.monotonic() + 2.0
-        while not worker._working and time.monotonic() < deadline:
-            time.sleep(0.001)
+        until(lambda: worker._working)
         for i in range(1, 6):           # while 0 is worked on: only the newest is kept
             worker.offer(i)
         assert worker.busy()
         gate.set()
-        deadline = time.monotonic() + 2.0
-        while worker.busy() and time.monotonic() < deadline:
-            time.sleep(0.001)
+        until(lambda: not worker.busy())
         assert seen == [0, 5] and not worker.busy()
         worker.offer('boom')            # an error is reported and the worker goes on
-        deadline = time.monotonic() + 2.0
-        while not errors and time.monotonic() < deadline:
-            time.sleep(0.001)
+        until(lambda: errors)
         worker.offer(7)
-        while seen[-1] != 7 and time.monotonic() < deadline:
-            time.sleep(0.001)
+        until(lambda: seen[-1] == 7)
         assert seen[-1] == 7 and names == {'w-test'}
         assert len(errors) == 1 and isinstance(errors[0], ValueError)
     finally:
