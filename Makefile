@@ -8,7 +8,7 @@ test: setup
 	@bash scripts/run_tests.sh $(PYTEST_ARGS)
 
 demo: setup
-	@bash scripts/with_env.sh python -m cdpc_ros.demo $(DEMO_ARGS)
+	@bash scripts/with_env.sh python -m cdpc_ros.client.demo $(DEMO_ARGS)
 
 lint: setup
 	@bash scripts/with_env.sh python -m pytest -q test/test_lint.py

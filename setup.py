@@ -46,13 +46,13 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'statics_node = cdpc_ros.statics_node:main',
-            'kinematics_node = cdpc_ros.kinematics_node:main',
-            'motor_bridge_node = cdpc_ros.motor_bridge_node:main',
+            'statics_node = cdpc_ros.statics.node:main',
+            'kinematics_node = cdpc_ros.kinematics.node:main',
+            'motor_bridge_node = cdpc_ros.motor_bridge.node:main',
             'simulated_crane = cdpc_ros.sim.process:main',
-            'bag_recorder = cdpc_ros.recorder:main',
-            'cdpc_plot = cdpc_ros.plots:plot_main',
-            'cdpc_workspace = cdpc_ros.plots:workspace_main',
+            'bag_recorder = cdpc_ros.client.recorder:main',
+            'cdpc_plot = cdpc_ros.client.plots:plot_main',
+            'cdpc_workspace = cdpc_ros.client.plots:workspace_main',
         ],
     },
 )

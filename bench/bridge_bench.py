@@ -23,16 +23,16 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from cdpc_ros.drives.cia402 import TARGET_POSITION
-from cdpc_ros.drives.sniffer import Sniffer
-from cdpc_ros.motor_bridge_node import MotorBridgeNode
+from cdpc_ros.canopen_master.cia402 import TARGET_POSITION
+from cdpc_ros.client.sniffer import Sniffer
+from cdpc_ros.motor_bridge.node import MotorBridgeNode
 
 UDP_GROUP = '239.74.163.2:43190'   # python-can's default IPv4 group, a port of the bench's
 
 
 def _drives_process(crane_counts):
     """Start simulated drives in a second process on udp_multicast (--drives-process)."""
-    cmd = [sys.executable, '-m', 'cdpc_ros.drives.simulated', '--interface', 'udp_multicast',
+    cmd = [sys.executable, '-m', 'cdpc_ros.sim.drives', '--interface', 'udp_multicast',
            '--channel', UDP_GROUP, '--counts', *map(str, crane_counts)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     if proc.stdout.readline().strip() != 'ready':
@@ -52,7 +52,7 @@ def run(rate, seconds, drives_process=False):
     interface = 'udp_multicast' if drives_process else 'virtual'
     sim = sniffer = None
     if drives_process:
-        from cdpc_ros.drives.master import DriveConfig
+        from cdpc_ros.canopen_master.master import DriveConfig
         from cdpc_ros.paths import default_crane
         from cdpc_ros.model.kinematics import inverse_kinematics
 
@@ -168,12 +168,13 @@ def master_loss(runs, log_dir):
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState
 
-    from cdpc_ros.drives import cia402 as c
-    from cdpc_ros.launching import call, NodeProcess
+    from cdpc_ros.canopen_master import cia402 as c
+    from cdpc_ros.client.launching import NodeProcess
+    from cdpc_ros.client.calls import call
     from cdpc_ros.paths import config_path
 
     channel = '239.74.163.2:43191'
-    drives = subprocess.Popen([sys.executable, '-m', 'cdpc_ros.drives.simulated', '--interface',
+    drives = subprocess.Popen([sys.executable, '-m', 'cdpc_ros.sim.drives', '--interface',
                                'udp_multicast', '--channel', channel, '--events'],
                               stdout=subprocess.PIPE, text=True)
     events = []

@@ -13,8 +13,8 @@ import time
 import numpy as np
 import rclpy
 
-from cdpc_ros.conversions import joint_state, WINCH_NAMES
-from cdpc_ros.qos import CONTROL_QOS
+from cdpc_ros.ros.conversions import joint_state, WINCH_NAMES
+from cdpc_ros.ros.qos import CONTROL_QOS
 from sensor_msgs.msg import JointState
 
 

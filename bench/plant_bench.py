@@ -33,7 +33,8 @@ import time
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.paths import config_path, default_crane
 from cdpc_ros.sim.crane import lockstep_with_master, read_drives_yaml
-from cdpc_ros.sim.plant import Plant, PlantConfig
+from cdpc_ros.sim.plant import Plant
+from cdpc_ros.sim.plant_model import PlantConfig
 
 GOAL = 20.0
 
@@ -72,7 +73,7 @@ def ramped(cfg, crane, seconds, cycle=0.005):
 
 def lockstep(cfg, crane, seconds):
     """Run the simulated crane in lockstep, driven by the master over a virtual bus."""
-    from cdpc_ros.drives import cia402 as c
+    from cdpc_ros.canopen_master import cia402 as c
 
     configs = read_drives_yaml(config_path('drives.yaml'))
     channel = f'cdpc_plant_bench_{time.monotonic_ns()}'
@@ -111,9 +112,9 @@ def realtime(cfg, crane, seconds, ros=False):
     process at 200 Hz for ``seconds``. Returns crane seconds per CPU second of that process: how
     many such cranes one core carries in real time.
     """
-    from cdpc_ros.drives import cia402 as c
-    from cdpc_ros.drives.config import MasterConfig
-    from cdpc_ros.drives.master import WinchDrives
+    from cdpc_ros.canopen_master import cia402 as c
+    from cdpc_ros.canopen_master.config import MasterConfig
+    from cdpc_ros.canopen_master.master import WinchDrives
 
     configs = read_drives_yaml(config_path('drives.yaml'))
     channel = f'239.74.163.9:{45000 + os.getpid() % 5000}'

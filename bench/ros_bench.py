@@ -4,8 +4,8 @@
 
 ``python -m bench.ros_bench [--quick]``. The statics node, the kinematics node and the Trigger
 servers (on rclpy's SingleThreadedExecutor, the baseline, and on its EventsExecutor, the statics
-node's) run as separate processes (rmw_fastrtps_cpp); calls are driven by spin_once (see
-ENVIRONMENT.md).
+node's) run as separate processes (rmw_fastrtps_cpp); calls are driven by spin_once
+(cdpc_ros.client.calls).
 The jitter is measured on the kinematics node's motor commands while it moves the payload back and
 forth, from their header stamps (taken at the start of each cycle), next to an empty loop of the
 same class at the same rate in its own process (bench/witness_loop.py): the machine's floor.
@@ -28,7 +28,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from cdpc_ros.launching import call, NodeProcess, spin_until, stop_process
+from cdpc_ros.client.launching import NodeProcess, stop_process
+from cdpc_ros.client.calls import call, spin_until
 from cdpc_ros.paths import config_path as default_config_path
 
 

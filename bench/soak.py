@@ -3,7 +3,7 @@
 """Soak: random hostile traffic on every topic the crane's nodes subscribe, during pick-and-place.
 
 ``scripts/with_env.sh python -m bench.soak [--duration 600] [--seed 1] [--json soak.json]``;
-the tests run it for 60 s (test/test_soak.py).
+the tests run it for 60 s (test/system/test_soak.py).
 
 The simulated crane (three CiA 402 drives and the MuJoCo plant), the motor bridge and the
 kinematics node run as their own processes, as in ``make demo``. This process sends random
@@ -62,7 +62,7 @@ class WinchTap(can.Listener):
     """
 
     def __init__(self, channel, configs):
-        from cdpc_ros.drives.backends import backend
+        from cdpc_ros.canopen_master.backends import backend
 
         self.by_cob = {0x180 + cfg.node_id: (i, cfg) for i, cfg in enumerate(configs)}
         self.samples = []
@@ -194,7 +194,7 @@ class Hostile:
     def _joint_state(self, topic):
         from sensor_msgs.msg import JointState
 
-        from cdpc_ros.conversions import WINCH_NAMES
+        from cdpc_ros.ros.conversions import WINCH_NAMES
 
         rng = self.rng
         kind = JOINT_KINDS[rng.integers(len(JOINT_KINDS))]
@@ -251,7 +251,7 @@ class Hostile:
 
 def start_crane(out, channel):
     """Start the simulated crane, the motor bridge and the kinematics node as processes."""
-    from cdpc_ros.launching import NodeProcess
+    from cdpc_ros.client.launching import NodeProcess
     from cdpc_ros.paths import config_path, simulation_rate
 
     crane = config_path('crane.yaml')
@@ -300,8 +300,8 @@ def run(duration, seed, out, channel):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from cdpc_ros.commander import CraneCommander
-    from cdpc_ros.conversions import WINCH_NAMES
+    from cdpc_ros.client.commander import CraneCommander
+    from cdpc_ros.ros.conversions import WINCH_NAMES
     from cdpc_ros.paths import config_path
     from cdpc_ros.sim.crane import read_drives_yaml
 

@@ -17,7 +17,7 @@ import numpy as np
 import rclpy
 from std_srvs.srv import Trigger
 
-from cdpc_ros.node_common import declare_executor_parameter, run
+from cdpc_ros.ros.spin import declare_executor_parameter, run
 
 #: The fixed answer of the empty tensions server (the sizes of a real one).
 TENSIONS = np.array([100.0, 120.0, 90.0])

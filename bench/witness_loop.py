@@ -2,7 +2,7 @@
 # Licensed under the Apache License, Version 2.0.
 """A control loop that does nothing: what the machine allows a loop, beside the node measured.
 
-``python -m bench.witness_loop RATE SECONDS`` runs :class:`cdpc_ros.loop.PeriodicLoop` (the
+``python -m bench.witness_loop RATE SECONDS`` runs :class:`cdpc_ros.timing.loop.PeriodicLoop` (the
 kinematics node's loop class, at the node's default realtime_priority) with an empty step in its
 own process and prints, as one JSON line, the wall-clock start of every cycle (``time.time()``,
 the clock of the node's header stamps). Its late and missed cycles cannot come from work of its
@@ -16,7 +16,7 @@ import sys
 import threading
 import time
 
-from cdpc_ros.loop import PeriodicLoop
+from cdpc_ros.timing.loop import PeriodicLoop
 
 
 def run(rate, seconds, priority=50):

@@ -34,7 +34,7 @@ def config_path(name='crane.yaml'):
 
 def default_crane():
     """Load the crane of the shipped ``config/crane.yaml``."""
-    from .model.params import load_yaml
+    from cdpc_ros.model.params import load_yaml
 
     return load_yaml(config_path('crane.yaml'))
 

@@ -22,7 +22,8 @@ import numpy as np
 
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.paths import config_path, default_crane
-from cdpc_ros.sim.plant import Plant, PlantConfig
+from cdpc_ros.sim.plant import Plant
+from cdpc_ros.sim.plant_model import PlantConfig
 
 TARGETS = [((0.0, 1.0), 2.4), ((0.4, 1.0), 2.4), ((-0.5, 0.6), 2.4), ((0.5, 1.6), 2.6)]
 MASSES = [0.0, 2.0, 5.0, 10.0]

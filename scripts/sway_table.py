@@ -19,12 +19,12 @@ the drives).
 
 import argparse
 
-from cdpc_ros import trajectory as tj
-from cdpc_ros.loop import run_to_end
-from cdpc_ros.motion import Planner
+from cdpc_ros.planning import trajectory as tj
+from cdpc_ros.timing.loop import run_to_end
+from cdpc_ros.planning.motion import Planner
 from cdpc_ros.paths import config_path, default_crane
 from cdpc_ros.sim.crane import read_drives_yaml
-from cdpc_ros.sim.plant import PlantConfig
+from cdpc_ros.sim.plant_model import PlantConfig
 from cdpc_ros.sim.replay import place_sway, replay, replay_through_drives
 
 START, PICK, PLACE = (-0.5, 0.9), (-0.5, 0.6), (0.45, 0.9)

@@ -81,15 +81,6 @@ def test_one_version_everywhere():
     assert cdpc_ros.__version__ in versions
 
 
-def test_no_rclpy_below_model():
-    offenders = []
-    for f in glob.glob(os.path.join(ROOT, 'cdpc_ros', 'model', '*.py')):
-        with open(f, encoding='utf-8') as fh:
-            if re.search(r'^\s*(import|from)\s+rclpy', fh.read(), re.M):
-                offenders.append(f)
-    assert not offenders
-
-
 #: Python modules -> their rosdep key; None: no rosdep key, pip (named in package.xml's comment).
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'can': 'python3-can', 'matplotlib': 'python3-matplotlib',
@@ -146,13 +137,13 @@ def test_package_xml_declares_what_the_code_imports():
     assert all(re.search(rf'^{m}\b', wanted, re.M) for m in pip_only)
 
 
-def test_the_public_api_of_model_drives_and_the_commander_has_type_hints():
+def test_the_public_api_of_the_model_the_master_the_bridge_core_and_the_commander_has_hints():
     """Every public function and method: each argument and the return annotated."""
     import ast
 
-    files = glob.glob(os.path.join(ROOT, 'cdpc_ros', 'model', '*.py')) + \
-        glob.glob(os.path.join(ROOT, 'cdpc_ros', 'drives', '*.py')) + \
-        [os.path.join(ROOT, 'cdpc_ros', 'commander.py')]
+    files = [f for folder in ('model', 'canopen_master', 'bridge_core')
+             for f in glob.glob(os.path.join(ROOT, 'cdpc_ros', folder, '*.py'))] + \
+        [os.path.join(ROOT, 'cdpc_ros', 'client', 'commander.py')]
     bare = []
 
     def visit(body, where, cls=None):
@@ -174,43 +165,127 @@ def test_the_public_api_of_model_drives_and_the_commander_has_type_hints():
     assert not bare, bare
 
 
-def test_no_import_cycle_between_the_modules_of_cdpc_ros():
-    """Module-level relative imports form no cycle (TYPE_CHECKING blocks and imports inside
-    functions, which run later, aside; ``from . import x`` depends on module x, not on the
-    package)."""
+#: Folders of cdpc_ros whose code runs without ROS: no rclpy, no message package.
+PURE = ('model', 'planning', 'bridge_core', 'canopen_master', 'timing')
+#: Imports a pure folder must not make (top-level names).
+ROS_ONLY = re.compile(r'^(rclpy|launch|launch_ros|ament_index_python|cdpc_interfaces|\w+_msgs|'
+                      r'\w+_srvs|builtin_interfaces|rcl_interfaces)$')
+
+
+def import_graph(root=os.path.join(ROOT, 'cdpc_ros')):
+    """{module: {(imported module or name, line)}} of every import statement of cdpc_ros.
+
+    Every import counts: at module level, inside functions, and under ``TYPE_CHECKING``.
+    ``from a.b import c`` depends on the module a.b.c where there is one, else on a.b; a
+    relative import is resolved against the importing module's package.
+    """
     import ast
 
-    root = os.path.join(ROOT, 'cdpc_ros')
     mods = {}
     for f in glob.glob(os.path.join(root, '**', '*.py'), recursive=True):
         name = '.'.join(['cdpc_ros'] + os.path.relpath(f[:-3], root).split(os.sep))
         mods[name[:-len('.__init__')] if name.endswith('.__init__') else name] = f
-    graph = {m: set() for m in mods}
+    graph = {}
     for m, f in mods.items():
         with open(f, encoding='utf-8') as fh:
             tree = ast.parse(fh.read())
         package = m if f.endswith('__init__.py') else m.rsplit('.', 1)[0]
-        for node in tree.body:
-            if not (isinstance(node, ast.ImportFrom) and node.level > 0):
-                continue
-            parts = package.split('.')
-            module = [node.module] if node.module else []
-            base = '.'.join(parts[:len(parts) - node.level + 1] + module)
-            subs = [f'{base}.{a.name}' for a in node.names if f'{base}.{a.name}' in mods]
-            graph[m] |= set(subs) if subs else ({base} & set(mods))
+        edges = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                edges |= {(a.name, node.lineno) for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    parts = package.split('.')
+                    base = '.'.join(parts[:len(parts) - node.level + 1]
+                                    + ([node.module] if node.module else []))
+                else:
+                    base = node.module
+                for a in node.names:
+                    full = f'{base}.{a.name}'
+                    edges.add((full if full in mods else base, node.lineno))
+        graph[m] = edges
+    return graph, mods
+
+
+def cycles_of(graph):
+    """Every cycle of the cdpc_ros modules in an import graph (as lists of modules)."""
+    inner = {m: sorted({v for v, _ in e if v in graph and v != m}) for m, e in graph.items()}
     state, cycles = {}, []
 
     def visit(u, path):
         state[u] = 'open'
-        for v in sorted(graph[u]):
+        for v in inner[u]:
             if state.get(v) == 'open':
                 cycles.append(path[path.index(v):] + [v])
             elif v not in state:
                 visit(v, path + [v])
         state[u] = 'done'
 
-    for m in sorted(graph):
+    for m in sorted(inner):
         if m not in state:
             visit(m, [m])
-    assert sum(len(g) for g in graph.values()) > 50          # the walk saw the imports
-    assert not cycles, cycles
+    return cycles
+
+
+def layout_violations(graph):
+    """What breaks the layout: sim/ imported by production code, ROS in a pure folder."""
+    bad = []
+    for m, edges in sorted(graph.items()):
+        folder = m.split('.')[1] if m.count('.') else ''
+        for target, line in sorted(edges):
+            if folder != 'sim' and target.split('.')[:2] == ['cdpc_ros', 'sim']:
+                bad.append(f'{m}:{line} imports {target}: production code never imports sim/')
+            if folder in PURE and ROS_ONLY.match(target.split('.')[0]):
+                bad.append(f'{m}:{line} imports {target}: {folder}/ runs without ROS')
+    return bad
+
+
+def test_the_import_graph_has_no_cycle_and_keeps_the_layout():
+    """No cycle among the modules (every import counts), sim/ imported by nothing outside it,
+    and no ROS in the pure folders."""
+    graph, _ = import_graph()
+    assert sum(len(e) for e in graph.values()) > 300          # the walk saw the imports
+    assert not cycles_of(graph), cycles_of(graph)
+    assert not layout_violations(graph), layout_violations(graph)
+
+
+@pytest.mark.parametrize('plant', ['cycle', 'sim', 'rclpy'])
+def test_the_layout_checks_catch_a_planted_violation(tmp_path, plant):
+    """Each rule of the layout check fails on a copy of cdpc_ros with one violation planted."""
+    import shutil
+
+    copy = tmp_path / 'cdpc_ros'
+    shutil.copytree(os.path.join(ROOT, 'cdpc_ros'), copy,
+                    ignore=shutil.ignore_patterns('__pycache__'))
+    planted = {'cycle': ('model/params.py', 'from cdpc_ros.model import kinematics\n'),
+               'sim': ('kinematics/outputs.py', 'from cdpc_ros.sim import plant\n'),
+               'rclpy': ('planning/motion.py', 'if False:\n    import rclpy\n')}[plant]
+    with open(copy / planted[0], 'a', encoding='utf-8') as fh:
+        fh.write(planted[1])
+    graph, _ = import_graph(str(copy))
+    if plant == 'cycle':
+        assert cycles_of(graph) and not layout_violations(graph)
+    else:
+        assert layout_violations(graph) and not cycles_of(graph)
+
+
+#: Largest module (lines) and class (lines) of cdpc_ros: past them logic is in the wrong place.
+MAX_MODULE_LINES, MAX_CLASS_LINES = 400, 300
+
+
+def test_no_module_or_class_is_past_its_size():
+    import ast
+
+    _, mods = import_graph()
+    big = []
+    for m, f in sorted(mods.items()):
+        with open(f, encoding='utf-8') as fh:
+            text = fh.read()
+        if text.count('\n') > MAX_MODULE_LINES:
+            big.append(f'{m}: {text.count(chr(10))} lines')
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.ClassDef) and \
+                    node.end_lineno - node.lineno + 1 > MAX_CLASS_LINES:
+                big.append(f'{m}.{node.name}: {node.end_lineno - node.lineno + 1} lines')
+    assert not big, big

@@ -18,7 +18,7 @@ job each:
 - :mod:`.workspace`: static workspace and the required building height (eqs. 37-55).
 - :mod:`.inclination`: the parasitic inclination, by the 6th-order polynomial (eqs. 56-68) or
   exactly.
-- :mod:`.kinematics`: the compensated inverse and the forward kinematics.
+- :mod:`.kinematics`: the compensated inverse kinematics; :mod:`.forward`: the forward model.
 
 What a script needs most is importable from here; a function named as its module
 (``inclination.inclination``, ``stiffness.stiffness``) stays in the module, which keeps the name.
@@ -26,7 +26,8 @@ What a script needs most is importable from here; a function named as its module
 
 from .geometry import cable_vectors, end_effector, hoist_point, motor_angles
 from .inclination import icr_roots, Inclination
-from .kinematics import FKSolution, forward_kinematics, IKSolution, inverse_kinematics
+from .forward import FKSolution, forward_kinematics
+from .kinematics import IKSolution, inverse_kinematics
 from .params import CraneParams, GRAVITY, load_yaml
 from .statics import Equilibrium, equilibria, stable_equilibrium, tension_margin
 from .stiffness import positive_definite, total_stiffness

@@ -20,9 +20,10 @@ import time
 
 import numpy as np
 
-from ..drives.config import DriveConfig
-from ..drives.simulated import frame_time, SimulatedDrives
-from .plant import Plant, PlantConfig
+from cdpc_ros.canopen_master.config import DriveConfig
+from cdpc_ros.sim.drives import frame_time, SimulatedDrives
+from cdpc_ros.sim.plant import Plant
+from cdpc_ros.sim.plant_model import PlantConfig
 
 #: How often the real-time thread advances the plant (s). Each wake costs this process about
 #: 0.15 ms of CPU (this machine: the sleep, the drives' motion and a ramp of MuJoCo steps), but a
@@ -253,8 +254,8 @@ def lockstep_with_master(cfg, configs, channel, home=(0.0, 1.2, 2.4), payload_ma
     no receive thread between them; ``virtual`` hands every frame to a receive thread.
     ``master_options`` are further MasterConfig fields.
     """
-    from ..drives.config import MasterConfig
-    from ..drives.master import WinchDrives
+    from cdpc_ros.canopen_master.config import MasterConfig
+    from cdpc_ros.canopen_master.master import WinchDrives
 
     sim = SimulatedCrane(cfg, configs, channel, interface, home=home, payload_mass=payload_mass,
                          lockstep=True)

@@ -2,7 +2,7 @@
 # Licensed under the Apache License, Version 2.0.
 """The simulated hardware as a process of its own: drives on the CAN bus, the plant behind them.
 
-``python -m cdpc_ros.drives.simulated --plant`` (or ``ros2 run cdpc_ros simulated_crane``). The
+``python -m cdpc_ros.sim.drives --plant`` (or ``ros2 run cdpc_ros simulated_crane``). The
 motor bridge drives it over the bus as it would drive hardware (``can.interface:
 udp_multicast``). With ``--ros`` it also publishes what measuring instruments would, at
 ``--rate`` Hz: ``cdpc/payload_measured`` (geometry_msgs/PointStamped, a motion-capture system),
@@ -24,7 +24,7 @@ import time
 
 def parse(argv=None):
     """Parse the command line."""
-    from ..paths import config_path
+    from cdpc_ros.paths import config_path
 
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument('--interface', default='udp_multicast')
@@ -55,8 +55,8 @@ def parse(argv=None):
 
 def build(args, on_event=None):
     """Build the SimulatedCrane of the command line."""
-    from .crane import read_drives_yaml, SimulatedCrane
-    from .plant import PlantConfig
+    from cdpc_ros.sim.crane import read_drives_yaml, SimulatedCrane
+    from cdpc_ros.sim.plant_model import PlantConfig
 
     return SimulatedCrane(PlantConfig.from_yaml(args.crane), read_drives_yaml(args.drives),
                           args.channel, args.interface, tuple(args.home), args.payload_mass,
@@ -72,8 +72,8 @@ class Instruments:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
 
-        from ..conversions import CABLE_NAMES, joint_state, planar_pose, xy_to_point
-        from ..qos import CONTROL_QOS, LATCHED_QOS
+        from cdpc_ros.ros.conversions import CABLE_NAMES, joint_state, planar_pose, xy_to_point
+        from cdpc_ros.ros.qos import CONTROL_QOS, LATCHED_QOS
 
         self.crane = crane
         self.node = rclpy.create_node('cdpc_plant')
@@ -86,7 +86,7 @@ class Instruments:
         self._make = (PointStamped, xy_to_point, planar_pose, joint_state, CABLE_NAMES)
         from std_srvs.srv import Trigger
 
-        from ..loop import PeriodicLoop
+        from cdpc_ros.timing.loop import PeriodicLoop
 
         self.node.create_service(Trigger, 'cdpc_plant/steady_payload', self._steady)
         # a thread of its own, not an rclpy timer: each wake of the executor costs more than
@@ -162,7 +162,7 @@ def main(argv=None):
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     if args.realtime_priority > 0:      # before any thread starts: they inherit it
-        from ..loop import lock_memory, raise_threads
+        from cdpc_ros.timing.loop import lock_memory, raise_threads
 
         raise_threads(args.realtime_priority)
         lock_memory()

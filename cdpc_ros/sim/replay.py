@@ -14,8 +14,9 @@ controller's (cdpc_ros.sim.plant).
 
 import numpy as np
 
-from ..model.kinematics import forward_kinematics, inverse_kinematics
-from .plant import Plant
+from cdpc_ros.model.kinematics import inverse_kinematics
+from cdpc_ros.model.forward import forward_kinematics
+from cdpc_ros.sim.plant import Plant
 
 #: Heartbeat supervision of a lockstep replay (MasterConfig fields, s): the drives' of the
 #: master (0x1016) and the master's of the drives.
@@ -31,7 +32,7 @@ def replay(crane, cfg, plan, mode='exact', period=0.005, after=0.0):
         The controller's model (its inverse kinematics commands the plant).
     cfg : cdpc_ros.sim.plant.PlantConfig
         The plant: the true crane.
-    plan : cdpc_ros.trajectory.Plan
+    plan : cdpc_ros.planning.trajectory.Plan
         Task states ``(E_x, P_y, h_l)`` and payload mass over time.
     mode : str
         Compensation of the inverse kinematics.
@@ -108,8 +109,8 @@ def replay_through_drives(crane, cfg, configs, home, planning, payload_mass=0.0,
     """
     import time
 
-    from ..drives import cia402
-    from .crane import lockstep_with_master
+    from cdpc_ros.canopen_master import cia402
+    from cdpc_ros.sim.crane import lockstep_with_master
 
     channel = channel or f'cdpc_replay_{time.monotonic_ns()}'
     with lockstep_with_master(cfg, configs, channel, home=home, payload_mass=payload_mass,

@@ -1,6 +1,6 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""Simulated drives in a process of their own (``python -m cdpc_ros.drives.simulated``)."""
+"""Simulated drives in a process of their own (``python -m cdpc_ros.sim.drives``)."""
 
 import itertools
 import os
@@ -10,7 +10,7 @@ import sys
 import threading
 import time
 
-from cdpc_ros.drives import cia402 as c
+from cdpc_ros.canopen_master import cia402 as c
 
 _ports = itertools.count()
 STATES = {c.NOT_READY, c.SWITCH_ON_DISABLED, c.READY, c.SWITCHED_ON, c.OPERATION_ENABLED,
@@ -26,7 +26,7 @@ class DrivesProcess:
     """The drives process with its events (``event <monotonic> <node id> <what>``) collected."""
 
     def __init__(self, channel, ids=(1, 2, 3), counts=None, extra=()):
-        cmd = [sys.executable, '-m', 'cdpc_ros.drives.simulated', '--interface', 'udp_multicast',
+        cmd = [sys.executable, '-m', 'cdpc_ros.sim.drives', '--interface', 'udp_multicast',
                '--channel', channel, '--ids', *map(str, ids), '--events', *extra]
         if counts is not None:
             cmd += ['--counts', *map(str, counts)]

@@ -5,7 +5,7 @@
 import configparser
 import os
 
-from cdpc_ros.drives.od import SIM_EDS
+from cdpc_ros.canopen_master.od import SIM_EDS
 from cdpc_ros.paths import config_path
 
 #: What CiA 301 / 402 do not require of a CSP drive and the shipped EDS has.

@@ -74,7 +74,7 @@ def serve():
     import rclpy
 
     import cdpc_interfaces.srv as srv
-    from cdpc_ros.node_common import run
+    from cdpc_ros.ros.spin import run
 
     def make(kind):
         def cb(request, response):

@@ -9,7 +9,8 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 import rclpy
 
-from cdpc_ros.launching import call, NodeProcess
+from cdpc_ros.client.launching import NodeProcess
+from cdpc_ros.client.calls import call
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CONFIG = os.path.join(ROOT, 'config', 'crane.yaml')

@@ -2,9 +2,9 @@
 # Licensed under the Apache License, Version 2.0.
 """cdpc.launch.py simulate:=true under launch_testing, ROS's own integration-test framework.
 
-Run by ``launch_test test/launch/crane_up_launch.py`` (test/test_launch_testing.py does, in a ROS
-domain of its own): the motor bridge reaches active by itself, the kinematics node starts from the
-measured winch angles, and at shutdown every process has ended with exit code 0.
+Run by ``launch_test test/launch/crane_up_launch.py`` (test/system/test_launch_testing.py does, in
+a ROS domain of its own): the motor bridge reaches active by itself, the kinematics node starts
+from the measured winch angles, and at shutdown every process has ended with exit code 0.
 """
 
 import unittest

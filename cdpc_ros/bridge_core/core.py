@@ -1,0 +1,332 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The motor bridge's drive logic, free of ROS: the drive group, the command follower, the mode.
+
+In the manner of ros2_canopen's ``Motor402``: motor_bridge_node wires parameters, topics, services
+and the SYNC loop to a :class:`DriveBridge`; what the drives do is decided here. Modes:
+
+- ``unconfigured`` (no bus), ``inactive`` (drives configured and disabled), ``busy`` (a
+  transition runs);
+- ``run``: OPERATION ENABLED, the follower holds at the drives or follows the command stream;
+- ``halted``: a command was refused or a halt asked for: the follower decelerates and holds
+  (``enable`` resumes with a stream that starts at the drives);
+- ``quick_stop``: a fault, an emergency stop, a stalled bridge or a bus error: the drives
+  quick-stop (``recover`` re-enables them at their position).
+
+Every change of the mode, the follower or its targets holds one lock. Time is
+``time.monotonic()``; winch angles are rad, drive positions counts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+import math
+import threading
+import time
+
+import can
+import numpy as np
+from numpy.typing import ArrayLike
+
+from cdpc_ros.canopen_master import cia402 as c
+from cdpc_ros.canopen_master.errors import DriveError
+from cdpc_ros.bridge_core.follower import CommandFollower
+from cdpc_ros.canopen_master.master import WinchDrives
+from cdpc_ros.canopen_master.config import DriveConfig, MasterConfig
+from cdpc_ros.bridge_core.follower_limits import FollowerLimits
+
+#: Modes in which the drives are enabled (or quick-stopping).
+ENABLED = ('run', 'halted', 'quick_stop')
+
+
+class DriveBridge:
+    """The drives behind the motor bridge (see the module docstring).
+
+    Parameters
+    ----------
+    log : callable(level, text, every)
+        ``level`` is ``'info'``, ``'warning'`` or ``'error'``; a line given ``every`` > 0 (s)
+        repeats at most that often (the caller throttles by the line's kind).
+    on_state : callable()
+        Called after every change of the mode (or of what the state reports).
+    publish_states : callable(stamp, q, qd, effort)
+        The winch states of a SYNC that every drive answered: stamp (s, wall clock), angles
+        (rad), velocities (rad/s, NaN where the drive maps none) and efforts (N m, or None).
+    """
+
+    def __init__(self, log: Callable[[str, str, float], None], on_state: Callable[[], None],
+                 publish_states: Callable[..., None]):
+        self._log, self._on_state, self._publish = log, on_state, publish_states
+        self.drives = self.sim = self.follower = None
+        self.configs, self.limits = [], None
+        self.mode, self.reason = 'unconfigured', 'not configured'
+        self.estop = False
+        self.cycles = 0
+        self.stalls = 0             # SYNC cycles held up by more than half the consumer time
+        self.emcy_since = time.monotonic()
+        self._last_cycle = None
+        self._published = 0.0       # SYNC stamp of the last winch states
+        self._lock = threading.RLock()
+
+    def set_mode(self, mode: str, reason: str) -> None:
+        """Change the mode (under the lock) and report the state."""
+        with self._lock:
+            self.mode, self.reason = mode, reason
+        self._on_state()
+
+    # -- configure, enable, stop, goodbye ---------------------------------------------------------
+    def open(self, configs: Sequence[DriveConfig], master: MasterConfig,
+             limits: FollowerLimits) -> None:
+        """Open the bus of the drives of ``configs`` and start the master's heartbeat.
+
+        Raises DriveError, can.CanError or OSError (the caller closes).
+        """
+        self.configs, self.limits = configs, limits
+        self.drives = WinchDrives(configs, master, lambda text: self._log('warning', text, 0.0))
+        self.drives.open()
+
+    def configure(self, simulator: Callable[[Sequence[DriveConfig]], object] | None = None
+                  ) -> None:
+        """Find every drive and configure it by SDO.
+
+        ``simulator``: a factory of simulated drives for ``configs`` (an object with ``boot()``
+        and ``close()``), booted on the bus in this process first (a python-can virtual
+        channel).
+        """
+        if simulator is not None:
+            self.sim = simulator(self.configs)
+            self.sim.boot()
+        self.drives.wait_for_drives()
+        self.drives.configure()
+
+    def enable(self, why: str) -> None:
+        """OPERATION ENABLED at the present position; the follower holds there."""
+        self.set_mode('busy', why)
+        self.drives.clear_faults()
+        held = self.drives.enable()
+        with self._lock:
+            self.follower = CommandFollower(self.limits, self.to_rad(held))
+            self.emcy_since = time.monotonic()
+            self._last_cycle = None
+        if self.estop:
+            self.quick_stop('emergency stop (cdpc/estop)')
+        else:
+            self.set_mode('run', why)
+
+    def disable(self) -> None:
+        """Quick stop, then disable voltage; the heartbeat goes on."""
+        self.set_mode('busy', 'stopping')
+        with self._lock:
+            targets = self.counts(self.follower.targets) if self.follower else None
+        left = self.drives.quick_stop(targets)
+        left += self.drives.disable(targets)
+        if left:
+            self._log('error', f'drive(s) {sorted(set(left))} did not stop and disable', 0.0)
+
+    def goodbye(self) -> None:
+        """Quick stop, disable, clear 0x1016, NMT pre-operational, end the heartbeat.
+
+        The caller then stops its SYNC loop and calls :meth:`close`.
+        """
+        if self.drives is not None and self.drives.network is not None:
+            self.set_mode('busy', 'goodbye')
+            targets = self.counts(self.follower.targets) if self.follower else None
+            problems = self.drives.goodbye(targets)
+            for problem in problems:
+                self._log('error', f'goodbye: {problem}', 0.0)
+            if not problems:
+                self._log('info', 'goodbye: drives quick-stopped, disabled and pre-operational',
+                          0.0)
+
+    def close(self) -> None:
+        """Close the bus and the simulated drives (no goodbye)."""
+        if self.drives is not None:
+            self.drives.close()
+            self.drives = None
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+        self.follower = None
+
+    # -- the SYNC cycle ---------------------------------------------------------------------------
+    def cycle(self, now: float | None = None) -> None:
+        """One SYNC cycle: heartbeat, winch states, the stall rule, faults, RPDOs, SYNC.
+
+        ``now`` (s, monotonic) defaults to the time the cycle holds the lock: a cycle that waited
+        for it is late by that wait.
+        """
+        drives = self.drives
+        if drives is None:
+            return
+        with drives.bus_lock:
+            drives.heartbeat()
+        with self._lock:
+            if self.mode not in ENABLED or self.follower is None:
+                return
+            now = time.monotonic() if now is None else now
+            late, self._last_cycle = (now - self._last_cycle if self._last_cycle else 0.0), now
+            snap = drives.snapshot()
+            answered = min(st.tpdo_sync for st in snap.values())
+            if answered > self._published:      # every drive answered a SYNC not yet told
+                self._published = answered
+                self._publish_states(answered, snap)
+            self._judge_stall(late)
+            if self._check_faults():
+                return
+            self.cycles += 1
+            if self.mode == 'quick_stop':
+                cw, targets, fresh = c.CW_QUICK_STOP, self.follower.targets, True
+            else:
+                watchdog = self.follower.watchdog
+                targets, fresh = self.follower.sync(now)
+                if watchdog != self.follower.watchdog:
+                    self._on_state()
+                cw = c.CW_ENABLE_OPERATION
+                if self.follower.halted and self.follower.stopped:
+                    cw |= c.CW_HALT_BIT
+            try:
+                with drives.bus_lock:
+                    if fresh:
+                        drives.send_rpdos({n: cw for n in drives.nodes}, self.counts(targets))
+                    drives.send_sync()
+            except can.CanError as err:
+                drives.report_bus_error(f'CAN bus error on send: {err}')
+
+    def _judge_stall(self, late):
+        """Quick-stop when a stall may have outlasted the drives' consumer time; else count it."""
+        master = self.drives.master
+        if late + master.master_heartbeat_period >= master.consumer_time \
+                and self.mode != 'quick_stop':
+            self.quick_stop(f'the bridge stalled for {late * 1e3:.0f} ms: with a heartbeat '
+                            f'period before it, master.consumer_time '
+                            f'({master.consumer_time * 1e3:.0f} ms) may have run out and the '
+                            'drives stopped by themselves')
+        elif late > 0.5 * master.consumer_time:
+            self.stalls += 1        # the drives still heard the master: go on, caught up
+            self._log('warning', f'the SYNC cycle stalled for {late * 1e3:.0f} ms (the drives '
+                      'hold their targets; the commands are caught up at the winch limits)', 5.0)
+
+    def _check_faults(self):
+        """Quick-stop on a new fault (heartbeat, EMCY, FAULT, left OE, bus error)."""
+        new = self.drives.check(self.emcy_since, enabled=self.mode in ('run', 'halted'))
+        if new and self.mode != 'quick_stop':
+            self.quick_stop('; '.join(f'drive {n}: {why}' for n, why in sorted(new.items())),
+                            fault=True)
+            return True
+        return False
+
+    def _publish_states(self, stamp, snap):
+        q, qd, eff = [], [], []
+        for cfg in self.configs:
+            st = snap[cfg.node_id]
+            q.append(cfg.to_rad(st.position))
+            qd.append(st.velocity / cfg.counts_per_rad if self.drives.has_velocity[cfg.node_id]
+                      else math.nan)
+            eff.append(cfg.effort(st.torque))
+        self._publish(stamp, q, qd, eff if all(self.drives.has_torque.values()) else None)
+
+    # -- stops ------------------------------------------------------------------------------------
+    def quick_stop(self, reason: str, fault: bool = False) -> None:
+        """Quick-stop every drive now (not at the next cycle) and latch the mode."""
+        with self._lock:
+            snap = self.drives.snapshot()
+            self.follower.hold(self.to_rad({n: st.position for n, st in snap.items()}))
+            self.mode, self.reason = 'quick_stop', reason
+            try:
+                with self.drives.bus_lock:
+                    self.drives.send_cycle({n: c.CW_QUICK_STOP for n in snap},
+                                           self.counts(self.follower.targets))
+            except can.CanError as err:
+                self._log('error', f'quick stop not sent: {err}', 0.0)
+        self._log('error' if fault else 'warning', f'quick stop: {reason}', 0.0)
+        self._on_state()
+
+    def halt(self, reason: str) -> bool:
+        """Halt the follower (it decelerates, then holds) if it follows; True if it did."""
+        with self._lock:
+            if self.mode not in ('run', 'halted') or self.follower is None:
+                return False
+            self.follower.halt(reason)
+            self._halted(self.follower.halted)
+        return True
+
+    def _halted(self, reason):
+        self.mode, self.reason = 'halted', reason
+        self._log('error', f'halted: {reason}', 1.0)
+        self._on_state()
+
+    def set_estop(self, active: bool) -> None:
+        """Take the emergency stop: quick stop while enabled; released, recover is needed."""
+        if active and not self.estop:
+            self.estop = True
+            if self.mode in ('run', 'halted'):
+                self.quick_stop('emergency stop (cdpc/estop)')
+        elif not active:
+            self.estop = False
+        self._on_state()
+
+    # -- commands ---------------------------------------------------------------------------------
+    def on_command(self, now: float, q: Sequence[float], qd: Sequence[float] | None, lost: int,
+                   stamp: float | None) -> None:
+        """Judge a motor command that arrived (rad, rad/s) and send the targets at once.
+
+        ``lost``: commands lost on the way (DDS sequence numbers); ``stamp``: the sender's (s).
+        """
+        with self._lock:
+            follower, drives = self.follower, self.drives
+            if self.mode != 'run' or follower is None or drives is None:
+                return
+            seen = (follower.captured, follower.waiting, follower.watchdog)
+            reason = follower.on_command(now, q, qd, lost, stamp)
+            if reason:
+                self._halted(reason)
+            elif seen != (follower.captured, follower.waiting, follower.watchdog):
+                self._on_state()
+            targets = follower.next_targets(now)
+            try:   # the RPDOs go out now; the drives apply them at the next SYNC
+                with drives.bus_lock:
+                    drives.send_rpdos({n: c.CW_ENABLE_OPERATION for n in drives.nodes},
+                                      self.counts(targets))
+            except can.CanError as err:
+                drives.report_bus_error(f'CAN bus error on send: {err}')
+
+    # -- the services -----------------------------------------------------------------------------
+    def resume(self) -> tuple[bool, str]:
+        """motor_bridge/enable: follow again a stream that starts at the drives; (ok, message)."""
+        with self._lock:
+            if self.mode not in ('run', 'halted'):
+                return False, (f'stopped ({self.reason}): call motor_bridge/recover'
+                               if self.mode == 'quick_stop' else
+                               f'not active ({self.mode}): configure and activate the bridge')
+            self.follower.reset(self.follower.targets)   # a fresh stream must start here
+            self.mode, self.reason = 'run', 'enabled'
+        self._on_state()
+        return True, 'following motor commands that start at the drives'
+
+    def recover(self) -> tuple[bool, str]:
+        """motor_bridge/recover: re-enable after a quick stop; (ok, message)."""
+        if self.mode not in ENABLED:
+            return False, f'not active ({self.mode}): configure and activate'
+        if self.estop:
+            return False, 'emergency stop is still active'
+        if len(self.drives.alive()) < len(self.configs):
+            lost = sorted(set(self.drives.nodes) - set(self.drives.alive()))
+            return False, f'drive(s) {lost} still send no heartbeat'
+        try:
+            self.enable('recovered')
+        except (DriveError, can.CanError) as err:
+            self.quick_stop(f'recovery failed: {err}', fault=True)
+            return False, f'recovery failed: {err}'
+        return True, 'drives re-enabled at the present position'
+
+    # -- units ------------------------------------------------------------------------------------
+    def to_rad(self, counts: Mapping[int, float]) -> np.ndarray:
+        """Drive positions by node id (counts) to winch angles (rad), in winch order."""
+        return np.array([cfg.to_rad(counts[cfg.node_id]) for cfg in self.configs])
+
+    def counts(self, q: ArrayLike) -> dict[int, int]:
+        """Winch angles (rad) to drive positions by node id (counts)."""
+        return {cfg.node_id: cfg.to_counts(qi) for cfg, qi in zip(self.configs, q)}
+
+
+__all__ = ['DriveBridge', 'ENABLED']

@@ -1,0 +1,58 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""What the master knows of one drive (:class:`DriveState`), from the CAN receive thread."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cdpc_ros.canopen_master import cia402 as c
+
+
+@dataclass
+class DriveState:
+    """What the master knows of one drive; updated from the CAN receive thread."""
+
+    statusword: int = 0
+    position: int = 0
+    velocity: int = 0
+    torque: int = 0
+    emcy_code: int = 0
+    emcy_time: float = 0.0
+    tpdo_time: float = 0.0
+    tpdo_sync: float = 0.0     # wall time of the SYNC the last TPDO answered
+    tpdos: int = 0             # TPDO frames received
+    fault: str = ''            # latched cause, '' when healthy
+
+    @property
+    def cia402_state(self) -> str:
+        """Device state decoded from the statusword."""
+        return c.state_of(self.statusword)
+
+    def fault_cause(self, heartbeat_age: float, heartbeat_timeout: float, since: float = 0.0,
+                    enabled: bool = False, bus_error: str = '') -> str:
+        """Why this drive is faulty, or '' (the first that applies, in this order).
+
+        Parameters
+        ----------
+        heartbeat_age : float
+            Seconds since its last heartbeat (inf: none yet).
+        heartbeat_timeout : float
+            Largest heartbeat age that is not a fault (s).
+        since : float
+            EMCY frames before this time.monotonic() are ignored (already handled).
+        enabled : bool
+            The drive should be in OPERATION ENABLED: having left it is a fault.
+        bus_error : str
+            A latched bus fault that stops every drive ('' if none).
+        """
+        if heartbeat_age > heartbeat_timeout:
+            return (f'heartbeat lost ({heartbeat_age * 1e3:.0f} ms > '
+                    f'{heartbeat_timeout * 1e3:.0f} ms)')
+        if self.emcy_code and self.emcy_time > since:
+            return f'EMCY 0x{self.emcy_code:04X} ({c.EMCY_NAMES.get(self.emcy_code, "?")})'
+        if self.cia402_state in (c.FAULT, c.FAULT_REACTION):
+            return 'drive in FAULT'
+        if enabled and self.cia402_state != c.OPERATION_ENABLED:
+            return f'left OPERATION ENABLED by itself ({self.cia402_state})'
+        return bus_error

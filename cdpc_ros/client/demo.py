@@ -1,0 +1,275 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""make demo: the whole crane in simulation, measured on the plant.
+
+Every part runs as its own process, as on a Jazzy PC: the simulated hardware (three CiA 402 drives
+and the MuJoCo plant, ``simulated_crane``, on a udp_multicast CAN bus), the motor bridge driving it
+over that bus, the kinematics and statics nodes, and a bag recorder. Through the commander
+(cdpc_ros.client.commander) the demo brings the bridge up through its lifecycle, then runs one
+pick-and-place per (compensation, shaping, mass), and reads the bag back
+(cdpc_ros.client.bag_analysis): the payload's error at the place point and its residual sway over
+the place dwell as the plant measured them, the controller's own estimate beside them, tensions,
+inclination, timing.
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+STAGES = []
+
+
+class StageError(RuntimeError):
+    """A stage of the demo failed; the message says what was seen."""
+
+
+def stage(text):
+    """Print and remember the stage that runs now."""
+    STAGES.append(text)
+    print(f'[demo] {text} ...', flush=True)
+
+
+def parse(argv=None):
+    """Parse the command line."""
+    p = argparse.ArgumentParser(description='The crane in simulation: pick-and-place cycles '
+                                'measured on the plant.')
+    p.add_argument('--out', default='out/demo', help='folder for the bag, plots and logs')
+    p.add_argument('--pick', type=float, nargs=2, default=[-0.5, 0.6])
+    p.add_argument('--place', type=float, nargs=2, default=[0.45, 0.9])
+    p.add_argument('--masses', type=float, nargs='+', default=[5.0], help='payload masses (kg)')
+    p.add_argument('--runs', nargs='+', default=['exact:zv', 'icr:zv', 'none:zv', 'exact:none'],
+                   help='compensation:sway_shaping of each run')
+    p.add_argument('--rate', type=float, default=None,
+                   help='control rate (Hz); default control_rate of config/drives_sim.yaml')
+    p.add_argument('--channel', default=None, help='udp_multicast CAN channel (group:port)')
+    p.add_argument('--json', help='also write the results here')
+    args = p.parse_args(argv)
+    args.runs = [tuple(r.split(':')) if ':' in r else (r, 'zv') for r in args.runs]
+    if args.rate is None:
+        from cdpc_ros.paths import simulation_rate
+
+        args.rate = simulation_rate()
+    if args.channel is None:   # one bus per ROS domain: demos in different domains do not mix
+        args.channel = f'239.74.163.2:{43113 + int(os.environ.get("ROS_DOMAIN_ID", "0"))}'
+    return args
+
+
+#: SCHED_FIFO priority of the demo's bag recorder (0: normal scheduling).
+RECORDER_PRIORITY = 45
+
+
+def start(args, out):
+    """Start every process; returns them (the recorder first, so it is stopped last)."""
+    from cdpc_ros.client.launching import NodeProcess
+    from cdpc_ros.paths import config_path
+
+    logs = os.path.join(out, 'logs')
+    os.makedirs(logs, exist_ok=True)
+    bag = os.path.join(out, 'bag')
+    if os.path.exists(bag):
+        import shutil
+
+        shutil.rmtree(bag)
+    crane = config_path('crane.yaml')
+    rate = ['-p', f'control_rate:={args.rate}']
+    return bag, [
+        # SCHED_FIFO 45, below the nodes' 50 and the simulated hardware's 60: at normal
+        # priority the busy machine starves it of whole runs of the plant's measurements
+        NodeProcess('bag_recorder', None, ['-p', f'output:={bag}',
+                                           '-p', "topics:=['/cdpc/*', '/diagnostics']"],
+                    log_dir=logs, realtime_priority=RECORDER_PRIORITY),
+        NodeProcess('simulated_crane', None, [], log_dir=logs,
+                    args=['--ros', '--channel', args.channel]),
+        NodeProcess('statics_node', crane, [], log_dir=logs),
+        NodeProcess('kinematics_node', crane, rate + [
+            '-p', f'monitor_decimation:={max(1, round(args.rate / 50))}'], log_dir=logs),
+        NodeProcess('motor_bridge_node', crane, [
+            '--params-file', config_path('drives_sim.yaml'),
+            '-p', f'can.channel:={args.channel}'] + rate, log_dir=logs),
+    ]
+
+
+def stop(procs):
+    """Stop every process (the recorder last); their exit codes by name."""
+    return {p.name: p.stop() for p in reversed(procs)}
+
+
+def check_alive(procs):
+    """Fail if a process has exited."""
+    for p in procs:
+        if not p.alive():
+            raise StageError(f'{p.name} exited with {p.proc.returncode}; its log {p.log_path} '
+                             f'ends:\n{p.output()[-1500:]}')
+
+
+def steady(crane):
+    """Still the simulated payload before a run: the plant's swing is undamped.
+
+    A swing one run leaves (an unshaped run leaves about 80 mm) would otherwise last into every
+    later run and add to its sway at the place. Returns the simulated crane's message.
+    """
+    from std_srvs.srv import Trigger
+
+    res = crane.call_service(Trigger, 'cdpc_plant/steady_payload', Trigger.Request())
+    if not res.success:
+        raise StageError(f'cdpc_plant/steady_payload: {res.message}')
+    crane.spin_for(0.2)
+    return res.message
+
+
+def one_run(crane, procs, args, mode, shaping, mass):
+    """One pick-and-place; returns its description and time window (wall clock, for the bag)."""
+    tolerance = 0.05 if mode == 'none' else 0.002   # uncompensated: about a centimetre off
+    results = crane.set_node_parameters('kinematics', compensation=mode, sway_shaping=shaping,
+                                        goal_tolerance=tolerance)
+    if not all(r.successful for r in results):
+        raise StageError(f'cannot set {mode}, {shaping}: {[r.reason for r in results]}')
+    pick, place = args.pick, args.place
+    if not crane.move_to(pick[0], pick[1] + 0.3):
+        raise StageError('the move to the start was refused (see the kinematics log)')
+    result = crane.wait_until_done(60.0)
+    check_alive(procs)
+    if not result.success:
+        raise StageError(f'move to the start {result.status.value}: {result.message}')
+    steady(crane)
+    wall0 = time.time()
+    if not crane.pick_and_place(pick, place, mass):
+        raise StageError(f'pick_and_place refused ({mode}, {shaping}, {mass} kg)')
+    result = crane.wait_until_done(120.0)
+    check_alive(procs)
+    if not result.success:
+        raise StageError(f'pick_and_place ({mode}, {shaping}) {result.status.value}: '
+                         f'{result.message}')
+    crane.spin_for(0.3)
+    return {'mode': mode, 'shaping': shaping, 'mass_kg': mass, 'cycle_s': result.duration,
+            'goal_error_mm': result.error * 1e3, 'window': (wall0, time.time())}
+
+
+def bridge_statistics(crane):
+    """Read the bridge's cycles and catch-up figures from its /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    seen = {}
+
+    def on(msg):
+        for s in msg.status:
+            if s.name == 'motor_bridge: bridge':
+                seen.update({kv.key: kv.value for kv in s.values})
+    sub = crane.create_subscription(DiagnosticArray, '/diagnostics', on, 10)
+    crane.spin_until(lambda: 'cycles' in seen, 3.0)
+    crane.destroy_subscription(sub)
+    return {'cycles': int(seen.get('cycles', 0)),
+            'catch_up_cycles': int(seen.get('catch_up_cycles', 0)),
+            'max_lag_rad': float(seen.get('max_lag_rad', 'nan'))}
+
+
+def scenario(args, procs):
+    """Bring the crane up and run every pick-and-place; returns (runs, bridge statistics)."""
+    import rclpy
+
+    from cdpc_ros.client.commander import CraneCommander
+
+    rclpy.init()
+    crane = CraneCommander('cdpc_demo')
+    try:
+        stage('motor bridge: configure and activate through its lifecycle')
+        if not crane.wait_until_ready(60.0):
+            check_alive(procs)
+            raise StageError('the kinematics node did not come up within 60 s')
+        for transition in ('configure', 'activate'):
+            if not crane.bridge_transition(transition):
+                raise StageError(f'motor_bridge {transition} failed:\n'
+                                 f'{procs[-1].output()[-1200:]}')
+        if not crane.wait_for_state(('idle',), 20.0, 'measured'):
+            raise StageError('the kinematics node did not start from the measured winch angles')
+        runs = []
+        held = bridge_statistics(crane)['catch_up_cycles']
+        for mass in args.masses:
+            for mode, shaping in args.runs:
+                stage(f'pick-and-place of {mass:g} kg from {tuple(args.pick)} to '
+                      f'{tuple(args.place)}, compensation {mode}, shaping {shaping}')
+                run = one_run(crane, procs, args, mode, shaping, mass)
+                # the bridge's cycles of this run that the winch limits held back: each is a
+                # stretch where the winches left the shaped profile (late or bunched commands)
+                before, held = held, bridge_statistics(crane)['catch_up_cycles']
+                runs.append({**run, 'held_back_cycles': held - before})
+        return runs, bridge_statistics(crane)
+    finally:
+        crane.destroy_node()
+        rclpy.try_shutdown()
+
+
+def print_table(results, bridge, bag, counts, pngs, elapsed):
+    """Print the results as the README shows them."""
+    print('\n[demo] results: the plant measured (cdpc/payload_measured); the controller\'s own '
+          'estimate (forward model of the measured winch angles) beside it')
+    head = (f'{"compensation":>12} | {"shaping":>7} | {"mass":>5} | {"plant error":>11} | '
+            f'{"estimate":>9} | {"sway p-p":>9} | {"max tension":>11} | {"min margin":>10} | '
+            f'{"parasitic":>9} | {"cycle":>6} | {"period p50/p99":>14} | {"held back":>9}')
+    print(head)
+    print('-' * len(head))
+    for r in results:
+        print(f'{r["mode"]:>12} | {r["shaping"]:>7} | {r["mass_kg"]:3.0f} kg | '
+              f'{r["plant_error_at_place_mm"]:8.3f} mm | {r["estimate_error_at_place_mm"]:6.3f}'
+              f' mm | {r["residual_sway_mm"]:6.3f} mm | {r["max_tension_N"]:9.1f} N | '
+              f'{r["min_margin_N"]:8.1f} N | {r["max_parasitic_deg"]:5.3f} deg | '
+              f'{r["cycle_s"]:4.1f} s | {r["period_ms_median"]:5.2f}/{r["period_ms_p99"]:5.2f} '
+              f'ms | {r["held_back_cycles"]:9d}')
+    print(f'\n[demo] motor bridge: {bridge["catch_up_cycles"]} of {bridge["cycles"]} SYNC cycles '
+          f'held back by the winch limits (late or bunched commands), largest lag '
+          f'{bridge["max_lag_rad"]:.3f} rad')
+    print(f'[demo] bag: {bag} ({sum(counts.values())} messages on {len(counts)} topics)')
+    print(f'[demo] plots: {", ".join(pngs)}')
+    print(f'[demo] finished in {elapsed:.0f} s')
+
+
+def main(argv=None):
+    """Run the demo; returns the process exit status."""
+    args = parse(argv)
+    out = os.path.abspath(args.out)
+    t0 = time.monotonic()
+    procs = []
+    try:
+        stage('starting the simulated crane (drives and plant), motor bridge, kinematics, '
+              'statics and the recorder')
+        bag, procs = start(args, out)
+        runs, bridge = scenario(args, procs)
+        stage('stopping every process')
+        codes = stop(procs)
+        bad = {k: v for k, v in codes.items() if v != 0}
+        if bad:
+            raise StageError(f'processes did not exit cleanly: {bad}')
+        stage('reading the bag back and writing the plots')
+        from cdpc_ros.client.bag_analysis import run_metrics
+        from cdpc_ros.paths import default_crane
+        from cdpc_ros.client.plots import plot_run, plot_workspace, read_bag
+
+        crane = default_crane()
+        data = read_bag(bag)
+        counts = {t: len(m) for t, m in data.items()}
+        results = [run_metrics(crane, data, r, args.place) for r in runs]
+        pngs = [plot_run(bag, os.path.join(out, 'run.png'), crane),
+                plot_workspace(crane, [crane.mass, crane.mass + max(args.masses),
+                                       crane.mass + crane.max_payload],
+                               os.path.join(out, 'workspace.png'), resolution=0.03)]
+    except (StageError, TimeoutError, ValueError, OSError) as err:
+        print(f'[demo] FAILED at stage "{STAGES[-1] if STAGES else "start"}": {err}',
+              file=sys.stderr, flush=True)
+        stop(procs)
+        return 1
+    elapsed = time.monotonic() - t0
+    print_table(results, bridge, bag, counts, pngs, elapsed)
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as f:
+            json.dump({'results': results, 'bag': bag, 'bag_counts': counts, 'plots': pngs,
+                       'elapsed_s': elapsed, 'bridge': bridge, 'channel': args.channel}, f,
+                      indent=2, default=lambda x: None if isinstance(x, float)
+                      and math.isnan(x) else str(x))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

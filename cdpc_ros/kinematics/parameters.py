@@ -1,0 +1,107 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The kinematics node's ROS parameters: declared with descriptors, validated on change."""
+
+import math
+
+from rcl_interfaces.msg import ParameterType, SetParametersResult
+
+from cdpc_ros.model.kinematics import MODES
+from cdpc_ros.ros.parameters import descriptor
+from cdpc_ros.ros.spin import REALTIME_PRIORITY_DOC
+from cdpc_ros.planning.shaping import SHAPERS
+
+_D, _DA = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY
+
+#: (name, default, description, extra descriptor arguments); the README's table lists them.
+PARAMETERS = (
+    ('control_rate', 200.0, 'control loop rate (Hz)', dict(read_only=True, low=1.0, high=1000.0)),
+    ('compensation', 'exact', 'inclination model of the inverse kinematics (changeable when '
+     'no goal runs)', dict(values=MODES)),
+    ('sway_shaping', 'zv', 'input shaping of the payload\'s horizontal travel against its swing',
+     dict(values=SHAPERS)),
+    ('travel_height', 2.4, 'platform height P_y for motions (m)', {}),
+    ('clearance', 0.3, 'default lift above pick and place points (m)', dict(low=0.0, high=10.0)),
+    ('dwell', 0.5, 'wait at the pick and place points (s)', dict(low=0.0, high=60.0)),
+    ('goal_tolerance', 0.002, 'a goal is done when the payload, from the measured winch angles, '
+     'is this close to its target (m)', dict(low=1e-6, high=1.0)),
+    ('settle_timeout', 2.0, 'time after a plan\'s end for the payload to come within '
+     'goal_tolerance; later aborts (s)', dict(low=0.0, high=60.0)),
+    ('tracking_tolerance', 2.0, 'largest distance of the measured winch angles from the '
+     'commands of the tracking_window before their measurement (rad); a late stream is caught '
+     'up by the bridge within its max_lag', dict(low=0.001, high=100.0)),
+    ('tracking_window', 0.3, 'how long the measured winch angles may trail the commands (s), '
+     'by the time the drives were sampled (the winch states\' stamps): the bridge\'s timeline '
+     'and the drives\' following', dict(low=0.01, high=2.0)),
+    ('tracking_timeout', 0.5, 'how long the winches may be farther than tracking_tolerance '
+     'before the motion aborts (s)', dict(low=0.0, high=10.0)),
+    ('start_from_home', False, 'run without a motor bridge: hold the home pose at start and '
+     'accept goals without cdpc/bridge_state', dict(read_only=True)),
+    ('home', [0.0, 1.4], 'payload point [x, y] (m) of start_from_home', dict(read_only=True)),
+    ('bridge_node', 'motor_bridge', 'name of the node whose cdpc/winch_states and '
+     'cdpc/bridge_state are trusted', dict(read_only=True)),
+    ('initial_payload_mass', 0.0, 'payload on the hook at start (kg)', dict(low=0.0)),
+    ('trajectory.max_velocity', [0.5, 0.2, 0.15], 'task-space velocity limits of (E_x, P_y, '
+     'h_l) (m/s)', {}),
+    ('trajectory.max_acceleration', [1.0, 0.5, 0.4], 'task-space acceleration limits (m/s^2)', {}),
+    ('trajectory.max_jerk', [5.0, 2.5, 2.0], 'task-space jerk limits (m/s^3)', {}),
+    ('frame_id', 'cdpc_base', 'frame of the published poses and markers', dict(read_only=True)),
+    ('monitor_decimation', 1, 'publish cable lengths, pose, payload target and estimate every '
+     'N-th cycle (motor commands go out every cycle)',
+     dict(read_only=True, low=1, high=1000, integer=True)),
+    ('realtime_priority', 50, REALTIME_PRIORITY_DOC,
+     dict(read_only=True, low=0, high=99, integer=True)),
+    ('command_slew', 0.9, 'largest command rate as a fraction of winches.max_velocity',
+     dict(low=0.01, high=1.0)),
+    ('plan_check_timeout', 30.0, 'longest time a request may wait for its plan check (s)',
+     dict(low=0.1, high=600.0)),
+    ('winch_state_timeout', 0.5, 'age after which winch states count as stale (s)',
+     dict(low=0.0, high=60.0)),
+)
+
+_TYPES = {'trajectory.max_velocity': _DA, 'trajectory.max_acceleration': _DA,
+          'trajectory.max_jerk': _DA, 'home': _DA, 'travel_height': _D}
+
+
+def declare(node):
+    """Declare every parameter of :data:`PARAMETERS` on the node and judge their start values.
+
+    Raises
+    ------
+    ValueError
+        If a start value is refused (read-only ones included): the node does not start.
+    """
+    for name, default, text, extra in PARAMETERS:
+        d = descriptor(text, **extra)
+        if name in _TYPES:
+            d.type = _TYPES[name]
+        node.declare_parameter(name, default, d)
+    verdict = check([node.get_parameter(name) for name, *_ in PARAMETERS], busy=False)
+    if not verdict.successful:
+        raise ValueError(verdict.reason)
+
+
+def check(params, busy):
+    """Judge a change of params (``busy``: a goal runs); return a SetParametersResult."""
+    for p in params:
+        if p.name == 'compensation' and p.value not in MODES:
+            return _no(f'compensation must be one of {MODES}, got {p.value!r}')
+        if p.name == 'sway_shaping' and p.value not in SHAPERS:
+            return _no(f'sway_shaping must be one of {SHAPERS}, got {p.value!r}')
+        if p.name in ('compensation', 'sway_shaping') and busy:
+            return _no(f'cannot change {p.name} while a goal runs')
+        if p.name.startswith('trajectory.'):
+            v = list(p.value)
+            if len(v) != 3 or not all(math.isfinite(x) and x > 0 for x in v):
+                return _no(f'{p.name} must be three positive numbers, got {v}')
+        if p.name == 'travel_height' and not math.isfinite(p.value):
+            return _no('travel_height must be finite')
+        if p.name == 'home':
+            v = list(p.value)
+            if len(v) != 2 or not all(math.isfinite(x) for x in v):
+                return _no(f'home must be a payload point [x, y] (m), got {v}')
+    return SetParametersResult(successful=True)
+
+
+def _no(reason):
+    return SetParametersResult(successful=False, reason=reason)

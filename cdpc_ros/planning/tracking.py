@@ -1,0 +1,188 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Whether the winches follow: measured winch angles judged for plausibility and tracking.
+
+:class:`WinchWatch` flags samples no drive could produce; :class:`TrackingCheck` compares the
+plausible ones with the commands sent (:class:`CommandLog`) by when they were measured.
+"""
+
+import math
+
+import numpy as np
+
+
+class WinchWatch:
+    """Plausibility of measured winch angles: jumps beyond the drives' limits are flagged.
+
+    A sample is implausible when it is not finite or moves from the last plausible one faster
+    than ``max_velocity`` allows over the time between their stamps (the bridge's SYNC times,
+    plus ``slack`` s), or when its stamp is not later than that one's, or when the stamp is more
+    than ``max_ahead`` s ahead of or ``max_age`` s behind the receiver's clock (a stamp in the
+    far future would otherwise make every true sample after it look older).
+    """
+
+    #: How old (s) a sample's stamp may be by the receiver's clock (the default max_age).
+    MAX_AGE = 2.0
+
+    def __init__(self, max_velocity, slack=0.005, max_ahead=0.5, max_age=MAX_AGE):
+        self.max_velocity, self.slack = float(max_velocity), float(slack)
+        self.max_ahead, self.max_age = float(max_ahead), float(max_age)
+        self.latest = None          # (arrival time, q) of the last plausible sample
+        self.stamp = None           # its stamp
+        self.run = 0                # plausible samples in a row
+        self.rejected = 0
+        self.reason = ''            # why the last flagged sample was flagged
+
+    def add(self, stamp, q, now=None, clock=None):
+        """Judge a sample stamped ``stamp`` (s), arrived at ``now``; '' if plausible.
+
+        ``clock`` is the receiver's clock in the stamps' time base (s; None: not checked).
+        """
+        now = stamp if now is None else now
+        q = np.asarray(q, dtype=float)
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            return self._reject(f'winch state {q.tolist()} is not three finite angles')
+        if clock is not None and not clock - self.max_age <= stamp <= clock + self.max_ahead:
+            return self._reject(f'winch state stamped {stamp - clock:+.4g} s from this node\'s '
+                                f'clock (expected within -{self.max_age:g}..+{self.max_ahead:g} '
+                                's)')
+        if self.latest is not None:
+            dt = stamp - self.stamp
+            if dt <= 0:
+                return self._reject(f'winch state stamped {dt * 1e3:.1f} ms after the last one')
+            reach = self.max_velocity * (dt + self.slack)
+            jump = float(np.max(np.abs(q - self.latest[1])))
+            if jump > reach:
+                # a real drive cannot move that far: flag it, do not solve for it; a run of
+                # samples that agree with each other is accepted again
+                self.run = 0
+                return self._reject(f'winch state jumps {jump:.4g} rad in {dt * 1e3:.0f} ms, '
+                                    f'more than the winches can move ({reach:.4g} rad at '
+                                    'winches.max_velocity)')
+        self.latest, self.stamp = (now, q), stamp
+        self.run += 1
+        return ''
+
+    def reset(self):
+        """Forget the samples (the bridge restarted, or samples were refused for long)."""
+        self.latest, self.stamp, self.run = None, None, 0
+
+    def _reject(self, reason):
+        self.rejected += 1
+        self.reason = reason
+        return reason
+
+
+class CommandLog:
+    """The winch commands sent over the last ``span`` s: a ring of (time, q).
+
+    Parameters
+    ----------
+    span : float
+        How long the commands are kept (s).
+    period : float
+        The time between two commands (s): the ring holds ``span / period`` of them.
+    """
+
+    def __init__(self, span, period):
+        self.size = max(2, int(math.ceil(span / period)) + 1)
+        self.t = np.full(self.size, -np.inf)
+        self.q = None
+        self._i = 0
+
+    def clear(self):
+        """Forget every command."""
+        self.t[:] = -np.inf
+
+    def append(self, t, q):
+        """Keep the command q (rad) sent at t (s)."""
+        if self.q is None:
+            self.q = np.zeros((self.size, len(q)))
+        self.t[self._i], self.q[self._i] = t, q
+        self._i = (self._i + 1) % self.size
+
+    def between(self, t0, t1):
+        """Return the commands sent in [t0, t1], shape (k, n) (in no particular order)."""
+        if self.q is None:
+            return np.zeros((0, 0))
+        return self.q[(self.t >= t0) & (self.t <= t1)]
+
+
+class TrackingCheck:
+    """Whether the measured winch angles follow the commands sent (times in s, angles in rad).
+
+    A sample measured at ``at`` is compared with the commands sent over the ``window`` before it
+    (the drives reach a command through the bridge's timeline and their own following, and
+    trail it by up to that long); it is off when every one of them is farther than
+    ``tolerance`` (largest winch). Samples off for ``timeout`` of measured time end the motion.
+
+    Parameters
+    ----------
+    period : float
+        The time between two commands.
+    tolerance, timeout, window : float
+    history : float
+        How old a sample may be when it arrives: the commands are kept this much longer than
+        the window.
+    """
+
+    def __init__(self, period, tolerance=2.0, timeout=0.5, window=0.3, history=2.0):
+        self.period, self.history = float(period), float(history)
+        self.tolerance, self.timeout = float(tolerance), float(timeout)
+        self._log = None
+        self.window = window
+        self._off_since = None
+
+    @property
+    def window(self):
+        """How far back (s) from its measurement a sample is compared with the commands."""
+        return self._window
+
+    @window.setter
+    def window(self, seconds):
+        seconds = float(seconds)
+        if not seconds > 0.0:
+            raise ValueError(f'tracking_window must be > 0 s, got {seconds}')
+        self._window = seconds
+        old, self._log = self._log, CommandLog(seconds + self.history, self.period)
+        if old is not None and old.q is not None:       # keep what was sent, oldest first
+            for i in np.argsort(old.t):
+                if np.isfinite(old.t[i]):
+                    self._log.append(old.t[i], old.q[i])
+
+    def sent(self, t, q):
+        """Keep the command q sent at t."""
+        self._log.append(t, q)
+
+    def clear(self):
+        """Forget the commands sent (a new pose)."""
+        self._log.clear()
+        self._off_since = None
+
+    def rest(self):
+        """No motion to judge: the next one starts on time."""
+        self._off_since = None
+
+    def judge(self, now, q, at=None):
+        """Judge a sample q that arrived at ``now``, measured at ``at``; why it ends the motion.
+
+        Returns '' while the winches follow (or nothing was sent in its window: measured before
+        the motion), else the reason, once they have been off for ``timeout``.
+        """
+        at = now if at is None else min(float(at), now)
+        half = 0.5 * self.period
+        sent = self._log.between(at - self._window - half, at + half)
+        if not len(sent):
+            return ''
+        off = float(np.abs(sent - np.asarray(q, float)).max(axis=1).min())
+        if off <= self.tolerance:
+            self._off_since = None
+            return ''
+        if self._off_since is None:
+            self._off_since = at
+        elif at - self._off_since >= self.timeout:
+            return (f'the winches do not follow the commands: {off:.3f} rad from every command '
+                    f'of the {self._window * 1e3:.0f} ms before each measurement, for '
+                    f'{(at - self._off_since) * 1e3:.0f} ms of measurements (tracking_tolerance '
+                    f'{self.tolerance} rad)')
+        return ''

@@ -1,0 +1,133 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The DriveBridge without ROS: simulated drives on a virtual bus, its own SYNC loop, time in.
+
+What the node wires (test_motor_bridge.py checks it end to end) is decided here: enabling at the
+present position, following a stream that starts there, the quick stop of an emergency stop and
+its recovery, the goodbye. The drives' positions are read from the simulated drives themselves.
+"""
+
+import itertools
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from cdpc_ros.motor_bridge import parameters as bp
+from cdpc_ros.canopen_master import cia402 as c
+from cdpc_ros.bridge_core.core import DriveBridge
+from cdpc_ros.paths import default_crane
+from cdpc_ros.sim.drives import SimulatedDrives
+
+_channels = itertools.count()
+
+
+def _wait(predicate, timeout=2.0):
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(0.002)
+    return predicate()
+
+
+class Rig:
+    """A DriveBridge, its SYNC loop in a thread, and what it reported."""
+
+    def __init__(self, interface='virtual'):
+        self.crane = default_crane()
+        channel = f'drive_bridge_test_{next(_channels)}'
+        values = {name: default for name, default, *_ in bp.PARAMETERS}
+        values.update({'can.interface': interface, 'can.channel': channel,
+                       'heartbeat_timeout': 0.5, 'master.consumer_time': 0.5})
+        self.configs, master, limits = bp.validate(values, self.crane)
+        self.logs, self.states, self.published = [], 0, []
+        self.core = DriveBridge(lambda level, text, every: self.logs.append((level, text)),
+                                self._state, lambda *a: self.published.append(a))
+        self.core.open(self.configs, master, limits)
+        self._stop = threading.Event()
+        self._loop = threading.Thread(target=self._run, daemon=True)
+        self._loop.start()
+        self.core.configure(lambda configs: SimulatedDrives.for_crane(
+            self.crane, configs, channel, [], (0.0, 1.4, 2.4)))
+
+    def _state(self):
+        self.states += 1
+
+    def _run(self):
+        while not self._stop.wait(0.005):
+            self.core.cycle()
+
+    def angles(self):
+        """Winch angles the simulated drives are at (rad)."""
+        sim = self.core.sim
+        return np.array([cfg.to_rad(sim[cfg.node_id].position) for cfg in self.configs])
+
+    def stream(self, q_of_k, n):
+        for k in range(n):
+            self.core.on_command(time.monotonic(), q_of_k(k), None, 0, None)
+            time.sleep(0.005)
+
+    def close(self):
+        self.core.goodbye()
+        self._stop.set()
+        self._loop.join(timeout=2.0)
+        self.core.close()
+
+
+@pytest.fixture
+def rig(request):
+    r = Rig(getattr(request, 'param', 'virtual'))
+    yield r
+    r.close()
+
+
+@pytest.mark.parametrize('rig', ['virtual', 'inline'], indirect=True)
+def test_enable_follow_estop_recover_and_goodbye(rig):
+    core = rig.core
+    assert core.mode == 'unconfigured' and core.drives is not None
+    core.set_mode('inactive', 'configured')
+    core.enable('activated')
+    assert core.mode == 'run' and not core.follower.captured
+    q0 = rig.angles()
+    assert np.allclose(core.follower.targets, q0, atol=1e-3)       # enabled where they are
+    # a far command is not approached: the stream must start at the drives
+    rig.stream(lambda k: q0 + 2.0, 20)
+    assert not core.follower.captured and np.allclose(rig.angles(), q0, atol=1e-3)
+    # a stream that starts there is followed: 0.3 rad at 3 rad/s
+    rig.stream(lambda k: q0 + np.array([0.3, -0.2, 0.1]) * min(1.0, k / 100), 140)
+    assert core.follower.captured
+    time.sleep(0.1)
+    np.testing.assert_allclose(rig.angles(), q0 + [0.3, -0.2, 0.1], atol=2e-3)
+    assert rig.published and len(rig.published[-1][1]) == 3       # winch states went out
+    # the emergency stop: quick stop; recover refused until it is released
+    core.set_estop(True)
+    assert core.mode == 'quick_stop' and 'emergency stop' in core.reason
+    assert _wait(lambda: all(d.state == c.QUICK_STOP_ACTIVE for d in core.sim.drives.values()))
+    assert core.recover() == (False, 'emergency stop is still active')
+    core.set_estop(False)
+    ok, why = core.recover()
+    assert ok, why
+    assert core.mode == 'run'
+    assert _wait(lambda: all(d.state == c.OPERATION_ENABLED for d in core.sim.drives.values()))
+    # halt, then resume
+    assert core.halt('halt requested') and core.mode == 'halted'
+    assert core.resume() == (True, 'following motor commands that start at the drives')
+    # the goodbye: every drive pre-operational and disabled, no error logged
+    core.goodbye()
+    assert [t for lvl, t in rig.logs if lvl == 'error'] == ['halted: halt requested']
+    assert _wait(lambda: all(d.state != c.OPERATION_ENABLED for d in core.sim.drives.values()))
+    assert any('goodbye: drives quick-stopped' in text for _, text in rig.logs)
+    assert rig.states > 5
+
+
+def test_a_jump_halts_and_the_drives_stay(rig):
+    core = rig.core
+    core.enable('activated')
+    q0 = rig.angles()
+    rig.stream(lambda k: q0, 10)
+    assert core.follower.captured
+    core.on_command(time.monotonic(), q0 + 8.0, None, 0, None)
+    assert core.mode == 'halted' and 'jump' in core.reason
+    time.sleep(0.1)
+    np.testing.assert_allclose(rig.angles(), q0, atol=1e-3)
+    assert core.resume()[0] and core.mode == 'run'

@@ -1,0 +1,67 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""launch/cdpc.launch.py, statically (test_ros2_cli.py runs it with the real ros2 launch)."""
+
+import ast
+import os
+import re
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+LAUNCH = os.path.join(ROOT, 'launch', 'cdpc.launch.py')
+
+
+def _calls(tree, name):
+    return [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+            and getattr(n.func, 'id', getattr(n.func, 'attr', None)) == name]
+
+
+def test_launch_file_names_installed_executables_and_shipped_configs():
+    with open(LAUNCH, encoding='utf-8') as f:
+        tree = ast.parse(f.read(), LAUNCH)
+    with open(os.path.join(ROOT, 'setup.py'), encoding='utf-8') as f:
+        entry_points = set(re.findall(r"'(\w+) = cdpc_ros\.", f.read()))
+    executables = {kw.value.value for call in _calls(tree, 'Node') + _calls(tree, 'LifecycleNode')
+                   for kw in call.keywords if kw.arg == 'executable'}
+    assert executables == {'statics_node', 'kinematics_node', 'motor_bridge_node',
+                           'simulated_crane'}
+    assert executables <= entry_points
+    configs = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
+               and isinstance(n.value, str) and n.value.endswith('.yaml')}
+    assert configs == {'crane.yaml', 'drives.yaml', 'drives_sim.yaml'}
+    for c in configs:
+        assert os.path.exists(os.path.join(ROOT, 'config', c))
+    names = {kw.value.value for call in _calls(tree, 'Node') + _calls(tree, 'LifecycleNode')
+             for kw in call.keywords if kw.arg == 'name'}
+    assert names == {'statics', 'kinematics', 'motor_bridge', 'cdpc_plant'}   # their own names
+    assert [f.name for f in tree.body if isinstance(f, ast.FunctionDef)] == [
+        '_bridge', '_kinematics', 'generate_launch_description']
+
+
+def test_launch_file_is_installed():
+    share = os.path.join(ROOT, 'install', 'cdpc_ros', 'share', 'cdpc_ros', 'launch')
+    assert os.path.exists(os.path.join(share, 'cdpc.launch.py'))
+
+
+def test_rviz_config_shows_the_markers_in_the_kinematics_frame():
+    """rviz/cdpc.rviz: cdpc/markers with the publisher's (latched) QoS, fixed frame frame_id."""
+    import yaml
+
+    from cdpc_ros.kinematics.parameters import PARAMETERS
+    from cdpc_ros.ros.qos import LATCHED_QOS
+
+    with open(os.path.join(ROOT, 'rviz', 'cdpc.rviz')) as f:
+        rviz = yaml.safe_load(f)
+    manager = rviz['Visualization Manager']
+    frame = next(default for name, default, _, _ in PARAMETERS if name == 'frame_id')
+    assert manager['Global Options']['Fixed Frame'] == frame
+    markers = [d for d in manager['Displays'] if d['Class'] == 'rviz_default_plugins/MarkerArray']
+    assert len(markers) == 1 and markers[0]['Enabled']
+    topic = markers[0]['Topic']
+    assert topic['Value'] == '/cdpc/markers'
+    assert topic['Durability Policy'] == 'Transient Local' and LATCHED_QOS.durability.name == \
+        'TRANSIENT_LOCAL'
+    assert topic['Reliability Policy'] == 'Reliable' and LATCHED_QOS.reliability.name == \
+        'RELIABLE'
+    installed = os.path.join(ROOT, 'install', 'cdpc_ros', 'share', 'cdpc_ros', 'rviz',
+                             'cdpc.rviz')
+    assert os.path.isfile(installed), 'make setup installs rviz/ to share'
