@@ -2,43 +2,40 @@
 # Licensed under the Apache License, Version 2.0.
 """motor_bridge_node: the three CiA 402 winch drives over CAN, as a managed lifecycle node.
 
-configure: the drives' EDS checked, the bus opened, the master's heartbeat started, every drive
-found and configured by SDO (cdpc_ros.canopen_master). activate: OPERATION ENABLED at the present
-position, SYNC at ``control_rate``. deactivate: quick stop, disable (the heartbeat goes on).
-cleanup, shutdown and every exit of the process: the goodbye (quick stop, disable, the drives'
-master supervision cleared, NMT pre-operational, the heartbeat ends), then the bus is closed.
-
-Commands on ``cdpc/motor_commands`` are judged by the command follower
-(cdpc_ros.bridge_core.follower) by the bridge's own clock and limits; the drive group quick-stops
-on every fault; both are driven by cdpc_ros.bridge_core.core.DriveBridge. This node wires it to
-ROS: parameters (cdpc_ros.motor_bridge.parameters), topics, services, the state topic, the SYNC
-loop.
+The drives are driven by a process of its own, the CAN process
+(cdpc_ros.bridge_core.can_process: SYNC, PDOs, heartbeats, EMCY and the command follower, no
+ROS), which this node starts at configure and ends at cleanup; this node is its lifecycle face
+(parameters, topics, services, state, diagnostics) and talks to it through a pipe
+(cdpc_ros.bridge_core.can_link). configure: the drives' EDS checked, the bus opened, the master's
+heartbeat started, every drive found and configured by SDO. activate: OPERATION ENABLED at the
+present position, SYNC at ``control_rate``. deactivate: quick stop, disable (the heartbeat goes
+on). cleanup, shutdown and every exit of the process: the goodbye (quick stop, disable, the
+drives' master supervision cleared, NMT pre-operational, the heartbeat ends), then the CAN
+process ends. Either side gone, the other stops the drives: the CAN process quick-stops when
+this node is gone or silent for ``node_timeout``; a CAN process that ended or hangs is reported
+(its drives stop by their heartbeat consumers) and the bridge needs cleanup and configure.
 """
 
-import importlib
 import time
 
-import can
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from cdpc_ros.bridge_core.can_link import CanLink, IDLE, MODULE
+from cdpc_ros.bridge_core.core import ENABLED
+from cdpc_ros.canopen_master.errors import DriveError
 from cdpc_ros.motor_bridge import parameters as bp
 from cdpc_ros.motor_bridge.status import BridgeStatus
 from cdpc_ros.ros.conversions import joint_command, joint_state, stamp_seconds, WINCH_NAMES
-from cdpc_ros.bridge_core.core import DriveBridge, ENABLED
-from cdpc_ros.canopen_master.errors import DriveError
-from cdpc_ros.timing.loop import PeriodicLoop
-from cdpc_ros.ros.parameters import declare_crane_parameters, descriptor
-from cdpc_ros.ros.rclpy_private import guard_lifecycle
 from cdpc_ros.ros.estop import subscribe_estop
-from cdpc_ros.ros.rclpy_private import SideSubscription
-from cdpc_ros.ros.spin import report_loop_error, run
-from cdpc_ros.ros.spin import warn_if_not_realtime
-from cdpc_ros.ros.spin import REALTIME_PRIORITY_DOC
+from cdpc_ros.ros.parameters import declare_crane_parameters, descriptor
 from cdpc_ros.ros.qos import CONTROL_QOS
+from cdpc_ros.ros.rclpy_private import guard_lifecycle, SideSubscription
+from cdpc_ros.ros.spin import REALTIME_PRIORITY_DOC, run
+from cdpc_ros.timing.loop import raise_process
 
 OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
@@ -46,8 +43,11 @@ OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 class MotorBridgeNode(LifecycleNode):
     """Bridge between cdpc/motor_commands and the winch drives (see the module docstring).
 
-    ``core`` is its DriveBridge: the drives, the follower, the mode and the reason.
+    ``can`` is its CanLink (None before configure); ``state`` what the CAN process last told.
     """
+
+    #: The CAN process of ``simulate_drives``: the same, with simulated drives booted in it.
+    SIMULATED = 'cdpc_ros.sim.can_process'
 
     def __init__(self, **kwargs):
         super().__init__('motor_bridge', **kwargs)
@@ -56,29 +56,38 @@ class MotorBridgeNode(LifecycleNode):
         bp.declare(self)
         self.declare_parameter('realtime_priority', 55, descriptor(
             REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
-        self._values()   # refuse a start with parameters that make no drive chain
+        self.declare_parameter('node_timeout', 0.5, descriptor(
+            'silence of this node after which its CAN process stops the drives and ends (s): '
+            'no emergency stop could reach them', read_only=True, low=0.1, high=10.0))
+        self.configs = self._values()[0]   # refuse a start with parameters that make no drives
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.loop = None
-        self._throttled = {}        # kind of a repeated log line -> when it last went out
+        self.can = None
+        self._dead = ''             # why the last CAN process died ('' if it did not)
+        self.estop = False
         self._seq = None            # DDS publication sequence number of the last command
         self.pub_states = self.create_lifecycle_publisher(JointState, 'cdpc/winch_states',
                                                           CONTROL_QOS)
-        self.core = DriveBridge(self._log, lambda: self.status.publish_state(),
-                                self._publish_states)
         self.status = BridgeStatus(self)
-        subscribe_estop(self, lambda msg: self.core.set_estop(msg.data))
+        subscribe_estop(self, self._on_estop)
         for name in ('enable', 'halt', 'recover'):
             self.create_service(Trigger, f'motor_bridge/{name}', getattr(self, f'_srv_{name}'))
         self.create_timer(0.5, self.status.publish_diagnostics)
         self.create_timer(0.2, self._check_commanders)
         self._start_command_thread()
 
-    def _log(self, level, text, every=0.0):
-        if every > 0.0:
-            kind, now = (level, text[:24]), time.monotonic()
-            if now - self._throttled.get(kind, -every) < every:
-                return
-            self._throttled[kind] = now
+    @property
+    def state(self):
+        """What the CAN process last told of the drives (mode, reason, the follower's flags)."""
+        if self.can is not None:
+            return self.can.state
+        return dict(IDLE, reason=self._dead) if self._dead else IDLE
+
+    @property
+    def mode(self):
+        """The drives' mode: unconfigured, inactive, busy, run, halted or quick_stop."""
+        return self.state['mode']
+
+    def _log(self, level, text):
         logger = self.get_logger()       # one call site per severity: rclpy requires it
         if level == 'error':
             logger.error(text)
@@ -88,6 +97,7 @@ class MotorBridgeNode(LifecycleNode):
             logger.info(text)
 
     def _values(self):
+        """(drive configs, master config, follower limits) of the parameters in force."""
         names = [n for n, *_ in bp.PARAMETERS]
         values = {n: self.get_parameter(n).value for n in names}
         return bp.validate(values, self.crane)
@@ -95,7 +105,7 @@ class MotorBridgeNode(LifecycleNode):
     def _on_set_parameters(self, params):
         changed = {p.name for p in params}
         locked = sorted(changed & set(bp.SAFETY))
-        if locked and self.core.mode in ENABLED:
+        if locked and self.mode in ENABLED:
             return SetParametersResult(successful=False, reason=(
                 f'{", ".join(locked)}: safety parameters cannot change while the drives are '
                 'enabled (deactivate the bridge first)'))
@@ -110,99 +120,109 @@ class MotorBridgeNode(LifecycleNode):
 
     # -- lifecycle ----------------------------------------------------------------------------
     def on_configure(self, state):
-        """Check the EDS, open the bus, start the heartbeat, find and configure the drives."""
+        """Start the CAN process: it checks the EDS, opens the bus and configures the drives."""
         g = self.get_parameter
         try:
-            self.core.open(*self._values())
-            self._start_loop()
-            simulate = None
+            self.configs, master, limits = self._values()
+            simulation = None
             if g('simulate_drives').value:
                 if not g('can.interface').value == 'virtual':
                     raise DriveError('simulate_drives needs can.interface virtual (the simulated '
-                                     'drives live in this process)')
-                simulate = self._simulator()
-            self.core.configure(simulate)
-        except (DriveError, can.CanError, OSError, ValueError) as err:
+                                     'drives live in the CAN process)')
+                simulation = {'crane': self.crane, 'channel': g('can.channel').value,
+                              'initial_angles': g('simulation.initial_angles').value,
+                              'home': g('simulation.home').value}
+            self._start_can(self.SIMULATED if simulation else MODULE)
+            warnings = self.can.request('configure', {
+                'configs': self.configs, 'master': master, 'limits': limits,
+                'priority': g('realtime_priority').value, 'simulation': simulation},
+                timeout=30.0 + 4.0 * master.boot_timeout)
+            self.can.send('estop', self.estop)      # before any enable: a stop sent earlier
+        except (DriveError, RuntimeError, OSError, ValueError) as err:
             self.get_logger().error(f'configure failed: {err}')
-            self._close()
-            self.core.set_mode('unconfigured', f'configure failed: {err}')
+            self._stop_can()
+            self._dead = f'configure failed: {err}'
+            self.status.publish_state()
             return FAIL
-        self.core.set_mode('inactive', 'configured')
+        for text in warnings:
+            self.get_logger().warning(text)
         self.get_logger().info(
-            f"configured {len(self.core.configs)} drives on {g('can.interface').value}:"
-            f"{g('can.channel').value}" + (' (simulated)' if self.core.sim else ''))
+            f"configured {len(self.configs)} drives on {g('can.interface').value}:"
+            f"{g('can.channel').value}" + (' (simulated)' if simulation else ''))
         return OK
 
-    #: The module of the simulated drives (``simulate_drives``): named, never imported by the
-    #: bridge's own code, as a python-can interface is chosen by name.
-    SIMULATOR = 'cdpc_ros.sim.drives'
+    def _start_can(self, module):
+        self._stop_can()
+        self._dead = ''
+        priority = self.get_parameter('realtime_priority').value
+        # the threads that talk to the CAN process (and every later one) just below it: a
+        # node starved for node_timeout would see its drives stopped
+        raise_process(priority - 2)
+        self.can = CanLink(lambda state: self.status.publish_state(), self._publish_states,
+                           self._log, self._on_can_dead, module,
+                           node_timeout=self.get_parameter('node_timeout').value,
+                           priority=priority)
+        if self.can.dead:
+            raise RuntimeError(self.can.dead)
 
-    def _simulator(self):
-        """Return the factory of the simulated drives of ``simulate_drives``."""
-        sim = importlib.import_module(self.SIMULATOR).SimulatedDrives
-        g = self.get_parameter
-        crane, channel = self.crane, g('can.channel').value
-        angles, home = g('simulation.initial_angles').value, g('simulation.home').value
-        return lambda configs: sim.for_crane(crane, configs, channel, angles, home)
+    def _on_can_dead(self, reason):
+        self.get_logger().error(reason)
+        self.status.publish_state()
+
+    def _stop_can(self):
+        if self.can is not None:
+            can, self.can = self.can, None
+            self._dead = can.dead
+            can.close()
 
     def on_activate(self, state):
         """OPERATION ENABLED holding the present position, then SYNC and commands."""
         try:
-            self.core.enable('activated')
-        except (DriveError, can.CanError) as err:
+            self.can.request('enable', 'activated', timeout=15.0)
+        except RuntimeError as err:
             self.get_logger().error(f'activate failed: {err}')
-            self.core.disable()
-            self.core.set_mode('inactive', f'activate failed: {err}')
             return FAIL
         self.get_logger().info('drives in OPERATION ENABLED, holding the present position')
         return super().on_activate(state)
 
     def on_deactivate(self, state):
         """Quick stop, then disable voltage; the heartbeat goes on."""
-        self.core.disable()
-        self.core.set_mode('inactive', 'deactivated')
+        try:
+            self.can.request('disable', timeout=10.0)
+        except RuntimeError as err:
+            self.get_logger().error(f'deactivate: {err}')
         return super().on_deactivate(state)
 
     def _goodbye(self):
-        """Say goodbye to the drives (every exit), stop the loop, close the bus."""
-        self.core.goodbye()
-        self._close()
-
-    def _close(self):
-        if self.loop is not None:
-            self.loop.stop()
-            self.loop = None
-        self.core.close()
+        """Say goodbye to the drives (every exit), then end the CAN process."""
+        if self.can is None:
+            return
+        try:
+            self.can.request('goodbye', timeout=10.0)
+        except RuntimeError as err:
+            self.get_logger().error(f'goodbye: {err}')
+        self._stop_can()
+        self._dead = ''
+        self.status.publish_state()
 
     def on_cleanup(self, state):
-        """Say goodbye to the drives, then close the bus."""
+        """Say goodbye to the drives, then end the CAN process."""
         self._goodbye()
-        self.core.set_mode('unconfigured', 'cleaned up')
         return OK
 
     def on_shutdown(self, state):
         """Say goodbye to the drives from any state."""
         self._goodbye()
-        self.core.set_mode('unconfigured', 'shut down')
         return OK
 
     def on_error(self, state):
         """Say goodbye to the drives; the node can be configured again."""
         self._goodbye()
-        self.core.set_mode('unconfigured', 'error')
         return OK
 
     def close_on_exit(self):
         """SIGINT, SIGTERM: the goodbye before the process ends (cdpc_ros.ros.spin.run)."""
         self._goodbye()
-
-    # -- the SYNC loop (its own thread, from configure to the goodbye) ----------------------------
-    def _start_loop(self):
-        self.loop = PeriodicLoop(self.core.drives.rate, self.core.cycle,
-                                 'cdpc-sync', on_error=lambda err: report_loop_error(
-                                     self, self.loop, 'SYNC cycle', err),
-                                 priority=self.get_parameter('realtime_priority').value).start()
-        warn_if_not_realtime(self, self.loop)
 
     def _publish_states(self, stamp, q, qd, effort):
         self.pub_states.publish(joint_state(Time(seconds=stamp).to_msg(), WINCH_NAMES, q, qd,
@@ -227,6 +247,11 @@ class MotorBridgeNode(LifecycleNode):
         self._commands.destroy()
         return super().destroy_node()
 
+    def _on_estop(self, msg):
+        self.estop = bool(msg.data)
+        if self.can is not None:
+            self.can.send('estop', self.estop)
+
     def _on_command(self, msg, info):
         now = time.monotonic()
         seq = info.get('publication_sequence_number')
@@ -235,35 +260,48 @@ class MotorBridgeNode(LifecycleNode):
         try:
             q, qd = joint_command(msg, WINCH_NAMES)
         except ValueError as err:
-            self._log('warning', f'ignoring motor command: {err}', 2.0)
+            self.get_logger().warning(f'ignoring motor command: {err}',
+                                      throttle_duration_sec=2.0)
             return
-        self.core.on_command(now, q, qd, lost, stamp_seconds(msg.header.stamp))
+        if self.can is not None and self.mode == 'run':
+            self.can.send('command', now, q, qd, lost, stamp_seconds(msg.header.stamp))
 
     def _check_commanders(self):
         """Halt on a second publisher on cdpc/motor_commands (two commanders)."""
-        if self.core.mode != 'run':
+        if self.mode != 'run':
             return
         pubs = self._command_node.get_publishers_info_by_topic(self.command_topic)
         if len(pubs) > 1:
             who = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs))
-            self.core.halt(f'{len(pubs)} publishers on {self.command_topic} ({who}): only one '
-                           'commander may drive the winches')
+            self._request('halt', f'{len(pubs)} publishers on {self.command_topic} ({who}): '
+                          'only one commander may drive the winches')
 
     # -- services -----------------------------------------------------------------------------
+    def _request(self, name, *args):
+        """(success, message) of a request to the CAN process."""
+        if self.can is None:
+            return False, f'not configured ({self.state["reason"]}): configure and activate'
+        try:
+            return self.can.request(name, *args, timeout=10.0)
+        except RuntimeError as err:
+            return False, str(err)
+
     def _srv_enable(self, req, res):
-        res.success, res.message = self.core.resume()
+        res.success, res.message = self._request('resume')
         return res
 
     def _srv_halt(self, req, res):
-        if self.core.halt('halt requested (motor_bridge/halt)'):
+        halted = self._request('halt', 'halt requested (motor_bridge/halt)')
+        if halted is True:
             res.success, res.message = True, 'stopping at the acceleration limit, then holding'
         else:
             res.success = False
-            res.message = f'not following commands ({self.core.mode})'
+            res.message = halted[1] if isinstance(halted, tuple) else \
+                f'not following commands ({self.mode})'
         return res
 
     def _srv_recover(self, req, res):
-        res.success, res.message = self.core.recover()
+        res.success, res.message = self._request('recover')
         return res
 
 

@@ -2,8 +2,6 @@
 # Licensed under the Apache License, Version 2.0.
 """What the motor bridge tells: its state on cdpc/bridge_state (latched) and /diagnostics."""
 
-import math
-
 from cdpc_interfaces.msg import BridgeState
 
 from cdpc_ros.ros.diagnostics import Diagnostics
@@ -29,16 +27,15 @@ class BridgeStatus:
 
     def state(self):
         """(BridgeState constant, reason, watchdog) of the node now."""
-        core = self.node.core
-        f = core.follower
-        if core.mode == 'run':
-            captured = f is not None and f.captured
+        st = self.node.state
+        if st['mode'] == 'run':
+            captured = st['captured']
             state = BridgeState.FOLLOWING if captured else BridgeState.READY
             reason = '' if captured else (
-                'waiting for a command stream that starts at the drives' if f and f.waiting
+                'waiting for a command stream that starts at the drives' if st['waiting']
                 else 'holding: no command yet')
-            return state, reason, bool(f and f.watchdog)
-        return _STATES[core.mode], core.reason, False
+            return state, reason, bool(st['watchdog'])
+        return _STATES[st['mode']], st['reason'], False
 
     def publish_state(self, repeat=False):
         """Publish cdpc/bridge_state if it changed (or repeat it anyway)."""
@@ -57,38 +54,24 @@ class BridgeStatus:
         (or missed a change) holds the bridge's true state again within one period.
         """
         self.publish_state(repeat=True)
-        node, core = self.node, self.node.core
+        node = self.node
+        st, can = node.state, node.can
+        stats = can.stats if can is not None else {}
         state, reason, watchdog = self.state()
         level = 'WARN' if watchdog else _LEVELS[state]
-        f, drives = core.follower, core.drives
-        values = {
-            'state': state, 'cycles': core.cycles, 'stalls': core.stalls, 'watchdog': watchdog,
-            'estop': core.estop,
-            'missed_cycles': node.loop.missed if node.loop is not None else 0,
-            'lag_rad': round(f.lag, 6) if f else 0.0,
-            'max_lag_rad': round(f.max_lag_seen, 6) if f else 0.0,
-            'catch_up_cycles': f.catch_up_cycles if f else 0,
-            'lost_commands': f.lost if f else 0,
-            'interface': node.get_parameter('can.interface').value,
-            'simulated': core.sim is not None}
-        if drives is not None:
-            values.update({'controller_state': drives.controller_state,
-                           'last_bus_error': drives.last_bus_error or 'none',
-                           'master_heartbeats': drives.frames_sent['heartbeat']})
-        text = f'{core.mode}: {reason or core.reason}'
-        statuses = [('bridge', level, text, values)]
-        if drives is not None and drives.nodes:
-            snap = drives.snapshot()
-            for cfg in core.configs:
-                st = snap[cfg.node_id]
-                age = drives.heartbeat_age(cfg.node_id)
-                statuses.append((f'drive {cfg.node_id}', 'ERROR' if st.fault else level,
-                                 st.fault or st.cia402_state, {
-                                     'nmt_state': drives.nmt_state(cfg.node_id),
-                                     'cia402_state': st.cia402_state,
-                                     'mode': 'cyclic synchronous position (8)',
-                                     'last_emcy': f'0x{st.emcy_code:04X}',
-                                     'heartbeat_age_ms': 'none' if math.isinf(age)
-                                     else f'{age * 1e3:.0f}',
-                                     'statusword': f'0x{st.statusword:04X}'}))
+        values = {'state': state, 'estop': node.estop, 'watchdog': watchdog,
+                  'interface': node.get_parameter('can.interface').value,
+                  'can_process': 'none' if can is None else
+                  ('dead' if can.dead else f'pid {can.proc.pid}')}
+        values.update({k: v for k, v in stats.items() if k not in ('drives', 'warnings')})
+        text = f"{st['mode']}: {reason or st['reason']}"
+        statuses = [('bridge', 'ERROR' if can is not None and can.dead else level, text,
+                     values)]
+        for drive in stats.get('drives', ()):
+            d = dict(drive)
+            fault, nid = d.pop('fault'), d.pop('node_id')
+            d.pop('position', None)
+            d['mode'] = 'cyclic synchronous position (8)'
+            statuses.append((f'drive {nid}', 'ERROR' if fault else level,
+                             fault or d['cia402_state'], d))
         self._diagnostics.publish(statuses)

@@ -142,6 +142,19 @@ def raise_threads(priority, skip=()):
     return raised
 
 
+def raise_process(priority):
+    """Put every thread of a claimed process at SCHED_FIFO ``priority`` and lock its memory.
+
+    Threads started later inherit the policy. Returns whether it was done (not in a process
+    that :func:`claim_process` did not claim, not where the kernel refuses, not for 0).
+    """
+    if not _claimed or priority <= 0:
+        return False
+    raised = raise_threads(priority) > 0
+    lock_memory()
+    return raised
+
+
 class PeriodicLoop:
     """Call ``step()`` every ``1 / rate`` seconds in a daemon thread until stop()."""
 
