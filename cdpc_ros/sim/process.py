@@ -4,18 +4,17 @@
 
 ``python -m cdpc_ros.sim.drives --plant`` (or ``ros2 run cdpc_ros simulated_crane``). The
 motor bridge drives it over the bus as it would drive hardware (``can.interface:
-udp_multicast``). With ``--ros`` it also publishes what measuring instruments would, at
-``--rate`` Hz: ``cdpc/payload_measured`` (geometry_msgs/PointStamped, a motion-capture system),
-``cdpc/platform_measured`` (geometry_msgs/PoseStamped) and ``cdpc/cable_tensions_measured``
-(sensor_msgs/JointState efforts, load cells), in frame ``cdpc_base``; it takes the payload on the
-hook from ``cdpc/payload_mass`` (the gripper), and ``cdpc_plant/steady_payload``
-(std_srvs/Trigger) stills the payload's swing as a hand on the rope would (the demo's runs start
-from a still payload: the plant's swing is undamped). Prints ``ready`` once the drives are on
-the bus.
+udp_multicast``). This process has no rclpy: nothing in it can be held by DDS. With ``--ros``
+its instruments (cdpc_ros.sim.instruments, a process of their own that it starts) publish at
+``--rate`` Hz what measuring instruments would: ``cdpc/payload_measured``,
+``cdpc/platform_measured``, ``cdpc/cable_tensions_measured``; they take the payload on the hook
+from ``cdpc/payload_mass`` (the gripper), and ``cdpc_plant/steady_payload`` stills the payload's
+swing as a hand on the rope would (the demo's runs start from a still payload: the plant's
+swing is undamped). ROS arguments (``--ros-args ...``) go to the instruments. Prints ``ready``
+once the drives are on the bus.
 """
 
 import argparse
-import math
 import signal
 import sys
 import threading
@@ -44,13 +43,27 @@ def parse(argv=None):
                    'hardware keeps its own time, as drive firmware on its own processor does), '
                    '0 for normal scheduling; where the kernel refuses, normal')
     p.add_argument('--plant', action='store_true', help=argparse.SUPPRESS)
-    from rclpy.utilities import remove_ros_args
-
-    argv = remove_ros_args(sys.argv if argv is None else ['simulated_crane', *argv])[1:]
-    args = p.parse_args(argv)
+    own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
+    args = p.parse_args(own)
+    args.ros_args = ros_args
     args.crane = args.crane or config_path('crane.yaml')
     args.drives = args.drives or config_path('drives.yaml')
     return args
+
+
+def split_ros_args(argv):
+    """Split argv into this program's and ROS's: each ``--ros-args`` up to a lone ``--``."""
+    own, ros, inside = [], [], False
+    for a in argv:
+        if a == '--ros-args':
+            inside = True
+        elif a == '--' and inside:
+            inside = False
+        elif inside:
+            ros.append(a)
+        else:
+            own.append(a)
+    return own, ros
 
 
 def build(args, on_event=None):
@@ -64,58 +77,45 @@ def build(args, on_event=None):
 
 
 class Instruments:
-    """The measured topics of a SimulatedCrane (an rclpy node)."""
+    """The simulated crane's instruments: a process of their own (cdpc_ros.sim.instruments).
 
-    def __init__(self, crane, rate):
-        from geometry_msgs.msg import PointStamped, PoseStamped
-        import rclpy
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64
+    A thread of this process hands them a sample of the plant at ``rate``; they hand back the
+    payload on the hook and the requests to still the payload. Nothing here waits for them.
+    """
 
-        from cdpc_ros.ros.conversions import CABLE_NAMES, joint_state, planar_pose, xy_to_point
-        from cdpc_ros.ros.qos import CONTROL_QOS, LATCHED_QOS
-
-        self.crane = crane
-        self.node = rclpy.create_node('cdpc_plant')
-        pub = self.node.create_publisher
-        self.payload = pub(PointStamped, 'cdpc/payload_measured', CONTROL_QOS)
-        self.platform = pub(PoseStamped, 'cdpc/platform_measured', CONTROL_QOS)
-        self.tensions = pub(JointState, 'cdpc/cable_tensions_measured', CONTROL_QOS)
-        self.node.create_subscription(Float64, 'cdpc/payload_mass',
-                                      lambda m: crane.set_payload_mass(m.data), LATCHED_QOS)
-        self._make = (PointStamped, xy_to_point, planar_pose, joint_state, CABLE_NAMES)
-        from std_srvs.srv import Trigger
-
+    def __init__(self, crane, rate, ros_args=(), priority=0):
+        from cdpc_ros.ipc import spawn
         from cdpc_ros.timing.loop import PeriodicLoop
 
-        self.node.create_service(Trigger, 'cdpc_plant/steady_payload', self._steady)
-        # a thread of its own, not an rclpy timer: each wake of the executor costs more than
-        # the three samples it publishes, on the machine that runs the whole simulated crane
-        self.loop = PeriodicLoop(rate, self.publish, name='cdpc-plant-instruments',
-                                 on_error=self._failed)
+        self.crane = crane
+        extra = ['--priority', str(priority)] + (['--ros-args', *ros_args] if ros_args else [])
+        self.proc, self.link = spawn('cdpc_ros.sim.instruments', extra, on_message=self._message,
+                                     on_request=self._request, timeout=2.0, name='cdpc-plant')
+        self.loop = PeriodicLoop(rate, self.publish, name='cdpc-plant-instruments').start()
 
-    def _failed(self, err):
-        self.node.get_logger().error(f'instruments: {err}', throttle_duration_sec=1.0)
+    def _message(self, name, args):
+        if name == 'payload_mass':
+            self.crane.set_payload_mass(args[0])
 
-    def _steady(self, req, res):
-        """Still the simulated payload's swing (cdpc_plant/steady_payload, simulation only)."""
-        swing, rate = self.crane.steady_payload()
-        res.success = True
-        res.message = (f'payload steadied: swing {math.degrees(swing):.3f} deg, '
-                       f'{math.degrees(rate):.3f} deg/s taken away')
-        return res
+    def _request(self, name, args):
+        if name == 'steady':
+            return self.crane.steady_payload()
+        raise ValueError(f'unknown request {name!r}')
 
     def publish(self):
-        """One sample of every instrument."""
-        PointStamped, xy_to_point, planar_pose, joint_state, names = self._make
+        """Hand the instruments one sample of the plant."""
         _, payload, p, theta, tensions = self.crane.measured()
-        stamp = self.node.get_clock().now().to_msg()
-        msg = PointStamped()
-        msg.header.stamp, msg.header.frame_id = stamp, 'cdpc_base'
-        msg.point = xy_to_point(payload)
-        self.payload.publish(msg)
-        self.platform.publish(planar_pose(stamp, 'cdpc_base', p, theta))
-        self.tensions.publish(joint_state(stamp, names, [0.0] * 3, None, tensions))
+        self.link.send('sample', [float(v) for v in payload], [float(v) for v in p],
+                       float(theta), [float(v) for v in tensions], time.time(), droppable=True)
+
+    def close(self):
+        """Stop the samples and end the instruments' process."""
+        self.loop.stop()
+        self.link.close()
+        try:
+            self.proc.wait(5.0)
+        except Exception:  # noqa: B902 - a process that does not end is killed
+            self.proc.kill()
 
 
 #: Longest wait, after SIGINT or SIGTERM, for the master to go quiet (s).
@@ -175,25 +175,14 @@ def main(argv=None):
         _outlive_the_master(crane)
         crane.close()
         return 0
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=sys.argv if argv is None else None,
-               signal_handler_options=SignalHandlerOptions.NO)
-    instruments = Instruments(crane, args.rate)
-    executor = SingleThreadedExecutor()
-    executor.add_node(instruments.node)
-    instruments.loop.start()
+    # the instruments below the nodes (50, 55), as the demo's bag recorder (45)
+    instruments = Instruments(crane, args.rate, args.ros_args,
+                              max(args.realtime_priority - 15, 0))
     try:
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
+        stop.wait()
     finally:
         _ignore_late_signals()
-        instruments.loop.stop()
-        executor.shutdown()
-        instruments.node.destroy_node()
-        rclpy.try_shutdown()
+        instruments.close()
         _outlive_the_master(crane)
         crane.close()
     return 0
