@@ -14,6 +14,10 @@ Launch arguments:
 - ``crane_config``, ``drives_config``: other parameter files.
 - ``autostart:=false``: leave the motor bridge unconfigured (configure and activate it with
   ``ros2 lifecycle set /motor_bridge configure`` and ``activate``).
+- ``dds_profile``: the Fast DDS profile of the processes it starts (default
+  ``config/fastdds.xml``: UDP on every interface, no shared memory; ``''``: the environment's).
+  With a profile, a ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` of the environment becomes
+  ``SUBNET`` for them (rmw_fastrtps adds shared memory for LOCALHOST whatever the profile says).
 
 The motor bridge is a lifecycle node: this file configures it once it is up and activates it
 once configured.
@@ -24,7 +28,8 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from cdpc_ros.paths import simulation_rate
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction
+from launch.actions import RegisterEventHandler, SetEnvironmentVariable
 from launch.conditions import IfCondition
 from launch.events import matches_action
 from launch.substitutions import EnvironmentVariable, LaunchConfiguration, PythonExpression
@@ -64,6 +69,20 @@ def _kinematics(parameters, simulated):
                  output='screen', parameters=parameters, condition=IfCondition(when))]
 
 
+def _dds(context):
+    """Set the Fast DDS profile (and a discovery range that keeps it) for the processes below."""
+    profile = LaunchConfiguration('dds_profile').perform(context)
+    if not profile:
+        return []
+    actions = [SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE', profile)]
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '') == 'LOCALHOST':
+        actions += [SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET'),
+                    LogInfo(msg='ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes rmw_fastrtps add '
+                            'its shared-memory transport: the crane runs with SUBNET and '
+                            f'{profile} (UDP only); dds_profile:="" keeps LOCALHOST')]
+    return actions
+
+
 def generate_launch_description():
     """Statics, kinematics and the motor bridge (and the simulated crane) as configured."""
     share = get_package_share_directory('cdpc_ros')
@@ -90,6 +109,11 @@ def generate_launch_description():
                               description='udp_multicast group:port of the simulated bus'),
         DeclareLaunchArgument('autostart', default_value='true',
                               description='configure and activate the motor bridge'),
+        DeclareLaunchArgument('dds_profile',
+                              default_value=os.path.join(share, 'config', 'fastdds.xml'),
+                              description='Fast DDS profile of the processes (UDP, no shared '
+                              'memory); empty: the environment\'s'),
+        OpaqueFunction(function=_dds),
         Node(package='cdpc_ros', executable='simulated_crane', name='cdpc_plant',
              output='screen', arguments=['--ros', '--channel', channel,
                                          '--crane', crane, '--drives', sim_yaml],

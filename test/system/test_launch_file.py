@@ -34,7 +34,7 @@ def test_launch_file_names_installed_executables_and_shipped_configs():
              for kw in call.keywords if kw.arg == 'name'}
     assert names == {'statics', 'kinematics', 'motor_bridge', 'cdpc_plant'}   # their own names
     assert [f.name for f in tree.body if isinstance(f, ast.FunctionDef)] == [
-        '_bridge', '_kinematics', 'generate_launch_description']
+        '_bridge', '_kinematics', '_dds', 'generate_launch_description']
 
 
 def test_launch_file_is_installed():
