@@ -156,18 +156,17 @@ class Link:
                 self._lose(f'the pipe broke: {err}')
                 return
             self._sent = time.monotonic()
-            if time.monotonic() - self.heard > self.timeout:
-                self._lose(f'nothing heard for {(time.monotonic() - self.heard) * 1e3:.0f} ms')
-                return
 
     # -- receiving ------------------------------------------------------------------------------
     def _read(self):
         while not self.lost:
             try:
                 if not self._conn.poll(PING_PERIOD):
-                    if time.monotonic() - self.heard > self.timeout:
-                        self._lose(f'nothing heard for '
-                                   f'{(time.monotonic() - self.heard) * 1e3:.0f} ms')
+                    # judged here only, after a wait that found nothing: a thread that was not
+                    # scheduled for a while finds what came meanwhile before it judges
+                    quiet = time.monotonic() - self.heard
+                    if quiet > self.timeout and not self._conn.poll(0):
+                        self._lose(f'nothing heard for {quiet * 1e3:.0f} ms')
                     continue
                 item = self._conn.recv()
             except (EOFError, OSError) as err:
