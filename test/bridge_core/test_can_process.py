@@ -52,10 +52,12 @@ class Bridge:
         bp.validate(self.values, CRANE)       # a bad value is refused here, as by the node
         self.sniffer = Sniffer(self.channel)
         self.told = []                        # (name, args) of every message to the node
+        self.told_at = []                     # when each was told (s, monotonic)
         self.side = CanProcess(self._told, simulator=simulated_drives)
 
     def _told(self, name, *args, droppable=False):
         self.told.append((name, args))
+        self.told_at.append(time.monotonic())
 
     @property
     def core(self):
@@ -65,6 +67,11 @@ class Bridge:
     def state(self):
         """The state the CAN process last told."""
         return next(args[0] for name, args in reversed(self.told) if name == 'state')
+
+    def when(self, predicate):
+        """When the first state told that ``predicate`` holds was told (s, monotonic)."""
+        return next(t for (name, args), t in zip(self.told, self.told_at)
+                    if name == 'state' and predicate(args[0]))
 
     def winch(self):
         """(stamp, q, qd, effort) of the last winch states told, or None."""
@@ -494,7 +501,7 @@ def test_a_stream_that_does_not_start_at_the_drives_is_ignored(bridge):
 
 
 def test_a_jump_by_the_bridge_clock_halts_whatever_its_stamp(bridge):
-    """Finding 1: +8 rad with the stamp of now + 1e6 s; the drives never move toward it."""
+    """+8 rad with the stamp of now + 1e6 s; the drives never move toward it."""
     bridge.up()
     q = bridge.capture()
     bridge.command(q + np.array([8.0, 0.0, 0.0]), stamp=time.time() + 1e6)
@@ -512,16 +519,27 @@ def test_a_jump_by_the_bridge_clock_halts_whatever_its_stamp(bridge):
 
 
 def test_chatter_halts(bridge):
-    """Finding 3: two targets 0.28 rad apart alternating at 200 Hz."""
+    """Two targets 0.28 rad apart alternating at 200 Hz: halted within five reversals, the
+    targets never moving toward the chatter faster than the acceleration limit allows."""
     bridge.up()
     q = bridge.capture()
-    bridge.stream(lambda k: q + np.array([0.28 * (k % 2), 0.0, 0.0]), 30)
+    sent = []
+    for k in range(30):
+        if bridge.core.mode == 'halted':
+            break
+        bridge.command(q + np.array([0.28 * (k % 2), 0.0, 0.0]))
+        sent.append(time.monotonic())
+        time.sleep(0.005)
     assert bridge.wait(lambda: bridge.core.mode == 'halted', 1.0)
     assert 'reversed' in bridge.core.reason
+    halted = bridge.when(lambda state: state['mode'] == 'halted')
+    assert len([t for t in sent if t < halted]) <= 7       # the sixth command's reversal
     time.sleep(0.1)
-    # the targets only ever moved at the acceleration limit: 1/2 a t^2 over the ~30 ms that
-    # five reversals take is 0.18 rad (peaks of 9.2 rad/s and 268 reversals without the check)
-    assert np.max(np.abs(bridge.angles() - q)) < 0.2
+    # at the acceleration limit from rest, over the time from the first command to the halt
+    # and the cycle that applies it (0.18 rad over the ~30 ms five reversals take at 200 Hz)
+    span = halted - sent[0] + 2 * bridge.core.limits.cycle
+    bound = 0.5 * bridge.core.limits.max_acceleration * span ** 2
+    assert np.max(np.abs(bridge.angles() - q)) <= bound + 1e-3
 
 
 def test_a_command_outside_the_winch_range_halts():
@@ -606,29 +624,40 @@ def test_an_eds_that_lacks_a_required_object_is_refused_before_the_bus(tmp_path,
         b.close()
 
 
+def _cycles_by_hand(bridge):
+    """Stop the SYNC loop: the test runs the cycles, at the times it passes (s, monotonic)."""
+    bridge.side.loop.stop()
+    t = time.monotonic()
+    for k in range(5):
+        bridge.core.cycle(now=t + 0.005 * k)
+    return t + 0.02
+
+
 def test_a_short_stall_is_counted_and_the_bridge_goes_on(bridge):
-    """Held up for 85 ms (more than half the 150 ms consumer time, less than it with the 50 ms
-    heartbeat period before): the drives still heard the master; the bridge goes on."""
+    """A cycle 85 ms after the last (more than half the 150 ms consumer time, less than it with
+    the 50 ms heartbeat period before): the drives still heard the master; the bridge goes on."""
     bridge.up()
     bridge.capture()
+    t = _cycles_by_hand(bridge)
     stalls = bridge.core.stalls
-    with bridge.core._lock:
-        time.sleep(0.085)
-    assert bridge.wait(lambda: bridge.core.stalls == stalls + 1, 1.0)
-    time.sleep(0.1)
+    bridge.core.cycle(now=t + 0.085)
+    assert bridge.core.stalls == stalls + 1
+    bridge.core.cycle(now=t + 0.09)
     assert bridge.core.mode == 'run', bridge.core.reason
+    assert any('stalled for 85 ms' in text for _, (level, text) in
+               [(n, a) for n, a in bridge.told if n == 'log'])
 
 
 def test_a_stalled_bridge_quick_stops_when_it_resumes(bridge):
-    """The cycle held up for so long that, with a heartbeat period before the stall, the
-    consumer time may have run out: the drives may have stopped by themselves; the bridge must
-    not re-enable them."""
+    """A cycle 120 ms after the last: with a heartbeat period before the stall, the consumer
+    time may have run out and the drives may have stopped by themselves; the bridge must not
+    re-enable them."""
     bridge.up()
     bridge.capture()
-    with bridge.core._lock:           # the cycle thread cannot run
-        time.sleep(0.12)
-    assert bridge.wait(lambda: bridge.core.mode == 'quick_stop', 1.0)
-    assert 'stalled' in bridge.core.reason
+    t = _cycles_by_hand(bridge)
+    bridge.core.cycle(now=t + 0.12)
+    assert bridge.core.mode == 'quick_stop'
+    assert 'stalled for 120 ms' in bridge.core.reason
 
 
 def test_an_estop_during_a_catch_up_ends_it(bridge):

@@ -157,7 +157,7 @@ def test_a_step_after_silence_is_caught_up_at_the_limits_and_stops_on_it():
 
 
 def test_a_command_far_ahead_of_the_last_by_the_bridge_clock_is_a_jump():
-    """Finding 1: +8 rad one cycle after the last command (whatever its stamp said)."""
+    """+8 rad one cycle after the last command (whatever its stamp said)."""
     r = Run()
     for k in range(10):
         r.command(0.001 + k * T, [0.0, 0.0, 0.0])
@@ -226,7 +226,7 @@ def test_a_halt_with_a_stop_jerk_ramps_its_deceleration_and_stops_on_the_path(je
 
 
 def test_chatter_halts_and_a_planned_stream_with_reversals_does_not():
-    """Finding 3: two targets 0.28 rad apart alternating at 200 Hz."""
+    """Two targets 0.28 rad apart alternating at 200 Hz."""
     r = Run()
     for k in range(40):
         r.command(0.001 + k * T, [0.28 * (k % 2), 0.0, 0.0])

@@ -444,7 +444,7 @@ def test_estop_aborts_an_action_goal(harness):
 
 
 def test_goals_only_while_the_bridge_follows(harness):
-    """Finding 6: a goal while the bridge holds; the bridge halting during a goal."""
+    """A goal while the bridge holds; the bridge halting during a goal."""
     harness.bridge(BridgeState.HALTED, 'halted: jump')
     harness.spin(0.3)
     res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
@@ -464,7 +464,7 @@ def test_goals_only_while_the_bridge_follows(harness):
 
 
 def test_a_bridge_waiting_for_a_stream_at_the_drives_is_met_there(harness, crane):
-    """Finding 6, end: the drives were recovered somewhere else; the stream restarts there."""
+    """The drives were recovered somewhere else; the stream restarts there."""
     harness.echo = False
     moved = harness.final_command() + np.array([0.4, -0.3, 0.2])
     harness.bridge(BridgeState.READY, 'waiting for a command stream that starts at the drives')
@@ -480,7 +480,7 @@ def test_a_bridge_waiting_for_a_stream_at_the_drives_is_met_there(harness, crane
 
 
 def test_winch_states_from_another_node_are_not_trusted(harness):
-    """Finding 6, start: a fake winch state from another process."""
+    """A fake winch state from another process."""
     other = harness.node.__class__('fake_bridge', context=harness.node.context)
     try:
         fake = other.create_publisher(JointState, 'cdpc/winch_states', CONTROL_QOS)
@@ -520,7 +520,7 @@ def test_a_bridge_state_from_another_node_stops_the_following(harness):
 
 
 def test_winch_state_garbage_is_flagged_and_the_loop_keeps_its_rate(harness):
-    """Finding 7: +-30 rad noise at 1 kHz from the trusted publisher for 2 s."""
+    """+-30 rad noise at 1 kHz from the trusted publisher for 2 s."""
     rng = np.random.default_rng(3)
     n = len(harness.msgs['cmd'])
     t_end = time.monotonic() + 2.0
