@@ -6,6 +6,8 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(action_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(trajectory_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BridgeState.msg"
@@ -17,7 +19,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PickAndPlace.srv"
   "action/MoveTo.action"
   "action/PickAndPlace.action"
-  DEPENDENCIES action_msgs geometry_msgs std_msgs
+  "action/PlayTrajectory.action"
+  DEPENDENCIES action_msgs builtin_interfaces geometry_msgs std_msgs trajectory_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)
