@@ -23,7 +23,7 @@ MODULE = 'cdpc_ros.bridge_core.can_process'
 
 #: What the bridge reports before a CAN process told it anything.
 IDLE = {'mode': 'unconfigured', 'reason': 'not configured', 'estop': False, 'captured': False,
-        'waiting': False, 'watchdog': False}
+        'waiting': False, 'watchdog': False, 'playing': False}
 
 
 class CanLink:
@@ -40,6 +40,9 @@ class CanLink:
         Once, when the process ended or fell silent.
     module : str
         The module to run (:data:`MODULE`, or the simulation's).
+    on_trajectory : callable(ident, event, *args), optional
+        A trajectory ``started``, its ``progress`` (seconds played, duration) or its ``ended``
+        (success, message, seconds played).
     timeout : float
         Silence of the process (s) after which it is dead.
     node_timeout : float
@@ -51,12 +54,13 @@ class CanLink:
 
     def __init__(self, on_state: Callable[[dict], None], on_winch: Callable[..., None],
                  on_log: Callable[[str, str], None], on_dead: Callable[[str], None],
-                 module: str = MODULE, timeout: float = 1.0, node_timeout: float = 0.5,
-                 priority: int = 0):
+                 module: str = MODULE, on_trajectory: Callable[..., None] | None = None,
+                 timeout: float = 1.0, node_timeout: float = 0.5, priority: int = 0):
         self.state, self.stats = dict(IDLE), {}
         self.dead = ''
         self._on_state, self._on_winch, self._on_log = on_state, on_winch, on_log
         self._on_dead = on_dead
+        self._on_trajectory = on_trajectory or (lambda *args: None)
         self._ready = threading.Event()
         self._closing = False
         self.proc = self.link = None
@@ -77,6 +81,8 @@ class CanLink:
             self.stats = args[0]
         elif name == 'log':
             self._on_log(*args)
+        elif name == 'trajectory':
+            self._on_trajectory(*args)
         elif name == 'ready':
             self._ready.set()
 

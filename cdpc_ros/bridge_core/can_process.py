@@ -9,9 +9,11 @@ SYNC cycle (RPDO targets, SYNC, the master's heartbeat, the TPDO states), the he
 EMCY and bus-error handling, and the command follower (cdpc_ros.bridge_core.core.DriveBridge).
 
 The node asks (requests): ``configure``, ``enable``, ``disable``, ``resume``, ``halt``,
-``recover``, ``goodbye``, ``close``; it tells (messages): ``command`` (a motor command and when
-it arrived), ``estop``. This process tells the node: ``state`` (on every change), ``winch`` (the
-winch states of every SYNC the drives answered), ``stats`` (twice a second) and ``log``.
+``recover``, ``play`` (a trajectory, validated whole), ``stop_trajectory``, ``goodbye``,
+``close``; it tells (messages): ``command`` (a motor command and when it arrived), ``estop``,
+``alive`` (a planner's heartbeat). This process tells the node: ``state`` (on every change),
+``winch`` (the winch states of every SYNC the drives answered), ``trajectory`` (a trajectory
+started, its progress at 20 Hz, its end), ``stats`` (twice a second) and ``log``.
 
 It answers to the node and to nobody else: when the node is gone (its end of the pipe closed:
 even a SIGKILL closes it) or silent for ``node_timeout`` (hung; then nobody could deliver an
@@ -39,8 +41,11 @@ from cdpc_ros.timing.loop import claim_process, PeriodicLoop, raise_process
 
 #: How often the statistics go to the node (s).
 STATS_PERIOD = 0.5
-#: Requests the node may make, and the longest each may take (s) beyond the bus's own waits.
-REQUESTS = ('configure', 'enable', 'disable', 'resume', 'halt', 'recover', 'goodbye', 'close')
+#: How often a playing trajectory's progress goes to the node (s).
+PROGRESS_PERIOD = 0.05
+#: Requests the node may make.
+REQUESTS = ('configure', 'enable', 'disable', 'resume', 'halt', 'recover', 'play',
+            'stop_trajectory', 'goodbye', 'close')
 
 
 class CanProcess:
@@ -63,7 +68,7 @@ class CanProcess:
         self.node_lost = ''
         self.finished = threading.Event()     # the process may end
         self._throttled = {}
-        self._stats_due = 0.0
+        self._stats_due = self._progress_due = 0.0
         self._lock = threading.Lock()         # one request or loss at a time
 
     # -- what goes to the node ------------------------------------------------------------------
@@ -81,14 +86,18 @@ class CanProcess:
         core = self.core
         if core is None:
             return {'mode': 'unconfigured', 'reason': self.node_lost or 'not configured',
-                    'estop': False, 'captured': False, 'waiting': False, 'watchdog': False}
-        f = core.follower
+                    'estop': False, 'captured': False, 'waiting': False, 'watchdog': False,
+                    'playing': False}
+        f, motion = core.follower, core.motion
         return {'mode': core.mode, 'reason': core.reason, 'estop': core.estop,
                 'captured': bool(f and f.captured), 'waiting': bool(f and f.waiting),
-                'watchdog': bool(f and f.watchdog)}
+                'watchdog': bool(f and f.watchdog), 'playing': bool(motion and motion.busy)}
 
     def _on_state(self):
         self.send('state', self.state())
+
+    def _trajectory(self, ident, event, *args):
+        self.send('trajectory', ident, event, *args)
 
     def _publish(self, stamp, q, qd, effort):
         self.send('winch', stamp, list(q), list(qd), None if effort is None else list(effort),
@@ -128,8 +137,16 @@ class CanProcess:
 
     # -- the SYNC cycle -------------------------------------------------------------------------
     def _cycle(self):
-        self.core.cycle()
+        core = self.core
+        core.cycle(scheduled=self.loop.scheduled)
         now = time.monotonic()
+        motion = core.motion
+        if motion is not None and motion.busy and now >= self._progress_due:
+            self._progress_due = now + PROGRESS_PERIOD
+            pb = motion.playback
+            ident, t, duration, stopping = (pb.ident, pb.t, pb.duration, False) if pb else \
+                (motion.stopping[0], motion.stopping[2], motion.stopping[3], True)
+            self.send('trajectory', ident, 'progress', t, duration, stopping, droppable=True)
         if now >= self._stats_due:
             self._stats_due = now + STATS_PERIOD
             self.send('stats', self.stats(), droppable=True)
@@ -151,13 +168,14 @@ class CanProcess:
         simulated drives' settings, or None). Returns the drives' warnings.
         """
         self._close()
-        core = self.core = DriveBridge(self.log, self._on_state, self._publish)
+        core = self.core = DriveBridge(self.log, self._on_state, self._publish, self._trajectory)
         try:
             core.open(config['configs'], config['master'], config['limits'])
             self.loop = PeriodicLoop(core.drives.rate, self._cycle, 'cdpc-sync',
                                      on_error=lambda e: self.log(
                                          'error', f'SYNC cycle failed: {type(e).__name__}: {e}',
-                                         1.0), priority=config['priority']).start()
+                                         1.0), priority=config['priority'])
+            self.loop.start()
             if self.loop.realtime is False:
                 self.log('warning', f'could not set SCHED_FIFO priority {self.loop.priority} '
                          'for the SYNC thread (grant rtprio in /etc/security/limits.conf, or '
@@ -198,6 +216,14 @@ class CanProcess:
     def _recover(self):
         return self.core.recover()
 
+    def _play(self, ident, names, t, q, qd, start, planner, planner_timeout, tolerance):
+        """Validate a trajectory and play it; its start (s, wall clock). ValueError: why not."""
+        return self.core.play(ident, names, t, q, qd, start, planner, planner_timeout,
+                              tolerance)
+
+    def _stop_trajectory(self, reason, ident=None):
+        return self.core.stop_trajectory(reason, ident)
+
     def _goodbye(self):
         if self.core is not None:
             self.core.goodbye()
@@ -213,7 +239,7 @@ class CanProcess:
 
     # -- messages of the node -------------------------------------------------------------------
     def message(self, name: str, args: tuple) -> None:
-        """Take a one-way message of the node: a motor command or the emergency stop."""
+        """Take a one-way message of the node: a motor command, the estop, a planner's beat."""
         core = self.core
         if core is None:
             return
@@ -221,6 +247,8 @@ class CanProcess:
             core.on_command(*args)
         elif name == 'estop':
             core.set_estop(bool(args[0]))
+        elif name == 'alive':
+            core.planner_alive(*args)
 
     # -- the node gone --------------------------------------------------------------------------
     def lose_node(self, reason: str) -> None:

@@ -7,7 +7,8 @@ and the SYNC loop to a :class:`DriveBridge`; what the drives do is decided here.
 
 - ``unconfigured`` (no bus), ``inactive`` (drives configured and disabled), ``busy`` (a
   transition runs);
-- ``run``: OPERATION ENABLED, the follower holds at the drives or follows the command stream;
+- ``run``: OPERATION ENABLED: a trajectory plays (cdpc_ros.bridge_core.player), or the follower
+  holds at the drives or follows the command stream;
 - ``halted``: a command was refused or a halt asked for: the follower decelerates and holds
   (``enable`` resumes with a stream that starts at the drives);
 - ``quick_stop``: a fault, an emergency stop, a stalled bridge or a bus error: the drives
@@ -20,7 +21,6 @@ Every change of the mode, the follower or its targets holds one lock. Time is
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-import math
 import threading
 import time
 
@@ -28,12 +28,13 @@ import can
 import numpy as np
 from numpy.typing import ArrayLike
 
-from cdpc_ros.canopen_master import cia402 as c
-from cdpc_ros.canopen_master.errors import DriveError
-from cdpc_ros.bridge_core.follower import CommandFollower
-from cdpc_ros.canopen_master.master import WinchDrives
-from cdpc_ros.canopen_master.config import DriveConfig, MasterConfig
 from cdpc_ros.bridge_core.follower_limits import FollowerLimits
+from cdpc_ros.bridge_core.motion import Motion
+from cdpc_ros.bridge_core.supervision import Supervision, winch_states
+from cdpc_ros.canopen_master import cia402 as c
+from cdpc_ros.canopen_master.config import DriveConfig, MasterConfig
+from cdpc_ros.canopen_master.errors import DriveError
+from cdpc_ros.canopen_master.master import WinchDrives
 
 #: Modes in which the drives are enabled (or quick-stopping).
 ENABLED = ('run', 'halted', 'quick_stop')
@@ -52,21 +53,40 @@ class DriveBridge:
     publish_states : callable(stamp, q, qd, effort)
         The winch states of a SYNC that every drive answered: stamp (s, wall clock), angles
         (rad), velocities (rad/s, NaN where the drive maps none) and efforts (N m, or None).
+    on_trajectory : callable(ident, event, *args), optional
+        A trajectory ``started`` (start, s wall clock), or ``ended`` (success, message, seconds
+        played).
     """
 
     def __init__(self, log: Callable[[str, str, float], None], on_state: Callable[[], None],
-                 publish_states: Callable[..., None]):
+                 publish_states: Callable[..., None],
+                 on_trajectory: Callable[..., None] | None = None):
         self._log, self._on_state, self._publish = log, on_state, publish_states
-        self.drives = self.sim = self.follower = None
+        self._on_trajectory = on_trajectory or (lambda *args: None)
+        self.drives = self.sim = self.motion = self.supervision = None
         self.configs, self.limits = [], None
         self.mode, self.reason = 'unconfigured', 'not configured'
         self.estop = False
         self.cycles = 0
-        self.stalls = 0             # SYNC cycles held up by more than half the consumer time
         self.emcy_since = time.monotonic()
         self._last_cycle = None
         self._published = 0.0       # SYNC stamp of the last winch states
         self._lock = threading.RLock()
+
+    @property
+    def follower(self):
+        """Return the command follower; None before the drives are enabled."""
+        return self.motion.follower if self.motion is not None else None
+
+    @property
+    def playback(self):
+        """Return the trajectory being played, or None."""
+        return self.motion.playback if self.motion is not None else None
+
+    @property
+    def stalls(self) -> int:
+        """SYNC cycles held up by more than half the drives' consumer time of the master."""
+        return self.supervision.stalls if self.supervision is not None else 0
 
     def set_mode(self, mode: str, reason: str) -> None:
         """Change the mode (under the lock) and report the state."""
@@ -83,6 +103,7 @@ class DriveBridge:
         """
         self.configs, self.limits = configs, limits
         self.drives = WinchDrives(configs, master, lambda text: self._log('warning', text, 0.0))
+        self.supervision = Supervision(self.drives, self._log)
         self.drives.open()
 
     def configure(self, simulator: Callable[[Sequence[DriveConfig]], object] | None = None
@@ -102,10 +123,12 @@ class DriveBridge:
     def enable(self, why: str) -> None:
         """OPERATION ENABLED at the present position; the follower holds there."""
         self.set_mode('busy', why)
+        if self.motion is not None:
+            self.motion.end('the drives were enabled again')
         self.drives.clear_faults()
         held = self.drives.enable()
         with self._lock:
-            self.follower = CommandFollower(self.limits, self.to_rad(held))
+            self.motion = Motion(self.limits, self.to_rad(held), self._on_trajectory, self._log)
             self.emcy_since = time.monotonic()
             self._last_cycle = None
         if self.estop:
@@ -113,8 +136,16 @@ class DriveBridge:
         else:
             self.set_mode('run', why)
 
-    def disable(self) -> None:
-        """Quick stop, then disable voltage; the heartbeat goes on."""
+    def disable(self, stop_timeout: float = 2.0) -> None:
+        """Quick stop, then disable voltage; the heartbeat goes on.
+
+        A trajectory playing is brought to its jerk-limited stop first (at most
+        ``stop_timeout`` s).
+        """
+        if self.stop_trajectory('the bridge was deactivated'):
+            deadline = time.monotonic() + stop_timeout
+            while self.motion.stopping is not None and time.monotonic() < deadline:
+                time.sleep(0.005)
         self.set_mode('busy', 'stopping')
         with self._lock:
             targets = self.counts(self.follower.targets) if self.follower else None
@@ -146,14 +177,15 @@ class DriveBridge:
         if self.sim is not None:
             self.sim.close()
             self.sim = None
-        self.follower = None
+        self.motion = None
 
     # -- the SYNC cycle ---------------------------------------------------------------------------
-    def cycle(self, now: float | None = None) -> None:
+    def cycle(self, now: float | None = None, scheduled: float | None = None) -> None:
         """One SYNC cycle: heartbeat, winch states, the stall rule, faults, RPDOs, SYNC.
 
         ``now`` (s, monotonic) defaults to the time the cycle holds the lock: a cycle that waited
-        for it is late by that wait.
+        for it is late by that wait. ``scheduled``: the time the SYNC was due (the loop's
+        schedule, default ``now``): a trajectory is played on that grid.
         """
         drives = self.drives
         if drives is None:
@@ -169,17 +201,22 @@ class DriveBridge:
             answered = min(st.tpdo_sync for st in snap.values())
             if answered > self._published:      # every drive answered a SYNC not yet told
                 self._published = answered
-                self._publish_states(answered, snap)
-            self._judge_stall(late)
-            if self._check_faults():
+                self._publish(answered, *winch_states(self.configs, snap, drives.has_velocity,
+                                                      drives.has_torque))
+            stall = self.supervision.stall(late) if self.mode != 'quick_stop' else ''
+            if stall:
+                self.quick_stop(stall)
+            faults = self.supervision.faults(self.emcy_since, self.mode in ('run', 'halted'))
+            if faults and self.mode != 'quick_stop':
+                self.quick_stop(faults, fault=True)
                 return
             self.cycles += 1
             if self.mode == 'quick_stop':
                 cw, targets, fresh = c.CW_QUICK_STOP, self.follower.targets, True
             else:
-                watchdog = self.follower.watchdog
-                targets, fresh = self.follower.sync(now)
-                if watchdog != self.follower.watchdog:
+                targets, fresh, changed = self.motion.targets(
+                    now, now if scheduled is None else scheduled)
+                if changed:
                     self._on_state()
                 cw = c.CW_ENABLE_OPERATION
                 if self.follower.halted and self.follower.stopped:
@@ -192,38 +229,30 @@ class DriveBridge:
             except can.CanError as err:
                 drives.report_bus_error(f'CAN bus error on send: {err}')
 
-    def _judge_stall(self, late):
-        """Quick-stop when a stall may have outlasted the drives' consumer time; else count it."""
-        master = self.drives.master
-        if late + master.master_heartbeat_period >= master.consumer_time \
-                and self.mode != 'quick_stop':
-            self.quick_stop(f'the bridge stalled for {late * 1e3:.0f} ms: with a heartbeat '
-                            f'period before it, master.consumer_time '
-                            f'({master.consumer_time * 1e3:.0f} ms) may have run out and the '
-                            'drives stopped by themselves')
-        elif late > 0.5 * master.consumer_time:
-            self.stalls += 1        # the drives still heard the master: go on, caught up
-            self._log('warning', f'the SYNC cycle stalled for {late * 1e3:.0f} ms (the drives '
-                      'hold their targets; the commands are caught up at the winch limits)', 5.0)
+    # -- trajectories -----------------------------------------------------------------------------
+    def play(self, *args: object, **kwargs: object) -> float:
+        """Validate a trajectory whole and play it (:meth:`Motion.play`); its start (wall s)."""
+        with self._lock:
+            if self.mode != 'run' or self.motion is None:
+                raise ValueError(f'the bridge does not accept a trajectory now: {self.mode} '
+                                 f'({self.reason})')
+            begun = self.motion.play(*args, **kwargs)
+        self._on_state()
+        return begun
 
-    def _check_faults(self):
-        """Quick-stop on a new fault (heartbeat, EMCY, FAULT, left OE, bus error)."""
-        new = self.drives.check(self.emcy_since, enabled=self.mode in ('run', 'halted'))
-        if new and self.mode != 'quick_stop':
-            self.quick_stop('; '.join(f'drive {n}: {why}' for n, why in sorted(new.items())),
-                            fault=True)
-            return True
-        return False
+    def stop_trajectory(self, reason: str, ident: str | None = None) -> bool:
+        """Bring the trajectory playing to a jerk-limited stop (:meth:`Motion.stop`)."""
+        with self._lock:
+            stopped = self.motion is not None and self.motion.stop(reason, ident)
+        if stopped:
+            self._on_state()
+        return stopped
 
-    def _publish_states(self, stamp, snap):
-        q, qd, eff = [], [], []
-        for cfg in self.configs:
-            st = snap[cfg.node_id]
-            q.append(cfg.to_rad(st.position))
-            qd.append(st.velocity / cfg.counts_per_rad if self.drives.has_velocity[cfg.node_id]
-                      else math.nan)
-            eff.append(cfg.effort(st.torque))
-        self._publish(stamp, q, qd, eff if all(self.drives.has_torque.values()) else None)
+    def planner_alive(self, planner: str, now: float) -> None:
+        """Take a heartbeat of the planner ``planner`` (cdpc/planner_alive) heard at ``now``."""
+        motion = self.motion
+        if motion is not None:
+            motion.alive(planner, now)
 
     # -- stops ------------------------------------------------------------------------------------
     def quick_stop(self, reason: str, fault: bool = False) -> None:
@@ -232,6 +261,7 @@ class DriveBridge:
             snap = self.drives.snapshot()
             self.follower.hold(self.to_rad({n: st.position for n, st in snap.items()}))
             self.mode, self.reason = 'quick_stop', reason
+            self.motion.end(f'quick stop: {reason}')
             try:
                 with self.drives.bus_lock:
                     self.drives.send_cycle({n: c.CW_QUICK_STOP for n in snap},
@@ -246,6 +276,7 @@ class DriveBridge:
         with self._lock:
             if self.mode not in ('run', 'halted') or self.follower is None:
                 return False
+            self.motion.stop(f'halted: {reason}')
             self.follower.halt(reason)
             self._halted(self.follower.halted)
         return True
@@ -274,7 +305,8 @@ class DriveBridge:
         """
         with self._lock:
             follower, drives = self.follower, self.drives
-            if self.mode != 'run' or follower is None or drives is None:
+            if self.mode != 'run' or follower is None or drives is None \
+                    or self.playback is not None:
                 return
             seen = (follower.captured, follower.waiting, follower.watchdog)
             reason = follower.on_command(now, q, qd, lost, stamp)
@@ -298,6 +330,8 @@ class DriveBridge:
                 return False, (f'stopped ({self.reason}): call motor_bridge/recover'
                                if self.mode == 'quick_stop' else
                                f'not active ({self.mode}): configure and activate the bridge')
+            if self.motion.busy:
+                return False, 'playing a trajectory: cancel it first'
             self.follower.reset(self.follower.targets)   # a fresh stream must start here
             self.mode, self.reason = 'run', 'enabled'
         self._on_state()

@@ -142,6 +142,19 @@ class CommandFollower:
         self._pending = None
         return self.halted
 
+    def take_over(self, position: ArrayLike, velocity: ArrayLike,
+                  velocity_before: ArrayLike) -> None:
+        """Go on from targets another source sent (a trajectory), then stop and hold.
+
+        ``position`` (rad) and ``velocity`` (rad/s) are the last targets sent and their velocity
+        over the last cycle, ``velocity_before`` the one of the cycle before: the targets
+        decelerate from there, jerk-limited (see _stop), and hold where they stop, waiting for a
+        stream that starts there, as after :meth:`reset`.
+        """
+        self.reset(position)
+        self._v = [float(v) for v in velocity]
+        self._v_before = [float(v) for v in velocity_before]
+
     def hold(self, position: ArrayLike) -> None:
         """Hold ``position`` at rest: the drives stopped by themselves (quick stop).
 

@@ -29,6 +29,7 @@ from cdpc_ros.bridge_core.core import ENABLED
 from cdpc_ros.canopen_master.errors import DriveError
 from cdpc_ros.motor_bridge import parameters as bp
 from cdpc_ros.motor_bridge.status import BridgeStatus
+from cdpc_ros.motor_bridge.trajectories import TrajectoryServer
 from cdpc_ros.ros.conversions import joint_command, joint_state, stamp_seconds, WINCH_NAMES
 from cdpc_ros.ros.estop import subscribe_estop
 from cdpc_ros.ros.parameters import declare_crane_parameters, descriptor
@@ -71,6 +72,7 @@ class MotorBridgeNode(LifecycleNode):
         subscribe_estop(self, self._on_estop)
         for name in ('enable', 'halt', 'recover'):
             self.create_service(Trigger, f'motor_bridge/{name}', getattr(self, f'_srv_{name}'))
+        self.trajectories = TrajectoryServer(self)
         self.create_timer(0.5, self.status.publish_diagnostics)
         self.create_timer(0.2, self._check_commanders)
         self._start_command_thread()
@@ -159,7 +161,7 @@ class MotorBridgeNode(LifecycleNode):
         # node starved for node_timeout would see its drives stopped
         raise_process(priority - 2)
         self.can = CanLink(lambda state: self.status.publish_state(), self._publish_states,
-                           self._log, self._on_can_dead, module,
+                           self._log, self._on_can_dead, module, self.trajectories.on_event,
                            node_timeout=self.get_parameter('node_timeout').value,
                            priority=priority)
         if self.can.dead:
@@ -167,6 +169,7 @@ class MotorBridgeNode(LifecycleNode):
 
     def _on_can_dead(self, reason):
         self.get_logger().error(reason)
+        self.trajectories.end_all(reason)
         self.status.publish_state()
 
     def _stop_can(self):
@@ -271,8 +274,11 @@ class MotorBridgeNode(LifecycleNode):
         if self.mode != 'run':
             return
         pubs = self._command_node.get_publishers_info_by_topic(self.command_topic)
-        if len(pubs) > 1:
-            who = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs))
+        who = ', '.join(sorted(f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs))
+        if self.state.get('playing') and pubs:
+            self._request('stop_trajectory', f'{len(pubs)} publisher(s) on {self.command_topic} '
+                          f'({who}) while a trajectory plays: one commander at a time')
+        elif len(pubs) > 1:
             self._request('halt', f'{len(pubs)} publishers on {self.command_topic} ({who}): '
                           'only one commander may drive the winches')
 

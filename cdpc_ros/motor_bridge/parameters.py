@@ -78,6 +78,10 @@ PARAMETERS = (
      '[0.0]: the pose of simulation.home', {}),
     ('simulation.home', [0.0, 1.4, 2.4], 'payload x, y and platform height of the simulated '
      'crane at power-on (m)', {}),
+    ('planner_timeout', 1.0, 'a trajectory stops (jerk-limited) when its planner has published '
+     'no cdpc/planner_alive for this long (s)', dict(low=0.05, high=30.0)),
+    ('trajectory.start_tolerance', 0.001, 'largest distance of a trajectory\'s first point from '
+     'the drives\' present targets (rad)', dict(low=1e-6, high=0.1)),
 )
 
 #: Parameters that change what the drives do: refused while the drives are enabled.

@@ -11,7 +11,8 @@ from cdpc_ros.ros.qos import LATCHED_QOS
 _STATES = {'unconfigured': BridgeState.UNCONFIGURED, 'inactive': BridgeState.INACTIVE,
            'halted': BridgeState.HALTED, 'quick_stop': BridgeState.STOPPED,
            'busy': BridgeState.BUSY}
-_LEVELS = {BridgeState.FOLLOWING: 'OK', BridgeState.READY: 'OK', BridgeState.HALTED: 'WARN',
+_LEVELS = {BridgeState.FOLLOWING: 'OK', BridgeState.READY: 'OK', BridgeState.PLAYING: 'OK',
+           BridgeState.HALTED: 'WARN',
            BridgeState.STOPPED: 'ERROR', BridgeState.INACTIVE: 'STALE',
            BridgeState.UNCONFIGURED: 'STALE', BridgeState.BUSY: 'STALE'}
 
@@ -28,6 +29,8 @@ class BridgeStatus:
     def state(self):
         """(BridgeState constant, reason, watchdog) of the node now."""
         st = self.node.state
+        if st['mode'] == 'run' and st.get('playing'):
+            return BridgeState.PLAYING, '', False
         if st['mode'] == 'run':
             captured = st['captured']
             state = BridgeState.FOLLOWING if captured else BridgeState.READY

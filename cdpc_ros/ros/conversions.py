@@ -112,3 +112,44 @@ def planar_pose(stamp, frame_id, p, theta):
 def pose_theta(pose):
     """Rotation about z of a geometry_msgs/Pose (planar: x, y of the quaternion are zero)."""
     return 2.0 * math.atan2(pose.orientation.z, pose.orientation.w)
+
+
+def trajectory_arrays(msg):
+    """Return the arrays of a trajectory_msgs/JointTrajectory.
+
+    (joint names, times s, positions rad (n, k), velocities rad/s (n, k), start s); start 0
+    when its header stamp is zero.
+
+    Raises
+    ------
+    ValueError
+        If a point lacks positions or velocities for every joint.
+    """
+    names = list(msg.joint_names)
+    k = len(names)
+    t, q, qd = [], [], []
+    for i, p in enumerate(msg.points):
+        if len(p.positions) != k or len(p.velocities) != k:
+            raise ValueError(f'point {i} has {len(p.positions)} positions and '
+                             f'{len(p.velocities)} velocities for {k} joints: each point needs '
+                             'both for every joint')
+        t.append(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec)
+        q.append(list(p.positions))
+        qd.append(list(p.velocities))
+    return (names, np.array(t, dtype=float), np.array(q, dtype=float).reshape(-1, k),
+            np.array(qd, dtype=float).reshape(-1, k), stamp_seconds(msg.header.stamp))
+
+
+def joint_trajectory(stamp, names, t, q, qd):
+    """Build a trajectory_msgs/JointTrajectory of times s, positions rad and velocities rad/s."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    msg = JointTrajectory(joint_names=list(names))
+    msg.header.stamp = stamp
+    for ti, qi, vi in zip(t, q, qd):
+        sec, nanosec = divmod(int(round(float(ti) * 1e9)), 1_000_000_000)
+        msg.points.append(JointTrajectoryPoint(
+            positions=[float(x) for x in qi], velocities=[float(x) for x in vi],
+            time_from_start=Duration(sec=sec, nanosec=nanosec)))
+    return msg

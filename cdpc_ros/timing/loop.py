@@ -183,6 +183,7 @@ class PeriodicLoop:
         self._started = threading.Event()
         self.missed = 0
         self.cycles = 0
+        self.scheduled = None       # when the running step was due (s, monotonic)
         self._starts = np.zeros(keep)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
@@ -242,6 +243,7 @@ class PeriodicLoop:
                 deadline += skipped * self.period
             self._starts[self.cycles % len(self._starts)] = now
             self.cycles += 1
+            self.scheduled = deadline
             try:
                 self.step()
             except Exception as err:  # noqa: B902 - a failing step must be reported, not lost

@@ -1,0 +1,68 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""What the motor bridge judges at every SYNC before it moves anything.
+
+Its own stalls, the drives' faults: pure logic over the drive group
+(cdpc_ros.canopen_master.master.WinchDrives); the drive core (cdpc_ros.bridge_core.core)
+quick-stops on what this finds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import math
+
+
+class Supervision:
+    """The rules the bridge's SYNC cycle checks (see the module docstring).
+
+    Parameters
+    ----------
+    drives : WinchDrives
+    log : callable(level, text, every)
+    """
+
+    def __init__(self, drives, log: Callable[[str, str, float], None]):
+        self.drives, self._log = drives, log
+        self.stalls = 0     # SYNC cycles held up by more than half the consumer time
+
+    def stall(self, late: float) -> str:
+        """Why a cycle ``late`` s after the last one must quick-stop ('' if it need not).
+
+        A stall that, with a heartbeat period before it, may have outlasted the drives'
+        consumer time of the master: the drives may have stopped by themselves. A shorter one
+        that is more than half of it is counted and warned: the drives still heard the master.
+        """
+        master = self.drives.master
+        if late + master.master_heartbeat_period >= master.consumer_time:
+            return (f'the bridge stalled for {late * 1e3:.0f} ms: with a heartbeat period before '
+                    f'it, master.consumer_time ({master.consumer_time * 1e3:.0f} ms) may have run '
+                    'out and the drives stopped by themselves')
+        if late > 0.5 * master.consumer_time:
+            self.stalls += 1
+            self._log('warning', f'the SYNC cycle stalled for {late * 1e3:.0f} ms (the drives '
+                      'hold their targets; the commands are caught up at the winch limits)', 5.0)
+        return ''
+
+    def faults(self, since: float, enabled: bool) -> str:
+        """Return the drives' new faults, in words ('' if none).
+
+        Heartbeat, EMCY, FAULT, a drive that left OPERATION ENABLED (``enabled``), a bus error;
+        EMCY frames before ``since`` aside.
+        """
+        new = self.drives.check(since, enabled=enabled)
+        return '; '.join(f'drive {n}: {why}' for n, why in sorted(new.items()))
+
+
+def winch_states(configs, snap, has_velocity, has_torque):
+    """(angles rad, velocities rad/s or NaN, efforts N m or None) of a drive snapshot."""
+    q, qd, eff = [], [], []
+    for cfg in configs:
+        st = snap[cfg.node_id]
+        q.append(cfg.to_rad(st.position))
+        qd.append(st.velocity / cfg.counts_per_rad if has_velocity[cfg.node_id] else math.nan)
+        eff.append(cfg.effort(st.torque))
+    return q, qd, eff if all(has_torque.values()) else None
+
+
+__all__ = ['Supervision', 'winch_states']

@@ -1,0 +1,171 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Trajectories in the CAN process, frame by frame: played at every SYNC on the bridge's clock,
+refused whole, stopped jerk-limited (cancel, halt, a silent planner, deactivate), quick-stopped.
+
+What the drives were sent is read on the bus (a Sniffer on the virtual channel): the RPDO
+targets of each SYNC period, against the trajectory's own samples on the SYNC grid.
+"""
+
+import struct
+import time
+
+import numpy as np
+import pytest
+
+from cdpc_ros.bridge_core.trajectory import WinchTrajectory
+from cdpc_ros.canopen_master import cia402 as c
+from test_can_process import Bridge
+
+PERIOD = 0.005      # s: the default 200 Hz
+
+
+@pytest.fixture
+def bridge():
+    b = Bridge()
+    b.up()
+    yield b
+    b.close()
+
+
+def motion(q0, duration=1.0, amplitude=(3.0, -2.0, 1.0), step=0.01):
+    """A rest-to-rest (1 - cos) motion from q0: times, positions, velocities."""
+    t = np.arange(0.0, duration + 1e-9, step)
+    w = np.pi / duration
+    a = np.asarray(amplitude)
+    q = q0 + 0.5 * a * (1 - np.cos(w * t))[:, None]
+    qd = 0.5 * a * w * np.sin(w * t)[:, None]
+    qd[0] = qd[-1] = 0.0
+    return t, q, qd
+
+
+def play(bridge, t, q, qd, ident='goal', planner='planner', timeout=30.0):
+    return bridge.side.handle('play', (ident, ['winch_1', 'winch_2', 'winch_3'], t, q, qd, 0.0,
+                                       planner, timeout, 1e-3))
+
+
+def ended(bridge, ident='goal'):
+    """(success, message, seconds played) of the trajectory's end, or None."""
+    return next((args[2:] for name, args in bridge.told
+                 if name == 'trajectory' and args[0] == ident and args[1] == 'ended'), None)
+
+
+def targets_per_sync(bridge, since, nid=1):
+    """RPDO target (counts) of drive ``nid`` last sent before each SYNC, from frame ``since``."""
+    out, last = [], None
+    for _, m in bridge.frames(since):
+        if m.arbitration_id == 0x200 + nid:
+            last = struct.unpack_from('<Hi', m.data)[1]
+        elif m.arbitration_id == 0x80 and last is not None:
+            out.append(last)
+    return np.array(out)
+
+
+def test_a_trajectory_is_played_at_every_sync_as_its_samples_on_the_grid(bridge):
+    q0 = bridge.angles()
+    t, q, qd = motion(q0)
+    n0 = len(bridge.sniffer.frames)
+    begun = play(bridge, t, q, qd)
+    assert bridge.wait(lambda: ended(bridge) is not None, 3.0)
+    assert ended(bridge) == (True, '', pytest.approx(1.0))
+    assert begun > 0 and bridge.state['playing'] is False
+    cfg = bridge.core.configs[0]
+    sent = targets_per_sync(bridge, n0)
+    traj = WinchTrajectory(t, q, qd)
+    grid = np.arange(0.0, 1.0 + 1e-9, PERIOD)
+    want = np.array([cfg.to_counts(traj.sample(x)[0][0]) for x in grid])
+    # the sent targets, once the trajectory starts, are its samples one SYNC period apart
+    first = int(np.argmax(sent != sent[0])) - 1
+    played = sent[first:first + len(want)]
+    assert len(played) == len(want)
+    assert np.max(np.abs(played - want)) <= 1          # counts: the rounding of to_counts
+    assert np.allclose(bridge.angles(), q[-1], atol=2e-4)
+
+
+def test_a_refused_trajectory_moves_nothing(bridge):
+    q0 = bridge.angles()
+    t, q, qd = motion(q0)
+    n0 = len(bridge.sniffer.frames)
+    with pytest.raises(ValueError, match='starts 0.5 rad from the drives'):
+        play(bridge, t, q + 0.5, qd)
+    step = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    with pytest.raises(ValueError, match='accelerates too hard'):     # 1200 rad/s^2 between
+        play(bridge, np.array([0.0, 0.05, 0.1]), q0 + step, np.zeros((3, 3)))
+    assert bridge.wait(lambda: len(targets_per_sync(bridge, n0)) > 20, 1.0)
+    sent = targets_per_sync(bridge, n0)
+    assert len(sent) > 0 and np.all(sent == sent[0])
+    assert not bridge.state['playing']
+
+
+@pytest.mark.parametrize('how', ['cancel', 'halt', 'silent planner'])
+def test_a_stopped_trajectory_stops_jerk_limited_within_the_acceleration_limit(bridge, how):
+    q0 = bridge.angles()
+    t, q, qd = motion(q0, duration=2.0, amplitude=(20.0, -10.0, 5.0))
+    n0 = len(bridge.sniffer.frames)
+    play(bridge, t, q, qd, timeout=0.3 if how == 'silent planner' else 30.0)
+    if how == 'silent planner':
+        # nobody sends cdpc/planner_alive: stopped after planner_timeout, ended with why
+        assert bridge.wait(lambda: ended(bridge) is not None, 3.0)
+        assert 'silent' in ended(bridge)[1] and ended(bridge)[2] < 0.5
+    else:
+        assert bridge.wait(lambda: bridge.core.playback is not None
+                           and bridge.core.playback.t > 0.6, 2.0)
+        if how == 'cancel':
+            assert bridge.side.handle('stop_trajectory', ('canceled', 'goal'))
+        else:
+            assert bridge.side.handle('halt', ('halt requested',))
+        assert bridge.wait(lambda: ended(bridge) is not None, 2.0)
+        success, message, played = ended(bridge)
+        assert not success and ('canceled' in message or 'halted' in message)
+        assert 0.6 < played < 2.0
+    lim = bridge.core.limits
+    for nid in (1, 2, 3):
+        cfg = bridge.core.configs[nid - 1]
+        x = targets_per_sync(bridge, n0, nid) / cfg.counts_per_rad
+        a = np.diff(x, 2) / PERIOD ** 2
+        assert np.max(np.abs(a)) <= lim.max_acceleration * 1.02 + 2 / cfg.counts_per_rad / \
+            PERIOD ** 2
+    held = bridge.angles()
+    bridge.command(held + 0.5)                  # not a stream that starts at the drives
+    time.sleep(0.1)
+    assert np.allclose(bridge.angles(), held, atol=2e-4)       # nothing moves afterwards
+
+
+def test_an_estop_while_playing_quick_stops_and_ends_it(bridge):
+    q0 = bridge.angles()
+    t, q, qd = motion(q0, duration=2.0)
+    play(bridge, t, q, qd)
+    assert bridge.wait(lambda: bridge.core.playback is not None
+                       and bridge.core.playback.t > 0.2, 2.0)
+    bridge.estop(True)
+    assert bridge.wait(lambda: ended(bridge) is not None, 1.0)
+    assert 'quick stop: emergency stop' in ended(bridge)[1]
+    assert bridge.core.mode == 'quick_stop'
+    assert bridge.wait(lambda: all(bridge.core.sim[n].state == c.QUICK_STOP_ACTIVE
+                                   for n in (1, 2, 3)), 1.0)
+
+
+def test_deactivate_stops_the_trajectory_then_disables(bridge):
+    q0 = bridge.angles()
+    t, q, qd = motion(q0, duration=2.0)
+    play(bridge, t, q, qd)
+    assert bridge.wait(lambda: bridge.core.playback is not None
+                       and bridge.core.playback.t > 0.3, 2.0)
+    assert bridge.deactivate() == ''
+    assert not ended(bridge)[0] and 'deactivated' in ended(bridge)[1]
+    assert all(st.cia402_state == c.SWITCH_ON_DISABLED
+               for st in bridge.core.drives.snapshot().values())
+    assert bridge.activate() == ''
+    assert bridge.core.playback is None           # no trajectory survives it
+
+
+def test_commands_and_a_second_trajectory_are_refused_while_one_plays(bridge):
+    q0 = bridge.angles()
+    t, q, qd = motion(q0, duration=1.0)
+    play(bridge, t, q, qd)
+    with pytest.raises(ValueError, match='another trajectory'):
+        play(bridge, t, q, qd, ident='second')
+    for _ in range(10):
+        bridge.command(q0)                        # a stream beside it changes nothing
+    assert bridge.wait(lambda: ended(bridge) is not None, 3.0)
+    assert ended(bridge)[0] and np.allclose(bridge.angles(), q[-1], atol=2e-4)
