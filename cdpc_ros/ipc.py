@@ -122,7 +122,7 @@ class Link:
             The link is lost, or no answer came in time.
         """
         rid = next(self._ids)
-        slot = self._pending[rid] = [threading.Event(), False, None]
+        slot = self._pending[rid] = [threading.Event(), None, None]   # ok stays None unanswered
         try:
             if self.lost:
                 raise LinkLost(self.lost)
@@ -135,6 +135,8 @@ class Link:
                     raise LinkLost(f'no answer to {name} within {timeout:g} s')
         finally:
             self._pending.pop(rid, None)
+        if slot[1] is None:   # woken by the loss of the link, not by an answer
+            raise LinkLost(self.lost or f'no answer to {name}')
         if not slot[1]:
             raise RemoteError(slot[2])
         return slot[2]
@@ -169,7 +171,9 @@ class Link:
                         self._lose(f'nothing heard for {quiet * 1e3:.0f} ms')
                     continue
                 item = self._conn.recv()
-            except (EOFError, OSError) as err:
+            except (EOFError, OSError, TypeError) as err:
+                if self._closing:
+                    return   # this end closed its pipe under the reader (TypeError, handle None)
                 self._lose('the other process closed the pipe' if isinstance(err, EOFError)
                            else f'the pipe broke: {err}')
                 return
@@ -230,6 +234,9 @@ class Link:
         with self._out_ready:
             if not self.lost:
                 self.lost = 'closed'
+        reader = self._threads[0]
+        if reader is not threading.current_thread():
+            reader.join(2 * PING_PERIOD)   # it sees ``lost`` after its poll
         try:
             self._conn.close()
         except OSError:
