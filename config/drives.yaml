@@ -20,16 +20,19 @@
       heartbeat_period: 0.05     # s
       consumer_time: 0.15        # s, written to every drive's 0x1016:01 (3 heartbeat periods)
       abort_option: 3            # the drives' 0x6007 when the bridge is lost: quick stop
-    command_timeout: 0.1         # s: watchdog, then the drives stop and hold
+    command_timeout: 0.1         # s: watchdog of a command stream, then the drives stop and hold
     jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
     max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
     command_extrapolation: 0.05  # s a late command is carried on at its velocity, then a stop
-    command_delay: 0.0           # s: jitter buffer (drives_sim.yaml: 0.1); 0 follows at once
+    command_delay: 0.0           # s: jitter buffer of a command stream; 0 follows at once
+    planner_timeout: 1.0         # s without cdpc/planner_alive, then a trajectory stops
+    trajectory:
+      start_tolerance: 0.001     # rad: a trajectory's first point from the drives' targets
     chatter:
       max_reversals: 4           # per winch within the window; more halts
       window: 1.0                # s
       min_amplitude: 0.01        # rad: smaller swings are not counted
-    realtime_priority: 55        # SCHED_FIFO of the SYNC thread, above the kinematics' 50 (0: normal)
+    realtime_priority: 55        # SCHED_FIFO of the CAN process's SYNC thread (0: normal)
     drives:
       eds: ['']                            # the drives' EDS file(s); [''] the built-in dictionary
       allow_unsupervised: false            # true accepts drives without 0x1016 / 0x6007

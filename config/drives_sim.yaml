@@ -27,22 +27,17 @@
       heartbeat_period: 0.05     # s
       consumer_time: 0.5         # s, written to every drive's 0x1016:01
       abort_option: 3            # the drives' 0x6007 when the bridge is lost: quick stop
-    command_timeout: 0.15        # s: watchdog, then the drives stop and hold (above command_delay)
+    command_timeout: 0.1         # s: watchdog of a command stream, then the drives stop and hold
     jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)
     max_lag: 0.25                # s at winches.max_velocity the drive targets may trail
     command_extrapolation: 0.05  # s a late command is carried on at its velocity, then a stop
-    # s: the jitter buffer. The nodes share two cores with the simulated drives and plant: a
-    # command reaches the bridge tens of ms late, and the kinematics loop, late itself, skips
-    # ahead (its stamps 40 to 100 ms apart). Each command later than the buffer is extrapolated
-    # and caught up, a kink in the shaped profile (the payload swings). 100 ms later than
-    # planned, every command less late than that is followed exactly, the skipped cycles
-    # interpolated between the commands around them.
-    command_delay: 0.1
+    command_delay: 0.0           # s: the jitter buffer of a command stream
+    planner_timeout: 1.0         # s without cdpc/planner_alive, then a trajectory stops
     chatter:
       max_reversals: 4           # per winch within the window; more halts
       window: 1.0                # s
       min_amplitude: 0.01        # rad: smaller swings are not counted
-    realtime_priority: 55        # SCHED_FIFO of the SYNC thread, above the kinematics' 50 (0: normal)
+    realtime_priority: 55        # SCHED_FIFO of the CAN process's SYNC thread (0: normal)
     drives:
       eds: ['']                            # the drives' EDS file(s); [''] the built-in dictionary
       allow_unsupervised: false            # true accepts drives without 0x1016 / 0x6007

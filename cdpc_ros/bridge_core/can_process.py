@@ -247,8 +247,8 @@ class CanProcess:
             core.on_command(*args)
         elif name == 'estop':
             core.set_estop(bool(args[0]))
-        elif name == 'alive':
-            core.planner_alive(*args)
+        elif name == 'alive' and core.motion is not None:
+            core.motion.alive(*args)
 
     # -- the node gone --------------------------------------------------------------------------
     def lose_node(self, reason: str) -> None:

@@ -28,13 +28,15 @@ import can
 import numpy as np
 from numpy.typing import ArrayLike
 
+from cdpc_ros.bridge_core.follower import CommandFollower
 from cdpc_ros.bridge_core.follower_limits import FollowerLimits
 from cdpc_ros.bridge_core.motion import Motion
 from cdpc_ros.bridge_core.supervision import Supervision, winch_states
 from cdpc_ros.canopen_master import cia402 as c
-from cdpc_ros.canopen_master.config import DriveConfig, MasterConfig
+from cdpc_ros.canopen_master.config import drive_counts, DriveConfig, MasterConfig
+from cdpc_ros.canopen_master.config import winch_angles
 from cdpc_ros.canopen_master.errors import DriveError
-from cdpc_ros.canopen_master.master import WinchDrives
+from cdpc_ros.canopen_master.master import send_targets, WinchDrives
 
 #: Modes in which the drives are enabled (or quick-stopping).
 ENABLED = ('run', 'halted', 'quick_stop')
@@ -70,18 +72,12 @@ class DriveBridge:
         self.cycles = 0
         self.emcy_since = time.monotonic()
         self._last_cycle = None
-        self._published = 0.0       # SYNC stamp of the last winch states
         self._lock = threading.RLock()
 
     @property
-    def follower(self):
+    def follower(self) -> CommandFollower | None:
         """Return the command follower; None before the drives are enabled."""
         return self.motion.follower if self.motion is not None else None
-
-    @property
-    def playback(self):
-        """Return the trajectory being played, or None."""
-        return self.motion.playback if self.motion is not None else None
 
     @property
     def stalls(self) -> int:
@@ -198,18 +194,15 @@ class DriveBridge:
             now = time.monotonic() if now is None else now
             late, self._last_cycle = (now - self._last_cycle if self._last_cycle else 0.0), now
             snap = drives.snapshot()
-            answered = min(st.tpdo_sync for st in snap.values())
-            if answered > self._published:      # every drive answered a SYNC not yet told
-                self._published = answered
+            answered = self.supervision.answered(snap)
+            if answered:
                 self._publish(answered, *winch_states(self.configs, snap, drives.has_velocity,
                                                       drives.has_torque))
-            stall = self.supervision.stall(late) if self.mode != 'quick_stop' else ''
-            if stall:
-                self.quick_stop(stall)
-            faults = self.supervision.faults(self.emcy_since, self.mode in ('run', 'halted'))
-            if faults and self.mode != 'quick_stop':
-                self.quick_stop(faults, fault=True)
-                return
+            why, fault = self.supervision.judge(late, self.mode, self.emcy_since)
+            if why:
+                self.quick_stop(why, fault)
+                if fault:
+                    return
             self.cycles += 1
             if self.mode == 'quick_stop':
                 cw, targets, fresh = c.CW_QUICK_STOP, self.follower.targets, True
@@ -221,13 +214,8 @@ class DriveBridge:
                 cw = c.CW_ENABLE_OPERATION
                 if self.follower.halted and self.follower.stopped:
                     cw |= c.CW_HALT_BIT
-            try:
-                with drives.bus_lock:
-                    if fresh:
-                        drives.send_rpdos({n: cw for n in drives.nodes}, self.counts(targets))
-                    drives.send_sync()
-            except can.CanError as err:
-                drives.report_bus_error(f'CAN bus error on send: {err}')
+            send_targets(drives, {n: cw for n in drives.nodes} if fresh else None,
+                         self.counts(targets))
 
     # -- trajectories -----------------------------------------------------------------------------
     def play(self, *args: object, **kwargs: object) -> float:
@@ -247,12 +235,6 @@ class DriveBridge:
         if stopped:
             self._on_state()
         return stopped
-
-    def planner_alive(self, planner: str, now: float) -> None:
-        """Take a heartbeat of the planner ``planner`` (cdpc/planner_alive) heard at ``now``."""
-        motion = self.motion
-        if motion is not None:
-            motion.alive(planner, now)
 
     # -- stops ------------------------------------------------------------------------------------
     def quick_stop(self, reason: str, fault: bool = False) -> None:
@@ -304,23 +286,20 @@ class DriveBridge:
         ``lost``: commands lost on the way (DDS sequence numbers); ``stamp``: the sender's (s).
         """
         with self._lock:
-            follower, drives = self.follower, self.drives
-            if self.mode != 'run' or follower is None or drives is None \
-                    or self.playback is not None:
+            drives = self.drives
+            if self.mode != 'run' or self.motion is None or drives is None:
                 return
-            seen = (follower.captured, follower.waiting, follower.watchdog)
-            reason = follower.on_command(now, q, qd, lost, stamp)
+            took = self.motion.command(now, q, qd, lost, stamp)
+            if took is None:
+                return
+            reason, changed, targets = took
             if reason:
                 self._halted(reason)
-            elif seen != (follower.captured, follower.waiting, follower.watchdog):
+            elif changed:
                 self._on_state()
-            targets = follower.next_targets(now)
-            try:   # the RPDOs go out now; the drives apply them at the next SYNC
-                with drives.bus_lock:
-                    drives.send_rpdos({n: c.CW_ENABLE_OPERATION for n in drives.nodes},
-                                      self.counts(targets))
-            except can.CanError as err:
-                drives.report_bus_error(f'CAN bus error on send: {err}')
+            # the RPDOs go out now; the drives apply them at the next SYNC
+            send_targets(drives, {n: c.CW_ENABLE_OPERATION for n in drives.nodes},
+                         self.counts(targets), sync=False)
 
     # -- the services -----------------------------------------------------------------------------
     def resume(self) -> tuple[bool, str]:
@@ -339,13 +318,13 @@ class DriveBridge:
 
     def recover(self) -> tuple[bool, str]:
         """motor_bridge/recover: re-enable after a quick stop; (ok, message)."""
-        if self.mode not in ENABLED:
-            return False, f'not active ({self.mode}): configure and activate'
-        if self.estop:
-            return False, 'emergency stop is still active'
-        if len(self.drives.alive()) < len(self.configs):
-            lost = sorted(set(self.drives.nodes) - set(self.drives.alive()))
-            return False, f'drive(s) {lost} still send no heartbeat'
+        alive = self.drives.alive() if self.drives is not None else []
+        why = (f'not active ({self.mode}): configure and activate' if self.mode not in ENABLED
+               else 'emergency stop is still active' if self.estop
+               else f'drive(s) {sorted(set(self.drives.nodes) - set(alive))} still send no '
+               'heartbeat' if len(alive) < len(self.configs) else '')
+        if why:
+            return False, why
         try:
             self.enable('recovered')
         except (DriveError, can.CanError) as err:
@@ -353,14 +332,13 @@ class DriveBridge:
             return False, f'recovery failed: {err}'
         return True, 'drives re-enabled at the present position'
 
-    # -- units ------------------------------------------------------------------------------------
     def to_rad(self, counts: Mapping[int, float]) -> np.ndarray:
         """Drive positions by node id (counts) to winch angles (rad), in winch order."""
-        return np.array([cfg.to_rad(counts[cfg.node_id]) for cfg in self.configs])
+        return winch_angles(self.configs, counts)
 
     def counts(self, q: ArrayLike) -> dict[int, int]:
         """Winch angles (rad) to drive positions by node id (counts)."""
-        return {cfg.node_id: cfg.to_counts(qi) for cfg, qi in zip(self.configs, q)}
+        return drive_counts(self.configs, q)
 
 
 __all__ = ['DriveBridge', 'ENABLED']

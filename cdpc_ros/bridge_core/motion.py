@@ -15,6 +15,7 @@ under its lock.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import math
 import time
 
 from numpy.typing import ArrayLike
@@ -44,6 +45,7 @@ class Motion:
         self.follower = CommandFollower(limits, position)
         self.playback = None        # the trajectory being played
         self.stopping = None        # (ident, message, seconds played, duration) being stopped
+        self.grid = None            # the scheduled time of the latest SYNC (monotonic s)
         self._on_trajectory, self._log = on_trajectory, log
 
     @property
@@ -57,6 +59,7 @@ class Motion:
         ``fresh``: not sent yet (see CommandFollower.sync); ``changed``: what the bridge reports
         changed (a trajectory ended, the watchdog).
         """
+        self.grid = scheduled
         pb = self.playback
         if pb is not None:
             silent = pb.silence(now)
@@ -81,13 +84,29 @@ class Motion:
             changed = True
         return targets, fresh, changed
 
+    def command(self, now: float, q: ArrayLike, qd: ArrayLike | None, lost: int,
+                stamp: float | None) -> tuple[str, bool, object] | None:
+        """Judge a streamed motor command by the rules of the follower.
+
+        Returns (the halt reason or '', whether what the bridge reports changed, the targets for
+        the next SYNC), or None while a trajectory plays: a stream beside it is never followed.
+        """
+        if self.busy:
+            return None
+        f = self.follower
+        seen = (f.captured, f.waiting, f.watchdog)
+        reason = f.on_command(now, q, qd, lost, stamp)
+        return reason, seen != (f.captured, f.waiting, f.watchdog), f.next_targets(now)
+
     def play(self, ident: str, names: Sequence[str], t: ArrayLike, q: ArrayLike,
              qd: ArrayLike, start: float, planner: str, planner_timeout: float,
              start_tolerance: float = 1e-3) -> float:
         """Validate a trajectory whole and take it; returns its start (s, wall clock).
 
         ``start``: 0 to start at the next SYNC, else a wall-clock time within 0.5 s of this
-        one's. Raises ValueError with the reason it is refused (nothing moves then).
+        one's; once a SYNC has gone out, the start is the first SYNC scheduled at or after it, so
+        that every SYNC plays a whole number of cycles of the trajectory. Raises ValueError with
+        the reason it is refused (nothing moves then).
         """
         f = self.follower
         if self.busy:
@@ -105,6 +124,8 @@ class Motion:
             raise ValueError(f'the start time is {start - wall:+.3f} s from the bridge\'s clock '
                              '(more than 0.5 s: are the hosts\' clocks synchronised?)')
         at = now + lim.cycle if not start else now + (start - wall)
+        if self.grid is not None:     # on a SYNC: its first point goes out whole
+            at = self.grid + max(0, math.ceil((at - self.grid) / lim.cycle - 1e-6)) * lim.cycle
         self.playback = Playback(ident, traj, at, lim.cycle, planner, planner_timeout, now)
         begun = wall + (at - now)
         self._on_trajectory(ident, 'started', begun)

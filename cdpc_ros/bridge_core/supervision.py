@@ -9,8 +9,12 @@ quick-stops on what this finds.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 import math
+
+from cdpc_ros.canopen_master.config import DriveConfig
+from cdpc_ros.canopen_master.drive_state import DriveState
+from cdpc_ros.canopen_master.master import WinchDrives
 
 
 class Supervision:
@@ -22,9 +26,18 @@ class Supervision:
     log : callable(level, text, every)
     """
 
-    def __init__(self, drives, log: Callable[[str, str, float], None]):
+    def __init__(self, drives: WinchDrives, log: Callable[[str, str, float], None]):
         self.drives, self._log = drives, log
         self.stalls = 0     # SYNC cycles held up by more than half the consumer time
+        self._told = 0.0    # the SYNC whose winch states were told last (s, wall clock)
+
+    def answered(self, snap: Mapping[int, DriveState]) -> float:
+        """Return the SYNC (s, wall clock) every drive answered and not told yet, or 0."""
+        answered = min(st.tpdo_sync for st in snap.values())
+        if answered > self._told:
+            self._told = answered
+            return answered
+        return 0.0
 
     def stall(self, late: float) -> str:
         """Why a cycle ``late`` s after the last one must quick-stop ('' if it need not).
@@ -44,6 +57,18 @@ class Supervision:
                       'hold their targets; the commands are caught up at the winch limits)', 5.0)
         return ''
 
+    def judge(self, late: float, mode: str, since: float) -> tuple[str, bool]:
+        """Return (why the drives must quick-stop or '', whether it is a fault) for a SYNC.
+
+        ``late``: since the last cycle (s); ``mode``: the bridge's; ``since``: EMCY frames
+        before it were handled. A drive fault is reported even in a quick stop (latched).
+        """
+        stall = self.stall(late) if mode != 'quick_stop' else ''
+        faults = self.faults(since, mode in ('run', 'halted'))
+        if faults and mode != 'quick_stop':
+            return faults, True
+        return stall, False
+
     def faults(self, since: float, enabled: bool) -> str:
         """Return the drives' new faults, in words ('' if none).
 
@@ -54,8 +79,9 @@ class Supervision:
         return '; '.join(f'drive {n}: {why}' for n, why in sorted(new.items()))
 
 
-def winch_states(configs, snap, has_velocity, has_torque):
-    """(angles rad, velocities rad/s or NaN, efforts N m or None) of a drive snapshot."""
+def winch_states(configs: Sequence[DriveConfig], snap: Mapping[int, DriveState],
+                 has_velocity: Mapping[int, bool], has_torque: Mapping[int, bool]) -> tuple:
+    """Return (angles rad, velocities rad/s or NaN, efforts N m or None) of a drive snapshot."""
     q, qd, eff = [], [], []
     for cfg in configs:
         st = snap[cfg.node_id]

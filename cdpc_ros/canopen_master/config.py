@@ -4,8 +4,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 import math
+
+import numpy as np
 
 from cdpc_ros.canopen_master import cia402 as c
 from cdpc_ros.canopen_master.errors import DriveConfigError
@@ -145,3 +148,28 @@ class MasterConfig:
     def consumer_entry(self) -> int:
         """0x1016:01 of every drive: the master's node id << 16 | consumer time in ms."""
         return (int(self.node_id) << 16) | int(round(self.consumer_time * 1e3))
+
+
+def winch_angles(configs: Sequence[DriveConfig], counts: Mapping[int, float]) -> np.ndarray:
+    """Drive positions by node id (counts) to winch angles (rad), in the order of ``configs``."""
+    return np.array([cfg.to_rad(counts[cfg.node_id]) for cfg in configs])
+
+
+def drive_counts(configs: Sequence[DriveConfig], q: Sequence[float]) -> dict[int, int]:
+    """Winch angles (rad, in the order of ``configs``) to drive positions by node id (counts)."""
+    return {cfg.node_id: cfg.to_counts(qi) for cfg, qi in zip(configs, q)}
+
+
+def read_drives_yaml(path: str) -> list[DriveConfig]:
+    """Read the DriveConfig of winch 1, 2, 3 from a drives parameter file (its ``/**`` section).
+
+    The bridge's ``drives.*`` parameters as config/drives.yaml sets them, for the tools that
+    decode the bus without a bridge (the simulated drives, the bus analysis of a run).
+    """
+    import yaml
+
+    with open(path, encoding='utf-8') as f:
+        p = (yaml.safe_load(f) or {})['/**']['ros__parameters']['drives']
+    return [DriveConfig(int(p['node_ids'][i]), int(p['counts_per_revolution'][i]),
+                        float(p['gear_ratio'][i]), int(p['sign'][i]), int(p['offset'][i]),
+                        float(p['rated_torque'][i])) for i in range(3)]

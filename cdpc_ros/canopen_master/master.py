@@ -344,6 +344,25 @@ class WinchDrives:
                 self.nodes = {}
 
 
+def send_targets(group: WinchDrives, controlwords: Mapping[int, int] | None,
+                 targets: Mapping[int, float], sync: bool = True) -> bool:
+    """Send the group's RPDOs (unless ``controlwords`` is None), then SYNC if ``sync``.
+
+    A frame the bus refuses is reported (:meth:`WinchDrives.report_bus_error`), never raised;
+    returns whether everything went out.
+    """
+    try:
+        with group.bus_lock:
+            if controlwords is not None:
+                group.send_rpdos(controlwords, targets)
+            if sync:
+                group.send_sync()
+    except can.CanError as err:
+        group.report_bus_error(f'CAN bus error on send: {err}')
+        return False
+    return True
+
+
 class _ErrorFrames(can.Listener):
     """Error frames and receive failures of the bus, to the group."""
 
@@ -358,4 +377,4 @@ class _ErrorFrames(can.Listener):
         self.group.report_bus_error(f'CAN bus error: {exc}')
 
 
-__all__ = ['DriveConfig', 'DriveState', 'MasterConfig', 'WinchDrives']
+__all__ = ['DriveConfig', 'DriveState', 'MasterConfig', 'send_targets', 'WinchDrives']

@@ -35,7 +35,7 @@ from cdpc_ros.ros.estop import subscribe_estop
 from cdpc_ros.ros.parameters import declare_crane_parameters, descriptor
 from cdpc_ros.ros.qos import CONTROL_QOS
 from cdpc_ros.ros.rclpy_private import guard_lifecycle, SideSubscription
-from cdpc_ros.ros.spin import REALTIME_PRIORITY_DOC, run
+from cdpc_ros.ros.spin import run
 from cdpc_ros.timing.loop import raise_process
 
 OK, FAIL = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -56,7 +56,10 @@ class MotorBridgeNode(LifecycleNode):
         self.crane = declare_crane_parameters(self)
         bp.declare(self)
         self.declare_parameter('realtime_priority', 55, descriptor(
-            REALTIME_PRIORITY_DOC, read_only=True, low=0, high=99, integer=True))
+            'SCHED_FIFO priority (1-99) of the CAN process\'s SYNC thread (its other threads one '
+            'below, this node\'s threads two below), 0 for normal scheduling; needs CAP_SYS_NICE '
+            'or an rtprio limit (/etc/security/limits.conf), else a warning', read_only=True,
+            low=0, high=99, integer=True))
         self.declare_parameter('node_timeout', 0.5, descriptor(
             'silence of this node after which its CAN process stops the drives and ends (s): '
             'no emergency stop could reach them', read_only=True, low=0.1, high=10.0))

@@ -18,6 +18,7 @@ from rclpy.task import Future
 from std_msgs.msg import Header
 
 from cdpc_ros.ros.conversions import stamp_msg, trajectory_arrays
+from cdpc_ros.ros.qos import HEARTBEAT_QOS
 
 
 class TrajectoryServer:
@@ -30,7 +31,7 @@ class TrajectoryServer:
             node, PlayTrajectory, 'motor_bridge/play_trajectory', self._execute,
             goal_callback=lambda goal: GoalResponse.ACCEPT, cancel_callback=self._cancel,
             callback_group=ReentrantCallbackGroup())
-        node.create_subscription(Header, 'cdpc/planner_alive', self._on_alive, 10)
+        node.create_subscription(Header, 'cdpc/planner_alive', self._on_alive, HEARTBEAT_QOS)
 
     async def _execute(self, handle):
         """Hand a trajectory to the CAN process; the result when it ends there."""

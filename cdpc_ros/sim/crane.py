@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from cdpc_ros.canopen_master.config import DriveConfig
+from cdpc_ros.canopen_master.config import read_drives_yaml
 from cdpc_ros.sim.drives import frame_time, SimulatedDrives
 from cdpc_ros.sim.plant import Plant
 from cdpc_ros.sim.plant_model import PlantConfig
@@ -40,17 +40,6 @@ MAX_ADVANCE = 0.1
 #: Without a SYNC for this long (s) the plant runs on by the wall clock alone (a master lost or
 #: stopped); until then it runs at most one CSP period past the last SYNC handled.
 SYNC_HOLD = 0.1
-
-
-def read_drives_yaml(path):
-    """Read the DriveConfig of each winch from a drives.yaml (its ``/**`` section)."""
-    import yaml
-
-    with open(path, encoding='utf-8') as f:
-        p = (yaml.safe_load(f) or {})['/**']['ros__parameters']['drives']
-    return [DriveConfig(int(p['node_ids'][i]), int(p['counts_per_revolution'][i]),
-                        float(p['gear_ratio'][i]), int(p['sign'][i]), int(p['offset'][i]),
-                        float(p['rated_torque'][i])) for i in range(3)]
 
 
 class SimulatedCrane:

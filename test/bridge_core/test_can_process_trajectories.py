@@ -70,15 +70,18 @@ def test_a_trajectory_is_played_at_every_sync_as_its_samples_on_the_grid(bridge)
     assert ended(bridge) == (True, '', pytest.approx(1.0))
     assert begun > 0 and bridge.state['playing'] is False
     cfg = bridge.core.configs[0]
-    sent = targets_per_sync(bridge, n0)
     traj = WinchTrajectory(t, q, qd)
     grid = np.arange(0.0, 1.0 + 1e-9, PERIOD)
     want = np.array([cfg.to_counts(traj.sample(x)[0][0]) for x in grid])
-    # the sent targets, once the trajectory starts, are its samples one SYNC period apart
-    first = int(np.argmax(sent != sent[0])) - 1
+    assert bridge.wait(lambda: len(targets_per_sync(bridge, n0)) > len(want) + 40, 2.0)
+    sent = targets_per_sync(bridge, n0)
+    # aligned where the targets first leave the held position, the sent targets are the
+    # trajectory's samples one SYNC period apart, to the end
+    first = int(np.argmax(sent != sent[0])) - int(np.argmax(want != want[0]))
     played = sent[first:first + len(want)]
-    assert len(played) == len(want)
+    assert first >= 0 and len(played) == len(want)
     assert np.max(np.abs(played - want)) <= 1          # counts: the rounding of to_counts
+    assert np.all(sent[first + len(want):] == want[-1])        # then it holds the last point
     assert np.allclose(bridge.angles(), q[-1], atol=2e-4)
 
 
@@ -108,8 +111,8 @@ def test_a_stopped_trajectory_stops_jerk_limited_within_the_acceleration_limit(b
         assert bridge.wait(lambda: ended(bridge) is not None, 3.0)
         assert 'silent' in ended(bridge)[1] and ended(bridge)[2] < 0.5
     else:
-        assert bridge.wait(lambda: bridge.core.playback is not None
-                           and bridge.core.playback.t > 0.6, 2.0)
+        assert bridge.wait(lambda: bridge.core.motion.playback is not None
+                           and bridge.core.motion.playback.t > 0.6, 2.0)
         if how == 'cancel':
             assert bridge.side.handle('stop_trajectory', ('canceled', 'goal'))
         else:
@@ -135,8 +138,8 @@ def test_an_estop_while_playing_quick_stops_and_ends_it(bridge):
     q0 = bridge.angles()
     t, q, qd = motion(q0, duration=2.0)
     play(bridge, t, q, qd)
-    assert bridge.wait(lambda: bridge.core.playback is not None
-                       and bridge.core.playback.t > 0.2, 2.0)
+    assert bridge.wait(lambda: bridge.core.motion.playback is not None
+                       and bridge.core.motion.playback.t > 0.2, 2.0)
     bridge.estop(True)
     assert bridge.wait(lambda: ended(bridge) is not None, 1.0)
     assert 'quick stop: emergency stop' in ended(bridge)[1]
@@ -149,14 +152,14 @@ def test_deactivate_stops_the_trajectory_then_disables(bridge):
     q0 = bridge.angles()
     t, q, qd = motion(q0, duration=2.0)
     play(bridge, t, q, qd)
-    assert bridge.wait(lambda: bridge.core.playback is not None
-                       and bridge.core.playback.t > 0.3, 2.0)
+    assert bridge.wait(lambda: bridge.core.motion.playback is not None
+                       and bridge.core.motion.playback.t > 0.3, 2.0)
     assert bridge.deactivate() == ''
     assert not ended(bridge)[0] and 'deactivated' in ended(bridge)[1]
     assert all(st.cia402_state == c.SWITCH_ON_DISABLED
                for st in bridge.core.drives.snapshot().values())
     assert bridge.activate() == ''
-    assert bridge.core.playback is None           # no trajectory survives it
+    assert bridge.core.motion.playback is None           # no trajectory survives it
 
 
 def test_commands_and_a_second_trajectory_are_refused_while_one_plays(bridge):

@@ -3,6 +3,8 @@
 """The bridge's winch trajectory: its interpolation against finite differences and dense
 sampling, and every rule of its validation refused with the reason."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -115,3 +117,35 @@ def test_points_within_the_limits_whose_interpolation_is_not_are_refused():
 def test_the_grid_time_counts_whole_cycles():
     assert grid_time(10.0 + 0.0300004, 10.0, 0.01) == pytest.approx(0.03, abs=1e-12)
     assert grid_time(9.9, 10.0, 0.01) == 0.0
+
+
+def test_a_trajectory_starts_on_a_sync_of_the_grid_and_plays_its_points_whole():
+    from cdpc_ros.bridge_core.follower_limits import FollowerLimits
+    from cdpc_ros.bridge_core.motion import Motion
+
+    cycle = 0.01
+    lim = FollowerLimits(cycle=cycle, max_velocity=40.0, max_acceleration=400.0,
+                         min_angle=-400.0, max_angle=400.0)
+    events = []
+    m = Motion(lim, [0.0, 0.0, 0.0], lambda *a: events.append(a), lambda *a: None)
+    grid0 = time.monotonic() - 0.0437          # the SYNCs' grid: a phase of its own
+    m.targets(grid0, grid0)
+    t = np.arange(0.0, 0.5 + 1e-9, 0.05)
+    q = np.outer(0.5 * (1 - np.cos(np.pi * t / 0.5)), [1.0, -0.5, 0.2])
+    qd = np.gradient(q, t, axis=0)
+    qd[0] = qd[-1] = 0.0
+    before = time.monotonic()
+    begun = m.play('g', ['winch_1', 'winch_2', 'winch_3'], t, q, qd, 0.0, 'p', 10.0)
+    start = m.playback.start
+    k = (start - grid0) / cycle
+    assert abs(k - round(k)) < 1e-6                     # a whole number of cycles from the grid
+    # the first SYNC of the grid a cycle after the request or later
+    assert before + cycle - 1e-9 <= start <= before + 2 * cycle + 0.005
+    assert events[0][:2] == ('g', 'started') and abs(events[0][2] - begun) < 1e-9
+    # each SYNC of the grid plays the trajectory at a whole number of cycles: the points exactly
+    traj = WinchTrajectory(t, q, qd)
+    for n in range(51):
+        got, _ = m.playback.targets(start + n * cycle + 0.0004)      # a SYNC woken late
+        np.testing.assert_allclose(got, traj.sample(n * cycle)[0], atol=1e-12)
+        if n % 5 == 0:
+            np.testing.assert_allclose(got, q[n // 5], atol=1e-12)   # the points themselves

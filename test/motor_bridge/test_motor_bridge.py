@@ -74,6 +74,12 @@ class Bridge:
         assert self.node.trigger_activate() == SUCCESS, self.node.state['reason']
         assert self.wait(lambda: len(self.states) > 0, 3.0)
 
+    def no_streaming(self):
+        """Take this client's cdpc/motor_commands publisher out of the graph (one commander)."""
+        self.client.destroy_publisher(self.pub_cmd)
+        topic = self.node.resolve_topic_name('cdpc/motor_commands')
+        assert self.wait(lambda: self.node.count_publishers(topic) == 0, 3.0)
+
     def angles(self):
         """Winch angles of the last winch states (rad)."""
         return np.array(joint_positions(self.states[-1], WINCH_NAMES))
@@ -170,6 +176,62 @@ def test_the_drives_follow_commands_through_the_can_process(bridge):
     assert bridge.node.trigger_shutdown() == SUCCESS
     assert can.proc.returncode == 0
     assert bridge.wait(lambda: bridge.told(BridgeState.UNCONFIGURED), 2.0)
+
+
+def rest_to_rest(q0, duration=1.5, amplitude=(2.0, -1.5, 0.5), step=0.01):
+    """A (1 - cos) winch motion from q0: times, angles, velocities."""
+    t = np.arange(0.0, duration + 1e-9, step)
+    w = np.pi / duration
+    q = q0 + 0.5 * np.asarray(amplitude) * (1 - np.cos(w * t))[:, None]
+    qd = 0.5 * np.asarray(amplitude) * w * np.sin(w * t)[:, None]
+    qd[0] = qd[-1] = 0.0
+    return t, q, qd
+
+
+def test_a_trajectory_sent_through_the_action_is_played_to_its_end(bridge):
+    from cdpc_ros.client.winch_trajectory import play
+
+    bridge.up()
+    bridge.no_streaming()
+    q0 = bridge.angles()
+    t, q, qd = rest_to_rest(q0)
+    client = rclpy.create_node('trajectory_client')
+    try:
+        before = time.time()
+        done = play(client, t, q, qd)
+    finally:
+        client.destroy_node()
+    assert done.accepted and done.success, done
+    assert done.played == pytest.approx(1.5)
+    assert before < done.start < before + 1.0
+    assert any(m.state == BridgeState.PLAYING for m in bridge.bridge_states)
+    assert bridge.wait(lambda: bridge.told(BridgeState.READY), 2.0)
+    # measured at the drives: the winches went where the trajectory ends, and passed its middle
+    assert bridge.wait(lambda: np.allclose(bridge.angles(), q[-1], atol=2e-4), 2.0)
+    seen = np.array([joint_positions(m, WINCH_NAMES) for m in bridge.states])
+    middle = q[len(q) // 2]
+    assert np.min(np.max(np.abs(seen - middle), axis=1)) < 0.05
+
+
+def test_a_refused_trajectory_answers_why_and_moves_nothing(bridge):
+    from cdpc_ros.client.winch_trajectory import play
+
+    bridge.up()
+    bridge.no_streaming()
+    q0 = bridge.angles()
+    t, q, qd = rest_to_rest(q0)
+    client = rclpy.create_node('trajectory_client')
+    try:
+        done = play(client, t, q + np.array([0.5, 0.0, 0.0]), qd)
+        later = play(client, t[:2], np.array([q0, q0]), np.zeros((2, 3)) + [1e3, 0.0, 0.0])
+    finally:
+        client.destroy_node()
+    assert not done.accepted and not done.success
+    assert 'starts 0.5 rad from the drives' in done.message
+    assert not later.accepted and later.message.startswith('refused')
+    time.sleep(0.2)
+    assert np.allclose(bridge.angles(), q0, atol=2e-4)
+    assert not any(m.state == BridgeState.PLAYING for m in bridge.bridge_states)
 
 
 @pytest.mark.parametrize('kwargs, topic', [
