@@ -159,7 +159,7 @@ def loop_jitter(node, rate, seconds, log_dir):
                        log_dir=log_dir)
     stamps = []
     sub = node.create_subscription(
-        JointState, 'cdpc/motor_commands',
+        JointState, 'cdpc/motor_commands_planned',
         lambda m: stamps.append(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec),
         QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
     mover = node.create_client(MoveTo, 'cdpc/move_to')

@@ -318,7 +318,7 @@ def run(duration, seed, out, channel):
                 and len(msg.position) == 3:
             plan.append((msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
                          *msg.position))
-    crane.create_subscription(JointState, 'cdpc/motor_commands', on_command,
+    crane.create_subscription(JointState, 'cdpc/motor_commands_planned', on_command,
                               QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     hostile = Hostile(lambda: rclpy.create_node('motor_bridge', start_parameter_services=False),
                       rng, tap)
@@ -337,6 +337,11 @@ def run(duration, seed, out, channel):
             report['cycles'].append(one_cycle(crane, hostile, rng, t_end,
                                               every_topic=not report['cycles']))
         hostile.stop()
+        # the bridge refuses a trajectory while it sees another commander: wait until the
+        # impostor's publishers have left the graph, as the bridge will see it
+        if not crane.spin_until(
+                lambda: not crane.get_publishers_info_by_topic('cdpc/motor_commands'), 20.0):
+            report['errors'].append('the impostor publisher stayed in the graph for 20 s')
         if not make_ready(crane):
             raise RuntimeError(f'the crane did not recover after the soak: {crane.status()}, '
                                f'{crane.bridge()}')

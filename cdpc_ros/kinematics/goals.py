@@ -3,12 +3,14 @@
 """The kinematics node's goals: the services and actions move_to and pick_and_place.
 
 A request is planned and checked whole in the control loop's idle time (cdpc_ros.planning.motion,
-cdpc_ros.planning.trajectory.iter_check_plan) before it is accepted; one goal runs at a time, and a
+cdpc_ros.planning.trajectory.iter_check_plan) and its winch trajectory accepted by the motor bridge
+before it is accepted; one goal runs at a time, and a
 request that comes while another is being planned is refused. An action goal gets feedback at
 10 Hz and its result when the motion ends; a cancel is the motion's jerk-limited stop
 (:meth:`KinematicsNode._planned_stop`).
 """
 
+import math
 import time
 
 from cdpc_interfaces.action import MoveTo as MoveToAction, PickAndPlace as PickAndPlaceAction
@@ -18,6 +20,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
 
 from cdpc_ros.planning import trajectory as tj
+from cdpc_ros.planning.controller import start_pose
 from cdpc_ros.ros.conversions import point_to_xy, xy_to_point
 from cdpc_ros.timing.loop import IdleJob
 
@@ -57,7 +60,10 @@ class GoalInterface:
 
     # -- requests: planned and checked in the control loop's idle time ---------------------------
     def plan(self, kind, args):
-        """Plan and check a request; returns (plan, target, extra). Raises ValueError."""
+        """Plan, check and start a request (:meth:`begin`); returns (plan, target, extra).
+
+        Raises ValueError saying why it is refused.
+        """
         node = self.node
         with node._lock:
             refusal = node.ctl.refusal() or ('refused: busy planning another request'
@@ -65,8 +71,12 @@ class GoalInterface:
             if refusal:
                 raise ValueError(refusal)
             self._reserved = True
-            planner, start, mass, theta = node.planner(), node.ctl.task.copy(), \
-                node.ctl.payload_mass, node.ctl.ik.theta if node.ctl.ik else None
+            planner, mass = node.planner(), node.ctl.payload_mass
+            ctl = node.ctl      # the winches hold: the plan starts at their equilibrium
+            start, start_q = start_pose(node.crane, ctl.task, ctl.held_q, ctl.ik, mass,
+                                        args[1] if kind == 'move_to' and _finite(args[1])
+                                        else mass)
+            theta = node.ctl.ik.theta if node.ctl.ik else None
         try:
             build = planner.move(start, *args) if kind == 'move_to' else \
                 planner.pick_and_place(start, mass, *args)
@@ -74,12 +84,13 @@ class GoalInterface:
             def steps():
                 made = yield from build
                 plan, extra = made if isinstance(made, tuple) else (made, None)
-                yield from tj.iter_check_plan(node.crane, plan, 1.0 / node.rate, planner.mode,
-                                              theta_guess=theta)
-                return plan, extra
+                check = yield from tj.iter_check_plan(node.crane, plan, 1.0 / node.rate,
+                                                      planner.mode, theta_guess=theta,
+                                                      start_q=start_q)
+                return plan, check.plan_samples, extra
             job = IdleJob(steps())
             try:
-                plan, extra = node.loop.submit(job).wait(node.p('plan_check_timeout'))
+                plan, samples, extra = node.loop.submit(job).wait(node.p('plan_check_timeout'))
             except (RuntimeError, TimeoutError) as err:
                 job.cancel(err)
                 raise ValueError(f'the plan could not be checked: {err}') from None
@@ -88,28 +99,38 @@ class GoalInterface:
             except Exception as err:  # noqa: B902 - a request must never end the node
                 node.get_logger().error(f'{kind} request failed: {type(err).__name__}: {err}')
                 raise ValueError(f'internal error: {type(err).__name__}: {err}') from None
-            target = args[0] if kind == 'move_to' else args[1]
-            return plan, point_to_xy_any(target), extra
-        except ValueError:
+            target = point_to_xy_any(args[0] if kind == 'move_to' else args[1])
+            self.begin(kind, plan, samples, target)
+            return plan, target, extra
+        finally:
             self._reserved = False
-            raise
 
-    def begin(self, kind, plan, target):
-        """Start a checked plan (ValueError if the controller refuses it now)."""
+    def begin(self, kind, plan, samples, target):
+        """Start a checked plan: its trajectory sent whole to the bridge, which accepted it.
+
+        Raises ValueError if the controller refuses it now or the bridge refuses it (nothing
+        moved then).
+        """
         node = self.node
+        local = node.bridge is None or len(samples.t) < 2
         with node._lock:
-            self._reserved = False
             refusal = node.ctl.refusal()   # an estop may have come while the plan was checked
             if refusal:
                 raise ValueError(refusal)
-            node.ctl.begin(plan, kind, target, time.monotonic())
+            node.ctl.begin(plan, samples, kind, target, time.monotonic(), local=local)
+        if not local:
+            try:
+                node.bridge.play(samples)
+            except ValueError as err:
+                with node._lock:
+                    node.ctl.refused(f'refused: {err}')
+                raise ValueError(f'refused: {err}') from None
         node.get_logger().info(f'{kind} accepted: {plan.duration:.2f} s')
 
     def _srv_move_to(self, req, res):
         try:
             plan, target, ik = self.plan('move_to', (point_to_xy(req.target), req.payload_mass,
                                                      req.platform_height))
-            self.begin('move_to', plan, target)
             res.accepted, res.duration = True, plan.duration
             res.platform_target, res.theta, res.hoist_length = xy_to_point(ik.p), ik.theta, \
                 ik.hoist_length
@@ -121,7 +142,6 @@ class GoalInterface:
         try:
             plan, target, _ = self.plan('pick_and_place', (
                 point_to_xy(req.pick), point_to_xy(req.place), req.payload_mass, req.clearance))
-            self.begin('pick_and_place', plan, target)
             res.accepted, res.duration = True, plan.duration
         except ValueError as err:
             res = PickAndPlace.Response(accepted=False, message=str(err))
@@ -133,23 +153,16 @@ class GoalInterface:
             if kind == 'move_to' else (point_to_xy(goal.pick), point_to_xy(goal.place),
                                        goal.payload_mass, goal.clearance)
         try:
-            plan, target, _ = self.plan(kind, args)
+            self.plan(kind, args)          # planned, checked and playing on the bridge
         except ValueError as err:
             self.node.get_logger().warning(f'{kind} goal rejected: {err}')
             return GoalResponse.REJECT
-        self._pending = (kind, plan, target)
+        self._pending = kind
         return GoalResponse.ACCEPT
 
     def _on_accepted(self, handle):
-        kind, plan, target = self._pending
-        self._pending = None
-        try:
-            self.begin(kind, plan, target)
-        except ValueError as err:
-            self._active = {'handle': handle, 'kind': kind, 'future': Future(),
-                            'refused': str(err)}
-        else:
-            self._active = {'handle': handle, 'kind': kind, 'future': Future(), 'refused': ''}
+        kind, self._pending = self._pending, None
+        self._active = {'handle': handle, 'kind': kind, 'future': Future(), 'refused': ''}
         handle.execute()
 
     async def _execute(self, handle):
@@ -160,8 +173,8 @@ class GoalInterface:
         if active is None or active['handle'] is not handle:
             return CancelResponse.REJECT
         with self.node._lock:
-            self.node._planned_stop()
-        return CancelResponse.ACCEPT
+            stopping = self.node._planned_stop()
+        return CancelResponse.ACCEPT if stopping else CancelResponse.REJECT
 
     def _feedback(self):
         """Publish the active goal's feedback (10 Hz), and its result when the motion ends."""
@@ -193,6 +206,14 @@ class GoalInterface:
             handle.abort()
         self._active = None
         active['future'].set_result(result)
+
+
+def _finite(value):
+    """Whether a request's number is a finite one (else the planner says what is wrong)."""
+    try:
+        return math.isfinite(float(value)) and float(value) >= 0.0
+    except (TypeError, ValueError):
+        return False
 
 
 def point_to_xy_any(xy):

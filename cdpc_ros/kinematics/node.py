@@ -5,9 +5,11 @@
 Goals arrive as actions (``cdpc/move_to``, ``cdpc/pick_and_place``: feedback, result, cancel) or as
 the services of the same names (cdpc_ros.kinematics.goals). A goal is planned and checked whole
 (cdpc_ros.planning.motion) before it is accepted; one runs at a time. The motion itself is
-cdpc_ros.planning.controller.MotionController, stepped by the control loop at ``control_rate``;
-this node wires it to ROS: parameters (cdpc_ros.kinematics.parameters), the measured winch angles
-and the bridge's state in, the commands, monitors and status out (cdpc_ros.kinematics.outputs).
+its checked winch trajectory, sent whole to the motor bridge (cdpc_ros.kinematics.bridge_client),
+which plays it on its own clock; cdpc_ros.planning.controller.MotionController follows it. This
+node wires that to ROS: parameters (cdpc_ros.kinematics.parameters), the measured winch angles
+and the bridge's state in, the sample the bridge plays, the monitors, the planner's heartbeat
+and the status out (cdpc_ros.kinematics.outputs).
 """
 
 import threading
@@ -22,6 +24,7 @@ from cdpc_ros.planning import trajectory as tj
 from cdpc_ros.planning.controller import MotionController
 from cdpc_ros.planning.tracking import WinchWatch
 from cdpc_ros.ros.conversions import joint_positions, WINCH_NAMES
+from cdpc_ros.kinematics.bridge_client import BridgeClient
 from cdpc_ros.kinematics.goals import GoalInterface
 from cdpc_ros.kinematics.outputs import KinematicsOutputs
 from cdpc_ros.timing.loop import IdleJob, LatestWorker, PeriodicLoop
@@ -34,13 +37,15 @@ from cdpc_ros.ros.spin import report_loop_error, run
 from cdpc_ros.ros.estop import subscribe_estop
 from cdpc_ros.ros.spin import warn_if_not_realtime
 from cdpc_ros.ros.qos import CONTROL_QOS, LATCHED_QOS
-from cdpc_ros.timing.stamps import StampClock
 
 #: The forward model of the newest measured sample runs at most this often (s): the payload
 #: estimate, the goal check and the feedback need 50 Hz, not the control rate.
 ESTIMATE_PERIOD = 0.02
 #: RViz markers (s).
 MARKERS_PERIOD = 0.1
+#: The planner's heartbeat on cdpc/planner_alive (s): 20 Hz, which the bridge's planner_timeout
+#: watches while it plays this node's trajectory.
+ALIVE_PERIOD = 0.05
 #: The name the ROS graph gives a publisher whose node discovery has not named yet.
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
@@ -58,16 +63,14 @@ class KinematicsNode(Node):
                                                                MotionState.STOPPING)))
         self.rate = g('control_rate')
         self._limits()                      # refuse a start with bad limits
-        self.ctl = MotionController(self.crane, self.rate, g('command_slew'), g('goal_tolerance'),
+        self.ctl = MotionController(self.crane, self.rate, g('goal_tolerance'),
                                     g('tracking_tolerance'), g('tracking_timeout'),
-                                    g('settle_timeout'), g('tracking_window'),
-                                    history=WinchWatch.MAX_AGE)
+                                    g('settle_timeout'), g('tracking_window'))
         self.ctl.payload_mass = g('initial_payload_mass')
         self.add_post_set_parameters_callback(self._apply_parameters)
         # slack: the stamps of states that come bunched after a stalled bridge (its SYNCs bunch,
         # each still one CSP cycle of the drives) are up to a few cycles off their motion
         self.watch = WinchWatch(self.crane.winch_max_velocity, slack=5.0 / self.rate)
-        self._state_clock = StampClock()    # the winch states' stamps on this node's clock
         self.no_bridge = g('start_from_home')
         self._lock = threading.RLock()      # the controller, the pending goal
         self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
@@ -87,6 +90,9 @@ class KinematicsNode(Node):
                                         '_kinematics_winch_states', 'cdpc-winch-states')
         subscribe_estop(self, self._on_estop)
         self.create_subscription(BridgeState, 'cdpc/bridge_state', self._on_bridge, LATCHED_QOS)
+        self.bridge = None if self.no_bridge else BridgeClient(
+            self, f"{g('bridge_node')}/play_trajectory", self._locked(self.ctl.on_started),
+            self._locked(self.ctl.on_progress), self._locked(self.ctl.on_ended))
         self.goals = GoalInterface(self)    # services, actions, feedback: one goal at a time
         self.create_timer(0.2, lambda: self._unjudged is not None
                           and self._on_bridge(self._unjudged))
@@ -107,16 +113,21 @@ class KinematicsNode(Node):
         """Return a parameter's value."""
         return self.get_parameter(name).value
 
+    def _locked(self, method):
+        """Wrap a method of the controller to run under the node's lock (another thread's)."""
+        def call(*args):
+            with self._lock:
+                method(*args)
+        return call
+
     def _apply_parameters(self, params):
-        """Hand the controller the tolerances and the slew that were changed."""
+        """Hand the controller the tolerances that were changed."""
         with self._lock:
             for p in params:
                 if p.name in ('goal_tolerance', 'settle_timeout'):
                     setattr(self.ctl, p.name, float(p.value))
                 elif p.name.startswith('tracking_'):     # tolerance, timeout, window
                     setattr(self.ctl.tracking, p.name[len('tracking_'):], float(p.value))
-                elif p.name == 'command_slew':
-                    self.ctl.slew.max_rate = float(p.value) * self.crane.winch_max_velocity
 
     def _limits(self):
         return tj.Limits(*(tuple(self.p(f'trajectory.max_{k}'))
@@ -135,28 +146,11 @@ class KinematicsNode(Node):
         self.ctl.set_following(True)
 
     def _planned_stop(self, reason=None):
-        """Replace the rest of the plan by its jerk-limited stop, checked in idle time.
+        """Stop the goal on the bridge, jerk-limited; it ends canceled, or aborted with reason.
 
-        The goal ends canceled, or aborted with reason; held at once if no stop can be planned.
-        The caller holds the lock.
+        The caller holds the lock. Returns whether a goal was running.
         """
-        what = reason or 'canceled'
-        try:
-            stop, t = self.ctl.cancel(time.monotonic(), self._limits())
-            self.ctl.stop_with(stop, reason)
-        except ValueError as err:
-            self.ctl.abort(f'{what}; the stop could not be planned ({err}): held at once')
-            return
-        mode, theta = self.p('compensation'), self.ctl.ik.theta if self.ctl.ik else None
-
-        def check():
-            try:
-                yield from tj.iter_check_plan(self.crane, stop, 1.0 / self.rate, mode,
-                                              theta_guess=theta, start=t)
-            except ValueError as err:
-                with self._lock:
-                    self.ctl.abort(f'{what}; the stop leaves the limits ({err}): held at once')
-        self._submit('stop check', check())
+        return self.ctl.stop(reason)
 
     # -- inputs ---------------------------------------------------------------------------------
     def _on_winch_states(self, msg):
@@ -177,8 +171,8 @@ class KinematicsNode(Node):
         with self._lock:
             stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             why = self.watch.add(stamp, q, now, self.get_clock().now().nanoseconds * 1e-9)
-            if not why:     # compared with the commands by when it was measured, not arrived
-                self.ctl.on_measured(now, q, self._state_clock.place(now, stamp))
+            if not why:     # compared with the trajectory by when it was measured (its stamp)
+                self.ctl.on_measured(now, q, stamp)
         if why:
             self.get_logger().warning(f'implausible winch state flagged, not solved: {why}',
                                       throttle_duration_sec=2.0)
@@ -202,27 +196,25 @@ class KinematicsNode(Node):
             # an impersonated bridge: nobody can tell which state is the bridge's
             self.get_logger().warning(f'not following: {why}', throttle_duration_sec=5.0)
             with self._lock:
-                # the bridge may well follow: a stop it can follow, not a held command
-                if self.ctl.state == MotionState.MOVING:
-                    self._planned_stop(f'stopped: {why}')
+                self._planned_stop(f'stopped: {why}')    # the bridge stops it, jerk-limited
                 self.ctl.set_following(False, why, abort=False)
             return
-        following = msg.state == BridgeState.FOLLOWING
+        usable = msg.state in (BridgeState.READY, BridgeState.PLAYING)
         why = msg.reason or f'bridge state {msg.state}'
         with self._lock:
-            self.ctl.set_following(following, why)
-            if msg.state in (BridgeState.READY, BridgeState.UNCONFIGURED, BridgeState.INACTIVE) \
-                    and self.ctl.state not in (MotionState.MOVING, MotionState.STOPPING):
-                # the bridge waits for a stream that starts at the drives: start again there
-                self.ctl.lose_pose(f'the motor bridge is not following ({why}): starting again '
-                                   'from the measured winch angles')
+            self._bridge_ready = msg.state == BridgeState.READY
+            self.ctl.set_following(usable, why)
+            if not usable and self.ctl.holding:
+                # the drives were stopped, disabled or are followed by another commander: where
+                # they are when the bridge is ready again is measured then
+                self.ctl.lose_pose(f'the motor bridge is not ready ({why}): the pose is measured '
+                                   'again when it is')
                 self.watch.reset()
-                self._state_clock.reset()
+
+    _bridge_ready = False
 
     # -- the cycle (control loop thread) --------------------------------------------------------
     def _cycle(self):
-        # one instant for the plan's time and the command's stamp: the bridge places each
-        # command on its own clock by the stamp (the plan's timeline, not the arrivals')
         now, wall = time.monotonic(), time.time()
         mode = self.p('compensation')
         with self._lock:
@@ -230,32 +222,40 @@ class KinematicsNode(Node):
                 cmd = self.ctl.step(now, mode)
             except ValueError as err:
                 self.ctl.abort(f'inverse kinematics failed: {err}')
-                cmd = self.ctl.step(now, mode)
-            mass, ik = self.ctl.payload_mass, self.ctl.ik
+                cmd = None
+            cancel, self.ctl.cancel = self.ctl.cancel, False
+            mass = self.ctl.payload_mass
             estimate = None if self.ctl.estimate is None else self.ctl.estimate[1]
+        if cancel and self.bridge is not None:
+            self.bridge.cancel()
+        pose = None
         if cmd is not None:
-            self.out.command(*cmd, mass, stamp=wall)
+            q, qd, pose = cmd
+            self.out.planned(q, qd, mass, stamp=wall)
             self._cycles += 1
-            if self._cycles % self.decimation == 0 and ik is not None:
-                self.out.monitors(ik, estimate)
+            if self._cycles % self.decimation == 0:
+                self.out.monitors(pose, estimate)
+        if now - self._alive_time >= ALIVE_PERIOD:      # the bridge plays while it hears this
+            self._alive_time = now
+            self.out.alive(self.get_fully_qualified_name())
         self.out.motion_status(self.ctl)
         latest = self.watch.latest
         if latest is not None and now - latest[0] < self.p('winch_state_timeout') \
                 and not self._solver.busy():
             if not self.ctl.holding and not self.no_bridge and self.watch.run >= 3 \
-                    and now - self._start_tried > 1.0:
+                    and self._bridge_ready and now - self._start_tried > 1.0:
                 self._start_tried = now
                 self._solver.offer((self._start_from, latest[1]))
             elif self.ctl.holding and self._estimated is not latest \
                     and now - self._estimate_time >= ESTIMATE_PERIOD:
                 self._estimated, self._estimate_time = latest, now
                 self._solver.offer((self._estimate, latest[1]))
-        if ik is not None and now - self._markers_time >= MARKERS_PERIOD:
+        if pose is not None and now - self._markers_time >= MARKERS_PERIOD:
             self._markers_time = now
-            self._submit('markers', self._marker_steps(ik))
+            self._submit('markers', self._marker_steps(pose))
 
     _estimated = None
-    _estimate_time = _markers_time = 0.0
+    _estimate_time = _markers_time = _alive_time = 0.0
     _winch_publishers = (-1.0, [])
     _unjudged = None            # a bridge state whose publisher discovery has not named yet
 
@@ -336,6 +336,8 @@ class KinematicsNode(Node):
         self.loop.stop()
         self._solver.stop()
         self.goals.destroy()
+        if self.bridge is not None:
+            self.bridge.destroy()
         with self._lock:
             self.ctl.plan = None          # no ruckig trajectory outlives the node
 

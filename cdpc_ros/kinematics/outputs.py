@@ -8,14 +8,14 @@ from cdpc_interfaces.msg import MotionStatus
 from geometry_msgs.msg import PointStamped
 import numpy as np
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Header
 from visualization_msgs.msg import MarkerArray
 
 from cdpc_ros.ros.conversions import (CABLE_NAMES, joint_state, planar_pose, stamp_msg,
                                       WINCH_NAMES, xy_to_point)
 from cdpc_ros.model import geometry as geo
 from cdpc_ros.ros.diagnostics import Diagnostics
-from cdpc_ros.ros.qos import CONTROL_QOS, LATCHED_QOS
+from cdpc_ros.ros.qos import CONTROL_QOS, HEARTBEAT_QOS, LATCHED_QOS
 
 
 class KinematicsOutputs:
@@ -24,7 +24,8 @@ class KinematicsOutputs:
     def __init__(self, node, crane, frame):
         self.node, self.crane, self.frame = node, crane, frame
         pub = node.create_publisher
-        self.cmd = pub(JointState, 'cdpc/motor_commands', CONTROL_QOS)
+        self.cmd = pub(JointState, 'cdpc/motor_commands_planned', CONTROL_QOS)
+        self.heartbeat = pub(Header, 'cdpc/planner_alive', HEARTBEAT_QOS)
         self.lengths = pub(JointState, 'cdpc/cable_lengths', CONTROL_QOS)
         self.pose = pub(type(planar_pose(node.get_clock().now().to_msg(), '', (0, 0), 0.0)),
                         'cdpc/platform_pose', CONTROL_QOS)
@@ -43,16 +44,22 @@ class KinematicsOutputs:
         """Return now as a message stamp."""
         return self.node.get_clock().now().to_msg()
 
-    def command(self, q, qd, payload_mass, stamp=None):
-        """Publish the winch angles (every cycle) and the payload mass (latched, on change).
+    def planned(self, q, qd, payload_mass, stamp=None):
+        """Publish the commanded winch angles and the payload mass (latched, on change).
 
-        ``stamp`` (s, time.time()) is the time the command is meant for, by default now.
+        The winch angles go out every cycle: the trajectory's sample the bridge plays, or the
+        held pose.
+        ``stamp`` (s, time.time()) is the time the sample is for, by default now.
         """
         msg_stamp = self.stamp() if stamp is None else stamp_msg(stamp)
         self.cmd.publish(joint_state(msg_stamp, WINCH_NAMES, q, qd))
         if payload_mass != self._mass:
             self._mass = payload_mass
             self.mass.publish(Float64(data=float(payload_mass)))
+
+    def alive(self, name):
+        """Publish the planner's heartbeat (cdpc/planner_alive, frame_id the node's name)."""
+        self.heartbeat.publish(Header(stamp=self.stamp(), frame_id=name))
 
     def monitors(self, ik, estimate):
         """Publish cable lengths, platform pose, payload target and estimate (N-th cycles)."""

@@ -51,8 +51,6 @@ PARAMETERS = (
      dict(read_only=True, low=1, high=1000, integer=True)),
     ('realtime_priority', 50, REALTIME_PRIORITY_DOC,
      dict(read_only=True, low=0, high=99, integer=True)),
-    ('command_slew', 0.9, 'largest command rate as a fraction of winches.max_velocity',
-     dict(low=0.01, high=1.0)),
     ('plan_check_timeout', 30.0, 'longest time a request may wait for its plan check (s)',
      dict(low=0.1, high=600.0)),
     ('winch_state_timeout', 0.5, 'age after which winch states count as stale (s)',

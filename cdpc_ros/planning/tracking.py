@@ -3,10 +3,8 @@
 """Whether the winches follow: measured winch angles judged for plausibility and tracking.
 
 :class:`WinchWatch` flags samples no drive could produce; :class:`TrackingCheck` compares the
-plausible ones with the commands sent (:class:`CommandLog`) by when they were measured.
+plausible ones with the trajectory by when they were measured.
 """
-
-import math
 
 import numpy as np
 
@@ -73,69 +71,30 @@ class WinchWatch:
         return reason
 
 
-class CommandLog:
-    """The winch commands sent over the last ``span`` s: a ring of (time, q).
-
-    Parameters
-    ----------
-    span : float
-        How long the commands are kept (s).
-    period : float
-        The time between two commands (s): the ring holds ``span / period`` of them.
-    """
-
-    def __init__(self, span, period):
-        self.size = max(2, int(math.ceil(span / period)) + 1)
-        self.t = np.full(self.size, -np.inf)
-        self.q = None
-        self._i = 0
-
-    def clear(self):
-        """Forget every command."""
-        self.t[:] = -np.inf
-
-    def append(self, t, q):
-        """Keep the command q (rad) sent at t (s)."""
-        if self.q is None:
-            self.q = np.zeros((self.size, len(q)))
-        self.t[self._i], self.q[self._i] = t, q
-        self._i = (self._i + 1) % self.size
-
-    def between(self, t0, t1):
-        """Return the commands sent in [t0, t1], shape (k, n) (in no particular order)."""
-        if self.q is None:
-            return np.zeros((0, 0))
-        return self.q[(self.t >= t0) & (self.t <= t1)]
-
-
 class TrackingCheck:
-    """Whether the measured winch angles follow the commands sent (times in s, angles in rad).
+    """Whether the measured winch angles follow the trajectory (times in s, angles in rad).
 
-    A sample measured at ``at`` is compared with the commands sent over the ``window`` before it
-    (the drives reach a command through the bridge's timeline and their own following, and
-    trail it by up to that long); it is off when every one of them is farther than
-    ``tolerance`` (largest winch). Samples off for ``timeout`` of measured time end the motion.
+    A sample measured at ``at`` is compared with the trajectory's samples over the ``window``
+    before it (the drives reach a target through their own following, and trail it by up to
+    that long); it is off when every one of them is farther than ``tolerance`` (largest winch).
+    Samples off for ``timeout`` of measured time end the motion.
 
     Parameters
     ----------
     period : float
-        The time between two commands.
+        The time between two samples of the trajectory.
     tolerance, timeout, window : float
-    history : float
-        How old a sample may be when it arrives: the commands are kept this much longer than
-        the window.
     """
 
-    def __init__(self, period, tolerance=2.0, timeout=0.5, window=0.3, history=2.0):
-        self.period, self.history = float(period), float(history)
+    def __init__(self, period, tolerance=2.0, timeout=0.5, window=0.3):
+        self.period = float(period)
         self.tolerance, self.timeout = float(tolerance), float(timeout)
-        self._log = None
         self.window = window
         self._off_since = None
 
     @property
     def window(self):
-        """How far back (s) from its measurement a sample is compared with the commands."""
+        """How far back (s) from its measurement a sample is compared with the trajectory."""
         return self._window
 
     @window.setter
@@ -144,44 +103,28 @@ class TrackingCheck:
         if not seconds > 0.0:
             raise ValueError(f'tracking_window must be > 0 s, got {seconds}')
         self._window = seconds
-        old, self._log = self._log, CommandLog(seconds + self.history, self.period)
-        if old is not None and old.q is not None:       # keep what was sent, oldest first
-            for i in np.argsort(old.t):
-                if np.isfinite(old.t[i]):
-                    self._log.append(old.t[i], old.q[i])
-
-    def sent(self, t, q):
-        """Keep the command q sent at t."""
-        self._log.append(t, q)
-
-    def clear(self):
-        """Forget the commands sent (a new pose)."""
-        self._log.clear()
-        self._off_since = None
 
     def rest(self):
         """No motion to judge: the next one starts on time."""
         self._off_since = None
 
-    def judge(self, now, q, at=None):
-        """Judge a sample q that arrived at ``now``, measured at ``at``; why it ends the motion.
+    def judge(self, at, q, reference):
+        """Judge a sample q measured at ``at`` against ``reference``; why it ends the motion.
 
-        Returns '' while the winches follow (or nothing was sent in its window: measured before
-        the motion), else the reason, once they have been off for ``timeout``.
+        ``reference``: the trajectory's winch angles of the window before ``at``, shape (k, n).
+        Returns '' while the winches follow (or the window holds no sample: measured before the
+        motion), else the reason, once they have been off for ``timeout``.
         """
-        at = now if at is None else min(float(at), now)
-        half = 0.5 * self.period
-        sent = self._log.between(at - self._window - half, at + half)
-        if not len(sent):
+        if not len(reference):
             return ''
-        off = float(np.abs(sent - np.asarray(q, float)).max(axis=1).min())
+        off = float(np.abs(np.asarray(reference) - np.asarray(q, float)).max(axis=1).min())
         if off <= self.tolerance:
             self._off_since = None
             return ''
         if self._off_since is None:
             self._off_since = at
         elif at - self._off_since >= self.timeout:
-            return (f'the winches do not follow the commands: {off:.3f} rad from every command '
+            return (f'the winches do not follow the trajectory: {off:.3f} rad from every sample '
                     f'of the {self._window * 1e3:.0f} ms before each measurement, for '
                     f'{(at - self._off_since) * 1e3:.0f} ms of measurements (tracking_tolerance '
                     f'{self.tolerance} rad)')

@@ -15,6 +15,7 @@ import math
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, RuckigError, Trajectory
 
+from cdpc_ros.planning.samples import PlanSamples
 from cdpc_ros.timing.loop import run_to_end
 from cdpc_ros.model.kinematics import inverse_kinematics
 
@@ -255,13 +256,14 @@ def dwell(label, at, payload_mass, duration):
 
 @dataclass
 class PlanCheck:
-    """What sampling a plan through the inverse kinematics found."""
+    """What sampling a plan through the inverse kinematics found, and every sample."""
 
     max_winch_velocity: float
     min_margin: float
     max_tension: float
     max_abs_theta: float
     samples: int
+    plan_samples: PlanSamples = field(default=None, compare=False)
 
 
 def check_plan(crane, plan, period, mode, theta_guess=None):
@@ -279,26 +281,53 @@ def check_plan(crane, plan, period, mode, theta_guess=None):
     return run_to_end(iter_check_plan(crane, plan, period, mode, theta_guess))
 
 
-def iter_check_plan(crane, plan, period, mode, theta_guess=None, chunk=4, start=0.0):
+#: Time (s) over which a plan's winch angles are faded from where the winches hold to the
+#: inverse kinematics of the plan (``start_q`` of :func:`iter_check_plan`).
+FADE = 1.0
+
+
+def fade(t, duration=FADE):
+    """Return the share (1 to 0) of the start offset left at time t.
+
+    A quintic with zero velocity and acceleration at both ends: its acceleration is at most
+    5.78 / duration^2 of the offset.
+    """
+    s = min(max(t / duration, 0.0), 1.0)
+    return 1.0 - s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def iter_check_plan(crane, plan, period, mode, theta_guess=None, chunk=4, start=0.0,
+                    start_q=None):
     """Return :func:`check_plan` as a generator: it yields after every chunk samples.
 
     Its return value (``StopIteration.value``) is the PlanCheck; a violated limit raises the
     ValueError of check_plan. A control loop runs it in slices (cdpc_ros.timing.loop.IdleJob).
     ``start`` checks the plan from that time on (a stop spliced into a running plan).
+    ``start_q``: where the winches hold (rad): the samples start there, the difference to the
+    inverse kinematics of the plan's start (the compensation mode's model against the
+    equilibrium the winches hold) faded out over :data:`FADE` s (or the plan, if shorter),
+    and are checked so.
     """
-    n = max(2, int(math.ceil((plan.duration - start) / period)) + 1)
-    q_prev = qd_prev = None
+    # every period from start, and the plan's end (a last step shorter than half a period is
+    # dropped: the end takes its place)
+    times = list(np.arange(start, plan.duration, period))
+    if times and plan.duration - times[-1] < 0.5 * period and len(times) > 1:
+        times.pop()
+    times.append(plan.duration)
+    n = len(times)
+    rows = {k: [] for k in ('q', 'lengths', 'p', 'theta', 'hoist', 'mass')}
+    q_prev = qd_prev = offset = None
     t_prev = -math.inf
     vmax = tmax = thmax = 0.0
     margin = math.inf
     th = theta_guess
-    for k in range(n):
+    for k, t in enumerate(times):
         if k and k % chunk == 0:
             yield k
-        t = min(start + k * period, plan.duration)
         seg, s, _ = plan.sample(t)
+        mass = plan.mass_at(t)
         try:
-            ik = inverse_kinematics(crane, (s[0], 0.0), plan.mass_at(t), s[1], mode,
+            ik = inverse_kinematics(crane, (s[0], 0.0), mass, s[1], mode,
                                     theta_guess=th, hoist_length=s[2])
         except ValueError as err:
             raise ValueError(f'{seg.label} at t = {t:.2f} s: {err}') from None
@@ -310,6 +339,10 @@ def iter_check_plan(crane, plan, period, mode, theta_guess=None, chunk=4, start=
                              f'{np.round(ik.tensions, 2).tolist()} N outside [{crane.t_min}, '
                              f'{crane.t_max}] N')
         q = ik.motor_angles
+        if start_q is not None:
+            if offset is None:
+                offset = np.asarray(start_q, float) - q
+            q = q + fade(t - start, min(FADE, max(plan.duration - start, 1e-9))) * offset
         if np.any(q < crane.winch_min_angle) or np.any(q > crane.winch_max_angle):
             raise ValueError(f'{seg.label} at t = {t:.2f} s: winch angles '
                              f'{np.round(q, 2).tolist()} rad outside [{crane.winch_min_angle}, '
@@ -334,4 +367,10 @@ def iter_check_plan(crane, plan, period, mode, theta_guess=None, chunk=4, start=
         margin = min(margin, low, high)
         tmax = max(tmax, float(np.max(ik.tensions)))
         thmax = max(thmax, abs(ik.theta))
-    return PlanCheck(vmax, margin, tmax, thmax, n)
+        for key, value in (('q', q), ('lengths', ik.lengths), ('p', ik.p), ('theta', ik.theta),
+                           ('hoist', ik.hoist_length), ('mass', mass)):
+            rows[key].append(value)
+    fields = ('q', 'lengths', 'p', 'theta', 'hoist', 'mass')
+    samples = PlanSamples(np.asarray(times, float) - start,
+                          *(np.array(rows[k], float) for k in fields))
+    return PlanCheck(vmax, margin, tmax, thmax, n, samples)

@@ -1,13 +1,16 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""kinematics_node as a separate process: motions, actions, refusals, fuzz, and the drives.
+"""kinematics_node as a separate process, with the motor bridge's: motions, actions, refusals.
 
-The test client plays an ideal motor bridge: it publishes cdpc/bridge_state and echoes every
-motor command as the measured winch state (stamped now); the node is told to trust it
-(``bridge_node``). The findings of the "no motion that nobody planned" issue are reproduced.
+The real motor bridge runs beside it (``motor_bridge_node``, its CAN process with simulated
+drives on the mock backend), configured and activated by the test: every motion goes to it as
+a whole trajectory and comes back as the drives' measured winch angles. The test client records
+the node's topics; a fake publisher of its own plays an impostor where a test needs one.
 """
 
 import math
+import os
+import threading
 import time
 
 from action_msgs.msg import GoalStatus
@@ -20,17 +23,20 @@ from helpers.ros_fixtures import running_nodes, set_parameter
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters
+import rclpy
 from rclpy.action import ActionClient
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float64
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from cdpc_ros.ros.conversions import (joint_positions, joint_state, pose_theta, stamp_seconds,
-                                      WINCH_NAMES)
+from cdpc_ros.ros.conversions import joint_positions, pose_theta, stamp_seconds, WINCH_NAMES
 from cdpc_ros.client.calls import call as _call, spin_until
 from cdpc_ros.model import forward as fwd
-from cdpc_ros.model import kinematics as kin
 from cdpc_ros.model.statics import stable_equilibrium, tension_margin
 from cdpc_ros.ros.qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
 
@@ -51,45 +57,69 @@ def call(node, client, request, timeout=PLAN_CALL_TIMEOUT):
 
 
 class Harness:
-    """Client side: records the node's topics and plays an ideal motor bridge."""
+    """Client side: records the node's topics (a recorder node spun by a thread of its own, so
+    that it keeps up with them), talks to the node and the bridge."""
 
     def __init__(self, node, crane):
         self.node, self.crane = node, crane
+        recorder = self.recorder = rclpy.create_node('cdpc_test_recorder')
         self.msgs = {k: [] for k in ('cmd', 'lengths', 'pose', 'status', 'estimate', 'markers',
-                                     'diag')}
-        self.echo = True            # the measured angles are the commands
-        self.offset = np.zeros(3)
-        self.pub_winch = node.create_publisher(JointState, 'cdpc/winch_states', CONTROL_QOS)
+                                     'diag', 'winch', 'bridge', 'mass')}
         self.pub_estop = node.create_publisher(Bool, 'cdpc/estop', ESTOP_QOS)
-        self.pub_bridge = node.create_publisher(BridgeState, 'cdpc/bridge_state', LATCHED_QOS)
-        for key, kind, topic, qos in (('cmd', JointState, 'cdpc/motor_commands', DEEP_QOS),
+        for key, kind, topic, qos in (('cmd', JointState, 'cdpc/motor_commands_planned',
+                                       DEEP_QOS),
                                       ('lengths', JointState, 'cdpc/cable_lengths', DEEP_QOS),
                                       ('pose', PoseStamped, 'cdpc/platform_pose', DEEP_QOS),
                                       ('status', MotionStatus, 'cdpc/motion_status', LATCHED_QOS),
                                       ('estimate', PointStamped, 'cdpc/payload_estimate',
                                        DEEP_QOS),
                                       ('markers', MarkerArray, 'cdpc/markers', LATCHED_QOS),
-                                      ('diag', DiagnosticArray, '/diagnostics', 10)):
-            node.create_subscription(kind, topic, self._store(key), qos)
+                                      ('diag', DiagnosticArray, '/diagnostics', 10),
+                                      ('bridge', BridgeState, 'cdpc/bridge_state', LATCHED_QOS),
+                                      ('mass', Float64, 'cdpc/payload_mass', LATCHED_QOS)):
+            recorder.create_subscription(kind, topic, self._store(key), qos)
+        recorder.create_subscription(JointState, 'cdpc/winch_states', self._winch, DEEP_QOS)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(recorder)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
         self.move = node.create_client(MoveTo, 'cdpc/move_to')
         self.pick = node.create_client(PickAndPlace, 'cdpc/pick_and_place')
         self.params = node.create_client(SetParameters, 'kinematics/set_parameters')
         self.move_action = ActionClient(node, MoveToAction, 'cdpc/move_to')
         self.pick_action = ActionClient(node, PickAndPlaceAction, 'cdpc/pick_and_place')
+        self.triggers = {n: node.create_client(Trigger, f'motor_bridge/{n}')
+                         for n in ('recover', 'halt', 'enable')}
+        self.lifecycle = node.create_client(ChangeState, 'motor_bridge/change_state')
+
+    def close(self):
+        self._executor.shutdown()
+        self._thread.join(timeout=5.0)
+        self.recorder.destroy_node()
 
     def _store(self, key):
         def cb(msg):
             self.msgs[key].append(msg)
-            if key == 'cmd' and self.echo:
-                self.winch(joint_positions(msg, WINCH_NAMES) + self.offset)
         return cb
 
-    def winch(self, q, publisher=None):
-        (publisher or self.pub_winch).publish(joint_state(
-            self.node.get_clock().now().to_msg(), WINCH_NAMES, q))
+    def _winch(self, msg):
+        """The bridge's winch states only: they carry the drives' efforts, the impostors of
+        these tests publish angles alone."""
+        if len(msg.effort) == 3:
+            self.msgs['winch'].append(msg)
 
-    def bridge(self, state, reason=''):
-        self.pub_bridge.publish(BridgeState(state=state, reason=reason))
+    def transition(self, tid):
+        res = call(self.node, self.lifecycle, ChangeState.Request(
+            transition=Transition(id=tid)), 30.0)
+        assert res.success, self.bridge_proc.output()[-3000:]
+
+    def trigger(self, name):
+        return call(self.node, self.triggers[name], Trigger.Request(), 20.0)
+
+    def recover(self):
+        """Release a quick stop of the bridge once it is in it (after an estop's release)."""
+        assert spin_until(self.node, lambda: self.trigger('recover').success, 10.0)
+        assert self.wait_state(('idle',), 10.0), self.status()
 
     def status(self):
         return self.msgs['status'][-1] if self.msgs['status'] else None
@@ -104,45 +134,92 @@ class Harness:
     def set(self, name, value):
         return set_parameter(self.node, self.params, name, value)
 
-    def final_command(self):
-        return joint_positions(self.msgs['cmd'][-1], WINCH_NAMES)
+    def caught_up(self, timeout=10.0):
+        """Wait until the winch states recorded are the drives' of now (the recorder reads
+        several topics at the control rate and may trail them)."""
+        now = time.time()
+        assert spin_until(self.node, lambda: self.msgs['winch'] and stamp_seconds(
+            self.msgs['winch'][-1].header.stamp) > now, timeout)
+
+    def measured(self):
+        """The measured winch angles of now (rad)."""
+        self.caught_up()
+        return joint_positions(self.msgs['winch'][-1], WINCH_NAMES)
+
+    @property
+    def mass(self):
+        """The payload on the hook, as the node says (cdpc/payload_mass)."""
+        return self.msgs['mass'][-1].data if self.msgs['mass'] else 0.0
+
+    @mass.setter
+    def mass(self, value):
+        pass            # the node's word counts (the tests name the mass of their goals)
 
     def payload(self):
-        """Payload point of the last command, by the forward model (an independent solve)."""
-        return fwd.forward_kinematics(self.crane, self.final_command(),
-                                      self.mass).end_effector
+        """Payload point of the measured winch angles, by the forward model (an independent
+        solve of what the drives did)."""
+        return fwd.forward_kinematics(self.crane, self.measured(), self.mass).end_effector
 
-    mass = 0.0
+    def ready(self):
+        """Whatever a test before left: the estop released, the bridge following again, the
+        node holding a pose, idle."""
+        self.pub_estop.publish(Bool(data=False))
+        self.spin(0.2)
+        state = self.msgs['bridge'][-1].state if self.msgs['bridge'] else None
+        if state == BridgeState.STOPPED:
+            self.recover()
+        elif state == BridgeState.HALTED:
+            assert self.trigger('enable').success
+        assert spin_until(self.node, lambda: self.msgs['bridge'][-1].state == BridgeState.READY
+                          and self.status() is not None
+                          and self.status().state in ('idle', 'aborted')
+                          and ('holding' in self.status().detail or 'done' in
+                               self.status().detail or self.status().state == 'idle'), 20.0), \
+            (self.msgs['bridge'][-1], self.status())
 
 
 @pytest.fixture(scope='module')
 def harness(tmp_path_factory, crane):
-    with running_nodes(tmp_path_factory.mktemp('kin'), ('kinematics_node', [
-            '-p', 'bridge_node:=cdpc_test_client'])) as (node, procs):
+    from lifecycle_msgs.msg import Transition as T
+
+    with running_nodes(tmp_path_factory.mktemp('kin'), ('kinematics_node', []), (
+            'motor_bridge_node', ['-p', 'can.interface:=virtual', '-p', 'simulate_drives:=true',
+                                  '-p', f'can.channel:=kinematics_{os.getpid()}',
+                                  # simulated drives share the machine: drives_sim.yaml's times
+                                  '-p', 'heartbeat_timeout:=0.5',
+                                  '-p', 'master.consumer_time:=0.5'])) as (node, procs):
         h = Harness(node, crane)
-        h.proc = procs[0]
-        h.bridge(BridgeState.FOLLOWING)
-        h.q0 = kin.inverse_kinematics(crane, (-0.2, 1.2), 0.0, 2.4).motor_angles
+        h.proc, h.bridge_proc = procs
         # no winch state, no commands: it waits and says so
         assert h.wait_state(('waiting',), 20.0), h.proc.output()
         h.spin(1.0)
-        assert not h.msgs['cmd'] and 'waiting for winch states' in h.status().detail
-        h.echo = False
-        deadline = time.monotonic() + 10.0
-        while not h.msgs['cmd'] and time.monotonic() < deadline:
-            h.winch(h.q0)
-            h.spin(0.01)
-        h.echo = True
+        assert not h.msgs['cmd'] and 'waiting' in h.status().detail
+        assert h.lifecycle.wait_for_service(timeout_sec=20.0)
+        h.transition(T.TRANSITION_CONFIGURE)
+        h.transition(T.TRANSITION_ACTIVATE)
+        assert h.wait_state(('idle',), 20.0), h.proc.output()
+        h.spin(0.5)
         assert h.msgs['cmd'], h.proc.output()
-        assert np.allclose(h.final_command(), h.q0, atol=1e-9)   # starts from the measured
+        # it starts from the measured angles: what it holds is where the drives are
+        assert np.abs(np.array(joint_positions(h.msgs['cmd'][-1], WINCH_NAMES))
+                      - h.measured()).max() < 1e-9
         assert h.move.wait_for_service(timeout_sec=10.0)
         assert h.move_action.wait_for_server(timeout_sec=10.0)
-        assert h.wait_state(('idle',), 5.0)
-        yield h
+        try:
+            yield h
+        finally:
+            h.close()
+
+
+@pytest.fixture(autouse=True)
+def _ready(request):
+    """No test depends on what the one before it left."""
+    if 'harness' in request.fixturenames:
+        request.getfixturevalue('harness').ready()
 
 
 def _move(h, target, mass, timeout=30.0):
-    start = len(h.msgs['cmd'])
+    start = len(h.msgs['winch'])
     res = call(h.node, h.move, MoveTo.Request(target=Point(x=target[0], y=target[1]),
                                               payload_mass=mass, platform_height=NAN))
     assert res.accepted, res.message
@@ -150,28 +227,22 @@ def _move(h, target, mass, timeout=30.0):
     assert h.wait_state(('moving',), 5.0)
     assert h.wait_state(('idle',), res.duration + timeout, 'done'), h.status()
     h.spin(0.3)                               # a few cycles at rest
-    return res, h.msgs['cmd'][start:]
+    h.caught_up()
+    return res, h.msgs['winch'][start:]
 
 
-def _check_commands(crane, cmds):
-    """The commands' velocities, and their steps, within the winch limit.
-
-    A step is at most the slew rate (0.9 winches.max_velocity) over LATE_CYCLE_REACH control
-    periods (200 Hz here): a late cycle of the loaded harness moves that far, no farther.
-    """
-    from cdpc_ros.planning.controller import LATE_CYCLE_REACH
-
-    q = np.array([joint_positions(m, WINCH_NAMES) for m in cmds])
-    qd = np.array([m.velocity for m in cmds])
-    assert np.max(np.abs(qd)) <= crane.winch_max_velocity + 1e-9
-    assert np.max(np.abs(np.diff(q, axis=0))) <= \
-        LATE_CYCLE_REACH * 0.9 * crane.winch_max_velocity / 200 + 1e-9
+def _check_measured(crane, states):
+    """The measured winch angles, their steps from SYNC to SYNC within the winch limit."""
+    q = np.array([joint_positions(m, WINCH_NAMES) for m in states])
+    t = np.array([stamp_seconds(m.header.stamp) for m in states])
+    v = np.abs(np.diff(q, axis=0)) / np.maximum(np.diff(t), 1e-6)[:, None]
+    assert np.max(v) <= 1.06 * crane.winch_max_velocity        # the drives' own limit
     return q
 
 
 def test_move_to_exact_lands_within_0_1_mm(harness, crane):
-    res, cmds = _move(harness, (0.3, 1.0), 5.0)
-    q = _check_commands(crane, cmds)
+    res, states = _move(harness, (0.3, 1.0), 5.0)
+    q = _check_measured(crane, states)
     fk = fwd.forward_kinematics(crane, q[-1], 5.0)
     err = np.linalg.norm(fk.end_effector - [0.3, 1.0])
     assert err < 1e-4, err
@@ -244,24 +315,24 @@ def test_estop_aborts_at_once_and_refuses_until_released(harness):
     res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=-0.6, y=1.2),
                                                           payload_mass=5.0, platform_height=NAN))
     assert res.accepted, res.message
-    harness.spin(0.3)
+    harness.mass = 5.0
+    harness.spin(0.5)
     harness.pub_estop.publish(Bool(data=True))
     try:
         assert harness.wait_state(('aborted',), 2.0, 'emergency stop')
-        aborted = stamp_seconds(harness.status().header.stamp)
         harness.spin(0.5)
-        # the commands stamped after the abort (a loaded harness reads the ones sent before it
-        # late: their count at the abort's arrival says nothing)
-        held = [joint_positions(m, WINCH_NAMES) for m in harness.msgs['cmd']
-                if stamp_seconds(m.header.stamp) > aborted]
-        assert len(held) > 10 and np.ptp(np.array(held), axis=0).max() < 1e-12   # it holds
+        # the drives quick-stopped: the measured angles of the last 0.3 s hold
+        now = stamp_seconds(harness.msgs['winch'][-1].header.stamp)
+        held = np.array([joint_positions(m, WINCH_NAMES) for m in harness.msgs['winch']
+                         if stamp_seconds(m.header.stamp) > now - 0.3])
+        assert len(held) > 10 and np.ptp(held, axis=0).max() < 1e-9
         refused = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
                                                                   payload_mass=0.0,
                                                                   platform_height=NAN))
         assert not refused.accepted and 'emergency stop' in refused.message
     finally:        # the tests after this one need the stop released
         harness.pub_estop.publish(Bool(data=False))
-    assert harness.wait_state(('idle',), 2.0)
+    harness.recover()
 
 
 @pytest.mark.parametrize('fields, words', [
@@ -296,46 +367,76 @@ def _bad_number(name, v, low=None, high=None):
     return ''
 
 
-def test_fuzz_1000_requests_each(harness, crane):
-    """Malformed numbers are refused, each naming its field; what is accepted was valid.
-
-    An accepted request is stopped at once (estop) so that the next one is judged on its own
-    merits, not refused as busy.
-    """
-    rng = np.random.default_rng(7)
-    refused = accepted = 0
-    for k in range(2000):
-        if k % 2 == 0:
-            x, y, m, py = _v(rng, -1.5, 1.5), _v(rng, -1, 3.5), _v(rng, -1, 15), _v(rng, 0, 3.5)
-            req, client = MoveTo.Request(target=Point(x=x, y=y), payload_mass=m,
-                                         platform_height=py), harness.move
-            must = (_bad_number('target x', x) or _bad_number('target y', y)
-                    or _bad_number('payload mass', m, 0.0, crane.max_payload)
-                    or ('' if math.isnan(py) else _bad_number('platform height', py)))
-        else:
-            v = [_v(rng, -1.5, 1.5), _v(rng, -1, 3), _v(rng, -1.5, 1.5), _v(rng, -1, 3)]
-            m, c = _v(rng, -1, 15), _v(rng, -1, 2)
-            req, client = PickAndPlace.Request(pick=Point(x=v[0], y=v[1]),
-                                               place=Point(x=v[2], y=v[3]), payload_mass=m,
-                                               clearance=c), harness.pick
-            names = ('pick x', 'pick y', 'place x', 'place y')
-            must = next((b for b in (_bad_number(n, x) for n, x in zip(names, v)) if b), '') \
-                or _bad_number('clearance', c) \
+def _fuzz_request(rng, crane, k):
+    """A random request, and the refusal it must get ('' if the simple rules find none)."""
+    if k % 2 == 0:
+        x, y, m, py = _v(rng, -1.5, 1.5), _v(rng, -1, 3.5), _v(rng, -1, 15), _v(rng, 0, 3.5)
+        must = (_bad_number('target x', x) or _bad_number('target y', y)
                 or _bad_number('payload mass', m, 0.0, crane.max_payload)
+                or ('' if math.isnan(py) else _bad_number('platform height', py)))
+        return 'move_to', (x, y, m, py), must
+    v = [_v(rng, -1.5, 1.5), _v(rng, -1, 3), _v(rng, -1.5, 1.5), _v(rng, -1, 3)]
+    m, c = _v(rng, -1, 15), _v(rng, -1, 2)
+    names = ('pick x', 'pick y', 'place x', 'place y')
+    must = next((b for b in (_bad_number(n, x) for n, x in zip(names, v)) if b), '') \
+        or _bad_number('clearance', c) or _bad_number('payload mass', m, 0.0, crane.max_payload)
+    return 'pick_and_place', (*v, m, c), must
+
+
+def test_fuzz_the_planner_refuses_every_malformed_request_naming_its_field(crane):
+    """2000 random requests to the planner itself (what the node runs for each request):
+    malformed numbers are refused, each naming its field; the others plan or say why not."""
+    from cdpc_ros.planning.motion import Planner
+    from cdpc_ros.planning.trajectory import Limits
+    from cdpc_ros.timing.loop import run_to_end
+
+    planner = Planner(crane, 'exact', Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4),
+                                             (5.0, 2.5, 2.0)))
+    start, _ = planner.task_point((-0.2, 1.2), 0.0, 2.4)
+    rng = np.random.default_rng(7)
+    planned = refused = 0
+    for k in range(2000):
+        kind, a, must = _fuzz_request(rng, crane, k)
+        try:
+            run_to_end(planner.move(start, a[:2], a[2], a[3]) if kind == 'move_to' else
+                       planner.pick_and_place(start, 0.0, a[:2], a[2:4], a[4], a[5]))
+            planned += 1
+            assert not must, (kind, a, must)
+        except ValueError as err:
+            refused += 1
+            assert str(err), (kind, a)
+            if must:
+                assert must in str(err), (kind, a, str(err), must)
+    print(f'planner fuzz: {planned} planned, {refused} refused with a reason')
+    assert planned > 0 and refused > 1000
+
+
+def test_fuzz_40_requests_over_ros(harness, crane):
+    """Random requests through the services: each answered, a refusal naming the field; an
+    accepted one is stopped at once (estop, recover) so that the next is judged on its own."""
+    rng = np.random.default_rng(11)
+    answered = 0
+    for k in range(40):
+        kind, a, must = _fuzz_request(rng, crane, k)
+        if kind == 'move_to':
+            req, client = MoveTo.Request(target=Point(x=a[0], y=a[1]), payload_mass=a[2],
+                                         platform_height=a[3]), harness.move
+        else:
+            req, client = PickAndPlace.Request(
+                pick=Point(x=a[0], y=a[1]), place=Point(x=a[2], y=a[3]), payload_mass=a[4],
+                clearance=a[5]), harness.pick
         res = call(harness.node, client, req, timeout=30.0)
+        answered += 1
         if must:
             assert not res.accepted and must in res.message, (req, res.message, must)
         if res.accepted:
-            accepted += 1
             harness.pub_estop.publish(Bool(data=True))
             assert harness.wait_state(('aborted',), 2.0)
             harness.pub_estop.publish(Bool(data=False))
-            assert harness.wait_state(('idle',), 2.0)
+            harness.recover()
         else:
             assert res.message and 'busy' not in res.message, res.message
-            refused += 1
-    assert refused + accepted == 2000 and harness.proc.alive()
-    print(f'fuzz: {accepted} accepted, {refused} refused with a reason')
+    assert answered == 40 and harness.proc.alive() and harness.bridge_proc.alive()
     _move(harness, (0.0, 1.0), 2.0)
 
 
@@ -399,7 +500,7 @@ def test_an_action_goal_the_planner_refuses_is_rejected(harness):
 
 
 def test_cancel_stops_where_it_is_jerk_limited(harness, crane):
-    n = len(harness.msgs['cmd'])
+    n = len(harness.msgs['winch'])
     handle = _send(harness, harness.pick_action, PickAndPlaceAction.Goal(
         pick=Point(x=0.4, y=0.7), place=Point(x=-0.4, y=0.9), payload_mass=2.0))
     assert handle.accepted
@@ -411,24 +512,16 @@ def test_cancel_stops_where_it_is_jerk_limited(harness, crane):
     assert not res.result.success and res.result.message == 'canceled'
     assert harness.wait_state(('idle',), 5.0, 'canceled')
     harness.spin(0.3)
-    cmds = harness.msgs['cmd'][n:]
-    q = _check_commands(crane, cmds)
+    states = harness.msgs['winch'][n:]
+    q = _check_measured(crane, states)
     assert np.allclose(q[-1], q[-20])                                # at rest
-    # each command is the plan sampled at its own stamp, so the second divided difference of
-    # three of them equals q'' somewhere between them (mean value theorem), whatever the loop's
-    # timing: a stall of the loop cannot make it exceed the acceleration limit, a stop that
-    # jumps would. Samples >= 10 ms apart, so the stamps' microseconds do not matter.
-    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in cmds])
-    keep = [0]
-    for i in range(1, len(stamps)):
-        if stamps[i] - stamps[keep[-1]] >= 0.01:
-            keep.append(i)
-    t, qk = stamps[keep], q[keep]
-    h = np.diff(t)[:, None]
-    a = 2.0 * (np.diff(qk[1:], axis=0) / h[1:] - np.diff(qk[:-1], axis=0) / h[:-1]) \
-        / (h[1:] + h[:-1])
+    # the measured angles of consecutive SYNCs (one period apart on the drives' grid): their
+    # second differences are the winches' accelerations, the stop's within the limit
+    t = np.array([stamp_seconds(m.header.stamp) for m in states])
+    period = np.median(np.diff(t))
+    a = np.diff(q, 2, axis=0) / period ** 2
     assert len(a) > 100
-    assert np.max(np.abs(a)) <= 1.02 * crane.winch_max_acceleration, np.max(np.abs(a))
+    assert np.max(np.abs(a)) <= 1.05 * crane.winch_max_acceleration, np.max(np.abs(a))
 
 
 def test_estop_aborts_an_action_goal(harness):
@@ -439,43 +532,30 @@ def test_estop_aborts_an_action_goal(harness):
     harness.pub_estop.publish(Bool(data=True))
     res = _result(harness, handle)
     harness.pub_estop.publish(Bool(data=False))
-    assert res.status == GoalStatus.STATUS_ABORTED and res.result.message == 'emergency stop'
-    assert harness.wait_state(('idle',), 3.0)
+    assert res.status == GoalStatus.STATUS_ABORTED and 'emergency stop' in res.result.message
+    harness.recover()
 
 
-def test_goals_only_while_the_bridge_follows(harness):
-    """A goal while the bridge holds; the bridge halting during a goal."""
-    harness.bridge(BridgeState.HALTED, 'halted: jump')
-    harness.spin(0.3)
+def test_goals_only_while_the_bridge_is_ready(harness):
+    """A goal while the bridge is halted; the bridge halting during a goal: aborted with its
+    reason, and the pose measured again once it is ready."""
+    assert harness.trigger('halt').success
+    assert harness.wait_state(('waiting',), 3.0, 'not ready')
     res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
                                                           platform_height=NAN))
-    assert not res.accepted and 'does not follow' in res.message
-    harness.bridge(BridgeState.FOLLOWING)
-    harness.spin(0.3)
+    assert not res.accepted and 'not ready' in res.message
+    assert harness.trigger('enable').success
+    assert harness.wait_state(('idle',), 5.0)
     res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.3, y=1.1),
                                                           platform_height=NAN))
     assert res.accepted, res.message
+    harness.mass = 0.0
     harness.spin(0.5)
-    harness.bridge(BridgeState.STOPPED, 'quick stop: drive 2: EMCY 0x2310')
-    assert harness.wait_state(('aborted',), 2.0, 'stopped following')
-    assert 'EMCY 0x2310' in harness.status().detail
-    harness.bridge(BridgeState.FOLLOWING)
-    harness.spin(0.3)
-
-
-def test_a_bridge_waiting_for_a_stream_at_the_drives_is_met_there(harness, crane):
-    """The drives were recovered somewhere else; the stream restarts there."""
-    harness.echo = False
-    moved = harness.final_command() + np.array([0.4, -0.3, 0.2])
-    harness.bridge(BridgeState.READY, 'waiting for a command stream that starts at the drives')
-    for _ in range(50):
-        harness.winch(moved)
-        harness.spin(0.01)
-    harness.echo = True
-    assert harness.wait_state(('idle',), 5.0, 'measured')
-    harness.spin(0.2)
-    assert np.allclose(harness.final_command(), moved, atol=1e-9)
-    harness.bridge(BridgeState.FOLLOWING)
+    assert harness.trigger('halt').success
+    assert harness.wait_state(('aborted',), 3.0, 'motor bridge stopped')
+    assert 'halt requested' in harness.status().detail
+    assert harness.trigger('enable').success
+    assert harness.wait_state(('aborted',), 5.0, 'holding the measured pose')
     _move(harness, (0.0, 1.0), 0.0)
 
 
@@ -485,61 +565,65 @@ def test_winch_states_from_another_node_are_not_trusted(harness):
     try:
         fake = other.create_publisher(JointState, 'cdpc/winch_states', CONTROL_QOS)
         harness.spin(1.0)
-        harness.winch(harness.final_command() + 3.0, fake)
+        from cdpc_ros.ros.conversions import joint_state
+        fake.publish(joint_state(harness.node.get_clock().now().to_msg(), WINCH_NAMES,
+                                 harness.measured() + 3.0))
         harness.spin(1.0)
         assert 'trusted only from' in harness.proc.output()
-        assert np.linalg.norm(np.array([harness.msgs['estimate'][-1].point.x,
-                                        harness.msgs['estimate'][-1].point.y])
-                              - harness.payload()) < 1e-6
+        est = harness.msgs['estimate'][-1].point
+        assert np.linalg.norm(np.array([est.x, est.y]) - harness.payload()) < 1e-6
     finally:
         other.destroy_node()
     harness.spin(1.0)
 
 
-def test_a_bridge_state_from_another_node_stops_the_following(harness):
-    """An impostor on cdpc/bridge_state: no state is trusted while two nodes publish it."""
+def test_a_bridge_state_from_another_node_stops_the_motion(harness):
+    """An impostor on cdpc/bridge_state: no state is trusted while two nodes publish it, and
+    the bridge stops the running trajectory, jerk-limited."""
+    res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.2, y=1.1),
+                                                          platform_height=NAN))
+    assert res.accepted, res.message
+    harness.spin(0.3)
     other = harness.node.__class__('fake_bridge', context=harness.node.context)
     try:
         fake = other.create_publisher(BridgeState, 'cdpc/bridge_state', LATCHED_QOS)
-        harness.spin(1.0)
-        res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.2, y=1.1),
-                                                              platform_height=NAN))
-        assert res.accepted, res.message
-        harness.spin(0.3)
-        fake.publish(BridgeState(state=BridgeState.FOLLOWING))
+        fake.publish(BridgeState(state=BridgeState.READY))
         assert harness.wait_state(('aborted',), 8.0, 'fake_bridge'), harness.status()
         res = call(harness.node, harness.move, MoveTo.Request(target=Point(x=0.0, y=1.0),
                                                               platform_height=NAN))
         assert not res.accepted and 'trusted only from' in res.message, res.message
     finally:
         other.destroy_node()
-    harness.spin(1.0)
-    harness.bridge(BridgeState.FOLLOWING)    # the bridge's next state (it repeats it)
-    harness.spin(0.3)
+    harness.spin(1.5)           # the bridge repeats its state every 0.5 s
+    assert harness.wait_state(('aborted',), 5.0, 'holding the measured pose')
     _move(harness, (0.0, 1.0), 0.0)
 
 
-def test_winch_state_garbage_is_flagged_and_the_loop_keeps_its_rate(harness):
-    """+-30 rad noise at 1 kHz from the trusted publisher for 2 s."""
+def test_winch_state_garbage_changes_nothing_and_the_loop_keeps_its_rate(harness):
+    """+-30 rad noise at 1 kHz on cdpc/winch_states from another node for 2 s."""
+    from cdpc_ros.ros.conversions import joint_state
+
     rng = np.random.default_rng(3)
-    n = len(harness.msgs['cmd'])
-    t_end = time.monotonic() + 2.0
-    base = harness.final_command()
-    while time.monotonic() < t_end:
-        harness.winch(base + rng.uniform(-30.0, 30.0, 3))
-        harness.spin(0.001)
-    harness.spin(1.5)
+    other = harness.node.__class__('noisy_node', context=harness.node.context)
+    fake = other.create_publisher(JointState, 'cdpc/winch_states', CONTROL_QOS)
+    try:
+        n = len(harness.msgs['cmd'])
+        held = harness.measured()
+        t_end = time.monotonic() + 2.0
+        while time.monotonic() < t_end:
+            fake.publish(joint_state(harness.node.get_clock().now().to_msg(), WINCH_NAMES,
+                                     held + rng.uniform(-30.0, 30.0, 3)))
+            harness.spin(0.001)
+        harness.spin(1.5)
+    finally:
+        other.destroy_node()
     stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
                        for m in harness.msgs['cmd'][n:]])
-    gaps = np.diff(stamps)
-    # the stall this guards against was 341 ms and lasted as long as the garbage did; tens of
-    # ms are the scheduler of a loaded 2-core machine
-    assert np.max(gaps) < 0.2, np.max(gaps)
+    # tens of ms are the scheduler of a loaded 2-core machine; the stall this guards against
+    # lasted as long as the garbage did
+    assert np.max(np.diff(stamps)) < 0.2, np.max(np.diff(stamps))
     assert len(stamps) > 0.5 * 3.5 / 0.005                           # the 200 Hz loop ran
-    diag = {kv.key: kv.value for d in harness.msgs['diag'][-3:] for s in d.status
-            if s.name == 'kinematics: motion' for kv in s.values}
-    assert int(diag['winch_states_flagged']) > 100
-    assert 'jumps' in diag['last_flagged']
+    assert np.allclose(harness.measured(), held, atol=1e-9)          # nothing moved
     _move(harness, (0.1, 1.0), 0.0)
 
 

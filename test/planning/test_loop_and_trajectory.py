@@ -190,6 +190,7 @@ def test_sliced_plan_check_equals_the_whole_one(crane):
             next(steps)
             yields += 1
     assert stop.value.value == whole
+    assert np.array_equal(stop.value.value.plan_samples.q, whole.plan_samples.q)
     assert yields == (whole.samples - 1) // 7
 
 

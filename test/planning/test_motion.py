@@ -16,8 +16,7 @@ from cdpc_ros.planning import trajectory as tj
 from cdpc_ros.timing.loop import run_to_end
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.model.params import GRAVITY
-from cdpc_ros.planning.motion import (MotionState, PICK_AND_PLACE_PHASES, Planner, SlewLimiter,
-                                      TAKE_UP)
+from cdpc_ros.planning.motion import MotionState, PICK_AND_PLACE_PHASES, Planner, TAKE_UP
 
 LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
 
@@ -283,19 +282,6 @@ def test_bad_planner_settings(crane):
         Planner(crane, 'exact', LIMITS, 'zz')
     with pytest.raises(ValueError, match='clearance and dwell'):
         Planner(crane, 'exact', LIMITS, dwell=-1.0)
-
-
-def test_slew_limiter_ramps_a_step():
-    s = SlewLimiter(10.0, 0.01)
-    assert np.all(s.step([1.0, 0.0], 0.005)[0] == [1.0, 0.0])        # the first value is taken
-    out = [s.step([0.0, 1.0], 0.005) for _ in range(30)]
-    q = np.array([o[0] for o in out])
-    assert np.all(np.abs(np.diff(q, axis=0)) <= 10.0 * 0.005 + 1e-12)
-    assert np.allclose(q[-1], [0.0, 1.0])
-    assert np.allclose(out[0][1], [-10.0, 10.0])
-    big = s.step([5.0, 5.0], 1.0)                  # a late step moves at most max_dt
-    assert np.allclose(big[0], [0.1, 1.1])
-    assert np.allclose(big[1], [0.1, 0.1])         # at the velocity it had over the 1 s
 
 
 def test_motion_states_are_the_messages_constants():

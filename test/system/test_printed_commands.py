@@ -9,7 +9,7 @@ from test_ros2_cli_bridge import BRIDGE_COMMANDS
 
 #: What these commands need that the test machines do not have.
 NOT_RUN = {
-    'ros2 bag record /cdpc/motor_commands /cdpc/winch_states /cdpc/motion_status '
+    'ros2 bag record /cdpc/motor_commands_planned /cdpc/winch_states /cdpc/motion_status '
     '/cdpc/payload_measured': 'rosbag2 (C++, no wheel; the tests record with bag_recorder)',
     'ros2 run cdpc_ros motor_bridge_node --ros-args --params-file config/crane.yaml '
     '--params-file config/drives.yaml': 'drives on can0',

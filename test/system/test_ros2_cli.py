@@ -60,6 +60,7 @@ def test_interface_show_knows_every_cdpc_type(ws):
     listed = ws.run('ros2 interface package cdpc_interfaces', check=True).stdout.split()
     assert sorted(listed) == sorted([
         'cdpc_interfaces/action/MoveTo', 'cdpc_interfaces/action/PickAndPlace',
+        'cdpc_interfaces/action/PlayTrajectory',
         'cdpc_interfaces/msg/BridgeState', 'cdpc_interfaces/msg/MotionStatus',
         'cdpc_interfaces/srv/ComputeInclination', 'cdpc_interfaces/srv/ComputeWorkspace',
         'cdpc_interfaces/srv/DistributeTensions', 'cdpc_interfaces/srv/MoveTo',
@@ -178,9 +179,9 @@ def test_param_set_takes_a_good_value_and_refuses_a_bad_one(ws):
     assert 'exact' in ws.run('ros2 param get /kinematics compensation', check=True).stdout
 
 
-def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
+def test_topic_hz_of_the_planned_motor_commands_is_the_control_rate(ws):
     # until it has printed four windows (a ros2 command starts slowly beside the crane)
-    _, out = ws.stream('ros2 topic hz /cdpc/motor_commands --window 400',
+    _, out = ws.stream('ros2 topic hz /cdpc/motor_commands_planned --window 400',
                        r'(?:average rate: \S+[\s\S]*?){4}', timeout=90, name='hz')
     rates = [float(r) for r in re.findall(r'average rate: (\S+)', out)]
     assert rates, out
@@ -188,7 +189,7 @@ def test_topic_hz_of_the_motor_commands_is_the_control_rate(ws):
     # machine it reads 7 to 55 % low (it is starved, not the node): none above the rate; the
     # rate itself from the stamps, through ros2 topic echo
     assert max(rates) < 1.05 * RATE, rates
-    echo = ws.start('ros2 topic echo /cdpc/motor_commands --field header.stamp', 'stamps')
+    echo = ws.start('ros2 topic echo /cdpc/motor_commands_planned --field header.stamp', 'stamps')
     stamp = re.compile(r'sec: (\d+)\s+nanosec: (\d+)')
     deadline = time.monotonic() + 90.0
     while time.monotonic() < deadline and len(stamp.findall(ws.output(echo))) < 201:
@@ -243,7 +244,7 @@ README_COMMANDS = {
     'ros2 service call /cdpc/compute_inclination cdpc_interfaces/srv/ComputeInclination '
     '"{x: 0.3, y: 1.0, payload_mass: 5.0, method: exact}"': (r'success=True', False),
     'ros2 topic echo /cdpc/payload_measured': (r'point:\s+x: ', True),
-    'ros2 topic hz /cdpc/motor_commands': (r'average rate: (%s)\.' % '|'.join(
+    'ros2 topic hz /cdpc/motor_commands_planned': (r'average rate: (%s)\.' % '|'.join(
         str(n) for n in range(int(0.9 * RATE), int(1.1 * RATE) + 1)), True),
     'ros2 param set /kinematics compensation icr': ('Set parameter successful', False),
     ESTOP.format('true'): ('', False),

@@ -70,7 +70,7 @@ def _cmdline(pid):
 
 
 def _storm(ws, stop, started):
-    """Start one ros2 command a second, round robin, until STORM of them or stop."""
+    """Start one ros2 command a second, round robin, STORM of them (or until stop)."""
     procs = []
     for k in range(STORM):
         if stop.is_set():
@@ -112,13 +112,14 @@ def test_a_storm_of_ros2_commands_changes_nothing_on_the_bus(tmp_path, busy_loop
             assert len(found) == 1 and not [n for n in found[0] if n.startswith('dds.')], found
         t0 = time.time()
         storm.start()
-        for k in range(3):
+        k = 0
+        while k < 3 or storm.is_alive() and len(started) < STORM:   # all of the storm, 3 at least
             a, b = (PICK, PLACE) if k % 2 == 0 else (PLACE, PICK)
             assert crane.pick_and_place(a, b, payload_mass=5.0, timeout=60.0), \
                 ws.output(launch)[-3000:]
             results.append(crane.wait_until_done(120.0))
+            k += 1
         t1 = time.time()
-        stop.set()
         storm.join(90.0)
     finally:
         stop.set()
@@ -130,10 +131,10 @@ def test_a_storm_of_ros2_commands_changes_nothing_on_the_bus(tmp_path, busy_loop
             h.kill()
         ws.close()
     log = ws.output(launch)
-    print(f'{len(started)} ros2 commands started during the three pick-and-places')
-    assert [r.status.value for r in results] == ['succeeded'] * 3, \
+    print(f'{len(started)} ros2 commands started during {len(results)} pick-and-places')
+    assert [r.status.value for r in results] == ['succeeded'] * len(results), \
         [(r.status, r.message) for r in results]
-    assert len(started) >= min(STORM, int(t1 - t0) - 2)
+    assert len(started) == STORM and len(results) >= 3
     assert 'quick stop' not in log and 'heartbeat lost' not in log, log[-3000:]
     frames = [f for f in read_frames(f'{tmp_path}/bus.txt') if t0 <= f[0] <= t1]
     gaps = sync_gaps(frames)
