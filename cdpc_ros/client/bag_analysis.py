@@ -6,6 +6,8 @@ The plant's measurements (``cdpc/payload_measured``, ``cdpc/cable_tensions_measu
 payload's error at the place point and its residual sway over the place dwell, and the tensions;
 the controller's own estimate (``cdpc/payload_estimate``, the forward model of the measured winch
 angles) is a second column; the winch states give the parasitic inclination through the model.
+What the drives were sent at each SYNC (a sniffer's frames of the CAN bus) is compared with the
+planned trajectories (``cdpc/planned_trajectory``): the SYNCs held back from the plan.
 """
 
 import math
@@ -106,25 +108,63 @@ def parasitic(bag, crane, lo, hi, samples=200):
 def command_periods(bag, lo, hi):
     """(median, p99) of the motor commands' periods (s), by their stamps."""
     stamps = np.array([stamp_seconds(c.header.stamp)
-                       for _, c in _within(bag.get('/cdpc/motor_commands', []), lo, hi)])
+                       for _, c in _within(bag.get('/cdpc/motor_commands_planned', []), lo, hi)])
     if len(stamps) < 3:
         return math.nan, math.nan
     d = np.diff(stamps)
     return float(np.median(d)), float(np.percentile(d, 99))
 
 
-def run_metrics(crane, bag, run, place):
-    """Every figure of one run: a dict of the demo's JSON (lengths in mm, times in s)."""
+def trajectory_arrays(msg):
+    """(t s, q rad, qd rad/s) of a trajectory_msgs/JointTrajectory, winch_1..3 in order.
+
+    Raises
+    ------
+    ValueError
+        If it does not name the three winches, or a point lacks a position or a velocity.
+    """
+    try:
+        order = [list(msg.joint_names).index(n) for n in WINCH_NAMES]
+    except ValueError:
+        raise ValueError(f'the trajectory names {list(msg.joint_names)}, not {WINCH_NAMES}')
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    q = np.array([[p.positions[i] for i in order] for p in msg.points])
+    qd = np.array([[p.velocities[i] for i in order] for p in msg.points])
+    return t, q, qd
+
+
+def held_back_cycles(bag, frames, configs, cycle, lo, hi):
+    """(held, played, late) SYNCs of the trajectories the bridge started within [lo, hi].
+
+    ``frames``: the bus as a sniffer process recorded it (wall clock, as the stamps of
+    ``cdpc/planned_trajectory``: the start the bridge reported); see
+    :func:`cdpc_ros.client.sniffer.held_back`.
+    """
+    from cdpc_ros.client.sniffer import held_back
+
+    out = np.zeros(3, dtype=int)
+    for start, msg in _within(bag.get('/cdpc/planned_trajectory', []), lo, hi):
+        out += held_back(frames, configs, *trajectory_arrays(msg), start, cycle)
+    return tuple(int(x) for x in out)
+
+
+def run_metrics(crane, bag, run, place, bus=None):
+    """Every figure of one run: a dict of the demo's JSON (lengths in mm, times in s).
+
+    ``bus``: (frames, drive configs, SYNC period) of the CAN bus, for the held-back SYNCs.
+    """
     lo, hi = run['window']
     window = dwell_window(bag, lo, hi)
     plant_error, sway = at_place(bag, '/cdpc/payload_measured', window, place)
     estimate_error, _ = at_place(bag, '/cdpc/payload_estimate', window, place)
     t_max, margin = tensions(bag, crane, lo, hi)
     p50, p99 = command_periods(bag, lo, hi)
+    held, played, late = held_back_cycles(bag, *bus, lo, hi) if bus else (-1, 0, 0)
     return {**{k: v for k, v in run.items() if k != 'window'},
             'plant_error_at_place_mm': plant_error * 1e3, 'residual_sway_mm': sway * 1e3,
             'estimate_error_at_place_mm': estimate_error * 1e3,
             'max_tension_N': t_max, 'min_margin_N': margin,
             'max_parasitic_deg': math.degrees(parasitic(bag, crane, lo, hi)),
             'period_ms_median': p50 * 1e3, 'period_ms_p99': p99 * 1e3,
+            'held_back_cycles': held, 'played_cycles': played, 'late_syncs': late,
             'dwell_s': window[1] - window[0], 'window': list(run['window'])}

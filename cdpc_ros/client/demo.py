@@ -9,7 +9,8 @@ over that bus, the kinematics and statics nodes, and a bag recorder. Through the
 pick-and-place per (compensation, shaping, mass), and reads the bag back
 (cdpc_ros.client.bag_analysis): the payload's error at the place point and its residual sway over
 the place dwell as the plant measured them, the controller's own estimate beside them, tensions,
-inclination, timing.
+inclination, timing, and (a sniffer process on the CAN bus) the SYNCs at which the drives'
+targets were off the planned trajectory.
 """
 
 import argparse
@@ -62,7 +63,7 @@ RECORDER_PRIORITY = 45
 
 
 def start(args, out):
-    """Start every process; returns them (the recorder first, so it is stopped last)."""
+    """Start every process; returns them (the sniffer and the recorder first: stopped last)."""
     from cdpc_ros.client.launching import NodeProcess
     from cdpc_ros.paths import config_path
 
@@ -75,7 +76,11 @@ def start(args, out):
         shutil.rmtree(bag)
     crane = config_path('crane.yaml')
     rate = ['-p', f'control_rate:={args.rate}']
+    from cdpc_ros.canopen_master.config import read_drives_yaml
+
+    ids = [c.node_id for c in read_drives_yaml(config_path('drives_sim.yaml'))]
     return bag, [
+        BusSniffer(args.channel, os.path.join(out, 'bus.txt'), ids),
         # SCHED_FIFO 45, below the nodes' 50 and the simulated hardware's 60: at normal
         # priority the busy machine starves it of whole runs of the plant's measurements
         NodeProcess('bag_recorder', None, ['-p', f'output:={bag}',
@@ -90,6 +95,46 @@ def start(args, out):
             '--params-file', config_path('drives_sim.yaml'),
             '-p', f'can.channel:={args.channel}'] + rate, log_dir=logs),
     ]
+
+
+class BusSniffer:
+    """A CAN analyser on the simulated bus, as a process of its own (cdpc_ros.client.sniffer).
+
+    It records the SYNCs and the drives' RPDO1 (their targets) to ``path``.
+    """
+
+    def __init__(self, channel, path, node_ids):
+        import subprocess
+
+        self.name, self.path = 'bus_sniffer', path
+        self.log_path = path
+        self.proc = subprocess.Popen(
+            [sys.executable, '-m', 'cdpc_ros.client.sniffer', '--channel', channel, '--out',
+             path, '--cobs', '80', *(f'{0x200 + n:x}' for n in node_ids)],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if self.proc.stdout.readline().strip() != 'ready':
+            raise StageError(f'the bus sniffer did not start: {self.proc.stdout.read()[-500:]}')
+
+    def alive(self):
+        """Whether the process runs."""
+        return self.proc.poll() is None
+
+    def output(self):
+        """Return what it printed (only errors: the frames go to the file)."""
+        return '' if self.alive() else self.proc.stdout.read()
+
+    def stop(self):
+        """End it (SIGINT: it closes its file); its exit code."""
+        import signal
+        import subprocess
+
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            return self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait()
 
 
 def stop(procs):
@@ -186,16 +231,11 @@ def scenario(args, procs):
         if not crane.wait_for_state(('idle',), 20.0, 'measured'):
             raise StageError('the kinematics node did not start from the measured winch angles')
         runs = []
-        held = bridge_statistics(crane)['catch_up_cycles']
         for mass in args.masses:
             for mode, shaping in args.runs:
                 stage(f'pick-and-place of {mass:g} kg from {tuple(args.pick)} to '
                       f'{tuple(args.place)}, compensation {mode}, shaping {shaping}')
-                run = one_run(crane, procs, args, mode, shaping, mass)
-                # the bridge's cycles of this run that the winch limits held back: each is a
-                # stretch where the winches left the shaped profile (late or bunched commands)
-                before, held = held, bridge_statistics(crane)['catch_up_cycles']
-                runs.append({**run, 'held_back_cycles': held - before})
+                runs.append(one_run(crane, procs, args, mode, shaping, mass))
         return runs, bridge_statistics(crane)
     finally:
         crane.destroy_node()
@@ -218,9 +258,13 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
               f'{r["min_margin_N"]:8.1f} N | {r["max_parasitic_deg"]:5.3f} deg | '
               f'{r["cycle_s"]:4.1f} s | {r["period_ms_median"]:5.2f}/{r["period_ms_p99"]:5.2f} '
               f'ms | {r["held_back_cycles"]:9d}')
-    print(f'\n[demo] motor bridge: {bridge["catch_up_cycles"]} of {bridge["cycles"]} SYNC cycles '
-          f'held back by the winch limits (late or bunched commands), largest lag '
-          f'{bridge["max_lag_rad"]:.3f} rad')
+    held = sum(r['held_back_cycles'] for r in results)
+    played = sum(r['played_cycles'] for r in results)
+    late = sum(r['late_syncs'] for r in results)
+    print(f'\n[demo] CAN bus: the drives\' targets off the planned trajectory at {held} of '
+          f'{played} SYNCs of the pick-and-places (held back: more than 1e-4 rad from its '
+          f'sample); {late} SYNCs sent more than 3/4 of a cycle late; the bridge ran '
+          f'{bridge["cycles"]} SYNC cycles')
     print(f'[demo] bag: {bag} ({sum(counts.values())} messages on {len(counts)} topics)')
     print(f'[demo] plots: {", ".join(pngs)}')
     print(f'[demo] finished in {elapsed:.0f} s')
@@ -247,10 +291,16 @@ def main(argv=None):
         from cdpc_ros.paths import default_crane
         from cdpc_ros.client.plots import plot_run, plot_workspace, read_bag
 
+        from cdpc_ros.canopen_master.config import read_drives_yaml
+        from cdpc_ros.client.sniffer import read_frames
+        from cdpc_ros.paths import config_path
+
         crane = default_crane()
         data = read_bag(bag)
         counts = {t: len(m) for t, m in data.items()}
-        results = [run_metrics(crane, data, r, args.place) for r in runs]
+        bus = (read_frames(procs[0].path), read_drives_yaml(config_path('drives_sim.yaml')),
+               1.0 / args.rate)
+        results = [run_metrics(crane, data, r, args.place, bus) for r in runs]
         pngs = [plot_run(bag, os.path.join(out, 'run.png'), crane),
                 plot_workspace(crane, [crane.mass, crane.mass + max(args.masses),
                                        crane.mass + crane.max_payload],

@@ -39,6 +39,8 @@ def read_bag(path, topics=None):
     out = {}
     with Reader(path) as reader:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not conns:              # (an empty selection would read every connection)
+            return out
         classes = {c.id: message_class(c.msgtype) for c in conns}
         for conn, t, data in reader.messages(connections=conns):
             msg = deserialize_message(data, classes[conn.id])
@@ -87,10 +89,10 @@ def plot_run(bag, path, crane=None, payload_mass_topic='/cdpc/payload_mass'):
     plt = _pyplot()
     crane = crane or default_crane()
     data = read_bag(bag)
-    cmd = data.get('/cdpc/motor_commands', [])
+    cmd = data.get('/cdpc/motor_commands_planned', [])
     states = data.get('/cdpc/winch_states', [])
     if not cmd or not states:
-        raise ValueError(f'{bag} holds no /cdpc/motor_commands or /cdpc/winch_states')
+        raise ValueError(f'{bag} holds no /cdpc/motor_commands_planned or /cdpc/winch_states')
     masses = data.get(payload_mass_topic, [])
     mass_t = np.array([t for t, _ in masses]) if masses else np.array([0.0])
     mass_v = np.array([m.data for _, m in masses]) if masses else np.array([0.0])

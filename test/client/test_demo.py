@@ -10,12 +10,11 @@ import sys
 
 import pytest
 
-from cdpc_ros.paths import simulation_rate
+from cdpc_ros.paths import default_crane, simulation_rate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 RATE = simulation_rate()          # the demo's control rate (Hz)
-#: Held-back bridge cycles of a run up to which its sway and placing are judged (0.1 s).
-HELD_BACK_JUDGED = round(0.1 * RATE)
+T_MAX = default_crane().t_max     # N: cables.t_max of config/crane.yaml
 
 
 @pytest.fixture(scope='module')
@@ -56,30 +55,36 @@ def test_table_values(demo):
     assert 'compensation | shaping' in stdout
     bridge = results['bridge']
     assert bridge['cycles'] > RATE * 4 * 15
-    assert 0 <= bridge['catch_up_cycles'] < bridge['cycles']
-    assert f"{bridge['catch_up_cycles']} of {bridge['cycles']} SYNC cycles" in stdout
-    # the runs' held-back cycles are the bridge's, counted between the runs
-    held = [r['held_back_cycles'] for r in results['results']]
-    assert all(h >= 0 for h in held) and sum(held) <= bridge['catch_up_cycles']
+    played = sum(r['played_cycles'] for r in results['results'])
+    assert f"at 0 of {played} SYNCs of the pick-and-places" in stdout
+    late = sum(r['late_syncs'] for r in results['results'])
+    assert f"; {late} SYNCs sent more than 3/4 of a cycle late" in stdout
 
 
-def test_shaped_sway_where_the_winches_kept_to_the_plan(demo):
-    """The exact, ZV-shaped run leaves under 3 mm of sway at the place, measured on the plant.
+def test_every_sync_of_every_run_sent_the_drives_the_planned_trajectory(demo):
+    """Read on the CAN bus by a sniffer: each pick-and-place's SYNCs, as many as its duration
+    has cycles, and at none a target more than 1e-4 rad off the trajectory's sample."""
+    results, _ = demo
+    for r in results['results']:
+        assert abs(r['played_cycles'] - r['cycle_s'] * RATE) < 0.02 * r['cycle_s'] * RATE, r
+        assert r['held_back_cycles'] == 0, r
 
-    Judged only on a run where the bridge held back at most HELD_BACK_JUDGED cycles (a tenth of
-    a second of the run): a held-back cycle is a stretch where the winches left the shaped
-    profile (a command late beyond the bridge's jitter buffer, on a machine too busy to run the
-    five processes in real time), and what a run with many leaves measures the machine, not the
-    shaping. Such a run is reported as an expected failure with its figures; the plan's own
-    sway, without timing, is test_sim's (replayed through the CANopen master and the drives in
-    lockstep).
+
+def test_the_shaped_payload_arrives_on_target_without_swinging(demo):
+    """The exact, ZV-shaped run on the plant: under 2 mm from the place point and under 2 mm of
+    sway over the place dwell, and no shaped run pulls a cable above t_max.
+
+    The plan itself leaves 0.04 mm and 0.05 mm (docs/results.md); unshaped the payload swings
+    by 22 mm, uncompensated it lands 9 mm off. What the bound leaves room for is the SYNCs the
+    simulated bus delivers late on a loaded machine (counted in ``late_syncs``).
     """
     results, _ = demo
     run = next(r for r in results['results'] if (r['mode'], r['shaping']) == ('exact', 'zv'))
-    if run['held_back_cycles'] > HELD_BACK_JUDGED:
-        pytest.xfail(f"{run['held_back_cycles']} cycles of the exact, ZV-shaped run held back "
-                     f"by the winch limits: sway {run['residual_sway_mm']:.2f} mm")
-    assert run['residual_sway_mm'] < 3.0
+    assert run['plant_error_at_place_mm'] < 2.0, run
+    assert run['residual_sway_mm'] < 2.0, run
+    for r in results['results']:
+        if r['shaping'] != 'none':
+            assert r['max_tension_N'] <= T_MAX, r
 
 
 def test_icr_places_closer_than_none_by_the_controllers_estimate(demo):
@@ -93,7 +98,8 @@ def test_icr_places_closer_than_none_by_the_controllers_estimate(demo):
 def test_bag_holds_every_topic(demo):
     results, _ = demo
     counts = results['bag_counts']
-    for topic in ('/cdpc/motor_commands', '/cdpc/winch_states', '/cdpc/cable_lengths',
+    for topic in ('/cdpc/motor_commands_planned', '/cdpc/planned_trajectory', '/cdpc/winch_states',
+                  '/cdpc/cable_lengths',
                   '/cdpc/platform_pose', '/cdpc/payload_target', '/cdpc/payload_estimate',
                   '/cdpc/motion_status', '/cdpc/markers', '/cdpc/payload_mass', '/diagnostics',
                   '/cdpc/payload_measured', '/cdpc/platform_measured',
@@ -102,13 +108,13 @@ def test_bag_holds_every_topic(demo):
     # the control-rate streams: the bridge's winch states at every SYNC, the kinematics'
     # commands at every control cycle it ran (a late loop skips cycles: fewer, never more)
     span = results['elapsed_s']
-    assert counts['/cdpc/motor_commands'] > 0.5 * RATE * span
+    assert counts['/cdpc/motor_commands_planned'] > 0.5 * RATE * span
     assert counts['/cdpc/winch_states'] > 0.5 * RATE * span
-    assert counts['/cdpc/motor_commands'] < 1.1 * counts['/cdpc/winch_states']
+    assert counts['/cdpc/motor_commands_planned'] < 1.1 * counts['/cdpc/winch_states']
     # the plant's instruments at 100 Hz
     assert counts['/cdpc/payload_measured'] > 0.5 * 100 * span
     # the monitors at 50 Hz (monitor_decimation: the rate / 50)
-    ratio = counts['/cdpc/motor_commands'] / counts['/cdpc/payload_target']
+    ratio = counts['/cdpc/motor_commands_planned'] / counts['/cdpc/payload_target']
     assert abs(ratio - RATE / 50) < 0.5
 
 

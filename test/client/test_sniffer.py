@@ -1,0 +1,95 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""The held-back count of a played trajectory, from frames built here as CiA 402 drives see them:
+the RPDO targets before each SYNC, the SYNCs late by their wake-up, some targets off the plan."""
+
+import struct
+
+import numpy as np
+
+from cdpc_ros.bridge_core.trajectory import WinchTrajectory
+from cdpc_ros.canopen_master.config import DriveConfig
+from cdpc_ros.client.sniffer import held_back, targets_per_sync
+
+CYCLE = 0.01
+CONFIGS = [DriveConfig(n, 4096, 10.0, s, o, 1.0)
+           for n, s, o in ((1, 1, 0), (2, -1, 500), (3, 1, -70))]
+
+
+def motion(duration=2.0):
+    t = np.arange(0.0, duration + 1e-9, 0.05)
+    w = np.pi / duration
+    a = np.array([3.0, -2.0, 1.0])
+    q = 10.0 + 0.5 * a * (1 - np.cos(w * t))[:, None]
+    qd = 0.5 * a * w * np.sin(w * t)[:, None]
+    return t, q, qd
+
+
+def bus(t, q, qd, start, off=(), late=0.006, seed=1, very_late=()):
+    """Frames of a bridge playing the trajectory: RPDO1 of each drive, then the SYNC.
+
+    ``off``: SYNC numbers whose targets repeat the previous SYNC's (a held-back cycle);
+    ``very_late``: SYNC numbers sent 0.9 cycle after they were due, with their own targets.
+    """
+    rng = np.random.default_rng(seed)
+    traj = WinchTrajectory(t, q, qd)
+    frames, prev = [], None
+    for k in range(-20, int(round(t[-1] / CYCLE)) + 20):
+        sample = traj.sample(min(max(k, 0) * CYCLE, t[-1]))[0]
+        want = prev if k in off else sample
+        ts = start + k * CYCLE + rng.uniform(0.0, late)      # late by the wake-up, never early
+        if k in very_late:
+            ts = start + (k + 0.9) * CYCLE
+        for cfg, x in zip(CONFIGS, want):
+            frames.append((ts - 2e-4, 0x200 + cfg.node_id,
+                           struct.pack('<Hi', 0x0F, cfg.to_counts(x))))
+        frames.append((ts, 0x80, b''))
+        frames.append((ts + 1e-4, 0x181, b'\x37\x06\x00\x00\x00\x00\x00\x00'))   # a TPDO
+        prev = sample
+    return frames
+
+
+def test_the_targets_of_each_sync_are_the_last_rpdo_before_it():
+    frames = [(0.0, 0x80, b''), (0.1, 0x201, struct.pack('<Hi', 15, 7)),
+              (0.2, 0x202, struct.pack('<Hi', 15, -8)), (0.3, 0x80, b''),
+              (0.4, 0x201, struct.pack('<Hi', 15, 9)), (0.5, 0x80, b''), (0.6, 0x80, b'')]
+    assert targets_per_sync(frames, [1, 2]) == [(0.3, {1: 7, 2: -8}), (0.5, {1: 9, 2: -8}),
+                                                (0.6, {1: 9, 2: -8})]
+
+
+def test_a_trajectory_played_as_planned_has_no_held_back_sync():
+    t, q, qd = motion()
+    start = 1797700000.125
+    assert held_back(bus(t, q, qd, start), CONFIGS, t, q, qd, start, CYCLE) == (0, 201, 0)
+    # 2 s at 10 ms: SYNCs 0 to 200
+
+
+def test_each_sync_whose_targets_were_held_back_is_counted_once():
+    t, q, qd = motion()
+    start = 1797700000.125
+    off = {3, 50, 51, 52, 120}
+    assert held_back(bus(t, q, qd, start, off=off), CONFIGS, t, q, qd, start, CYCLE) == \
+        (len(off), 201, 0)
+
+
+def test_a_sync_sent_late_with_its_own_targets_is_late_not_held_back():
+    t, q, qd = motion()
+    start = 1797700000.125
+    late = {10, 80, 81, 150}
+    assert held_back(bus(t, q, qd, start, very_late=late), CONFIGS, t, q, qd, start,
+                     CYCLE) == (0, 201, len(late))
+    # late and repeating the sample before it (already played): held back
+    frames = bus(t, q, qd, start, off={81}, very_late={81})
+    assert held_back(frames, CONFIGS, t, q, qd, start, CYCLE) == (1, 201, 0)
+
+
+def test_a_target_two_counts_off_counts_and_the_rounding_of_counts_does_not():
+    t, q, qd = motion()
+    start = 50.0
+    frames = bus(t, q, qd, start, late=0.0)
+    assert held_back(frames, CONFIGS, t, q, qd, start, CYCLE) == (0, 201, 0)
+    shifted = [(ts, cob, struct.pack('<Hi', 15, struct.unpack('<Hi', d)[1] + 2))
+               if cob == 0x201 and abs(ts - (start + 100 * CYCLE)) < 1e-3 else (ts, cob, d)
+               for ts, cob, d in frames]
+    # 2 counts of winch 1 (3.1e-4 rad) minus at most half a count of rounding: above 1e-4 rad
+    assert held_back(shifted, CONFIGS, t, q, qd, start, CYCLE)[0] == 1
