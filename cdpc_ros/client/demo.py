@@ -165,6 +165,16 @@ def steady(crane):
     return res.message
 
 
+def sim_timing(crane):
+    """Return how late the simulated crane ran since the last call (cdpc_plant/timing)."""
+    from std_srvs.srv import Trigger
+
+    res = crane.call_service(Trigger, 'cdpc_plant/timing', Trigger.Request())
+    if not res.success:
+        raise StageError(f'cdpc_plant/timing: {res.message}')
+    return json.loads(res.message)
+
+
 def one_run(crane, procs, args, mode, shaping, mass):
     """One pick-and-place; returns its description and time window (wall clock, for the bag)."""
     tolerance = 0.05 if mode == 'none' else 0.002   # uncompensated: about a centimetre off
@@ -180,6 +190,7 @@ def one_run(crane, procs, args, mode, shaping, mass):
     if not result.success:
         raise StageError(f'move to the start {result.status.value}: {result.message}')
     steady(crane)
+    sim_timing(crane)        # from here on: this run's
     wall0 = time.time()
     if not crane.pick_and_place(pick, place, mass):
         raise StageError(f'pick_and_place refused ({mode}, {shaping}, {mass} kg)')
@@ -189,8 +200,9 @@ def one_run(crane, procs, args, mode, shaping, mass):
         raise StageError(f'pick_and_place ({mode}, {shaping}) {result.status.value}: '
                          f'{result.message}')
     crane.spin_for(0.3)
+    window = (wall0, time.time())
     return {'mode': mode, 'shaping': shaping, 'mass_kg': mass, 'cycle_s': result.duration,
-            'goal_error_mm': result.error * 1e3, 'window': (wall0, time.time())}
+            'goal_error_mm': result.error * 1e3, 'window': window, 'sim': sim_timing(crane)}
 
 
 def bridge_statistics(crane):
@@ -248,7 +260,8 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
           'estimate (forward model of the measured winch angles) beside it')
     head = (f'{"compensation":>12} | {"shaping":>7} | {"mass":>5} | {"plant error":>11} | '
             f'{"estimate":>9} | {"sway p-p":>9} | {"max tension":>11} | {"min margin":>10} | '
-            f'{"parasitic":>9} | {"cycle":>6} | {"period p50/p99":>14} | {"held back":>9}')
+            f'{"parasitic":>9} | {"cycle":>6} | {"period p50/p99":>14} | {"held back":>9} | '
+            f'{"sim late":>8}')
     print(head)
     print('-' * len(head))
     for r in results:
@@ -257,7 +270,8 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
               f' mm | {r["residual_sway_mm"]:6.3f} mm | {r["max_tension_N"]:9.1f} N | '
               f'{r["min_margin_N"]:8.1f} N | {r["max_parasitic_deg"]:5.3f} deg | '
               f'{r["cycle_s"]:4.1f} s | {r["period_ms_median"]:5.2f}/{r["period_ms_p99"]:5.2f} '
-              f'ms | {r["held_back_cycles"]:9d}')
+              f'ms | {r["held_back_cycles"]:9d} | {r["sim"]["syncs_late"]:3d}/'
+              f'{r["sim"]["advances_late"]:<4d}')
     held = sum(r['held_back_cycles'] for r in results)
     played = sum(r['played_cycles'] for r in results)
     late = sum(r['late_syncs'] for r in results)
@@ -265,6 +279,15 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
           f'{played} SYNCs of the pick-and-places (held back: more than 1e-4 rad from its '
           f'sample); {late} SYNCs sent more than 3/4 of a cycle late; the bridge ran '
           f'{bridge["cycles"]} SYNC cycles')
+    sims = [r['sim'] for r in results]
+    behind = [k for k, x in enumerate(sims, 1) if x['syncs_late'] or x['advances_late']]
+    print(f'[demo] simulated crane (sim late): SYNCs handled up to '
+          f'{max(x["sync_delay_max_ms"] for x in sims):.2f} ms after they arrived, '
+          f'{sum(x["syncs_late"] for x in sims)} more than half a cycle late; plant advances up '
+          f'to {max(x["advance_gap_max_ms"] for x in sims):.2f} ms apart, '
+          f'{sum(x["advances_late"] for x in sims)} more than a cycle; '
+          + (f'the simulation fell behind in run(s) {behind}' if behind
+             else 'the simulation kept time in every run'))
     print(f'[demo] bag: {bag} ({sum(counts.values())} messages on {len(counts)} topics)')
     print(f'[demo] plots: {", ".join(pngs)}')
     print(f'[demo] finished in {elapsed:.0f} s')

@@ -24,6 +24,7 @@ from cdpc_ros.canopen_master.config import read_drives_yaml
 from cdpc_ros.sim.drives import frame_time, SimulatedDrives
 from cdpc_ros.sim.plant import Plant
 from cdpc_ros.sim.plant_model import PlantConfig
+from cdpc_ros.sim.timing import SimTiming
 
 #: How often the real-time thread advances the plant (s). Each wake costs this process about
 #: 0.15 ms of CPU (this machine: the sleep, the drives' motion and a ramp of MuJoCo steps), but a
@@ -85,6 +86,7 @@ class SimulatedCrane:
         self.steps = 0
         self.longest_gap = 0.0      # longest time between two real-time advances (s)
         self.held = 0               # real-time advances held back to wait for a late SYNC
+        self.timing = SimTiming()   # how late this process ran (SYNC handling, plant advances)
         self._sync_time = None      # time.monotonic() of the last SYNC frame (its stamp)
         self._stop = threading.Event()
         self._thread = None
@@ -149,7 +151,10 @@ class SimulatedCrane:
             self.advance(self.payouts(), dt)
 
     def _on_sync_time(self, can_id, data, timestamp):
-        self._sync_time = frame_time(timestamp)
+        now = time.monotonic()
+        self._sync_time = frame_time(timestamp, now)
+        drive = next(iter(self.drives.drives.values()))
+        self.timing.sync(self._sync_time, now, drive.cycle_time(now))
 
     def horizon(self, now):
         """Return the time the real-time plant may advance to.
@@ -166,10 +171,13 @@ class SimulatedCrane:
         return min(now, synced + drive.cycle_time(now))
 
     def _run(self):
-        last = time.monotonic()
+        last = woke = time.monotonic()
+        drive = next(iter(self.drives.drives.values()))
         while not self._stop.is_set():
             time.sleep(REALTIME_STEP)   # a third of an Event wait's CPU per wake
             wall = time.monotonic()
+            self.timing.advance(wall - woke, drive.cycle_time(wall))
+            woke = wall
             now = self.horizon(wall)
             if now <= last:
                 self.held += 1

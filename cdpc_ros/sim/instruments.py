@@ -16,10 +16,13 @@ sampled:
 
 it hands the crane the payload on the hook from ``cdpc/payload_mass`` (the gripper), and serves
 ``cdpc_plant/steady_payload`` (std_srvs/Trigger), which stills the payload's swing as a hand on
-the rope would. It ends when the crane does.
+the rope would, and ``cdpc_plant/timing`` (std_srvs/Trigger), whose message is a JSON object of
+how late the simulation ran since the last call (cdpc_ros.sim.timing). It ends when the crane
+does.
 """
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -92,6 +95,17 @@ def main(argv=None):
         return res
 
     node.create_service(Trigger, 'cdpc_plant/steady_payload', steady)
+
+    def timing(req, res):
+        try:
+            report = link.request('timing', timeout=5.0)
+        except (ConnectionError, RuntimeError) as err:
+            res.success, res.message = False, f'the simulated crane did not answer: {err}'
+            return res
+        res.success, res.message = True, json.dumps(report)
+        return res
+
+    node.create_service(Trigger, 'cdpc_plant/timing', timing)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

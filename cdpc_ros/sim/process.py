@@ -100,6 +100,8 @@ class Instruments:
     def _request(self, name, args):
         if name == 'steady':
             return self.crane.steady_payload()
+        if name == 'timing':
+            return self.crane.timing.report(reset=True)
         raise ValueError(f'unknown request {name!r}')
 
     def publish(self):

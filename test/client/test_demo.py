@@ -70,6 +70,26 @@ def test_every_sync_of_every_run_sent_the_drives_the_planned_trajectory(demo):
         assert r['held_back_cycles'] == 0, r
 
 
+def test_each_run_reports_how_late_the_simulated_crane_ran(demo):
+    """The simulated crane's own count of the run: a SYNC every cycle of the run's time window
+    (within the time the calls that bracket it take), at least the SYNCs the sniffer saw
+    carry the trajectory, and a plant advance every few ms; the summary names the runs in
+    which it fell behind."""
+    results, stdout = demo
+    behind = []
+    for k, r in enumerate(results['results'], 1):
+        sim = r['sim']
+        assert sim['syncs'] >= r['played_cycles'] > 0, r
+        window = r['window'][1] - r['window'][0]
+        assert abs(sim['syncs'] - window * RATE) < 0.5 * RATE + 0.02 * window * RATE, r
+        assert sim['advances'] > (r['cycle_s'] / 0.01), r
+        assert 0 <= sim['syncs_late'] <= sim['syncs'] and sim['sync_delay_max_ms'] >= 0, r
+        if sim['syncs_late'] or sim['advances_late']:
+            behind.append(k)
+    assert ((f'the simulation fell behind in run(s) {behind}' if behind
+             else 'the simulation kept time in every run') in stdout)
+
+
 def test_the_shaped_payload_arrives_on_target_without_swinging(demo):
     """The exact, ZV-shaped run on the plant: under 2 mm from the place point and under 2 mm of
     sway over the place dwell, and no shaped run pulls a cable above t_max.
