@@ -81,7 +81,8 @@ class Harness:
         recorder.create_subscription(JointState, 'cdpc/winch_states', self._winch, DEEP_QOS)
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(recorder)
-        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._spinning = True
+        self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
         self.move = node.create_client(MoveTo, 'cdpc/move_to')
         self.pick = node.create_client(PickAndPlace, 'cdpc/pick_and_place')
@@ -92,9 +93,16 @@ class Harness:
                          for n in ('recover', 'halt', 'enable')}
         self.lifecycle = node.create_client(ChangeState, 'motor_bridge/change_state')
 
+    def _spin(self):
+        # spun until close() asks, then shut down here: an executor shut down from another
+        # thread while it waits destroys the guard condition its wait is using
+        while self._spinning:
+            self._executor.spin_once(timeout_sec=0.05)
+
     def close(self):
-        self._executor.shutdown()
+        self._spinning = False
         self._thread.join(timeout=5.0)
+        self._executor.shutdown()
         self.recorder.destroy_node()
 
     def _store(self, key):

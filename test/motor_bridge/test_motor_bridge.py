@@ -66,7 +66,8 @@ class Bridge:
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.executor.add_node(self.client)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.spinning = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
     def up(self):
@@ -128,11 +129,18 @@ class Bridge:
             time.sleep(0.002)
         return predicate()
 
+    def _spin(self):
+        # until close() asks: an executor shut down from another thread while it waits
+        # destroys the guard condition its wait is using
+        while self.spinning:
+            self.executor.spin_once(timeout_sec=0.05)
+
     def close(self):
         if self.node.can is not None:
             self.node.trigger_shutdown()
-        self.executor.shutdown()
+        self.spinning = False
         self.thread.join(timeout=5.0)
+        self.executor.shutdown()
         self.node.destroy_node()
         self.client.destroy_node()
 
