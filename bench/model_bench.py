@@ -1,10 +1,13 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""Model library: compensated IK per call, equilibrium solvers, workspace grid.
+"""Model library: compensated IK per call, equilibrium solvers, workspace grid, a checked plan.
 
 ``python -m bench.model_bench [--quick]``. Baselines measured in the same run: scipy.optimize.root
-on the same four equations (W t + w_e = 0, unknowns theta, t1, t2, t3) at the same tolerance, and a
-per-point Python loop over the workspace grid.
+on the same four equations (W t + w_e = 0, unknowns theta, t1, t2, t3) at the same tolerance, a
+per-point Python loop over the workspace grid, and for the checked trajectory of the demo's
+pick-and-place (planned, ZV-shaped, every sample through the exact compensated inverse
+kinematics, as the kinematics node sends it to the motor bridge) its number of samples times one
+warm-started inverse kinematics call.
 """
 
 import argparse
@@ -18,6 +21,13 @@ from cdpc_ros.paths import default_crane
 from cdpc_ros.model import certified as fast_path, consistency, statics, wrench
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.model.workspace import workspace_grid
+from cdpc_ros.planning import trajectory as tj
+from cdpc_ros.planning.motion import Planner
+from cdpc_ros.timing.loop import run_to_end
+
+#: The demo's pick-and-place with the kinematics node's default limits (start, pick, place m).
+START, PICK, PLACE = (-0.5, 0.9), (-0.5, 0.6), (0.45, 0.9)
+LIMITS = tj.Limits((0.5, 0.2, 0.15), (1.0, 0.5, 0.4), (5.0, 2.5, 2.0))
 
 
 def _median_us(fn, n):
@@ -27,6 +37,17 @@ def _median_us(fn, n):
         fn(i)
         times[i] = time.perf_counter() - t0
     return float(np.median(times) * 1e6)
+
+
+def checked_plan(crane, rate, mass=5.0):
+    """Plan and check the demo's pick-and-place at ``rate`` Hz; (plan s, check s, samples)."""
+    t0 = time.perf_counter()
+    planner = Planner(crane, 'exact', LIMITS, 'zv')
+    start, _ = planner.task_point(START, 0.0, planner.travel_height)
+    plan = run_to_end(planner.pick_and_place(start, 0.0, PICK, PLACE, mass))
+    t1 = time.perf_counter()
+    check = tj.check_plan(crane, plan, 1.0 / rate, 'exact')
+    return t1 - t0, time.perf_counter() - t1, check.samples
 
 
 def main(argv=None):
@@ -130,6 +151,9 @@ def main(argv=None):
             pass
     t_loop = (time.perf_counter() - t0) / len(sub) * side * side
 
+    plans = {rate: min((checked_plan(crane, rate) for _ in range(1 if args.quick else 3)),
+                       key=lambda r: r[0] + r[1]) for rate in (100.0, 200.0)}
+
     print('\n== model library (bench/model_bench.py) ==')
     print(f'compensated IK, exact, warm start:  median {ik_us:8.1f} us/call   (goal <= 100 us)')
     print(f'compensated IK, exact, cold start:  median {ik_cold_us:8.1f} us/call')
@@ -151,10 +175,16 @@ def main(argv=None):
     print(f'workspace {side}x{side}: vectorised {t_grid:6.2f} s ({side * side / t_grid:9.0f} '
           f'poses/s), per-point loop {t_loop:7.1f} s -> {t_loop / t_grid:5.0f}x '
           f'(goal 400x400 <= 2 s)')
+    for rate, (t_plan, t_check, samples) in plans.items():
+        model = samples * ik_us * 1e-6
+        print(f'checked trajectory, demo pick-and-place at {rate:3.0f} Hz: {samples} samples, '
+              f'plan {t_plan * 1e3:5.1f} ms + check {t_check * 1e3:6.1f} ms = '
+              f'{(t_plan + t_check) * 1e3:6.1f} ms; {samples} x one IK call {model * 1e3:6.1f} ms '
+              f'(baseline) -> {(t_plan + t_check) / model:4.2f}x (goal 200 Hz <= 100 ms)')
     return {'ik_us': ik_us, 'scipy_us': t_scipy, 'local_us': t_local, 'all_us': t_all,
             'stable_us': t_stable, 'select_us': t_select, 'grid_search_us': t_grid_search,
             'certified': certified,
-            'missed': missed_ours, 'grid_s': t_grid, 'loop_s': t_loop}
+            'missed': missed_ours, 'grid_s': t_grid, 'loop_s': t_loop, 'plans': plans}
 
 
 if __name__ == '__main__':

@@ -23,7 +23,7 @@ from cdpc_ros.planning import trajectory as tj
 from cdpc_ros.timing.loop import run_to_end
 from cdpc_ros.planning.motion import Planner
 from cdpc_ros.paths import config_path, default_crane
-from cdpc_ros.sim.crane import read_drives_yaml
+from cdpc_ros.canopen_master.config import read_drives_yaml
 from cdpc_ros.sim.plant_model import PlantConfig
 from cdpc_ros.sim.replay import place_sway, replay, replay_through_drives
 
