@@ -18,7 +18,8 @@ job each:
 - :mod:`.workspace`: static workspace and the required building height (eqs. 37-55).
 - :mod:`.inclination`: the parasitic inclination, by the 6th-order polynomial (eqs. 56-68) or
   exactly.
-- :mod:`.kinematics`: the compensated inverse kinematics; :mod:`.forward`: the forward model.
+- :mod:`.kinematics`: the compensated inverse kinematics; :mod:`.path`: the same along a whole
+  path in arrays; :mod:`.forward`: the forward model.
 
 What a script needs most is importable from here; a function named as its module
 (``inclination.inclination``, ``stiffness.stiffness``) stays in the module, which keeps the name.
@@ -28,6 +29,7 @@ from .geometry import cable_vectors, end_effector, hoist_point, motor_angles
 from .inclination import icr_roots, Inclination
 from .forward import FKSolution, forward_kinematics
 from .kinematics import IKSolution, inverse_kinematics
+from .path import inverse_kinematics_path, PathIK
 from .params import CraneParams, GRAVITY, load_yaml
 from .statics import Equilibrium, equilibria, stable_equilibrium, tension_margin
 from .stiffness import positive_definite, total_stiffness
@@ -37,7 +39,8 @@ from .wrench import external_wrench, wrench_matrix
 __all__ = [
     'cable_vectors', 'CraneParams', 'end_effector', 'equilibria', 'Equilibrium',
     'external_wrench', 'FKSolution', 'forward_kinematics', 'GRAVITY', 'hoist_point',
-    'icr_roots', 'IKSolution', 'Inclination', 'inverse_kinematics', 'load_yaml', 'motor_angles',
-    'positive_definite', 'required_height', 'RequiredHeight', 'stable_equilibrium',
-    'tension_margin', 'total_stiffness', 'workspace_grid', 'wrench_matrix',
+    'icr_roots', 'IKSolution', 'Inclination', 'inverse_kinematics', 'inverse_kinematics_path',
+    'load_yaml', 'motor_angles', 'PathIK', 'positive_definite', 'required_height',
+    'RequiredHeight', 'stable_equilibrium', 'tension_margin', 'total_stiffness',
+    'workspace_grid', 'wrench_matrix',
 ]

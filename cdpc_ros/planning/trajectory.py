@@ -15,6 +15,7 @@ import math
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, RuckigError, Trajectory
 
+from cdpc_ros.planning.path_check import check_arrays
 from cdpc_ros.planning.samples import PlanSamples
 from cdpc_ros.timing.loop import run_to_end
 from cdpc_ros.model.kinematics import inverse_kinematics
@@ -315,6 +316,12 @@ def iter_check_plan(crane, plan, period, mode, theta_guess=None, chunk=4, start=
         times.pop()
     times.append(plan.duration)
     n = len(times)
+    weights = None if start_q is None else [
+        fade(t - start, min(FADE, max(plan.duration - start, 1e-9))) for t in times]
+    fast = yield from check_arrays(crane, plan, times, mode, theta_guess, start, weights,
+                                   start_q)
+    if fast is not None:        # every limit holds: the samples of the loop below, at once
+        return PlanCheck(*fast)
     rows = {k: [] for k in ('q', 'lengths', 'p', 'theta', 'hoist', 'mass')}
     q_prev = qd_prev = offset = None
     t_prev = -math.inf

@@ -177,21 +177,36 @@ def test_segment_is_jerk_limited_and_reaches_the_target():
     assert np.percentile(np.abs(jerk), 99) <= max(LIMITS.jerk) * 1.05
 
 
-def test_sliced_plan_check_equals_the_whole_one(crane):
+@pytest.mark.parametrize('arrays', [True, False], ids=['in-arrays', 'sample-by-sample'])
+def test_sliced_plan_check_equals_the_whole_one(crane, monkeypatch, arrays):
+    """Both ways of the check in slices: the arrays yield while they sample the plan (every
+    path_check.CHUNK samples and once before the inverse kinematics), the sample-by-sample
+    loop every ``chunk`` samples."""
+    from cdpc_ros.planning import path_check
+
     start = inverse_kinematics(crane, (0.0, 1.4), 0.0, 2.4)
     end = inverse_kinematics(crane, (-0.3, 1.2), 2.0, 2.4)
     plan = tj.Plan([tj.plan_segment('move', [0.0, 2.4, start.hoist_length],
                                     [-0.3, 2.4, end.hoist_length], 2.0, LIMITS)])
     whole = tj.check_plan(crane, plan, 0.005, 'exact')
+    if not arrays:
+        def refuse(*args):
+            return None
+            yield
+        monkeypatch.setattr(tj, 'check_arrays', refuse)
     steps = tj.iter_check_plan(crane, plan, 0.005, 'exact', chunk=7)
     yields = 0
     with pytest.raises(StopIteration) as stop:
         while True:
             next(steps)
             yields += 1
-    assert stop.value.value == whole
-    assert np.array_equal(stop.value.value.plan_samples.q, whole.plan_samples.q)
-    assert yields == (whole.samples - 1) // 7
+    got = stop.value.value
+    assert got.samples == whole.samples
+    for name in ('max_winch_velocity', 'min_margin', 'max_tension', 'max_abs_theta'):
+        assert getattr(got, name) == pytest.approx(getattr(whole, name), rel=1e-12), name
+    assert np.abs(got.plan_samples.q - whole.plan_samples.q).max() < 1e-9
+    assert yields == ((whole.samples - 1) // path_check.CHUNK + 1 if arrays
+                      else (whole.samples - 1) // 7)
 
 
 def test_plan_check_passes_and_reports(crane):
