@@ -8,6 +8,13 @@ a process of its own, as a CAN analyser beside the crane would (no rclpy): every
 line each, ``<time> <COB-ID hex> <data hex>``. On udp_multicast and socketcan the time is the
 kernel's receive time of the frame (s, wall clock), which no scheduling of this process delays.
 
+``--witness W`` also runs a witness on every CPU: a process of its own (one thread: no lock is
+shared with anything), pinned to the CPU at SCHED_FIFO above the crane's threads, that wakes
+every millisecond and writes to ``W`` each wake later than :data:`WITNESS_GAP` (``<from> <to>
+<cpu>``, wall clock): a stall of the machine itself (the host took the virtual CPU away, the
+kernel held it), which no process of the crane caused and none could avoid.
+:func:`unexplained_gaps` keeps the SYNC gaps that no such stall explains.
+
 :func:`held_back` compares what the drives were sent at each SYNC with a trajectory's own
 samples, as the CiA 402 drives received them: the measure of whether a planned motion reached
 the winches as it was planned.
@@ -16,6 +23,7 @@ the winches as it was planned.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import struct
 import sys
@@ -57,6 +65,80 @@ def read_frames(path: str) -> list[tuple[float, int, bytes]]:
         for line in f:
             t, cob, data = (line.split() + [''])[:3]
             out.append((float(t), int(cob, 16), bytes.fromhex(data)))
+    return out
+
+
+#: A witness's wake later than this after its last one is a stall of the machine (s).
+WITNESS_GAP = 0.008
+#: SCHED_FIFO priority of the witness threads: above every thread of the crane.
+WITNESS_PRIORITY = 80
+
+
+def witness(path: str, stop: threading.Event, cpu: int, tick: float = 0.001) -> None:
+    """Write the stalls of one CPU to ``path`` until ``stop`` (a process's only thread).
+
+    Pinned to ``cpu`` at SCHED_FIFO :data:`WITNESS_PRIORITY` first; raises OSError without
+    the right to (no CAP_SYS_NICE).
+    """
+    os.sched_setaffinity(0, {cpu})
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(WITNESS_PRIORITY))
+    with open(path, 'a', encoding='ascii', buffering=1) as f:    # O_APPEND: whole lines
+        print('ready', flush=True)
+        last = time.time()
+        while not stop.is_set():
+            time.sleep(tick)
+            now = time.time()
+            if now - last > WITNESS_GAP:
+                f.write(f'{last:.6f} {now:.6f} {cpu}\n')
+            last = now
+
+
+def start_witnesses(path: str) -> list:
+    """Start a witness process per CPU of this process; return them once each runs.
+
+    Raises RuntimeError with the witness's reason if one cannot run as it must.
+    """
+    import subprocess
+
+    open(path, 'w').close()
+    procs = [subprocess.Popen([sys.executable, '-m', 'cdpc_ros.client.sniffer', '--witness-cpu',
+                               str(cpu), '--witness', path], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+             for cpu in sorted(os.sched_getaffinity(0))]
+    for proc in procs:
+        if proc.stdout.readline().strip() != 'ready':
+            why = proc.stderr.read().strip().splitlines()[-1:]
+            for other in procs:
+                other.kill()
+            raise RuntimeError(f'a witness did not start: {why}')
+    return procs
+
+
+def read_stalls(path: str) -> np.ndarray:
+    """Read a witness file: the machine's stalls as rows (from, to) (s, wall clock)."""
+    rows = []
+    with open(path, encoding='ascii') as f:
+        for line in f:
+            a, b = line.split()[:2]
+            rows.append((float(a), float(b)))
+    return np.array(rows, dtype=float).reshape(-1, 2)
+
+
+def unexplained_gaps(frames: list[tuple[float, int, bytes]], stalls: np.ndarray,
+                     limit: float, cob: int = 0x80) -> list[tuple[float, float]]:
+    """Return the gaps between frames of ``cob`` over ``limit`` that no stall explains.
+
+    Each as (start s, length s). A stall explains a gap when it overlaps it by at least the gap
+    less ``limit``: what is left of the gap is within the limit.
+    """
+    times = [t for t, c, _ in frames if c == cob]
+    out = []
+    for a, b in zip(times, times[1:]):
+        if b - a <= limit:
+            continue
+        over = [min(b, s1) - max(a, s0) for s0, s1 in stalls if s0 < b and s1 > a]
+        if not over or max(over) < (b - a) - limit:   # the overlap, not the whole stall
+            out.append((a, b - a))
     return out
 
 
@@ -147,15 +229,43 @@ def main(argv: list[str] | None = None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--interface', default='udp_multicast')
-    p.add_argument('--channel', required=True)
-    p.add_argument('--out', required=True)
+    p.add_argument('--channel')
+    p.add_argument('--out')
     p.add_argument('--cobs', nargs='+', default=None, metavar='HEX',
                    help='record only these COB-IDs (hex: 80 201 202 203)')
+    p.add_argument('--witness', default=None, metavar='PATH',
+                   help='write the machine\'s stalls here (a witness process per CPU)')
+    p.add_argument('--witness-cpu', type=int, default=None, help=argparse.SUPPRESS)
+    p.add_argument('--priority', type=int, default=0,
+                   help='SCHED_FIFO priority of the receiving thread (0: normal), so that a busy '
+                   'machine never makes it drop frames')
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.witness_cpu is None and not (args.channel and args.out):
+        p.error('--channel and --out are required')
     cobs = None if args.cobs is None else {int(c, 16) for c in args.cobs}
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    if args.witness_cpu is not None:
+        try:
+            witness(args.witness, stop, args.witness_cpu)
+        except OSError as err:
+            print(f'witness on CPU {args.witness_cpu}: {err}', file=sys.stderr)
+            return 1
+        return 0
+    witnesses = []
+    if args.witness:
+        try:
+            witnesses = start_witnesses(args.witness)
+        except RuntimeError as err:
+            print(f'sniffer: {err}', file=sys.stderr)
+            return 1
+    if args.priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.priority))
+        except OSError as err:
+            print(f'sniffer: SCHED_FIFO {args.priority}: {err}', file=sys.stderr)
+            return 1
     bus = backend(args.interface).open(args.channel, 1_000_000)
     with open(args.out, 'w', encoding='ascii') as f:
         print('ready', flush=True)
@@ -165,6 +275,9 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             f.write(f'{m.timestamp:.6f} {m.arbitration_id:x} {bytes(m.data).hex()}\n')
     bus.shutdown()
+    for proc in witnesses:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=5)
     return 0
 
 

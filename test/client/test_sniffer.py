@@ -6,6 +6,7 @@ the RPDO targets before each SYNC, the SYNCs late by their wake-up, some targets
 import struct
 
 import numpy as np
+import pytest
 
 from cdpc_ros.bridge_core.trajectory import WinchTrajectory
 from cdpc_ros.canopen_master.config import DriveConfig
@@ -93,3 +94,58 @@ def test_a_target_two_counts_off_counts_and_the_rounding_of_counts_does_not():
                for ts, cob, d in frames]
     # 2 counts of winch 1 (3.1e-4 rad) minus at most half a count of rounding: above 1e-4 rad
     assert held_back(shifted, CONFIGS, t, q, qd, start, CYCLE)[0] == 1
+
+
+def syncs(times):
+    return [(t, 0x80, b'') for t in times]
+
+
+def test_a_sync_gap_is_explained_only_by_a_stall_that_covers_all_but_the_limit_of_it():
+    from cdpc_ros.client.sniffer import unexplained_gaps
+
+    times = [0.00, 0.01, 0.02, 0.135, 0.145, 0.16, 0.30]   # gaps 115 ms, 15 ms, 140 ms
+    frames = syncs(times) + [(0.05, 0x181, b'')]             # other frames do not count
+    limit = 0.02
+    assert unexplained_gaps(frames, np.zeros((0, 2)), limit) == [
+        (0.02, pytest.approx(0.115)), (0.16, pytest.approx(0.14))]
+    covered = np.array([[0.025, 0.13], [0.165, 0.29]])       # 105 ms and 125 ms of them
+    assert unexplained_gaps(frames, covered, limit) == []
+    short = np.array([[0.03, 0.08], [0.10, 0.12]])           # 50 ms of the first: not enough
+    assert unexplained_gaps(frames, short, limit) == [
+        (0.02, pytest.approx(0.115)), (0.16, pytest.approx(0.14))]
+
+
+def test_the_witness_records_a_stop_of_the_whole_process(tmp_path):
+    """The sniffer and its witnesses stopped (SIGSTOP to the process group) for 0.2 s: each
+    CPU's witness writes one stall of at least that long around the stop."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from helpers.drives_process import udp_channel
+
+    from cdpc_ros.client.sniffer import read_stalls
+
+    path = tmp_path / 'stalls.txt'
+    proc = subprocess.Popen([sys.executable, '-m', 'cdpc_ros.client.sniffer', '--channel',
+                             udp_channel(), '--out', str(tmp_path / 'bus.txt'), '--witness',
+                             str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        assert proc.stdout.readline().strip() == 'ready', proc.stderr.read()
+        time.sleep(0.3)
+        stopped = time.time()
+        os.killpg(proc.pid, signal.SIGSTOP)
+        time.sleep(0.2)
+        os.killpg(proc.pid, signal.SIGCONT)
+        time.sleep(0.3)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=10) == 0, proc.stderr.read()
+    stalls = read_stalls(str(path))
+    cpus = len(os.sched_getaffinity(0))
+    long = stalls[stalls[:, 1] - stalls[:, 0] >= 0.19]
+    assert len(long) == cpus, stalls
+    assert np.all(long[:, 0] < stopped + 0.05) and np.all(long[:, 1] > stopped + 0.19)

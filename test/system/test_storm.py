@@ -8,7 +8,9 @@ pick-and-places in a row while a ``ros2`` command starts every second (``topic e
 a new reader on the winch states), once on an otherwise quiet machine and once with two busy
 loops at normal priority beside it. Every goal must succeed, no drive may be quick-stopped
 (no heartbeat lost), and no gap between two SYNC frames on the bus may exceed two periods, as a
-sniffer process without rclpy sees them (the kernel's receive times of the frames).
+sniffer process without rclpy sees them (the kernel's receive times of the frames), unless the
+machine itself stalled then: the sniffer's witnesses, a process per CPU above every thread of the
+crane, record when the host or the kernel held a CPU away from every process.
 """
 
 import os
@@ -22,7 +24,7 @@ import pytest
 import rclpy
 
 from cdpc_ros.client.commander import CraneCommander
-from cdpc_ros.client.sniffer import read_frames, sync_gaps
+from cdpc_ros.client.sniffer import read_frames, read_stalls, sync_gaps, unexplained_gaps
 from cdpc_ros.paths import simulation_rate
 from helpers.ros2cli import needs_ros2, Workspace
 
@@ -94,7 +96,8 @@ def test_a_storm_of_ros2_commands_changes_nothing_on_the_bus(tmp_path, busy_loop
     hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(busy_loops)]
     sniffer = ws.start(f'{sys.executable} -m cdpc_ros.client.sniffer --channel {channel} '
-                       f'--out {tmp_path}/bus.txt', 'sniffer')
+                       f'--out {tmp_path}/bus.txt --witness {tmp_path}/stalls.txt --priority 75',
+                       'sniffer')
     launch = ws.start('ros2 launch cdpc_ros cdpc.launch.py simulate:=true', 'launch')
     rclpy.init(domain_id=ws.domain)
     crane = CraneCommander('storm_commander')
@@ -139,7 +142,13 @@ def test_a_storm_of_ros2_commands_changes_nothing_on_the_bus(tmp_path, busy_loop
     frames = [f for f in read_frames(f'{tmp_path}/bus.txt') if t0 <= f[0] <= t1]
     gaps = sync_gaps(frames)
     assert len(gaps) > 0.9 * (t1 - t0) / PERIOD, len(gaps)
+    stalls = read_stalls(f'{tmp_path}/stalls.txt')
+    stalls = stalls[(stalls[:, 1] >= t0) & (stalls[:, 0] <= t1)]
+    longest = (stalls[:, 1] - stalls[:, 0]).max() * 1e3 if len(stalls) else 0.0
     print(f'SYNC gaps over {len(gaps)} periods: p50 {np.median(gaps) * 1e3:.2f} ms, p99 '
           f'{np.percentile(gaps, 99) * 1e3:.2f} ms, max {gaps.max() * 1e3:.2f} ms '
-          f'(period {PERIOD * 1e3:.0f} ms)')
-    assert gaps.max() <= 2.0 * PERIOD
+          f'(period {PERIOD * 1e3:.0f} ms); the machine stalled {len(stalls)} times '
+          f'(witness processes above the crane), longest {longest:.1f} ms')
+    # a gap over two periods only where the machine itself stalled (every process with it)
+    assert unexplained_gaps(frames, stalls, 2.0 * PERIOD) == [], (
+        unexplained_gaps(frames, stalls, 2.0 * PERIOD), stalls)
