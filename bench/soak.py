@@ -275,16 +275,19 @@ def make_ready(crane, timeout=20.0, steady=1.0):
 
     def ready():
         return crane.status() is not None and crane.status().state in ('idle', 'aborted') \
-            and crane.bridge() is not None and crane.bridge().state == BridgeState.FOLLOWING \
+            and crane.bridge() is not None and crane.bridge().state == BridgeState.READY \
             and crane.bridge().header.frame_id != HOSTILE_TAG
 
     deadline = time.monotonic() + timeout
     crane.estop(False)
     while time.monotonic() < deadline:
         bridge = crane.bridge()
-        if bridge is not None and bridge.state in (BridgeState.STOPPED, BridgeState.HALTED) \
-                and bridge.header.frame_id != HOSTILE_TAG:
-            crane.bridge_service('recover' if bridge.state == BridgeState.STOPPED else 'enable')
+        if bridge is not None and bridge.header.frame_id != HOSTILE_TAG:
+            if bridge.state in (BridgeState.STOPPED, BridgeState.HALTED):
+                crane.bridge_service('recover' if bridge.state == BridgeState.STOPPED
+                                     else 'enable')
+            elif bridge.state == BridgeState.FOLLOWING and bridge.watchdog:
+                crane.bridge_service('halt')      # a stream the soak started, gone silent
         if crane.spin_until(ready, 1.0):
             since = time.monotonic()
             while ready() and time.monotonic() - since < steady:

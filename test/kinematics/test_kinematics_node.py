@@ -239,11 +239,29 @@ def _move(h, target, mass, timeout=30.0):
     return res, h.msgs['winch'][start:]
 
 
+def accelerations(t, q):
+    """Second differences of the angles q (n, 3) on the SYNC grid (rad/s^2).
+
+    Each state's SYNC number from its stamp; only three consecutive SYNCs make one (a state
+    the recorder missed leaves a hole, not a longer step).
+    """
+    period = np.median(np.diff(t))
+    k = np.round((t - t[0]) / period).astype(int)
+    triple = (np.diff(k)[1:] == 1) & (np.diff(k)[:-1] == 1)
+    return (np.diff(q, 2, axis=0) / period ** 2)[triple]
+
+
 def _check_measured(crane, states):
-    """The measured winch angles, their steps from SYNC to SYNC within the winch limit."""
+    """The measured winch angles, their steps from SYNC to SYNC within the winch limit.
+
+    On the SYNC grid: a state's SYNC number from its stamp (the time the SYNC went out, late by
+    its wake-up; the drives move one cycle per SYNC whenever it comes).
+    """
     q = np.array([joint_positions(m, WINCH_NAMES) for m in states])
     t = np.array([stamp_seconds(m.header.stamp) for m in states])
-    v = np.abs(np.diff(q, axis=0)) / np.maximum(np.diff(t), 1e-6)[:, None]
+    period = np.median(np.diff(t))
+    k = np.round((t - t[0]) / period)
+    v = np.abs(np.diff(q, axis=0)) / (np.maximum(np.diff(k), 1.0) * period)[:, None]
     assert np.max(v) <= 1.06 * crane.winch_max_velocity        # the drives' own limit
     return q
 
@@ -526,8 +544,7 @@ def test_cancel_stops_where_it_is_jerk_limited(harness, crane):
     # the measured angles of consecutive SYNCs (one period apart on the drives' grid): their
     # second differences are the winches' accelerations, the stop's within the limit
     t = np.array([stamp_seconds(m.header.stamp) for m in states])
-    period = np.median(np.diff(t))
-    a = np.diff(q, 2, axis=0) / period ** 2
+    a = accelerations(t, q)
     assert len(a) > 100
     assert np.max(np.abs(a)) <= 1.05 * crane.winch_max_acceleration, np.max(np.abs(a))
 
