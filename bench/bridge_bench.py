@@ -12,7 +12,10 @@ process of their own (cdpc_ros.sim.drives), and a sniffer process records the bu
   SYNC period; the CAN process's share of a core while it plays;
 - a command stream (bench/commander.py, in its own process, as another commander is): the time
   from a command's publish to the RPDO that carries its target, against one SYNC period;
-- the frames on the bus per SYNC: 3 RPDOs and 6 TPDOs expected.
+- the frames on the bus per SYNC: 3 RPDOs and 6 TPDOs expected;
+- where the ros2 command line is installed, the 200 Hz trajectory again (at least 20 s) while a
+  ``ros2`` command starts every second (topic echo --once, node list, service list: each a new
+  DDS participant beside the bridge); the quiet run above is its baseline.
 
 Then the drives' stops, each ``--master-loss`` times (default 20, 5 with --quick): the CAN
 process killed (SIGKILL: the drives stop by themselves when its heartbeat ends, 0x1016), and the
@@ -22,6 +25,7 @@ OPERATION ENABLED, as the drives' own events report it; the baseline is the cons
 
 import argparse
 import os
+import shutil
 import signal
 import struct
 import subprocess
@@ -35,6 +39,40 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 CHANNEL = '239.74.163.2:43190'
 CONSUMER_MS = 150.0            # master.consumer_time: 3 x master.heartbeat_period (50 ms)
+#: The storm: one of these a second, round robin (each a new DDS participant beside the bridge).
+STORM = ('ros2 topic echo --once /cdpc/winch_states', 'ros2 node list', 'ros2 service list')
+
+
+class Storm:
+    """One ros2 command a second, round robin, while the ``with`` block runs."""
+
+    def __init__(self):
+        self.started = 0
+        self._stop = threading.Event()
+        self._procs = []
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def _run(self):
+        while not self._stop.is_set():
+            self._procs.append(subprocess.Popen(
+                STORM[self.started % len(STORM)], shell=True, start_new_session=True,
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            self.started += 1
+            self._stop.wait(1.0)
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        for proc in self._procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
 
 
 def children(pid):
@@ -159,8 +197,13 @@ def winch_angles(crane, timeout=5.0):
     return np.array(joint_positions(box[-1], WINCH_NAMES))
 
 
-def run(rate, seconds, logs):
-    """One rate: a trajectory played whole, then a command stream; returns the figures."""
+def run(rate, seconds, logs, storm=False):
+    """One rate: a trajectory played whole, then a command stream; returns the figures.
+
+    ``storm``: a ros2 command started every second while the trajectory plays.
+    """
+    import contextlib
+
     from cdpc_ros.canopen_master.config import DriveConfig
     from cdpc_ros.client.sniffer import held_back
     from cdpc_ros.client.winch_trajectory import play
@@ -179,7 +222,8 @@ def run(rate, seconds, logs):
         qd = 0.5 * a * w * np.sin(w * t)[:, None]
         qd[0] = qd[-1] = 0.0
         cpu0, wall0 = cpu_seconds(can_pid), time.monotonic()
-        done = play(crane, t, q, qd)
+        with Storm() if storm else contextlib.nullcontext() as commands:
+            done = play(crane, t, q, qd)
         cpu = (cpu_seconds(can_pid) - cpu0) / (time.monotonic() - wall0)
         if not done.success:
             raise RuntimeError(f'the trajectory did not play: {done.message}')
@@ -220,7 +264,9 @@ def run(rate, seconds, logs):
                 seen.add(target)
                 latencies.append(ts - sent[target])
     lat = np.array(latencies) * 1e3
-    return {'rate': rate, 'expected': int(round(seconds * rate)) + 1, 'played': played,
+    return {'rate': rate, 'storm': commands.started if storm else 0,
+            'gap_max_ms': float(np.diff(syncs).max() * 1e3),
+            'expected': int(round(seconds * rate)) + 1, 'played': played,
             'held': held, 'late': late, 'lateness_ms': np.percentile(lateness * 1e3, [50, 99]),
             'lateness_max_ms': float(lateness.max() * 1e3),
             'per_sync': (rpdo / n_sync, tpdo / n_sync),
@@ -270,6 +316,10 @@ def main(argv=None):
         with tempfile.TemporaryDirectory() as logs:
             results = [] if args.master_loss else [run(rate, seconds, logs)
                                                    for rate in (200.0, 500.0)]
+            if results and shutil.which('ros2'):
+                results.append(run(200.0, max(seconds, 20.0), logs, storm=True))
+            elif results:
+                print('no ros2 command line here (make setup installs it): no storm row')
             loss = stops(runs, logs)
     finally:
         rclpy.try_shutdown()
@@ -278,10 +328,13 @@ def main(argv=None):
               '(bench/bridge_bench.py) ==')
     for r in results:
         period = 1e3 / r['rate']
-        print(f"{r['rate']:4.0f} Hz, a {seconds:.0f} s trajectory played whole: {r['played']} "
-              f"SYNCs of {r['expected']}, held back {r['held']} (targets off the trajectory); "
+        storm = f" with a ros2 command a second ({r['storm']} started)" if r['storm'] else ''
+        print(f"{r['rate']:4.0f} Hz{storm}, a {(r['expected'] - 1) / r['rate']:.0f} s "
+              f"trajectory played whole: {r['played']} SYNCs of {r['expected']}, held back "
+              f"{r['held']} (targets off the trajectory); "
               f"SYNC lateness p50 {r['lateness_ms'][0]:.3f} / p99 {r['lateness_ms'][1]:.3f} / "
-              f"max {r['lateness_max_ms']:.3f} ms, {r['late']} later than 3/4 of the period "
+              f"max {r['lateness_max_ms']:.3f} ms, longest gap {r['gap_max_ms']:.2f} ms, "
+              f"{r['late']} later than 3/4 of the period "
               f"{period:.1f} ms (baseline); frames per SYNC: RPDO {r['per_sync'][0]:.2f} (3), "
               f"TPDO {r['per_sync'][1]:.2f} (6); CAN process {100 * r['cpu']:.0f} % of a core")
         print(f"{r['rate']:4.0f} Hz, a command stream: {r['commands']} commands, "

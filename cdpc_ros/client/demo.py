@@ -47,6 +47,10 @@ def parse(argv=None):
                    help='control rate (Hz); default control_rate of config/drives_sim.yaml')
     p.add_argument('--channel', default=None, help='udp_multicast CAN channel (group:port)')
     p.add_argument('--json', help='also write the results here')
+    p.add_argument('--freeze-planner', type=float, nargs=2, default=None,
+                   metavar=('AT', 'FOR'),
+                   help='stop the kinematics node (SIGSTOP) AT s into each pick-and-place, FOR '
+                   's, then let it go on (SIGCONT): the bridge plays the trajectory it has')
     args = p.parse_args(argv)
     args.runs = [tuple(r.split(':')) if ':' in r else (r, 'zv') for r in args.runs]
     if args.rate is None:
@@ -165,6 +169,19 @@ def steady(crane):
     return res.message
 
 
+def freeze(pid, seconds):
+    """Stop a process (SIGSTOP) for ``seconds``, then continue it; returns how long it was."""
+    import signal
+
+    os.kill(pid, signal.SIGSTOP)
+    t0 = time.monotonic()
+    try:
+        time.sleep(seconds)      # nothing of ours spins meanwhile: the frozen node is the point
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    return time.monotonic() - t0
+
+
 def sim_timing(crane):
     """Return how late the simulated crane ran since the last call (cdpc_plant/timing)."""
     from std_srvs.srv import Trigger
@@ -194,6 +211,12 @@ def one_run(crane, procs, args, mode, shaping, mass):
     wall0 = time.time()
     if not crane.pick_and_place(pick, place, mass):
         raise StageError(f'pick_and_place refused ({mode}, {shaping}, {mass} kg)')
+    frozen = None
+    if args.freeze_planner:
+        at, seconds = args.freeze_planner
+        kinematics = next(p for p in procs if getattr(p, 'name', '') == 'kinematics_node')
+        crane.spin_for(at)
+        frozen = freeze(kinematics.proc.pid, seconds)
     result = crane.wait_until_done(120.0)
     check_alive(procs)
     if not result.success:
@@ -202,7 +225,8 @@ def one_run(crane, procs, args, mode, shaping, mass):
     crane.spin_for(0.3)
     window = (wall0, time.time())
     return {'mode': mode, 'shaping': shaping, 'mass_kg': mass, 'cycle_s': result.duration,
-            'goal_error_mm': result.error * 1e3, 'window': window, 'sim': sim_timing(crane)}
+            'goal_error_mm': result.error * 1e3, 'window': window, 'sim': sim_timing(crane),
+            'frozen_s': frozen}
 
 
 def bridge_statistics(crane):
@@ -279,6 +303,10 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
           f'{played} SYNCs of the pick-and-places (held back: more than 1e-4 rad from its '
           f'sample); {late} SYNCs sent more than 3/4 of a cycle late; the bridge ran '
           f'{bridge["cycles"]} SYNC cycles')
+    frozen = [r['frozen_s'] for r in results if r.get('frozen_s')]
+    if frozen:
+        print(f'[demo] the kinematics node stopped (SIGSTOP) in each pick-and-place for '
+              f'{min(frozen):.2f} to {max(frozen):.2f} s while the bridge played its trajectory')
     sims = [r['sim'] for r in results]
     behind = [k for k, x in enumerate(sims, 1) if x['syncs_late'] or x['advances_late']]
     print(f'[demo] simulated crane (sim late): SYNCs handled up to '

@@ -17,15 +17,25 @@ RATE = simulation_rate()          # the demo's control rate (Hz)
 T_MAX = default_crane().t_max     # N: cables.t_max of config/crane.yaml
 
 
-@pytest.fixture(scope='module')
-def demo(tmp_path_factory):
-    out = tmp_path_factory.mktemp('demo')
+def run_demo(out, *args):
+    """Run the demo (its own process, as `make demo`); return its JSON results and output."""
     res = subprocess.run([sys.executable, '-m', 'cdpc_ros.client.demo', '--out', str(out),
-                          '--json', str(out / 'results.json')], cwd=ROOT, capture_output=True,
-                         text=True, timeout=600)
+                          '--json', str(out / 'results.json'), *args], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     with open(out / 'results.json', encoding='utf-8') as f:
         return json.load(f), res.stdout
+
+
+@pytest.fixture(scope='module')
+def demo(tmp_path_factory):
+    return run_demo(tmp_path_factory.mktemp('demo'))
+
+
+@pytest.fixture(scope='module')
+def frozen_planner(tmp_path_factory):
+    return run_demo(tmp_path_factory.mktemp('frozen'), '--masses', '0', '--runs', 'exact:zv',
+                    '--freeze-planner', '6', '0.5')
 
 
 def test_table_values(demo):
@@ -144,3 +154,17 @@ def test_plots_are_written(demo):
         assert os.path.getsize(png) > 10_000
         with open(png, 'rb') as f:
             assert f.read(8) == b'\x89PNG\r\n\x1a\n'
+
+
+def test_a_planner_frozen_during_the_motion_changes_nothing_the_drives_get(frozen_planner):
+    """The kinematics node stopped (SIGSTOP) for 0.5 s, 6 s into the pick-and-place: the goal
+    succeeds (the demo ends well), the bus carried the planned trajectory at every SYNC of the
+    run, and the payload arrives as in an undisturbed run (the bounds of the test above)."""
+    results, stdout = frozen_planner
+    (run,) = results['results']
+    assert 0.5 <= run['frozen_s'] < 1.0, run          # under the bridge's planner_timeout
+    assert 'the kinematics node stopped (SIGSTOP) in each pick-and-place' in stdout
+    assert abs(run['played_cycles'] - run['cycle_s'] * RATE) < 0.02 * run['cycle_s'] * RATE
+    assert run['held_back_cycles'] == 0, run
+    assert run['plant_error_at_place_mm'] < 2.0, run
+    assert run['residual_sway_mm'] < 2.0, run
