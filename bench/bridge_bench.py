@@ -36,6 +36,8 @@ import time
 
 import numpy as np
 
+from cdpc_ros.client.launching import child_pids
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 CHANNEL = '239.74.163.2:43190'
 CONSUMER_MS = 150.0            # master.consumer_time: 3 x master.heartbeat_period (50 ms)
@@ -73,21 +75,6 @@ class Storm:
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
-
-
-def children(pid):
-    """Process ids whose parent is ``pid`` (from /proc)."""
-    out = []
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                with open(f'/proc/{entry}/stat') as f:
-                    fields = f.read().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(entry))
-    return out
 
 
 def cpu_seconds(pid):
@@ -214,7 +201,7 @@ def run(rate, seconds, logs, storm=False):
     try:
         bus = Bus(CHANNEL, os.path.join(logs, f'bus_{rate:.0f}.txt'))
         bridge, crane = bridge_process(CHANNEL, rate, logs)
-        can_pid = children(bridge.proc.pid)[0]
+        can_pid = child_pids(bridge.proc.pid)[0]
         q0 = winch_angles(crane)
         t = np.arange(0.0, seconds + 1e-9, cycle)     # a sample per SYNC, as the planner sends
         w, a = np.pi / seconds, np.array([20.0, -15.0, 5.0])
@@ -287,7 +274,7 @@ def stops(runs, logs):
                 bridge, crane = bridge_process(channel, 200.0, logs, ns)
                 try:
                     time.sleep(0.3 + 0.05 * np.random.default_rng(k).random())   # any phase
-                    pid = children(bridge.proc.pid)[0] if who == 'CAN process' \
+                    pid = child_pids(bridge.proc.pid)[0] if who == 'CAN process' \
                         else bridge.proc.pid
                     t0 = time.monotonic()
                     os.kill(pid, signal.SIGKILL)

@@ -106,3 +106,18 @@ def stop_process(proc, timeout=10.0):
             proc.kill()
             proc.wait()
     return proc.returncode
+
+
+def child_pids(pid):
+    """Return the process ids whose parent is ``pid`` (read from /proc; Linux)."""
+    out = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat') as f:
+                    fields = f.read().rsplit(')', 1)[1].split()
+            except OSError:
+                continue              # gone meanwhile
+            if int(fields[1]) == pid:
+                out.append(int(entry))
+    return out

@@ -29,28 +29,13 @@ from std_srvs.srv import Trigger
 
 from cdpc_ros.canopen_master import cia402 as c
 from cdpc_ros.client.calls import call, spin_until
-from cdpc_ros.client.launching import NodeProcess
+from cdpc_ros.client.launching import child_pids, NodeProcess
 from cdpc_ros.ros.qos import LATCHED_QOS
 from helpers.drives_process import DrivesProcess, udp_channel
 from helpers.ros_fixtures import CONFIG
 
 CONSUMER = 0.15     # s: the default master.consumer_time, 3 x master.heartbeat_period
 NODE_TIMEOUT = 0.5  # s: the default node_timeout
-
-
-def children(pid):
-    """Process ids whose parent is ``pid`` (from /proc)."""
-    out = []
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                with open(f'/proc/{entry}/stat') as f:
-                    fields = f.read().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(entry))
-    return out
 
 
 def alive(pid):
@@ -90,7 +75,7 @@ class BridgeProcess:
     def up(self):
         self.transition(Transition.TRANSITION_CONFIGURE)
         self.transition(Transition.TRANSITION_ACTIVATE)
-        kids = children(self.node_proc.proc.pid)
+        kids = child_pids(self.node_proc.proc.pid)
         assert len(kids) == 1, kids
         self.can_pid = kids[0]
 
