@@ -244,7 +244,9 @@ class MotionController:
                 self.detail = seg.label
             self.task, self.payload_mass = task, self.plan.mass_at(t)
             duration = self.samples.duration
-            self.progress = min(1.0, t / duration) if duration else 1.0
+            # never back: the bridge's word can put the played time a little before the
+            # time extrapolated from its last one
+            self.progress = max(self.progress, min(1.0, t / duration) if duration else 1.0)
             pose = self.samples.pose(t)
             k = self.samples.index(t)
             qd = (self.samples.q[min(k + 1, len(self.samples.t) - 1)] - pose.motor_angles) \

@@ -254,3 +254,21 @@ def test_lose_pose_waits_for_a_measured_one_again(ctl, crane):
     c.start_home(np.array([0.0, 2.4, 1.0]), None, 0.0)
     c.lose_pose('the bridge restarted')
     assert c.state == MotionState.WAITING
+
+
+def test_the_progress_of_a_goal_never_goes_back(ctl, crane):
+    """The bridge's word can put the played time before the time extrapolated from its last
+    one: the commanded sample follows the word, the goal's progress stays where it was."""
+    plan, samples = _move(crane, ctl, (0.2, 1.1))
+    d = samples.duration
+    ctl.on_started(START, 0.0)
+    ctl.on_progress(0.2 * d, 5.0)
+    ctl.step(5.0 + 0.3 * d, 'exact')                # half of it played, by the extrapolation
+    ahead = ctl.progress
+    assert ahead == pytest.approx(0.5)
+    ctl.on_progress(0.35 * d, 5.0 + 0.3 * d)        # the bridge: 35 %
+    q, _, _ = ctl.step(5.0 + 0.3 * d, 'exact')
+    assert np.array_equal(q, samples.q[samples.index(0.35 * d)])
+    assert ctl.progress == ahead
+    ctl.step(5.0 + 0.55 * d, 'exact')               # 60 %: on again
+    assert ctl.progress == pytest.approx(0.6)
