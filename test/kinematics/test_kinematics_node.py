@@ -20,6 +20,7 @@ from cdpc_interfaces.srv import MoveTo, PickAndPlace
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
 from helpers.ros_fixtures import running_nodes, set_parameter
+from helpers.sync_grid import grid_accelerations, sync_numbers
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -240,15 +241,8 @@ def _move(h, target, mass, timeout=30.0):
 
 
 def accelerations(t, q):
-    """Second differences of the angles q (n, 3) on the SYNC grid (rad/s^2).
-
-    Each state's SYNC number from its stamp; only three consecutive SYNCs make one (a state
-    the recorder missed leaves a hole, not a longer step).
-    """
-    period = np.median(np.diff(t))
-    k = np.round((t - t[0]) / period).astype(int)
-    triple = (np.diff(k)[1:] == 1) & (np.diff(k)[:-1] == 1)
-    return (np.diff(q, 2, axis=0) / period ** 2)[triple]
+    """Second differences of the measured angles on the SYNC grid (rad/s^2)."""
+    return grid_accelerations(t, q, np.median(np.diff(t)))
 
 
 def _check_measured(crane, states):
@@ -260,7 +254,7 @@ def _check_measured(crane, states):
     q = np.array([joint_positions(m, WINCH_NAMES) for m in states])
     t = np.array([stamp_seconds(m.header.stamp) for m in states])
     period = np.median(np.diff(t))
-    k = np.round((t - t[0]) / period)
+    k = sync_numbers(t, period)
     v = np.abs(np.diff(q, axis=0)) / (np.maximum(np.diff(k), 1.0) * period)[:, None]
     assert np.max(v) <= 1.06 * crane.winch_max_velocity        # the drives' own limit
     return q

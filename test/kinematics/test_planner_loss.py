@@ -14,6 +14,7 @@ import time
 
 from cdpc_interfaces.msg import BridgeState
 from helpers.ros_fixtures import CONFIG
+from helpers.sync_grid import grid_accelerations, sync_numbers
 import numpy as np
 import pytest
 import rclpy
@@ -50,17 +51,6 @@ def crane_nodes(tmp_path):
         # the kinematics node was killed; the bridge ends cleanly (its goodbye to the drives)
         assert codes[1] in (0, -2), f'motor_bridge_node exited with {codes[1]}:\n' \
             f'{procs[1].output()[-3000:]}'
-
-
-def grid_accelerations(t, q, period):
-    """Second differences of the angles q (n, 3) on the SYNC grid (rad/s^2).
-
-    Each state's SYNC number from its stamp; only three consecutive SYNCs make one (a state
-    the client missed leaves a hole, not a longer step).
-    """
-    k = np.round((t - t[0]) / period).astype(int)
-    triple = (np.diff(k)[1:] == 1) & (np.diff(k)[:-1] == 1)
-    return (np.diff(q, 2, axis=0) / period ** 2)[triple]
 
 
 def planned(msg):
@@ -110,7 +100,7 @@ def test_a_killed_planner_stops_the_winches_jerk_limited_after_its_timeout(crane
     moving = np.flatnonzero(np.max(np.abs(np.diff(q, axis=0)), axis=1) > 1e-7)
     rest = t[moving[-1] + 1]                                   # the last SYNC that moved them
     a_max = crane.winch_max_acceleration
-    steps = np.maximum(np.diff(np.round((t - t[0]) / period)), 1.0) * period   # SYNC grid
+    steps = np.maximum(np.diff(sync_numbers(t, period)), 1) * period   # on the SYNC grid
     speed = np.max(np.abs(np.diff(q, axis=0)), axis=1) / steps
     v = np.max(speed[(t[1:] > killed) & (t[1:] <= killed + PLANNER_TIMEOUT + 0.2)])
     stop = v / a_max + a_max / STOP_JERK
