@@ -32,8 +32,18 @@ class Supervision:
         self._told = 0.0    # the SYNC whose winch states were told last (s, wall clock)
 
     def answered(self, snap: Mapping[int, DriveState]) -> float:
-        """Return the SYNC (s, wall clock) every drive answered and not told yet, or 0."""
-        answered = min(st.tpdo_sync for st in snap.values())
+        """Return the SYNC (s, wall clock) whose winch states to tell now, or 0.
+
+        The last SYNC every drive answered with its position TPDO, each drive having answered the
+        SYNC before it too (the frame labels of cdpc_ros.canopen_master.sync_history), not told
+        yet. A drive whose answer is missing, or late past the next SYNC, makes a mixed state:
+        its position would belong to another cycle than its neighbours'; none is told until
+        every drive answers two SYNCs in a row again.
+        """
+        labels = {st.tpdo_sync for st in snap.values()}
+        if len(labels) != 1 or not all(st.tpdo_follows for st in snap.values()):
+            return 0.0
+        answered = labels.pop()
         if answered > self._told:
             self._told = answered
             return answered

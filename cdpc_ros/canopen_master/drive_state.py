@@ -4,9 +4,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+import threading
+import time
 
 from cdpc_ros.canopen_master import cia402 as c
+from cdpc_ros.canopen_master.pdo import PdoLayout
+from cdpc_ros.canopen_master.sync_history import SyncHistory
+
+#: The DriveState field of each object a TPDO may map.
+TPDO_FIELDS = {c.STATUSWORD: 'statusword', c.POSITION_ACTUAL: 'position',
+               c.VELOCITY_ACTUAL: 'velocity', c.TORQUE_ACTUAL: 'torque'}
 
 
 @dataclass
@@ -20,7 +29,8 @@ class DriveState:
     emcy_code: int = 0
     emcy_time: float = 0.0
     tpdo_time: float = 0.0
-    tpdo_sync: float = 0.0     # wall time of the SYNC the last TPDO answered
+    tpdo_sync: float = 0.0     # wall time of the SYNC the last position TPDO answered
+    tpdo_follows: bool = False  # the position TPDO before it answered the SYNC before that
     tpdos: int = 0             # TPDO frames received
     fault: str = ''            # latched cause, '' when healthy
 
@@ -56,3 +66,28 @@ class DriveState:
         if enabled and self.cia402_state != c.OPERATION_ENABLED:
             return f'left OPERATION ENABLED by itself ({self.cia402_state})'
         return bus_error
+
+
+def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
+                  syncs: SyncHistory) -> Callable[[object], None]:
+    """Return a canopen PdoMap callback that stores a TPDO of ``layout`` in ``state``.
+
+    The TPDO that maps the position also labels the state with the SYNC it answered, by the
+    frame's arrival (:meth:`SyncHistory.label`), and whether the drive's position TPDO before it
+    answered the SYNC before that one. ``lock`` guards ``state`` and ``syncs``.
+    """
+    fields = [TPDO_FIELDS[i] for i in layout.indices]
+    carries_position = 'position' in fields
+
+    def cb(pdo_map):
+        values = layout.struct.unpack_from(pdo_map.data)
+        with lock:
+            for name, value in zip(fields, values):
+                setattr(state, name, value)
+            state.tpdo_time = time.monotonic()
+            state.tpdos += 1
+            if carries_position:
+                answered, before = syncs.label(pdo_map.timestamp, time.time())
+                state.tpdo_follows = bool(before) and state.tpdo_sync == before
+                state.tpdo_sync = answered
+    return cb

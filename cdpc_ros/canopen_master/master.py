@@ -32,10 +32,11 @@ from cdpc_ros.canopen_master import cia402 as c, od as odm, sequences
 from cdpc_ros.canopen_master.backends import attach, backend
 from cdpc_ros.canopen_master.can_errors import decode
 from cdpc_ros.canopen_master.config import DriveConfig, MasterConfig
-from cdpc_ros.canopen_master.drive_state import DriveState
+from cdpc_ros.canopen_master.drive_state import DriveState, tpdo_callback
 from cdpc_ros.canopen_master.configure import configure_drive, DriveSdo
 from cdpc_ros.canopen_master.errors import DriveConfigError
 from cdpc_ros.canopen_master.pdo import send_frame
+from cdpc_ros.canopen_master.sync_history import SyncHistory
 from cdpc_ros.canopen_master.can_errors import BusError
 
 #: Longest wait of the receive thread for a frame (s): what closing the bus may wait for it.
@@ -77,7 +78,7 @@ class WinchDrives:
         self.bus_error = ''        # latched bus fault that stops the drives
         self.controller_state = 'error-active'
         self.last_bus_error = ''
-        self.sync_stamp = None     # wall time of the last SYNC (time.time())
+        self.syncs = SyncHistory()  # send times of the last SYNCs (time.time())
         self.frames_sent = {'sync': 0, 'rpdo': 0, 'heartbeat': 0}
         self.producing = False     # the master's heartbeat goes out
         self._next_heartbeat = 0.0
@@ -165,29 +166,14 @@ class WinchDrives:
                 self.nodes[nid], nid, self.master, self.dictionaries[nid], self.warn)
             self._rpdo[nid] = rpdo
             self.has_velocity[nid], self.has_torque[nid] = vel, torque
-            for pdo_map, layout in zip((self.nodes[nid].tpdo[1], self.nodes[nid].tpdo[2]),
-                                       tpdos):
-                pdo_map.add_callback(self._tpdo_callback(nid, layout))
+            maps = (self.nodes[nid].tpdo[1], self.nodes[nid].tpdo[2])
+            for pdo_map, layout in zip(maps, tpdos):
+                pdo_map.add_callback(
+                    tpdo_callback(self.states[nid], layout, self._lock, self.syncs))
             sdo = DriveSdo(self.nodes[nid], nid)
             position, statusword = sdo.read(c.POSITION_ACTUAL), sdo.read(c.STATUSWORD)
             with self._lock:
                 self.states[nid].position, self.states[nid].statusword = position, statusword
-
-    def _tpdo_callback(self, nid, layout):
-        names = {c.STATUSWORD: 'statusword', c.POSITION_ACTUAL: 'position',
-                 c.VELOCITY_ACTUAL: 'velocity', c.TORQUE_ACTUAL: 'torque'}
-        fields = [names[i] for i in layout.indices]
-
-        def cb(pdo_map):
-            values = layout.struct.unpack_from(pdo_map.data)
-            with self._lock:
-                st = self.states[nid]
-                for name, value in zip(fields, values):
-                    setattr(st, name, value)
-                st.tpdo_time = time.monotonic()
-                st.tpdo_sync = self.sync_stamp or 0.0
-                st.tpdos += 1
-        return cb
 
     # -- the master's heartbeat -------------------------------------------------------------------
     def heartbeat(self, now: float | None = None) -> bool:
@@ -232,9 +218,15 @@ class WinchDrives:
 
     def send_sync(self) -> None:
         """Send SYNC: every drive applies its last RPDOs and answers with its TPDOs."""
-        send_frame(self.network, self.network.sync.cob_id, b'')
+        with self._lock:        # before the frame: its answers may be handled before we return
+            self.syncs.sent(time.time())
+        try:
+            send_frame(self.network, self.network.sync.cob_id, b'')
+        except can.CanError:
+            with self._lock:
+                self.syncs.unsent()
+            raise
         self.frames_sent['sync'] += 1
-        self.sync_stamp = time.time()
 
     def send_cycle(self, controlwords: Mapping[int, int], targets: Mapping[int, float]) -> None:
         """Send the RPDOs of every drive (see send_rpdos), then SYNC."""

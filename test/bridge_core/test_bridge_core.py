@@ -131,3 +131,45 @@ def test_a_jump_halts_and_the_drives_stay(rig):
     time.sleep(0.1)
     np.testing.assert_allclose(rig.angles(), q0, atol=1e-3)
     assert core.resume()[0] and core.mode == 'run'
+
+
+def test_each_winch_state_is_one_syncs_positions_when_the_master_handles_tpdos_late(rig):
+    """A receive thread delayed past the next SYNC mixes no two cycles into one state.
+
+    The master's handling of drive 2's position TPDO sleeps 7 ms at random (the SYNC period of
+    this rig is about 5 ms), so frames of every drive wait behind it. What the drives sent at
+    each SYNC is recorded at the drives; every state published must be the positions of one and
+    the same SYNC at all three, each SYNC told once and in order.
+    """
+    core = rig.core
+    core.enable('activated')
+    sent = {nid: [] for nid in core.sim.drives}         # counts each drive sent, SYNC by SYNC
+    for nid, drive in core.sim.drives.items():
+        original = drive._send_tpdos
+
+        def record(original=original, drive=drive, nid=nid):
+            sent[nid].append(int(round(drive.position)))
+            original()
+        drive._send_tpdos = record
+    rng = np.random.default_rng(7)
+    pdo_map = core.drives.nodes[rig.configs[1].node_id].tpdo[1]
+    pdo_map.callbacks.insert(0, lambda m: time.sleep(0.007) if rng.random() < 0.3 else None)
+    time.sleep(0.05)                 # states before the recording aside
+    before = len(rig.published)
+    q0 = rig.angles()
+    # a ramp of 1.5 rad/s on every winch, then 1 s of SYNCs while it moves
+    rig.stream(lambda k: q0 + np.array([1.5, -1.5, 0.75]) * 0.005 * k, 200)
+    pdo_map.callbacks.pop(0)
+    states = rig.published[before:]
+    assert len(states) > 50
+    stamps = [s[0] for s in states]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))          # each SYNC told once, in order
+    ids = [cfg.node_id for cfg in rig.configs]
+    angles = {nid: np.array([cfg.to_rad(n) for n in sent[nid]])
+              for nid, cfg in zip(ids, rig.configs)}
+    moving = 0
+    for _, q, *_ in states:
+        at = [set(np.flatnonzero(np.abs(angles[nid] - q[i]) < 1e-9)) for i, nid in enumerate(ids)]
+        assert set.intersection(*at), f'a state mixes SYNCs: {q}'
+        moving += len(at[0]) == 1
+    assert moving > 50       # the check bit: most states matched one SYNC only

@@ -12,6 +12,7 @@ from cdpc_ros.canopen_master import cia402 as c
 from cdpc_ros.canopen_master.backends import backend
 from cdpc_ros.canopen_master.errors import BusUnavailable, DriveConfigError
 from cdpc_ros.canopen_master.master import DriveConfig
+from cdpc_ros.canopen_master.sync_history import SyncHistory
 
 
 @pytest.mark.parametrize('statusword, state', [
@@ -365,3 +366,26 @@ def test_an_inline_bus_receives_in_the_senders_thread_and_a_virtual_one_hears_it
     finally:
         inline.shutdown()
         plain.shutdown()
+
+
+def test_a_tpdo_is_labelled_with_the_last_sync_before_it_arrived_not_before_it_was_handled():
+    h = SyncHistory(keep=4)
+    assert h.label(100.0, 100.0) == (0.0, 0.0) and h.last == 0.0      # no SYNC yet
+    for t in (10.00, 10.01, 10.02):
+        h.sent(t)
+    # received 2 ms after the second SYNC, handled after the third: the second's answer
+    assert h.label(10.012, 10.025) == (10.01, 10.00)
+    assert h.label(10.021, 10.025) == (10.02, 10.01)
+    assert h.label(10.001, 10.025) == (10.00, 0.0)      # the first kept has no known predecessor
+    assert h.label(9.999, 10.025) == (0.0, 0.0)        # before every SYNC kept: answers none
+    # a stamp that is not the wall clock (missing, in the future, too old): the last SYNC sent
+    for stamp in (None, 0.0, 10.5, 8.0):
+        assert h.label(stamp, 10.025) == (10.02, 10.01)
+    h.unsent()                                          # the bus refused the third
+    assert h.last == 10.01 and h.label(10.021, 10.025) == (10.01, 10.00)
+    for t in (10.02, 10.03, 10.04):
+        h.sent(t)
+    assert h.label(10.005, 10.045) == (0.0, 0.0)        # 10.00 fell out of the 4 kept
+    assert h.label(10.0105, 10.045) == (10.01, 0.0)
+    h.sent(10.03)                                       # a clock step back keeps the order
+    assert h.last > 10.04 and h.label(10.06, 10.07) == (h.last, 10.04)
