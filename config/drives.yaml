@@ -14,6 +14,7 @@
     control_rate: 200.0          # Hz: SYNC period 5 ms (0x60C2 = 5 x 10^-3 s)
     heartbeat_period: 0.05       # s: the drives' heartbeat, written to their 0x1017
     heartbeat_timeout: 0.15      # s: the bridge's consumer time of the drives' heartbeats
+    tpdo_timeout_cycles: 3       # SYNCs in a row without a drive's position TPDO, then a stop
     boot_timeout: 2.0            # s
     master:
       node_id: 127               # the bridge's heartbeat: COB-ID 0x77F

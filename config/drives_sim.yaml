@@ -21,6 +21,10 @@
     # on a shared machine (seen 153 ms late under load); real drives run them in firmware: keep
     # drives.yaml's 150 ms on hardware.
     heartbeat_timeout: 0.5       # s: the bridge's consumer time of the drives' heartbeats
+    # SYNCs a drive leaves unanswered while the others answer them: the simulated drives answer
+    # from one thread of their process, late together when a loaded machine stops it, which
+    # the rule does not count; hardware's 3 holds.
+    tpdo_timeout_cycles: 3
     boot_timeout: 2.0            # s
     master:
       node_id: 127               # the bridge's heartbeat: COB-ID 0x77F

@@ -32,7 +32,7 @@ from cdpc_ros.bridge_core.follower import CommandFollower
 from cdpc_ros.bridge_core.follower_limits import FollowerLimits
 from cdpc_ros.bridge_core.motion import Motion
 from cdpc_ros.bridge_core.supervision import Supervision, winch_states
-from cdpc_ros.canopen_master import cia402 as c
+from cdpc_ros.canopen_master import cia402 as c, sequences
 from cdpc_ros.canopen_master.config import drive_counts, DriveConfig, MasterConfig
 from cdpc_ros.canopen_master.config import winch_angles
 from cdpc_ros.canopen_master.errors import DriveError
@@ -99,7 +99,8 @@ class DriveBridge:
         """
         self.configs, self.limits = configs, limits
         self.drives = WinchDrives(configs, master, lambda text: self._log('warning', text, 0.0))
-        self.supervision = Supervision(self.drives, self._log)
+        self.supervision = Supervision(self.drives, self._log, limits.max_velocity, limits.cycle)
+        self.drives.reach = {cfg.node_id: self.supervision.reach(cfg) for cfg in configs}
         self.drives.open()
 
     def configure(self, simulator: Callable[[Sequence[DriveConfig]], object] | None = None
@@ -194,11 +195,11 @@ class DriveBridge:
             now = time.monotonic() if now is None else now
             late, self._last_cycle = (now - self._last_cycle if self._last_cycle else 0.0), now
             snap = drives.snapshot()
-            answered = self.supervision.answered(snap)
+            answered, why, fault = self.supervision.review(snap, late, self.mode,
+                                                           self.emcy_since)
             if answered:
                 self._publish(answered, *winch_states(self.configs, snap, drives.has_velocity,
                                                       drives.has_torque))
-            why, fault = self.supervision.judge(late, self.mode, self.emcy_since)
             if why:
                 self.quick_stop(why, fault)
                 if fault:
@@ -206,6 +207,7 @@ class DriveBridge:
             self.cycles += 1
             if self.mode == 'quick_stop':
                 cw, targets, fresh = c.CW_QUICK_STOP, self.follower.targets, True
+                sequences.hold_deaf(drives, self._log)
             else:
                 targets, fresh, changed = self.motion.targets(
                     now, now if scheduled is None else scheduled)
@@ -251,6 +253,7 @@ class DriveBridge:
             except can.CanError as err:
                 self._log('error', f'quick stop not sent: {err}', 0.0)
         self._log('error' if fault else 'warning', f'quick stop: {reason}', 0.0)
+        sequences.hold_deaf(self.drives, self._log)   # those out of OPERATIONAL, by SDO
         self._on_state()
 
     def halt(self, reason: str) -> bool:

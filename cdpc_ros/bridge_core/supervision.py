@@ -17,6 +17,13 @@ from cdpc_ros.canopen_master.drive_state import DriveState
 from cdpc_ros.canopen_master.master import WinchDrives
 
 
+#: A drive's position may move from its last one by what winches.max_velocity covers in
+#: REACH_FACTOR times the time between their SYNCs plus REACH_SLACK SYNC periods (the drives'
+#: own tracking may overshoot the limit a little; a SYNC sent late stretches one period).
+REACH_FACTOR = 1.5
+REACH_SLACK = 2.0
+
+
 class Supervision:
     """The rules the bridge's SYNC cycle checks (see the module docstring).
 
@@ -24,12 +31,25 @@ class Supervision:
     ----------
     drives : WinchDrives
     log : callable(level, text, every)
+    max_velocity, cycle : float
+        ``winches.max_velocity`` (rad/s) and the SYNC period (s): what a drive can reach.
     """
 
-    def __init__(self, drives: WinchDrives, log: Callable[[str, str, float], None]):
+    def __init__(self, drives: WinchDrives, log: Callable[[str, str, float], None],
+                 max_velocity: float = math.inf, cycle: float = 0.0):
         self.drives, self._log = drives, log
+        self.max_velocity, self.cycle = max_velocity, cycle
         self.stalls = 0     # SYNC cycles held up by more than half the consumer time
         self._told = 0.0    # the SYNC whose winch states were told last (s, wall clock)
+
+    def reach(self, cfg: DriveConfig) -> Callable[[float], float]:
+        """Return f(dt): the farthest (counts) drive ``cfg`` moves in dt s (see REACH_FACTOR).
+
+        Given to the master (WinchDrives.reach), which keeps no position TPDO beyond it.
+        """
+        per_rad = abs(cfg.counts_per_rad)
+        return lambda dt: per_rad * self.max_velocity * (REACH_FACTOR * dt
+                                                         + REACH_SLACK * self.cycle)
 
     def answered(self, snap: Mapping[int, DriveState]) -> float:
         """Return the SYNC (s, wall clock) whose winch states to tell now, or 0.
@@ -66,6 +86,14 @@ class Supervision:
             self._log('warning', f'the SYNC cycle stalled for {late * 1e3:.0f} ms (the drives '
                       'hold their targets; the commands are caught up at the winch limits)', 5.0)
         return ''
+
+    def review(self, snap: Mapping[int, DriveState], late: float, mode: str,
+               since: float) -> tuple[float, str, bool]:
+        """Return (the SYNC to tell or 0, why the drives must quick-stop or '', a fault?).
+
+        :meth:`answered`, then :meth:`judge`.
+        """
+        return (self.answered(snap), *self.judge(late, mode, since))
 
     def judge(self, late: float, mode: str, since: float) -> tuple[str, bool]:
         """Return (why the drives must quick-stop or '', whether it is a fault) for a SYNC.

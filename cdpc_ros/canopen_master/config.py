@@ -75,6 +75,9 @@ class MasterConfig:
         The drives' heartbeat producer time written to 0x1017 (s).
     heartbeat_timeout : float
         The master's consumer time of the drives' heartbeats (s).
+    tpdo_timeout_cycles : int
+        SYNCs in a row a drive may leave unanswered by its position TPDO while the other drives
+        answer them (while enabled).
     boot_timeout, sdo_timeout : float
         (s)
     node_id : int
@@ -97,6 +100,7 @@ class MasterConfig:
     rate: float = 200.0
     heartbeat_period: float = 0.05
     heartbeat_timeout: float = 0.15
+    tpdo_timeout_cycles: int = 3
     boot_timeout: float = 2.0
     sdo_timeout: float = 0.3
     node_id: int = 127
@@ -112,6 +116,9 @@ class MasterConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise DriveConfigError(f'{name} must be a finite number > 0, got {value!r}')
+        if not 1 <= int(self.tpdo_timeout_cycles) <= 1000:
+            raise DriveConfigError(f'tpdo_timeout_cycles {self.tpdo_timeout_cycles} is not in '
+                                   '1..1000')
         if not 1 <= int(self.node_id) <= 127:
             raise DriveConfigError(f'master.node_id {self.node_id} is not in 1..127')
         if self.abort_option not in c.ABORT_ACTIONS:

@@ -32,6 +32,9 @@ class DriveState:
     tpdo_sync: float = 0.0     # wall time of the SYNC the last position TPDO answered
     tpdo_follows: bool = False  # the position TPDO before it answered the SYNC before that
     tpdos: int = 0             # TPDO frames received
+    jumps: int = 0             # position TPDOs out of reach of the last good one (not kept)
+    jump: str = ''             # the last of them, in words
+    good_sync: float = 0.0     # SYNC of the last position within reach (s, wall clock)
     fault: str = ''            # latched cause, '' when healthy
 
     @property
@@ -40,7 +43,7 @@ class DriveState:
         return c.state_of(self.statusword)
 
     def fault_cause(self, heartbeat_age: float, heartbeat_timeout: float, since: float = 0.0,
-                    enabled: bool = False, bus_error: str = '') -> str:
+                    enabled: bool = False, bus_error: str = '', told: str = '') -> str:
         """Why this drive is faulty, or '' (the first that applies, in this order).
 
         Parameters
@@ -55,10 +58,17 @@ class DriveState:
             The drive should be in OPERATION ENABLED: having left it is a fault.
         bus_error : str
             A latched bus fault that stops every drive ('' if none).
+        told : str
+            What the bus says of it that must stop it ('' if nothing): its NMT state or a reset
+            from its heartbeats, its TPDOs missing.
         """
         if heartbeat_age > heartbeat_timeout:
             return (f'heartbeat lost ({heartbeat_age * 1e3:.0f} ms > '
                     f'{heartbeat_timeout * 1e3:.0f} ms)')
+        if told:
+            return told
+        if self.jump:
+            return self.jump
         if self.emcy_code and self.emcy_time > since:
             return f'EMCY 0x{self.emcy_code:04X} ({c.EMCY_NAMES.get(self.emcy_code, "?")})'
         if self.cia402_state in (c.FAULT, c.FAULT_REACTION):
@@ -69,25 +79,37 @@ class DriveState:
 
 
 def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
-                  syncs: SyncHistory) -> Callable[[object], None]:
+                  syncs: SyncHistory, reach: Callable[[float], float] | None = None
+                  ) -> Callable[[object], None]:
     """Return a canopen PdoMap callback that stores a TPDO of ``layout`` in ``state``.
 
     The TPDO that maps the position also labels the state with the SYNC it answered, by the
     frame's arrival (:meth:`SyncHistory.label`), and whether the drive's position TPDO before it
-    answered the SYNC before that one. ``lock`` guards ``state`` and ``syncs``.
+    answered the SYNC before that one. ``reach(dt)``: the farthest (counts) a drive moves in
+    ``dt`` s after its last good position; a TPDO beyond it (a forged or corrupt frame, or a
+    second sender on the drive's COB-ID) is counted in ``state.jumps`` and not stored. ``lock``
+    guards ``state`` and ``syncs``.
     """
     fields = [TPDO_FIELDS[i] for i in layout.indices]
     carries_position = 'position' in fields
 
     def cb(pdo_map):
-        values = layout.struct.unpack_from(pdo_map.data)
+        values = dict(zip(fields, layout.struct.unpack_from(pdo_map.data)))
         with lock:
-            for name, value in zip(fields, values):
-                setattr(state, name, value)
             state.tpdo_time = time.monotonic()
             state.tpdos += 1
             if carries_position:
                 answered, before = syncs.label(pdo_map.timestamp, time.time())
+                if state.good_sync and reach is not None:
+                    dt = max(answered - state.good_sync, 0.0)
+                    moved = values['position'] - state.position
+                    if abs(moved) > reach(dt):
+                        state.jumps += 1
+                        state.jump = (f'a position no drive could reach: {moved:+d} counts in '
+                                      f'{dt * 1e3:.0f} ms (at most {reach(dt):.0f})')
+                        return
                 state.tpdo_follows = bool(before) and state.tpdo_sync == before
-                state.tpdo_sync = answered
+                state.tpdo_sync = state.good_sync = answered
+            for name, value in values.items():
+                setattr(state, name, value)
     return cb

@@ -30,6 +30,7 @@ import canopen
 
 from cdpc_ros.canopen_master import cia402 as c, od as odm, sequences
 from cdpc_ros.canopen_master.backends import attach, backend
+from cdpc_ros.canopen_master.bus_watch import BusWatch
 from cdpc_ros.canopen_master.can_errors import decode
 from cdpc_ros.canopen_master.config import DriveConfig, MasterConfig
 from cdpc_ros.canopen_master.drive_state import DriveState, tpdo_callback
@@ -78,7 +79,9 @@ class WinchDrives:
         self.bus_error = ''        # latched bus fault that stops the drives
         self.controller_state = 'error-active'
         self.last_bus_error = ''
-        self.syncs = SyncHistory()  # send times of the last SYNCs (time.time())
+        self.syncs = SyncHistory(max(64, 2 * int(self.master.tpdo_timeout_cycles)))
+        self.watch = BusWatch(self.master.node_id, ids, self.master.tpdo_timeout_cycles)
+        self.reach = {}            # node id -> f(dt s): the farthest it moves (counts)
         self.frames_sent = {'sync': 0, 'rpdo': 0, 'heartbeat': 0}
         self.producing = False     # the master's heartbeat goes out
         self._next_heartbeat = 0.0
@@ -122,6 +125,7 @@ class WinchDrives:
         self.network.connect()
         self.network.notifier.add_listener(_ErrorFrames(self))
         attach(self.network)
+        self.watch.attach(self.network)
         for cfg in self.configs:
             node = canopen.RemoteNode(cfg.node_id, self.dictionaries[cfg.node_id])
             node.sdo.RESPONSE_TIMEOUT = self.master.sdo_timeout
@@ -168,8 +172,8 @@ class WinchDrives:
             self.has_velocity[nid], self.has_torque[nid] = vel, torque
             maps = (self.nodes[nid].tpdo[1], self.nodes[nid].tpdo[2])
             for pdo_map, layout in zip(maps, tpdos):
-                pdo_map.add_callback(
-                    tpdo_callback(self.states[nid], layout, self._lock, self.syncs))
+                pdo_map.add_callback(tpdo_callback(self.states[nid], layout, self._lock,
+                                                   self.syncs, self.reach.get(nid)))
             sdo = DriveSdo(self.nodes[nid], nid)
             position, statusword = sdo.read(c.POSITION_ACTUAL), sdo.read(c.STATUSWORD)
             with self._lock:
@@ -198,6 +202,7 @@ class WinchDrives:
     # -- cycle ------------------------------------------------------------------------------------
     def start(self) -> None:
         """NMT start every drive (PDOs begin with the next SYNC)."""
+        self.watch.start_sent()
         for node in self.nodes.values():
             node.nmt.state = 'OPERATIONAL'
 
@@ -301,17 +306,22 @@ class WinchDrives:
     def check(self, since: float = 0.0, enabled: bool = False) -> dict[int, str]:
         """Detect faults; latch the first cause per drive. Returns {node id: new cause}.
 
-        since : EMCY frames before this time.monotonic() are ignored (already handled).
-        enabled : the drives should be in OPERATION ENABLED: one that left it is a fault.
+        since : EMCY frames, boot-ups and other senders' frames before this time.monotonic()
+        are ignored (already handled). enabled : the drives should be in OPERATION ENABLED,
+        NMT OPERATIONAL and answer every SYNC (cdpc_ros.canopen_master.bus_watch).
         """
         new = {}
+        foreign = self.watch.foreign_cause(since)
         with self._lock:
-            bus_error = self.bus_error
+            due = max(st.tpdo_sync for st in self.states.values())   # the last any answered
+            bus_error = self.bus_error or foreign
             for nid, st in self.states.items():
                 if st.fault:
                     continue
                 cause = st.fault_cause(self.heartbeat_age(nid), self.heartbeat_timeout, since,
-                                       enabled, bus_error)
+                                       enabled, bus_error, self.watch.drive_cause(
+                                           nid, since, enabled,
+                                           self.syncs.unanswered(st.tpdo_sync, due)))
                 if cause:
                     st.fault = cause
                     new[nid] = cause
@@ -321,7 +331,7 @@ class WinchDrives:
         """Forget latched faults and bus errors (after a successful recovery)."""
         with self._lock:
             for st in self.states.values():
-                st.fault = ''
+                st.fault = st.jump = ''
                 st.emcy_code = 0
             self.bus_error = ''
 

@@ -18,6 +18,7 @@ import can
 import canopen
 
 from cdpc_ros.canopen_master import cia402 as c
+from cdpc_ros.canopen_master.bus_watch import OPERATIONAL
 from cdpc_ros.canopen_master.errors import DriveError, DriveNotResponding
 
 
@@ -30,6 +31,7 @@ class DriveGroup(Protocol):
     nodes: dict                          # node id -> canopen.RemoteNode
     booted: dict[int, threading.Event]   # node id -> set by the drive's boot-up message
     has_velocity: dict[int, bool]
+    watch: object                        # BusWatch: NMT states, the drives held by SDO
     bus_lock: object
 
     def heartbeat(self) -> bool: ...
@@ -90,6 +92,14 @@ def enable(group: DriveGroup) -> dict[int, int]:
     DriveError
         Naming the drives that did not reach a state, and the state they are in.
     """
+    from cdpc_ros.canopen_master.configure import DriveSdo
+    watch = group.watch
+    with watch.hold_lock:           # a hold under way ends first; one decided before is void
+        watch.enables += 1
+        watch.held.clear()
+    for nid, node in group.nodes.items():     # no old RPDO target is acted on at the start
+        sdo = DriveSdo(node, nid)
+        sdo.write(c.TARGET_POSITION, sdo.read(c.POSITION_ACTUAL))
     group.start()
     run_cycles(group, c.CW_DISABLE_VOLTAGE, timeout=0.05)   # the first TPDOs
     hold = group.positions()
@@ -135,6 +145,56 @@ def quick_stop(group: DriveGroup, targets: Mapping[int, float] | None = None,
     stopped(snap)
     return sorted(nid for nid, st in snap.items()
                   if nid not in alive or st.cia402_state == c.OPERATION_ENABLED)
+
+
+def hold_by_sdo(group: DriveGroup, nids: list[int]) -> list[str]:
+    """Stop drives that no longer obey PDOs (NMT STOPPED or PRE-OPERATIONAL) by SDO.
+
+    Each gets NMT pre-operational (a STOPPED drive answers no SDO), then its target (0x607A) set
+    to its position actual and the quick-stop controlword, so that an NMT start by anyone finds
+    nothing to move to. Returns the problems met, each naming the drive; never raises.
+    """
+    from cdpc_ros.canopen_master.configure import DriveSdo
+    problems = []
+    for nid in nids:
+        node = group.nodes[nid]
+        try:
+            node.nmt.send_command(0x80)
+            sdo = DriveSdo(node, nid)
+            sdo.write(c.TARGET_POSITION, sdo.read(c.POSITION_ACTUAL))
+            sdo.write(c.CONTROLWORD, c.CW_QUICK_STOP)
+        except (can.CanError, DriveError) as err:
+            problems.append(f'drive {nid}: not held by SDO: {err}')
+    return problems
+
+
+def hold_deaf(group: DriveGroup, log: Callable[[str, str, float], None]) -> None:
+    """:func:`hold_by_sdo`, in a thread, the drives whose heartbeat says not OPERATIONAL.
+
+    For every cycle of a quick stop, which must not wait for SDO answers: a drive is held once
+    until its heartbeat says OPERATIONAL again (``group.watch.held``); a hold decided before an
+    :func:`enable` began is not carried out. Problems go to ``log('error', text, 0.0)``.
+    """
+    watch, nids = group.watch, []
+    enables = watch.enables          # no lock here: the cycle never waits for a hold's SDO
+    for nid in group.nodes:
+        state = watch.nmt_state(nid)
+        if state == OPERATIONAL:
+            watch.held.discard(nid)
+        elif state is not None and nid not in watch.held:
+            watch.held.add(nid)
+            nids.append(nid)
+    if not nids:
+        return
+
+    def hold():
+        with watch.hold_lock:
+            if watch.enables != enables:
+                return
+            problems = hold_by_sdo(group, nids)
+        for problem in problems:
+            log('error', problem, 0.0)
+    threading.Thread(target=hold, name='cdpc-hold-by-sdo').start()
 
 
 def disable(group: DriveGroup, targets: Mapping[int, float] | None = None) -> list[int]:

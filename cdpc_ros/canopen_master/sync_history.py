@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import bisect
 import collections
+import math
 
 #: Frames stamped more than this before the handling time, or after it, are not trusted (s):
 #: an interface whose stamps are not the wall clock (a device's own counter) falls back to the
@@ -49,6 +50,15 @@ class SyncHistory:
         """Forget the last SYNC recorded: the bus refused the frame."""
         if self._stamps:
             self._stamps.pop()
+
+    def unanswered(self, answered: float, due: float = math.inf) -> int:
+        """Return how many SYNCs kept were sent after ``answered`` and by ``due`` (s, wall).
+
+        All of those sent by ``due`` for ``answered`` 0.0. ``due``: SYNCs sent after it are not
+        counted (their answers may still be on the way).
+        """
+        stamps = self._stamps
+        return max(0, bisect.bisect_right(stamps, due) - bisect.bisect_right(stamps, answered))
 
     def label(self, received: float | None, now: float) -> tuple[float, float]:
         """Return (the SYNC a frame received at ``received`` answers, the SYNC before it).

@@ -29,6 +29,9 @@ PARAMETERS = (
      dict(low=0.01, high=10.0)),
     ('heartbeat_timeout', 0.15, 'the bridge\'s consumer time of the drives\' heartbeats: a drive '
      'silent this long is lost (s)', dict(low=0.01, high=30.0)),
+    ('tpdo_timeout_cycles', 3, 'SYNCs in a row a drive may leave without its position TPDO '
+     'that the other drives answered, while enabled; more quick-stops every drive',
+     dict(low=1, high=1000, integer=True)),
     ('boot_timeout', 2.0, 'wait for boot-up or heartbeat at configure (s)',
      dict(low=0.1, high=60.0)),
     ('master.node_id', 127, 'node id of the bridge as NMT master; the drives consume its '
@@ -88,7 +91,7 @@ PARAMETERS = (
 SAFETY = ('command_timeout', 'jump_tolerance', 'max_lag', 'command_extrapolation',
           'command_delay', 'chatter.max_reversals',
           'chatter.window', 'chatter.min_amplitude', 'stop_jerk', 'heartbeat_period',
-          'heartbeat_timeout',
+          'heartbeat_timeout', 'tpdo_timeout_cycles',
           'master.node_id', 'master.heartbeat_period', 'master.consumer_time',
           'master.abort_option', 'drives.allow_unsupervised', 'drives.eds', 'drives.node_ids',
           'drives.counts_per_revolution', 'drives.gear_ratio', 'drives.sign', 'drives.offset',
@@ -147,6 +150,7 @@ def master_config(values):
         bitrate=int(values['can.bitrate']), rate=float(values['control_rate']),
         heartbeat_period=float(values['heartbeat_period']),
         heartbeat_timeout=float(values['heartbeat_timeout']),
+        tpdo_timeout_cycles=int(values['tpdo_timeout_cycles']),
         boot_timeout=float(values['boot_timeout']), node_id=int(values['master.node_id']),
         master_heartbeat_period=period, consumer_time=consumer,
         abort_option=int(values['master.abort_option']),

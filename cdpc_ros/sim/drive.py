@@ -144,6 +144,8 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         elif index == c.CONTROLWORD:
             self.controlword, = struct.unpack('<H', data)
             self._apply_controlword()
+        elif index == c.TARGET_POSITION:
+            self.target, = struct.unpack('<i', data)
         elif index == c.CONSUMER_HEARTBEAT_TIME and subindex == 1:
             value, = struct.unpack('<I', data)
             self._arm_consumer(value)

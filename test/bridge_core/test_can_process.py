@@ -386,7 +386,8 @@ FAULTS = [
     ('emcy', lambda sim: sim.inject_emcy(0x4310), 'EMCY 0x4310'),
     ('fault', lambda sim: sim.inject_fault(0x2310), 'EMCY 0x2310'),
     ('bus error', lambda sim: sim.inject_bus_error(), 'bus error'),
-    ('heartbeat', lambda sim: sim.inject_heartbeat_loss(), 'heartbeat lost'),
+    # a drive gone silent: its TPDOs are missed first (tpdo_timeout_cycles), then its heartbeat
+    ('heartbeat', lambda sim: sim.inject_heartbeat_loss(), 'no position TPDO for the last 3'),
 ]
 
 
@@ -421,8 +422,12 @@ def test_fault_quick_stops_every_drive_and_latches(bridge, name, inject, words):
     assert np.allclose(bridge.angles(), held, atol=1e-3)
     assert not bridge.call('enable').success
     if name == 'heartbeat':
+        assert bridge.wait(lambda: bridge.core.drives.heartbeat_age(2) > timeout, 2.0)
         res = bridge.call('recover')
         assert not res.success and 'heartbeat' in res.message
+        # cut off longer than its consumer time, the drive has lost its master too
+        assert bridge.wait(lambda: any(e[1] == 'MASTER HEARTBEAT LOST' for e in sim[2].events),
+                           2.0)
         sim[2].reconnect()
         assert bridge.wait(lambda: bridge.core.drives.heartbeat_age(2) < 0.5 * timeout, 2.0)
     res = bridge.call('recover')

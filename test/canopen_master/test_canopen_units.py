@@ -389,3 +389,13 @@ def test_a_tpdo_is_labelled_with_the_last_sync_before_it_arrived_not_before_it_w
     assert h.label(10.0105, 10.045) == (10.01, 0.0)
     h.sent(10.03)                                       # a clock step back keeps the order
     assert h.last > 10.04 and h.label(10.06, 10.07) == (h.last, 10.04)
+
+
+def test_unanswered_syncs_count_those_due_after_the_last_answer():
+    h = SyncHistory(keep=8)
+    for t in (1.00, 1.01, 1.02, 1.03):
+        h.sent(t)
+    assert h.unanswered(1.01) == 2 and h.unanswered(1.03) == 0
+    assert h.unanswered(0.0) == 4                       # never answered: every one kept
+    assert h.unanswered(1.00, due=1.025) == 2           # 1.03's answer is not due yet
+    assert h.unanswered(1.02, due=1.015) == 0
