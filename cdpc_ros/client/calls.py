@@ -19,6 +19,14 @@ def spin_until(node, predicate, timeout, step=0.01):
     return predicate()
 
 
+#: Time a client waits after it first finds its server (s). wait_for_service and
+#: wait_for_server see the server from the client's side only; Fast DDS's server drops an answer
+#: when it has not matched the client's reader within 100 ms of the request (rmw_fastrtps,
+#: rmw_send_response), which a busy machine's discovery may take: the request would go
+#: unanswered.
+DISCOVERY_SETTLE = 0.5
+
+
 def call(node, client, request, timeout=10.0):
     """Call a service and wait for the answer with :func:`spin_until`.
 
@@ -27,8 +35,10 @@ def call(node, client, request, timeout=10.0):
     TimeoutError
         If the service is not there or does not answer in time.
     """
-    if not client.service_is_ready() and not client.wait_for_service(timeout_sec=timeout):
-        raise TimeoutError(f'service {client.srv_name} is not available')
+    if not client.service_is_ready():
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f'service {client.srv_name} is not available')
+        spin_until(node, lambda: False, DISCOVERY_SETTLE)    # the server matches our reader
     future = client.call_async(request)
     if not spin_until(node, future.done, timeout, step=0.005):
         client.remove_pending_request(future)

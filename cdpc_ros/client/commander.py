@@ -47,7 +47,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from cdpc_ros.client import calls
-from cdpc_ros.ros.qos import ESTOP_QOS, LATCHED_QOS
+from cdpc_ros.ros.qos import ESTOP_QOS, LATCHED_QOS, REQUESTS_QOS
 
 #: Lifecycle transitions of the motor bridge by label.
 TRANSITIONS = {'configure': Transition.TRANSITION_CONFIGURE,
@@ -117,9 +117,14 @@ class CraneCommander(Node):
 
     def __init__(self, node_name: str = 'cdpc_commander', namespace: str = ''):
         super().__init__(node_name, namespace=namespace)
-        self._actions = {'move_to': ActionClient(self, MoveTo, 'cdpc/move_to'),
+        # every client of an action in a process reads every answer: the server's queue depths
+        queues = dict(goal_service_qos_profile=REQUESTS_QOS,
+                      cancel_service_qos_profile=REQUESTS_QOS,
+                      result_service_qos_profile=REQUESTS_QOS)
+        self._actions = {'move_to': ActionClient(self, MoveTo, 'cdpc/move_to', **queues),
                          'pick_and_place': ActionClient(self, PickAndPlace,
-                                                        'cdpc/pick_and_place')}
+                                                        'cdpc/pick_and_place', **queues)}
+        self._settled = set()      # actions used once: their server has matched our readers
         self._estop = self.create_publisher(Bool, 'cdpc/estop', ESTOP_QOS)
         self._status: Optional[MotionStatus] = None
         self._bridge: Optional[BridgeState] = None
@@ -149,7 +154,8 @@ class CraneCommander(Node):
     def _call(self, kind, name, request, timeout=20.0):
         client = self._service_clients.get(name)
         if client is None:
-            client = self._service_clients[name] = self.create_client(kind, name)
+            client = self._service_clients[name] = self.create_client(
+                kind, name, qos_profile=REQUESTS_QOS)
         return calls.call(self, client, request, timeout)
 
     # -- goals ----------------------------------------------------------------------------------
@@ -173,6 +179,9 @@ class CraneCommander(Node):
         client = self._actions[kind]
         if not client.wait_for_server(timeout_sec=timeout):
             raise TimeoutError(f'action cdpc/{kind} is not available')
+        if kind not in self._settled:                  # the server matches our readers
+            self.spin_for(calls.DISCOVERY_SETTLE)
+            self._settled.add(kind)
         self._feedback = None
         future = client.send_goal_async(goal, feedback_callback=lambda m: setattr(
             self, '_feedback', m.feedback))

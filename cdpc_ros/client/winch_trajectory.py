@@ -23,6 +23,7 @@ import rclpy
 from rclpy.action import ActionClient
 from std_msgs.msg import Header
 
+from cdpc_ros.client.calls import DISCOVERY_SETTLE
 from cdpc_ros.ros.conversions import joint_trajectory, stamp_seconds, WINCH_NAMES
 from cdpc_ros.ros.qos import HEARTBEAT_QOS
 
@@ -96,7 +97,7 @@ def play(node, t: ArrayLike, q: ArrayLike, qd: ArrayLike, bridge: str = 'motor_b
     try:
         if not client.wait_for_server(timeout_sec=10.0):
             raise TimeoutError(f'{bridge}/play_trajectory is not available')
-        beat()
+        spin_until(lambda: False, DISCOVERY_SETTLE)
         goal = PlayTrajectory.Goal(trajectory=joint_trajectory(Time(), WINCH_NAMES, t, q, qd),
                                    planner=name)
         sent = client.send_goal_async(goal, feedback_callback=feedback)

@@ -22,6 +22,7 @@ from rclpy.task import Future
 from cdpc_ros.planning import trajectory as tj
 from cdpc_ros.planning.controller import start_pose
 from cdpc_ros.ros.conversions import point_to_xy, xy_to_point
+from cdpc_ros.ros.qos import REQUESTS_QOS
 from cdpc_ros.timing.loop import IdleJob
 
 #: The action type of each goal kind.
@@ -43,13 +44,16 @@ class GoalInterface:
         self._reserved = False              # a request is being planned
         self._pending = self._active = None
         group = ReentrantCallbackGroup()
-        node.create_service(MoveTo, 'cdpc/move_to', self._srv_move_to, callback_group=group)
+        node.create_service(MoveTo, 'cdpc/move_to', self._srv_move_to, callback_group=group,
+                            qos_profile=REQUESTS_QOS)
         node.create_service(PickAndPlace, 'cdpc/pick_and_place', self._srv_pick_and_place,
-                            callback_group=group)
+                            callback_group=group, qos_profile=REQUESTS_QOS)
         self._actions = [ActionServer(
             node, kind, f'cdpc/{name}', self._execute, callback_group=group,
             goal_callback=lambda goal, n=name: self._on_goal(n, goal),
-            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
+            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel,
+            goal_service_qos_profile=REQUESTS_QOS, cancel_service_qos_profile=REQUESTS_QOS,
+            result_service_qos_profile=REQUESTS_QOS)
             for name, kind in ACTIONS.items()]
         node.create_timer(0.1, self._feedback)
 

@@ -39,3 +39,11 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 HEARTBEAT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                            reliability=ReliabilityPolicy.BEST_EFFORT,
                            durability=DurabilityPolicy.VOLATILE)
+
+#: Requests of the motion services and actions (goal, cancel, result): reliable, and a queue
+#: deep enough that a burst from several clients is answered whole while the node plans one
+#: (the services' default keeps 10: a deeper burst lost requests that were never answered).
+REQUESTS_DEPTH = 100
+REQUESTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REQUESTS_DEPTH,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)

@@ -39,7 +39,7 @@ from cdpc_ros.ros.conversions import joint_positions, pose_theta, stamp_seconds,
 from cdpc_ros.client.calls import call as _call, spin_until
 from cdpc_ros.model import forward as fwd
 from cdpc_ros.model.statics import stable_equilibrium, tension_margin
-from cdpc_ros.ros.qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS
+from cdpc_ros.ros.qos import CONTROL_QOS, ESTOP_QOS, LATCHED_QOS, REQUESTS_QOS
 
 #: a deep reader queue, so that the test sees every sample even when its spin falls behind
 DEEP_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
@@ -510,6 +510,84 @@ def test_move_to_action_feedback_and_result(harness, crane):
     assert all(f[1].payload.y > 0.5 for f in feedback)
 
 
+def test_a_burst_of_goals_and_cancels_from_four_clients_is_answered_whole(harness):
+    """40 goals and 20 cancel requests within 0.3 s from four nodes: every one answered."""
+    from action_msgs.srv import CancelGoal
+    import uuid
+
+    from unique_identifier_msgs.msg import UUID
+
+    clients = [rclpy.create_node(f'cdpc_test_burst_{i}') for i in range(4)]
+    executor = SingleThreadedExecutor()
+    for n in clients:
+        executor.add_node(n)
+    # every client of one action in a process reads every answer: queues as deep as the server's
+    queues = dict(goal_service_qos_profile=REQUESTS_QOS, cancel_service_qos_profile=REQUESTS_QOS,
+                  result_service_qos_profile=REQUESTS_QOS)
+    moves = [ActionClient(n, MoveToAction, 'cdpc/move_to', **queues) for n in clients]
+    picks = [ActionClient(n, PickAndPlaceAction, 'cdpc/pick_and_place', **queues)
+             for n in clients]
+    cancels = [n.create_client(CancelGoal, 'cdpc/move_to/_action/cancel_goal',
+                               qos_profile=REQUESTS_QOS) for n in clients]
+    spinning = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.02)
+                                               for _ in iter(spinning.is_set, True)])
+    rejected_before = harness.proc.output().count('goal rejected')
+    try:
+        for a in moves + picks:
+            assert a.wait_for_server(timeout_sec=10.0)
+        for c in cancels:
+            assert c.wait_for_service(timeout_sec=10.0)
+        time.sleep(1.0)           # long-lived clients: the server has discovered their readers
+        sends = []
+        for k in range(40):
+            i = k % 4
+            sends.append((picks[i], PickAndPlaceAction.Goal(
+                pick=Point(x=0.1, y=0.8), place=Point(x=-0.1, y=0.8), payload_mass=1.0))
+                if k % 2 else (moves[i], MoveToAction.Goal(
+                    target=Point(x=0.02 * (k % 7), y=1.0), payload_mass=0.0,
+                    platform_height=NAN)))
+            if k % 2 == 0:
+                req = CancelGoal.Request()
+                req.goal_info.goal_id = UUID(uuid=list(uuid.uuid4().bytes))
+                sends.append((cancels[i], req))
+        spinner.start()
+        goals, asks = [], []
+        t0 = time.monotonic()
+        for client, msg in sends:
+            if isinstance(msg, CancelGoal.Request):
+                asks.append(client.call_async(msg))
+            else:
+                goals.append(client.send_goal_async(msg))
+        burst = time.monotonic() - t0
+        deadline = time.monotonic() + PLAN_CALL_TIMEOUT
+        while time.monotonic() < deadline and not all(f.done() for f in goals + asks):
+            time.sleep(0.05)
+        unanswered = [k for k, f in enumerate(goals) if not f.done()], \
+            [k for k, f in enumerate(asks) if not f.done()]
+        rejected = harness.proc.output().count('goal rejected') - rejected_before
+        assert burst < 0.3 and unanswered == ([], []), (burst, unanswered, rejected)
+        handles = [f.result() for f in goals]
+        accepted = [h for h in handles if h.accepted]
+        assert len(accepted) == 1        # one at a time: the others are refused as busy
+        assert all(a.result().return_code == CancelGoal.Response.ERROR_UNKNOWN_GOAL_ID
+                   for a in asks)
+        harness.spin(0.3)
+        assert harness.proc.output().count('goal rejected') - rejected_before == 39
+        cancel = accepted[0].cancel_goal_async()
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not cancel.done():
+            time.sleep(0.05)
+        assert cancel.done()
+    finally:
+        spinning.set()
+        if spinner.ident is not None:
+            spinner.join(timeout=5.0)
+        for n in clients:
+            n.destroy_node()
+    assert harness.wait_state(('idle',), 20.0)
+
+
 def test_an_action_goal_the_planner_refuses_is_rejected(harness):
     handle = _send(harness, harness.move_action, MoveToAction.Goal(
         target=Point(x=4.0, y=1.0), payload_mass=1.0, platform_height=NAN))
@@ -643,7 +721,17 @@ def test_winch_state_garbage_changes_nothing_and_the_loop_keeps_its_rate(harness
     assert np.max(np.diff(stamps)) < 0.2, np.max(np.diff(stamps))
     assert len(stamps) > 0.5 * 3.5 / 0.005                           # the 200 Hz loop ran
     assert np.allclose(harness.measured(), held, atol=1e-9)          # nothing moved
-    _move(harness, (0.1, 1.0), 0.0)
+    # goals wait for winch states it trusts again: once discovery no longer names the other node
+    deadline = time.monotonic() + 10.0
+    while True:
+        res = call(harness.node, harness.move, MoveTo.Request(
+            target=Point(x=0.1, y=1.0), payload_mass=0.0, platform_height=NAN))
+        if res.accepted or 'no fresh winch state' not in res.message \
+                or time.monotonic() > deadline:
+            break
+        harness.spin(0.25)
+    assert res.accepted, res.message
+    assert harness.wait_state(('idle',), res.duration + 30.0, 'done'), harness.status()
 
 
 @pytest.mark.parametrize('override, words', [
