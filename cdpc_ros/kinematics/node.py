@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from cdpc_ros.kinematics import parameters as kp
 from cdpc_ros.planning import trajectory as tj
 from cdpc_ros.planning.controller import MotionController
-from cdpc_ros.planning.tracking import Staleness, WinchWatch
+from cdpc_ros.planning.tracking import WinchWatch
 from cdpc_ros.ros.conversions import joint_positions, WINCH_NAMES
 from cdpc_ros.kinematics.bridge_client import BridgeClient
 from cdpc_ros.kinematics.goals import GoalInterface
@@ -71,7 +71,6 @@ class KinematicsNode(Node):
         # slack: the stamps of states that come bunched after a stalled bridge (its SYNCs bunch,
         # each still one CSP cycle of the drives) are up to a few cycles off their motion
         self.watch = WinchWatch(self.crane.winch_max_velocity, slack=5.0 / self.rate)
-        self._staleness = Staleness()
         self.no_bridge = g('start_from_home')
         self._lock = threading.RLock()      # the controller, the pending goal
         self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
@@ -202,7 +201,6 @@ class KinematicsNode(Node):
             return
         usable = msg.state in (BridgeState.READY, BridgeState.PLAYING)
         why = msg.reason or f'bridge state {msg.state}'
-        self._bridge_said = why if not usable else ''
         with self._lock:
             self._bridge_ready = msg.state == BridgeState.READY
             self.ctl.set_following(usable, why)
@@ -213,16 +211,13 @@ class KinematicsNode(Node):
                                    'again when it is')
                 self.watch.reset()
 
-    _bridge_ready, _bridge_said = False, ''     # said: its reason while it takes no motion
+    _bridge_ready = False
 
     # -- the cycle (control loop thread) --------------------------------------------------------
     def _cycle(self):
         now, wall = time.monotonic(), time.time()
         mode = self.p('compensation')
-        stale = '' if self.no_bridge else self._staleness.judge(
-            now, self.watch.latest, self.p('winch_state_timeout'), self._bridge_said)
         with self._lock:
-            self.ctl.set_stale(stale)
             try:
                 cmd = self.ctl.step(now, mode)
             except ValueError as err:
