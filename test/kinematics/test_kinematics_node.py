@@ -721,17 +721,7 @@ def test_winch_state_garbage_changes_nothing_and_the_loop_keeps_its_rate(harness
     assert np.max(np.diff(stamps)) < 0.2, np.max(np.diff(stamps))
     assert len(stamps) > 0.5 * 3.5 / 0.005                           # the 200 Hz loop ran
     assert np.allclose(harness.measured(), held, atol=1e-9)          # nothing moved
-    # goals wait for winch states it trusts again: once discovery no longer names the other node
-    deadline = time.monotonic() + 10.0
-    while True:
-        res = call(harness.node, harness.move, MoveTo.Request(
-            target=Point(x=0.1, y=1.0), payload_mass=0.0, platform_height=NAN))
-        if res.accepted or 'no fresh winch state' not in res.message \
-                or time.monotonic() > deadline:
-            break
-        harness.spin(0.25)
-    assert res.accepted, res.message
-    assert harness.wait_state(('idle',), res.duration + 30.0, 'done'), harness.status()
+    _move(harness, (0.1, 1.0), 0.0)
 
 
 @pytest.mark.parametrize('override, words', [
