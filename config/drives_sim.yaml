@@ -21,10 +21,11 @@
     # on a shared machine (seen 153 ms late under load); real drives run them in firmware: keep
     # drives.yaml's 150 ms on hardware.
     heartbeat_timeout: 0.5       # s: the bridge's consumer time of the drives' heartbeats
-    # SYNCs a drive leaves unanswered while the others answer them: the simulated drives answer
-    # from one thread of their process, late together when a loaded machine stops it, which
-    # the rule does not count; hardware's 3 holds.
-    tpdo_timeout_cycles: 3
+    # SYNCs a drive leaves unanswered while the others answer them. The simulated drives answer
+    # from a Python process beside the nodes, one after the other: on a loaded 2-core machine
+    # one was seen 4 SYNCs behind the others. 50 cycles is the heartbeat timeout's 0.5 s; a
+    # drive in firmware answers every SYNC within its period: drives.yaml's 3 on hardware.
+    tpdo_timeout_cycles: 50
     boot_timeout: 2.0            # s
     master:
       node_id: 127               # the bridge's heartbeat: COB-ID 0x77F
