@@ -32,9 +32,7 @@ class DriveState:
     tpdo_sync: float = 0.0     # wall time of the SYNC the last position TPDO answered
     tpdo_follows: bool = False  # the position TPDO before it answered the SYNC before that
     tpdos: int = 0             # TPDO frames received
-    jumps: int = 0             # position TPDOs out of reach of the last good one (not kept)
-    jump: str = ''             # the last of them, in words
-    good_sync: float = 0.0     # SYNC of the last position within reach (s, wall clock)
+    jump: str = ''             # the last position TPDO out of reach of the last one, in words
     fault: str = ''            # latched cause, '' when healthy
 
     @property
@@ -87,7 +85,7 @@ def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
     frame's arrival (:meth:`SyncHistory.label`), and whether the drive's position TPDO before it
     answered the SYNC before that one. ``reach(dt)``: the farthest (counts) a drive moves in
     ``dt`` s after its last good position; a TPDO beyond it (a forged or corrupt frame, or a
-    second sender on the drive's COB-ID) is counted in ``state.jumps`` and not stored. ``lock``
+    second sender on the drive's COB-ID) is named in ``state.jump`` and not stored. ``lock``
     guards ``state`` and ``syncs``.
     """
     fields = [TPDO_FIELDS[i] for i in layout.indices]
@@ -100,16 +98,15 @@ def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
             state.tpdos += 1
             if carries_position:
                 answered, before = syncs.label(pdo_map.timestamp, time.time())
-                if state.good_sync and reach is not None:
-                    dt = max(answered - state.good_sync, 0.0)
+                if state.tpdo_sync and reach is not None:   # the last stored is the last good
+                    dt = max(answered - state.tpdo_sync, 0.0)
                     moved = values['position'] - state.position
                     if abs(moved) > reach(dt):
-                        state.jumps += 1
                         state.jump = (f'a position no drive could reach: {moved:+d} counts in '
                                       f'{dt * 1e3:.0f} ms (at most {reach(dt):.0f})')
                         return
                 state.tpdo_follows = bool(before) and state.tpdo_sync == before
-                state.tpdo_sync = state.good_sync = answered
+                state.tpdo_sync = answered
             for name, value in values.items():
                 setattr(state, name, value)
     return cb
