@@ -68,8 +68,7 @@ class DriveBridge:
         self.drives = self.sim = self.motion = self.supervision = None
         self.configs, self.limits = [], None
         self.mode, self.reason = 'unconfigured', 'not configured'
-        self.estop = False
-        self.cycles = 0
+        self.estop, self.cycles = False, 0
         self.emcy_since = time.monotonic()
         self._last_cycle = None
         self._lock = threading.RLock()
@@ -320,15 +319,16 @@ class DriveBridge:
         return True, 'following motor commands that start at the drives'
 
     def recover(self) -> tuple[bool, str]:
-        """motor_bridge/recover: re-enable after a quick stop; (ok, message)."""
-        alive = self.drives.alive() if self.drives is not None else []
+        """motor_bridge/recover: reconfigure drives that reset, re-enable; (ok, message)."""
         why = (f'not active ({self.mode}): configure and activate' if self.mode not in ENABLED
-               else 'emergency stop is still active' if self.estop
-               else f'drive(s) {sorted(set(self.drives.nodes) - set(alive))} still send no '
-               'heartbeat' if len(alive) < len(self.configs) else '')
-        if why:
-            return False, why
+               else 'emergency stop is still active' if self.estop else '')
         try:
+            if not why:
+                sequences.reconfigure_reset(self.drives)
+                silent = sorted(set(self.drives.nodes) - set(self.drives.alive()))
+                why = f'drive(s) {silent} still send no heartbeat' if silent else ''
+            if why:
+                return False, why
             self.enable('recovered')
         except (DriveError, can.CanError) as err:
             self.quick_stop(f'recovery failed: {err}', fault=True)

@@ -53,6 +53,7 @@ class BusWatch:
         self.heartbeats = {nid: (0.0, None) for nid in drive_ids}   # (time, state code)
         self.bootups = {nid: 0.0 for nid in self.heartbeats}        # time of the last one
         self.started = 0.0         # when the master last sent NMT start (0: never)
+        self.configured = {}       # node id -> when the master last configured it
         self.foreign = []          # (time, what): frames only the master may send
         self._lock = threading.Lock()
 
@@ -123,6 +124,11 @@ class BusWatch:
             return (f'no position TPDO for the last {missing} SYNCs (tpdo_timeout_cycles '
                     f'{self.tpdo_timeout_cycles})')
         return ''
+
+    def reset_since_configured(self) -> list[int]:
+        """Return the drives that sent a boot-up since the master last configured them."""
+        with self._lock:
+            return [n for n, t in self.bootups.items() if t > self.configured.get(n, 0.0)]
 
     def nmt_state(self, nid: int) -> int | None:
         """Return the state code of the drive's last heartbeat (None before one)."""

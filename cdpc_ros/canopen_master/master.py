@@ -154,26 +154,24 @@ class WinchDrives:
         """
         sequences.wait_for_drives(self)
 
-    def configure(self) -> None:
-        """Configure every drive by SDO (cdpc_ros.canopen_master.configure).
+    def configure(self, nids: Sequence[int] | None = None) -> None:
+        """Configure the drives ``nids`` (all by default) by SDO from scratch, as after power-on.
 
-        Raises
-        ------
-        DriveNotResponding, DriveConfigError
+        cdpc_ros.canopen_master.configure; raises DriveNotResponding, DriveConfigError.
         """
         if self.master.allow_unsupervised:
             self.warn('drives.allow_unsupervised is set: drives without a heartbeat consumer '
                       'keep moving if the bridge dies')
-        for cfg in self.configs:
+        for cfg in (k for k in self.configs if nids is None or k.node_id in nids):
             nid = cfg.node_id
             rpdo, tpdos, vel, torque = configure_drive(
                 self.nodes[nid], nid, self.master, self.dictionaries[nid], self.warn)
-            self._rpdo[nid] = rpdo
-            self.has_velocity[nid], self.has_torque[nid] = vel, torque
+            self._rpdo[nid], self.has_velocity[nid], self.has_torque[nid] = rpdo, vel, torque
+            self.watch.configured[nid] = time.monotonic()
             maps = (self.nodes[nid].tpdo[1], self.nodes[nid].tpdo[2])
-            for pdo_map, layout in zip(maps, tpdos):
-                pdo_map.add_callback(tpdo_callback(self.states[nid], layout, self._lock,
-                                                   self.syncs, self.reach.get(nid)))
+            for pdo_map, layout in zip(maps, tpdos):      # the drive's TPDOs, afresh
+                pdo_map.callbacks[:] = [tpdo_callback(self.states[nid], layout, self._lock,
+                                                      self.syncs, self.reach.get(nid))]
             sdo = DriveSdo(self.nodes[nid], nid)
             position, statusword = sdo.read(c.POSITION_ACTUAL), sdo.read(c.STATUSWORD)
             with self._lock:

@@ -26,15 +26,18 @@ class DriveGroup(Protocol):
     """What the sequences use of a drive group (cdpc_ros.canopen_master.master.WinchDrives)."""
 
     rate: float
+    heartbeat_timeout: float
     master: object                       # MasterConfig: boot_timeout, interface, channel
     network: object                      # canopen.Network, None when closed
     nodes: dict                          # node id -> canopen.RemoteNode
     booted: dict[int, threading.Event]   # node id -> set by the drive's boot-up message
     has_velocity: dict[int, bool]
     watch: object                        # BusWatch: NMT states, the drives held by SDO
+    reach: dict                          # node id -> f(dt): the farthest it moves (counts)
     bus_lock: object
 
     def heartbeat(self) -> bool: ...
+    def configure(self, nids: list[int] | None = None) -> None: ...
 
     def snapshot(self) -> dict: ...
 
@@ -97,6 +100,7 @@ def enable(group: DriveGroup) -> dict[int, int]:
     with watch.hold_lock:           # a hold under way ends first; one decided before is void
         watch.enables += 1
         watch.held.clear()
+    reconfigure_reset(group)
     for nid, node in group.nodes.items():     # no old RPDO target is acted on at the start
         sdo = DriveSdo(node, nid)
         sdo.write(c.TARGET_POSITION, sdo.read(c.POSITION_ACTUAL))
@@ -114,6 +118,37 @@ def enable(group: DriveGroup) -> dict[int, int]:
             bad = {nid: st.cia402_state for nid, st in snap.items() if st.cia402_state != want}
             raise DriveError(f'drives did not reach {want}: {bad}')
     return group.positions()
+
+
+def reconfigure_reset(group: DriveGroup) -> None:
+    """Configure from scratch the drives that reset since they were configured.
+
+    A drive that resets loses what the master configured (0x1016, 0x6007, PDO maps, 0x60C2, the
+    mode) and, with an incremental encoder, its homing: one whose position actual is now out of
+    reach of the last one the master knew is refused.
+
+    Raises
+    ------
+    DriveError
+        Naming the drive whose position jumped (re-home it first), or from the configuration.
+    """
+    from cdpc_ros.canopen_master.configure import DriveSdo
+    reset = group.watch.reset_since_configured()
+    known = group.snapshot()
+    for nid in reset:
+        at, last = DriveSdo(group.nodes[nid], nid).read(c.POSITION_ACTUAL), known[nid].position
+        reach = group.reach[nid](0.0) if nid in group.reach else 0.0
+        if abs(at - last) > reach:
+            raise DriveError(f'drive {nid} reset and its position actual is {at} counts, '
+                             f'{at - last:+d} from the last known one (within {reach:.0f}): '
+                             'its homing is lost; re-home it, then recover')
+    if reset:
+        group.configure(reset)
+        for nid in reset:            # its heartbeat starts with its 0x1017
+            try:
+                group.nodes[nid].nmt.wait_for_heartbeat(timeout=group.heartbeat_timeout)
+            except canopen.nmt.NmtError:
+                pass                 # named by the caller's heartbeat check
 
 
 def quick_stop(group: DriveGroup, targets: Mapping[int, float] | None = None,

@@ -179,6 +179,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         if not self.connected or len(data) < 2 or data[1] not in (0, self.id):
             return
         if data[0] in (0x81, 0x82):                       # reset node / communication
+            self._forget_configuration(communication_only=data[0] == 0x82)
             threading.Thread(target=self.boot, daemon=True).start()
         elif data[0] == 0x01:                             # start: apply the PDO configuration
             self.node.rpdo.read()
@@ -194,6 +195,21 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
                     self._rpdo_hooks.append((m, cb))
             self._tpdos = [PdoLayout(m) for m in self.node.tpdo.map.values()
                            if m.enabled and m.trans_type is not None and 1 <= m.trans_type <= 240]
+
+    def _forget_configuration(self, communication_only):
+        """Forget what was written, as a reset does: the EDS defaults return (CiA 301, 7.2.8.3.2).
+
+        Reset communication: the communication area (0x1000-0x1FFF: PDO maps, heartbeats,
+        0x1016); reset node: every object (the mode, 0x6007, 0x60C2 as well).
+        """
+        with self._lock:
+            for index in list(self.node.data_store):
+                if not communication_only or 0x1000 <= index < 0x2000:
+                    del self.node.data_store[index]
+            self._od_cache.clear()
+            self._tpdos = []
+        self._arm_consumer()
+        self._set_od(c.MODES_DISPLAY, 0)
 
     def _rpdo_callback(self, layout):
         names = {c.CONTROLWORD: 'controlword', c.TARGET_POSITION: 'target'}

@@ -135,3 +135,52 @@ def test_a_drive_whose_tpdos_stop_while_the_others_answer_is_a_fault(rig):
     stopped_by(rig, [f'drive {nid}', 'no position TPDO for the last 3 SYNCs'])
     # nothing told since: no state mixes its old position with the others' new ones
     assert len(rig.published) - before <= 1
+
+
+def _reset_drive(rig, nid):
+    """NMT reset node from the rogue sender; wait for the boot-up and the stop it causes."""
+    drive = rig.core.sim[nid]
+    booted = len([e for e in drive.events if e[1] == c.SWITCH_ON_DISABLED])
+    send(rig, 0x000, [0x81, nid])
+    stopped_by(rig, ['an NMT command the master did not send', 'reset node', f'node {nid}'])
+    assert wait(lambda: len([e for e in drive.events if e[1] == c.SWITCH_ON_DISABLED]) > booted,
+                2.0)
+    assert wait(lambda: nid in rig.core.drives.watch.reset_since_configured(), 2.0)
+
+
+def test_recover_after_a_reset_configures_the_drive_again_and_moves_nothing(rig):
+    nid = rig.configs[1].node_id
+    drive = rig.core.sim[nid]
+    held = rig.angles()
+    period_ms = drive.od_value(0x1017)
+    assert period_ms > 0 and drive.od_value(0x1016, 1)
+    _reset_drive(rig, nid)
+    # the drive lost what the master wrote: no heartbeat, no master watched, the EDS's mode
+    assert drive.od_value(0x1017) == 0 and drive.od_value(0x1016, 1) == 0
+    assert drive.od_value(c.MODES_OF_OPERATION) == 0
+    before = time.monotonic()
+    ok, why = rig.core.recover()
+    assert ok, why
+    assert rig.core.drives.watch.configured[nid] > before      # from scratch, as after power-on
+    assert drive.od_value(0x1017) == period_ms and drive.od_value(0x1016, 1)
+    assert drive.od_value(c.MODES_OF_OPERATION) == 8           # cyclic synchronous position
+    assert rig.core.drives.watch.reset_since_configured() == []
+    time.sleep(0.2)
+    assert np.abs(rig.angles() - held).max() <= STILL
+    move(rig, 20)
+    time.sleep(0.1)
+    assert np.abs(rig.angles() - held).max() > 0.1
+
+
+def test_recover_refuses_a_drive_whose_position_jumped_in_its_reset(rig):
+    cfg = rig.configs[1]
+    drive = rig.core.sim[cfg.node_id]
+    _reset_drive(rig, cfg.node_id)
+    drive.position = drive.target = 0.0          # an incremental encoder counts from power-on
+    held = rig.angles()
+    ok, why = rig.core.recover()
+    assert not ok
+    assert f'drive {cfg.node_id} reset' in why and 're-home' in why
+    assert rig.core.mode == 'quick_stop'
+    time.sleep(0.2)
+    assert np.abs(rig.angles() - held).max() <= STILL
