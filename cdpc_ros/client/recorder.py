@@ -125,7 +125,7 @@ class BagRecorder(Node):
 
 def main(args=None):
     """Run the recorder (``ros2 run cdpc_ros bag_recorder``); Ctrl-C closes the bag."""
-    run(BagRecorder, args)
+    raise SystemExit(run(BagRecorder, args))
 
 
 if __name__ == '__main__':

@@ -6,6 +6,7 @@ import gc
 import threading
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.executors import SingleThreadedExecutor
 try:
@@ -102,6 +103,19 @@ def make_executor(node, threads=1):
 EXIT_BAD_START = 1
 
 
+def start_error(err):
+    """Say in one line why a node could not start.
+
+    A ValueError's text, or rclpy's refusal of a parameter (a wrong type, a value outside its
+    descriptor's range) with the parameter's name first.
+    """
+    text = ' '.join(str(err).split())
+    if isinstance(err, ParameterException) and ': ' in text:
+        text, name = text.rsplit(': ', 1)       # rclpy puts the parameter's name last
+        return f'parameter {name}: {text}'
+    return text
+
+
 def run(node_factory, args=None, threads=1):
     """Spin a node until SIGINT or SIGTERM, clean up, and return the exit status.
 
@@ -113,7 +127,8 @@ def run(node_factory, args=None, threads=1):
     runs with the context still up, and a second signal (ros2 launch and a terminal both send
     SIGINT) cannot interrupt it. The executor is shut down before rclpy so no thread is left
     inside spin(). A node that cannot start (a ValueError from its constructor)
-    logs why and returns EXIT_BAD_START without a traceback.
+    logs why in one line (:func:`start_error`) and returns EXIT_BAD_START without a traceback;
+    so does one whose parameter file rclpy refuses (a wrong type, a value out of range).
     """
     import signal
 
@@ -138,10 +153,10 @@ def run(node_factory, args=None, threads=1):
             executor.spin_once(timeout_sec=SHUTDOWN_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as err:
+    except (ValueError, ParameterException) as err:
         if node is not None:
             raise
-        get_logger('cdpc_ros').fatal(f'cannot start: {err}')
+        get_logger('cdpc_ros').fatal(f'cannot start: {start_error(err)}')
         status = EXIT_BAD_START
     finally:
         for sig in previous:        # the goodbye below is not to be interrupted

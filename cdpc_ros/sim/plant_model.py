@@ -60,8 +60,15 @@ class PlantConfig:
             structural_damping=dyn.get('structural_damping', cls.structural_damping),
             swing_damping=dyn.get('swing_damping', cls.swing_damping))
         values.update(overrides)
-        return cls(**{k: tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else
-                      float(v) for k, v in values.items()})
+        for k, v in values.items():
+            try:
+                values[k] = tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else \
+                    float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f'plant parameter {k} must be numeric, got {v!r}') from None
+            if not np.all(np.isfinite(values[k])):
+                raise ValueError(f'plant parameter {k} must be finite, got {v!r}')
+        return cls(**values)
 
     @property
     def hoist_point(self):

@@ -20,6 +20,8 @@ import sys
 import threading
 import time
 
+from cdpc_ros.model.params import load_yaml
+
 
 def parse(argv=None):
     """Parse the command line."""
@@ -168,7 +170,13 @@ def main(argv=None):
 
         raise_threads(args.realtime_priority)
         lock_memory()
-    crane = build(args, event if args.events else None)
+    try:
+        load_yaml(args.crane)         # the crane's rules, as every node checks them at start
+        crane = build(args, event if args.events else None)
+    except (ValueError, TypeError, KeyError, OSError) as err:
+        print(f'simulated_crane: cannot start: {type(err).__name__}: '
+              f'{" ".join(str(err).split())}', file=sys.stderr, flush=True)
+        return 1
     crane.boot()
     print('ready', flush=True)
     if not args.ros:

@@ -177,7 +177,7 @@ class StaticsNode(Node):
 
 def main(args=None):
     """Run the statics node (``ros2 run cdpc_ros statics_node``)."""
-    run(StaticsNode, args)
+    raise SystemExit(run(StaticsNode, args))
 
 
 if __name__ == '__main__':
