@@ -58,6 +58,10 @@ class Link:
         Called once when the link is lost.
     timeout : float
         Silence (s) after which the other side counts as lost.
+    startup : float, optional
+        Silence (s) allowed before the other side is first heard (default ``timeout``): a child
+        process that is still starting its interpreter and importing its modules (about a
+        second on a loaded 2-core machine) says nothing yet.
     name : str
         Names the threads.
     """
@@ -66,11 +70,13 @@ class Link:
                  on_message: Callable[[str, tuple], None],
                  on_request: Callable[[str, tuple], object] | None = None,
                  on_lost: Callable[[str], None] | None = None, timeout: float = 1.0,
-                 name: str = 'link'):
+                 name: str = 'link', startup: float | None = None):
         self._conn = conn
         self._on_message, self._on_request, self._on_lost = on_message, on_request, on_lost
         self.timeout = float(timeout)
+        self.startup = self.timeout if startup is None else float(startup)
         self.heard = time.monotonic()        # when the other side was last heard
+        self.heard_once = False              # the other side has said something
         self.lost = ''                        # why the link was lost ('' while it holds)
         self._out = deque()
         self._out_ready = threading.Condition()
@@ -167,8 +173,10 @@ class Link:
                     # judged here only, after a wait that found nothing: a thread that was not
                     # scheduled for a while finds what came meanwhile before it judges
                     quiet = time.monotonic() - self.heard
-                    if quiet > self.timeout and not self._conn.poll(0):
-                        self._lose(f'nothing heard for {quiet * 1e3:.0f} ms')
+                    limit = self.timeout if self.heard_once else self.startup
+                    if quiet > limit and not self._conn.poll(0):
+                        self._lose(f'nothing heard for {quiet * 1e3:.0f} ms' if self.heard_once
+                                   else f'it said nothing in its first {quiet:.1f} s')
                     continue
                 item = self._conn.recv()
             except (EOFError, OSError, TypeError) as err:
@@ -177,7 +185,7 @@ class Link:
                 self._lose('the other process closed the pipe' if isinstance(err, EOFError)
                            else f'the pipe broke: {err}')
                 return
-            self.heard = time.monotonic()
+            self.heard, self.heard_once = time.monotonic(), True
             kind = item[0]
             if kind == 'msg':
                 self._on_message(item[1], item[2])

@@ -75,18 +75,45 @@ def test_messages_arrive_in_order_and_requests_get_their_own_answers(thread_erro
 
 
 def test_a_side_that_stops_pinging_is_lost_after_the_timeout():
-    mine, silent = pair()      # the other end is a bare connection: it never pings
+    mine, silent = pair()      # the other end is a bare connection: one ping, then silence
     lost = []
     link = Link(mine, on_message=lambda *m: None, on_lost=lost.append, timeout=0.3)
-    start = time.monotonic()
+    silent.send(('ping',))
+    assert until(lambda: link.heard_once, 1.0)
     with pytest.raises(LinkLost):
         link.request('anything', timeout=5.0)   # never answered: fails when the side is lost
-    waited = time.monotonic() - start
+    waited = time.monotonic() - link.heard     # the silence since its last word
     assert 0.3 <= waited < 5.0
     assert len(lost) == 1 and lost[0].startswith('nothing heard for')
     link.send('late')                           # dropped silently, no error
     link.close()
     silent.close()
+
+
+def test_a_side_that_has_not_spoken_yet_has_its_startup_time():
+    """A child still importing its modules says nothing: it is given ``startup``, then the
+    silence allowed is ``timeout`` again, counted from its first word."""
+    mine, child = pair()
+    lost = []
+    link = Link(mine, on_message=lambda *m: None, on_lost=lost.append, timeout=0.2, startup=1.0)
+    time.sleep(0.6)
+    assert not lost and not link.lost             # three timeouts of silence: still starting
+    child.send(('ping',))                         # its first word
+    assert until(lambda: link.heard_once, 1.0)
+    spoke = time.monotonic()
+    assert until(lambda: lost, 2.0)
+    assert lost[0].startswith('nothing heard for') and time.monotonic() - spoke < 1.0
+    link.close()
+    child.close()
+    mine, child = pair()                          # one that never speaks is lost after startup
+    lost = []
+    start = time.monotonic()
+    link = Link(mine, on_message=lambda *m: None, on_lost=lost.append, timeout=0.2, startup=0.5)
+    assert until(lambda: lost, 3.0)
+    assert lost[0].startswith('it said nothing in its first') and \
+        time.monotonic() - start >= 0.5
+    link.close()
+    child.close()
 
 
 def test_a_request_unanswered_in_its_time_fails_while_the_link_holds():

@@ -52,6 +52,10 @@ class CanLink:
         normal scheduling).
     """
 
+    #: Longest start of the process (s): its interpreter and imports, then its first word; a
+    #: process silent that long is dead. Afterwards ``timeout`` is the silence allowed.
+    STARTUP = 10.0
+
     def __init__(self, on_state: Callable[[dict], None], on_winch: Callable[..., None],
                  on_log: Callable[[str, str], None], on_dead: Callable[[str], None],
                  module: str = MODULE, on_trajectory: Callable[..., None] | None = None,
@@ -67,8 +71,9 @@ class CanLink:
         self.proc, self.link = spawn(module, ['--node-timeout', f'{node_timeout:g}',
                                               '--priority', str(int(priority))],
                                      on_message=self._message, on_lost=self._lost,
-                                     timeout=timeout, name='cdpc-can')
-        if not self._ready.wait(max(10.0, 3 * timeout)) and not self.dead:
+                                     timeout=timeout, name='cdpc-can',
+                                     startup=self.STARTUP)
+        if not self._ready.wait(max(self.STARTUP, 3 * timeout)) and not self.dead:
             self._lost('it did not start')
 
     def _message(self, name, args):

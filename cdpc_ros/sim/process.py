@@ -92,7 +92,8 @@ class Instruments:
         self.crane = crane
         extra = ['--priority', str(priority)] + (['--ros-args', *ros_args] if ros_args else [])
         self.proc, self.link = spawn('cdpc_ros.sim.instruments', extra, on_message=self._message,
-                                     on_request=self._request, timeout=2.0, name='cdpc-plant')
+                                     on_request=self._request, timeout=2.0, name='cdpc-plant',
+                                     startup=20.0)     # it imports rclpy before its first word
         self.loop = PeriodicLoop(rate, self.publish, name='cdpc-plant-instruments').start()
 
     def _message(self, name, args):
