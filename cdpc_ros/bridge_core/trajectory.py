@@ -23,6 +23,8 @@ from numpy.typing import ArrayLike
 JOINTS = ('winch_1', 'winch_2', 'winch_3')
 #: Relative tolerance of the velocity and acceleration limits (rounding of the sender's samples).
 LIMIT_TOLERANCE = 1e-3
+#: How a refusal names a first point off the drives' present targets (a planner re-measures).
+START_OFF = "from the drives' present target"
 
 
 @dataclass(frozen=True)
@@ -176,8 +178,8 @@ def validate(names: Sequence[str], t: ArrayLike, q: ArrayLike, qd: ArrayLike,
     off = np.abs(q[0] - np.asarray(present, dtype=float))
     if off.max() > lim.start_tolerance:
         i = int(off.argmax())
-        raise ValueError(f'winch {i + 1}: the trajectory starts {off[i]:.4g} rad from the '
-                         f'drives\' present target, more than {lim.start_tolerance:g} rad')
+        raise ValueError(f'winch {i + 1}: the trajectory starts {off[i]:.4g} rad {START_OFF}, '
+                         f'more than {lim.start_tolerance:g} rad')
     reach = lim.max_acceleration * lim.cycle
     for where, v in (('first', qd[0]), ('last', qd[-1])):
         if np.abs(v).max() > reach * (1 + LIMIT_TOLERANCE):

@@ -75,6 +75,11 @@ class BridgeClient:
         """Whether the bridge's action server is there."""
         return self._client.server_is_ready()
 
+    @property
+    def playing(self) -> bool:
+        """Whether a trajectory sent is not ended yet by the bridge's result (stopping too)."""
+        return self._handle is not None
+
     def play(self, samples, timeout: float = 5.0) -> float:
         """Send the winch trajectory of a plan's samples; return its start (the bridge's s).
 
@@ -131,10 +136,10 @@ class BridgeClient:
         self._on_progress(fb.time_from_start, now)
 
     def _result(self, handle, res):
-        if self._started is None or not self._started.is_set():
-            return                     # refused: play() says so
         if handle is self._handle:
             self._handle = None
+        if self._started is None or not self._started.is_set():
+            return                     # refused: play() says so
         self._on_ended(bool(res.result.success), res.result.message, time.monotonic())
 
     def cancel(self) -> None:

@@ -7,7 +7,7 @@ cdpc_ros.planning.trajectory.iter_check_plan) and its winch trajectory accepted 
 before it is accepted; one goal runs at a time, and a
 request that comes while another is being planned is refused. An action goal gets feedback at
 10 Hz and its result when the motion ends; a cancel is the motion's jerk-limited stop
-(:meth:`KinematicsNode._planned_stop`).
+(:meth:`MotionController.stop`, played by the bridge).
 """
 
 import math
@@ -19,6 +19,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
 
+from cdpc_ros.bridge_core.trajectory import START_OFF
 from cdpc_ros.planning import trajectory as tj
 from cdpc_ros.planning.controller import start_pose
 from cdpc_ros.ros.conversions import point_to_xy, xy_to_point
@@ -36,7 +37,7 @@ class GoalInterface:
     ----------
     node : KinematicsNode
         Gives ``ctl`` (the MotionController), ``_lock``, ``planner()``, ``loop``, ``crane``,
-        ``rate``, ``p(name)`` and ``_planned_stop()``.
+        ``rate``, ``p(name)``, ``bridge`` and ``watch``.
     """
 
     def __init__(self, node):
@@ -128,6 +129,10 @@ class GoalInterface:
             except ValueError as err:
                 with node._lock:
                     node.ctl.refused(f'refused: {err}')
+                    if START_OFF in str(err):    # the pose held is not the drives': measure it
+                        node.ctl.lose_pose(f'the motor bridge refused the start ({err}): the '
+                                           'pose is measured again')
+                        node.watch.reset()
                 raise ValueError(f'refused: {err}') from None
         node.get_logger().info(f'{kind} accepted: {plan.duration:.2f} s')
 
@@ -177,7 +182,7 @@ class GoalInterface:
         if active is None or active['handle'] is not handle:
             return CancelResponse.REJECT
         with self.node._lock:
-            stopping = self.node._planned_stop()
+            stopping = self.node.ctl.stop()
         return CancelResponse.ACCEPT if stopping else CancelResponse.REJECT
 
     def _feedback(self):

@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from cdpc_ros.kinematics import parameters as kp
 from cdpc_ros.planning import trajectory as tj
 from cdpc_ros.planning.controller import MotionController
-from cdpc_ros.planning.tracking import WinchWatch
+from cdpc_ros.planning.tracking import Staleness, WinchWatch
 from cdpc_ros.ros.conversions import joint_positions, WINCH_NAMES
 from cdpc_ros.kinematics.bridge_client import BridgeClient
 from cdpc_ros.kinematics.goals import GoalInterface
@@ -71,6 +71,7 @@ class KinematicsNode(Node):
         # slack: the stamps of states that come bunched after a stalled bridge (its SYNCs bunch,
         # each still one CSP cycle of the drives) are up to a few cycles off their motion
         self.watch = WinchWatch(self.crane.winch_max_velocity, slack=5.0 / self.rate)
+        self._staleness = Staleness()
         self.no_bridge = g('start_from_home')
         self._lock = threading.RLock()      # the controller, the pending goal
         self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
@@ -145,13 +146,6 @@ class KinematicsNode(Node):
         self.ctl.start_home(task, ik, self.ctl.payload_mass)
         self.ctl.set_following(True)
 
-    def _planned_stop(self, reason=None):
-        """Stop the goal on the bridge, jerk-limited; it ends canceled, or aborted with reason.
-
-        The caller holds the lock. Returns whether a goal was running.
-        """
-        return self.ctl.stop(reason)
-
     # -- inputs ---------------------------------------------------------------------------------
     def _on_winch_states(self, msg):
         now = time.monotonic()
@@ -196,11 +190,12 @@ class KinematicsNode(Node):
             # an impersonated bridge: nobody can tell which state is the bridge's
             self.get_logger().warning(f'not following: {why}', throttle_duration_sec=5.0)
             with self._lock:
-                self._planned_stop(f'stopped: {why}')    # the bridge stops it, jerk-limited
+                self.ctl.stop(f'stopped: {why}')    # the bridge stops it, jerk-limited
                 self.ctl.set_following(False, why, abort=False)
             return
         usable = msg.state in (BridgeState.READY, BridgeState.PLAYING)
         why = msg.reason or f'bridge state {msg.state}'
+        self._bridge_said = why if not usable else ''
         with self._lock:
             self._bridge_ready = msg.state == BridgeState.READY
             self.ctl.set_following(usable, why)
@@ -211,13 +206,16 @@ class KinematicsNode(Node):
                                    'again when it is')
                 self.watch.reset()
 
-    _bridge_ready = False
+    _bridge_ready, _bridge_said = False, ''     # said: its reason while it takes no motion
 
     # -- the cycle (control loop thread) --------------------------------------------------------
     def _cycle(self):
         now, wall = time.monotonic(), time.time()
         mode = self.p('compensation')
+        stale = '' if self.no_bridge else self._staleness.judge(
+            now, self.watch.latest, self.p('winch_state_timeout'), self._bridge_said)
         with self._lock:
+            self.ctl.set_stale(stale)
             try:
                 cmd = self.ctl.step(now, mode)
             except ValueError as err:
@@ -242,8 +240,11 @@ class KinematicsNode(Node):
         latest = self.watch.latest
         if latest is not None and now - latest[0] < self.p('winch_state_timeout') \
                 and not self._solver.busy():
+            # a pose is measured only once the bridge's own result ended the last trajectory
+            # (a stopped one decelerates on the bridge after the goal ended here)
             if not self.ctl.holding and not self.no_bridge and self.watch.run >= 3 \
-                    and self._bridge_ready and now - self._start_tried > 1.0:
+                    and self._bridge_ready and not self.bridge.playing \
+                    and now - self._start_tried > 1.0:
                 self._start_tried = now
                 self._solver.offer((self._start_from, latest[1]))
             elif self.ctl.holding and self._estimated is not latest \

@@ -53,7 +53,8 @@ PARAMETERS = (
      dict(read_only=True, low=0, high=99, integer=True)),
     ('plan_check_timeout', 30.0, 'longest time a request may wait for its plan check (s)',
      dict(low=0.1, high=600.0)),
-    ('winch_state_timeout', 0.5, 'age after which winch states count as stale (s)',
+    ('winch_state_timeout', 1.0, 'age after which winch states count as stale: goals are '
+     'refused and a running one aborts (s)',
      dict(low=0.0, high=60.0)),
 )
 

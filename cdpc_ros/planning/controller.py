@@ -63,6 +63,7 @@ class MotionController:
         self.payload_mass = 0.0
         self.estop = False
         self.following = False         # the bridge is ready for a trajectory
+        self.stale = ''                # why the measured winch angles are stale ('' if fresh)
         self.verify_goals = True       # a goal is done only on the measured payload
         self.estimate = None           # (time, payload xy) from the measured angles
         self.result = None             # (success, message) of the last goal
@@ -119,6 +120,8 @@ class MotionController:
                     'for it to end, cancel it, or send cdpc/estop')
         if not self.following:
             return f'refused: the motor bridge is not ready for a trajectory ({self.detail})'
+        if self.stale:
+            return f'refused: {self.stale}'
         if not self.holding:
             return f'refused: no pose yet ({self.detail})'
         return ''
@@ -227,6 +230,12 @@ class MotionController:
                                                                    MotionState.STOPPING):
             self.abort(f'the motor bridge stopped: {why}')
 
+    def set_stale(self, why):
+        """Take why the winch angles are stale ('' if fresh): refuse goals, abort a running one."""
+        was, self.stale = self.stale, why
+        if why and not was and self.state in (MotionState.MOVING, MotionState.STOPPING):
+            self.abort(why)
+
     # -- the cycle ------------------------------------------------------------------------------
     def step(self, now, mode):
         """Return (winch angles, velocities, pose) the crane is commanded now, or None.
@@ -312,8 +321,7 @@ class MotionController:
                 or self.samples is None or self.start is None or stamp is None:
             self.tracking.rest()
             return
-        t = float(stamp) - self.start
-        half = 0.5 * self.period
+        t, half = float(stamp) - self.start, 0.5 * self.period
         why = self.tracking.judge(stamp, q, self.samples.between(
             t - self.tracking.window - half, t + half))
         if why:
@@ -321,8 +329,7 @@ class MotionController:
 
     def feedback(self):
         """Return (phase, progress, payload estimate xy or None) of the running goal."""
-        est = None if self.estimate is None else self.estimate[1]
-        return self.detail, self.progress, est
+        return self.detail, self.progress, None if self.estimate is None else self.estimate[1]
 
 
 def start_pose(crane, task, held_q, ik, mass, payload_mass):

@@ -129,3 +129,41 @@ class TrackingCheck:
                     f'{(at - self._off_since) * 1e3:.0f} ms of measurements (tracking_tolerance '
                     f'{self.tolerance} rad)')
         return ''
+
+
+def staleness(now, latest, limit, bridge_said=''):
+    """Why the measured winch angles are stale at ``now`` (s, monotonic), or '' if fresh.
+
+    ``latest``: (arrival time s, angles) of the last winch state, or None; ``limit``: the
+    node's winch_state_timeout (s); ``bridge_said``: the bridge's reason while it takes no
+    motion, added to the answer.
+    """
+    if latest is not None and now - latest[0] < limit:
+        return ''
+    age = 'none yet' if latest is None else f'the last {now - latest[0]:.2f} s old'
+    said = f'; the motor bridge: {bridge_said}' if bridge_said else ''
+    return f'no fresh winch state ({age}, winch_state_timeout {limit} s){said}'
+
+
+class Staleness:
+    """Judge, cycle by cycle, whether the measured winch angles are stale (:func:`staleness`).
+
+    A cycle that comes long after the one before (``pause`` s: the node itself was stopped or
+    starved) restarts the count from then: the states that arrived meanwhile wait in its queue,
+    not yet read, and are not stale.
+    """
+
+    def __init__(self, pause=0.1):
+        self.pause = float(pause)
+        self._last = self._awake = None
+
+    def judge(self, now, latest, limit, bridge_said=''):
+        """Return :func:`staleness` at ``now`` (s, monotonic) for this cycle."""
+        if self._last is None or now - self._last > self.pause:
+            self._awake = now
+        self._last = now
+        if latest is not None:
+            latest = (max(latest[0], self._awake), latest[1])
+        elif now - self._awake < limit:
+            return ''
+        return staleness(now, latest, limit, bridge_said)

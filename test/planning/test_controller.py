@@ -272,3 +272,42 @@ def test_the_progress_of_a_goal_never_goes_back(ctl, crane):
     assert ctl.progress == ahead
     ctl.step(5.0 + 0.55 * d, 'exact')               # 60 %: on again
     assert ctl.progress == pytest.approx(0.6)
+
+
+def test_stale_winch_states_refuse_goals_and_abort_a_running_one_with_the_reason(ctl, crane):
+    why = 'no fresh winch state (the last 0.61 s old); the motor bridge: drive 2 NMT STOPPED'
+    ctl.set_stale(why)
+    assert ctl.refusal() == f'refused: {why}' and ctl.state == MotionState.IDLE
+    ctl.set_stale('')
+    assert ctl.refusal() == ''
+    plan, samples = _move(crane, ctl, (0.2, 1.1))
+    _bridge(crane, ctl, samples, 0.5)
+    assert ctl.state == MotionState.MOVING
+    ctl.set_stale(why)
+    assert ctl.state == MotionState.ABORTED and ctl.detail.endswith(why)
+    assert ctl.result == (False, ctl.detail)
+    assert ctl.cancel and not ctl.holding and ctl.step(0.6, 'exact') is None
+
+
+def test_staleness_names_the_age_the_limit_and_the_bridges_word():
+    from cdpc_ros.planning.tracking import staleness
+    assert staleness(10.0, (9.8, None), 0.5) == ''
+    assert staleness(10.0, (9.3, None), 0.5, 'drive 2: NMT state STOPPED') == (
+        'no fresh winch state (the last 0.70 s old, winch_state_timeout 0.5 s); the motor '
+        'bridge: drive 2: NMT state STOPPED')
+    assert staleness(10.0, None, 0.5).startswith('no fresh winch state (none yet')
+
+
+def test_staleness_restarts_its_count_after_the_node_itself_was_stopped():
+    from cdpc_ros.planning.tracking import Staleness
+    s = Staleness(pause=0.1)
+    assert all(s.judge(0.01 * k, None, 0.5) == '' for k in range(50))   # starting: not stale
+    assert s.judge(0.5, None, 0.5).startswith('no fresh winch state (none yet')
+    s = Staleness(pause=0.1)
+    for k in range(100):                                       # cycles every 10 ms, fresh
+        assert s.judge(0.01 * k, (0.01 * k, None), 0.5) == ''
+    assert s.judge(1.6, (0.99, None), 0.5) == ''               # frozen 0.6 s: counts from now
+    for k in range(1, 50):                                     # running again, nothing arrives
+        assert s.judge(1.6 + 0.01 * k, (0.99, None), 0.5) == ''
+    assert s.judge(2.11, (0.99, None), 0.5).startswith(
+        'no fresh winch state (the last 0.51 s old, winch_state_timeout 0.5 s)')
