@@ -116,6 +116,14 @@ class MasterConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise DriveConfigError(f'{name} must be a finite number > 0, got {value!r}')
+        for name, param in (('heartbeat_period', 'heartbeat_period'),
+                            ('master_heartbeat_period', 'master.heartbeat_period'),
+                            ('consumer_time', 'master.consumer_time')):
+            ms = getattr(self, name) * 1e3          # 0x1017 and 0x1016:01 hold milliseconds
+            if abs(ms - round(ms)) > 1e-6 or round(ms) < 1:
+                raise DriveConfigError(f'{param} {getattr(self, name)!r} s is not a whole '
+                                       'number of milliseconds (at least 1): 0x1017 and 0x1016 '
+                                       'hold milliseconds')
         if not 1 <= int(self.tpdo_timeout_cycles) <= 1000:
             raise DriveConfigError(f'tpdo_timeout_cycles {self.tpdo_timeout_cycles} is not in '
                                    '1..1000')

@@ -56,11 +56,10 @@ class KinematicsNode(Node):
     def __init__(self, **kwargs):
         super().__init__('kinematics', **kwargs)
         self.crane = declare_crane_parameters(self)
-        kp.declare(self)
+        kp.declare(self, self.crane)
         g = self.p
-        self.add_on_set_parameters_callback(
-            lambda params: kp.check(params, self.ctl.state in (MotionState.MOVING,
-                                                               MotionState.STOPPING)))
+        self.add_on_set_parameters_callback(lambda params: kp.check(
+            params, self.ctl.state in (MotionState.MOVING, MotionState.STOPPING), self.crane))
         self.rate = g('control_rate')
         self._limits()                      # refuse a start with bad limits
         self.ctl = MotionController(self.crane, self.rate, g('goal_tolerance'),

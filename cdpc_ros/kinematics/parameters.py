@@ -20,7 +20,8 @@ PARAMETERS = (
      'no goal runs)', dict(values=MODES)),
     ('sway_shaping', 'zv', 'input shaping of the payload\'s horizontal travel against its swing',
      dict(values=SHAPERS)),
-    ('travel_height', 2.4, 'platform height P_y for motions (m)', {}),
+    ('travel_height', 2.4, 'platform height P_y for motions (m), above the floor and below the '
+     'exit points; taken at the next goal', {}),
     ('clearance', 0.3, 'default lift above pick and place points (m)', dict(low=0.0, high=10.0)),
     ('dwell', 0.5, 'wait at the pick and place points (s)', dict(low=0.0, high=60.0)),
     ('goal_tolerance', 0.002, 'a goal is done when the payload, from the measured winch angles, '
@@ -42,8 +43,10 @@ PARAMETERS = (
      'cdpc/bridge_state are trusted', dict(read_only=True)),
     ('initial_payload_mass', 0.0, 'payload on the hook at start (kg)', dict(low=0.0)),
     ('trajectory.max_velocity', [0.5, 0.2, 0.15], 'task-space velocity limits of (E_x, P_y, '
-     'h_l) (m/s)', {}),
-    ('trajectory.max_acceleration', [1.0, 0.5, 0.4], 'task-space acceleration limits (m/s^2)', {}),
+     'h_l) (m/s), h_l\'s at most what the loop winches can turn the hoist; taken at the next '
+     'goal', {}),
+    ('trajectory.max_acceleration', [1.0, 0.5, 0.4], 'task-space acceleration limits (m/s^2), '
+     'h_l\'s as the velocity\'s; taken at the next goal', {}),
     ('trajectory.max_jerk', [5.0, 2.5, 2.0], 'task-space jerk limits (m/s^3)', {}),
     ('frame_id', 'cdpc_base', 'frame of the published poses and markers', dict(read_only=True)),
     ('monitor_decimation', 1, 'publish cable lengths, pose, payload target and estimate every '
@@ -62,8 +65,10 @@ _TYPES = {'trajectory.max_velocity': _DA, 'trajectory.max_acceleration': _DA,
           'trajectory.max_jerk': _DA, 'home': _DA, 'travel_height': _D}
 
 
-def declare(node):
+def declare(node, crane):
     """Declare every parameter of :data:`PARAMETERS` on the node and judge their start values.
+
+    ``crane``: the CraneParams the node runs (the heights a platform can have).
 
     Raises
     ------
@@ -75,13 +80,13 @@ def declare(node):
         if name in _TYPES:
             d.type = _TYPES[name]
         node.declare_parameter(name, default, d)
-    verdict = check([node.get_parameter(name) for name, *_ in PARAMETERS], busy=False)
+    verdict = check([node.get_parameter(name) for name, *_ in PARAMETERS], False, crane)
     if not verdict.successful:
         raise ValueError(verdict.reason)
 
 
-def check(params, busy):
-    """Judge a change of params (``busy``: a goal runs); return a SetParametersResult."""
+def check(params, busy, crane):
+    """Judge a change of params (``busy``: a goal runs) for ``crane``; a SetParametersResult."""
     for p in params:
         if p.name == 'compensation' and p.value not in MODES:
             return _no(f'compensation must be one of {MODES}, got {p.value!r}')
@@ -93,13 +98,35 @@ def check(params, busy):
             v = list(p.value)
             if len(v) != 3 or not all(math.isfinite(x) and x > 0 for x in v):
                 return _no(f'{p.name} must be three positive numbers, got {v}')
+            top = hoist_limits(crane).get(p.name)
+            if top is not None and v[2] > top:
+                return _no(f'{p.name}: the h_l limit {v[2]:g} is above what the winches allow, '
+                           f'r_h x (winch limit x winches.drum_radius) / (r_p x gear_ratio) = '
+                           f'{top:.4g} (the loop drum turns by the strands\' difference)')
         if p.name == 'travel_height' and not math.isfinite(p.value):
             return _no('travel_height must be finite')
+        if p.name == 'travel_height' and not 0.0 < p.value < float(crane.a[:, 1].min()):
+            return _no(f'travel_height must lie above the floor (0 m) and below the exit points '
+                       f'({float(crane.a[:, 1].min()):g} m): the platform hangs between them; got '
+                       f'{p.value:g}')
         if p.name == 'home':
             v = list(p.value)
             if len(v) != 2 or not all(math.isfinite(x) for x in v):
                 return _no(f'home must be a payload point [x, y] (m), got {v}')
     return SetParametersResult(successful=True)
+
+
+def hoist_limits(crane):
+    """Return the fastest the hoist length h_l can change (m/s, m/s^2), by trajectory parameter.
+
+    The loop drum turns by the difference of the loop strands' effective lengths, phi =
+    (L_1 - L_2) / (2 r_p) with the platform still (cdpc_ros.model.geometry.effective_lengths),
+    and the hoist drum by phi / gear_ratio: with each strand paid out at most at the winch
+    limit x winches.drum_radius, h_l changes at most r_h / (r_p gear_ratio) times that.
+    """
+    scale = crane.r_h * crane.winch_radius / (crane.r_p * crane.gear_ratio)
+    return {'trajectory.max_velocity': scale * crane.winch_max_velocity,
+            'trajectory.max_acceleration': scale * crane.winch_max_acceleration}
 
 
 def _no(reason):

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+
 #: Gravity acceleration used by the paper (m/s^2), ``g`` of eq. 4.
 GRAVITY = 9.81
 
@@ -61,6 +62,11 @@ def _vector(params, name):
     if not np.all(np.isfinite(value)):
         raise ValueError(f'crane parameter {name!r} must be finite, got {params[name]!r}')
     return value
+
+
+#: How far the loop strands' exit points may be from 2 r_p apart, as a fraction of 2 r_p: the
+#: model takes the strands as nearly parallel (eq. 57).
+LOOP_SPACING_TOLERANCE = 0.25
 
 
 @dataclass(frozen=True)
@@ -216,6 +222,7 @@ class CraneParams:
                 "crane parameters 'geometry.anchor_points' and 'geometry.loop_drum_radius': the "
                 'loop strands leave the drum at B_1, B_2 = B_1 + [2 r_p, 0]; got B_2 - B_1 = '
                 f'{loop.tolist()} with r_p = {self.r_p}')
+        check_geometry(self)     # the rules of the model's geometry (docs/model.md)
 
     @cached_property
     def scalars(self) -> dict:
@@ -245,6 +252,54 @@ class CraneParams:
     def loop_delta_t_per_kg(self) -> float:
         """Cable-loop tension difference per kg of hoisted payload, g r_h / (ratio r_p), N/kg."""
         return GRAVITY * self.r_h / (self.gear_ratio * self.r_p)
+
+
+def check_geometry(crane: CraneParams) -> None:
+    """Raise ValueError for the first geometric rule ``crane`` breaks (section 2, Fig. 2).
+
+    - exit points ordered in x, A_1 < A_2 (the loop strands) < A_3, all above the floor (y > 0);
+    - A_1 and A_2 2 r_p apart, within :data:`LOOP_SPACING_TOLERANCE` (the loop drum feeds them);
+    - B_3 right of the loop drum, and the platform (B_12 to B_3) narrower than the frame (A_12
+      to A_3): a platform wider than its frame cannot hang between its cables;
+    - the centre of mass below P (c_y < 0: P is on the top edge), horizontally between B_1 and
+      B_3, and closer to P than the exit points are to the floor;
+    - hoist_zero_length >= 0 (a length).
+    """
+    a, b, c, r_p = crane.a, crane.b, crane.c, crane.r_p
+    if not a[0, 0] < a[1, 0] < a[2, 0]:
+        raise ValueError("crane parameter 'geometry.exit_points' must be ordered in x: A_1 < A_2 "
+                         f'(the loop strands) < A_3; got x = {a[:, 0].tolist()}')
+    if not np.all(a[:, 1] > 0.0):
+        raise ValueError("crane parameter 'geometry.exit_points' must lie above the floor "
+                         f'(y > 0); got y = {a[:, 1].tolist()}')
+    spacing = float(np.linalg.norm(a[1] - a[0]))
+    if abs(spacing - 2.0 * r_p) > LOOP_SPACING_TOLERANCE * 2.0 * r_p:
+        raise ValueError(
+            "crane parameters 'geometry.exit_points' and 'geometry.loop_drum_radius': the loop "
+            f'strands leave the drum 2 r_p = {2 * r_p:g} m apart, so A_1 and A_2 must be as far '
+            f'apart within {LOOP_SPACING_TOLERANCE:.0%}; got {spacing:g} m')
+    if not b[2, 0] > b[1, 0]:
+        raise ValueError("crane parameter 'geometry.anchor_points': B_3 must be right of the "
+                         f'loop drum (b_3x > b_2x); got x = {b[:, 0].tolist()}')
+    l_p = float(b[2, 0] - 0.5 * (b[0, 0] + b[1, 0]))
+    l_b = float(a[2, 0] - 0.5 * (a[0, 0] + a[1, 0]))
+    if not l_p < l_b:
+        raise ValueError(
+            "crane parameters 'geometry.anchor_points' and 'geometry.exit_points': the platform "
+            f'(l_p = {l_p:g} m from B_12 to B_3) must be narrower than the frame (l_b = {l_b:g} '
+            'm from A_12 to A_3)')
+    com = "crane parameter 'geometry.center_of_mass' must lie on the platform:"
+    if not c[1] < 0.0:
+        raise ValueError(f'{com} below P, which is on its top edge (c_y < 0); got {c.tolist()}')
+    if not b[0, 0] <= c[0] <= b[2, 0]:
+        raise ValueError(f'{com} between B_1 and B_3 in x ({b[0, 0]:g} .. {b[2, 0]:g} m); got '
+                         f'{c.tolist()}')
+    if not np.hypot(*c) < float(a[:, 1].min()):
+        raise ValueError(f'{com} closer to P than the exit points are to the floor '
+                         f'({float(a[:, 1].min()):g} m); got {c.tolist()}')
+    if crane.hoist_zero_length < 0.0:
+        raise ValueError("crane parameter 'geometry.hoist_zero_length' is a length (>= 0 m), "
+                         f'got {crane.hoist_zero_length}')
 
 
 def flatten_ros_parameters(tree: Mapping[str, object], prefix: str = '') -> dict[str, object]:

@@ -267,3 +267,27 @@ def workspace_grid(crane: CraneParams, payload_mass: float, x: ArrayLike, y: Arr
     stable[ok] = positive_definite(kt)
     feasible = ok & stable & np.all((t >= crane.t_min) & (t <= crane.t_max), axis=-1)
     return feasible, np.where(ok, th, np.nan), t
+
+
+#: Platform positions per axis of the grid on which check_max_payload looks for a pose.
+PAYLOAD_GRID = 41
+
+
+def check_max_payload(crane: CraneParams) -> None:
+    """Raise ValueError unless payload.max_mass can be held somewhere (eq. 37).
+
+    The static workspace of the full model (:func:`cdpc_ros.model.workspace.workspace_grid`)
+    with the rated payload, on a :data:`PAYLOAD_GRID` square grid of platform positions across
+    the frame and from the floor to the exit points, must hold one position with a stable
+    equilibrium and every tension in [t_min, t_max].
+    """
+    lo, hi = crane.frame_x
+    x = np.linspace(lo, hi, PAYLOAD_GRID)
+    y = np.linspace(0.0, float(crane.a[:, 1].min()), PAYLOAD_GRID + 1)[1:]
+    feasible, _, _ = workspace_grid(crane, crane.max_payload, x, y)
+    if not feasible.any():
+        raise ValueError(
+            f"crane parameter 'payload.max_mass' ({crane.max_payload:g} kg) cannot be held "
+            f'anywhere with tensions in [t_min, t_max] = [{crane.t_min:g}, {crane.t_max:g}] N '
+            f'(the static workspace on a {PAYLOAD_GRID} x {PAYLOAD_GRID} grid of the frame is '
+            'empty)')

@@ -5,6 +5,7 @@
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 
+from cdpc_ros.model.workspace import check_max_payload
 from cdpc_ros.model.params import CraneParams, load_yaml, PARAMETERS
 from cdpc_ros.paths import config_path
 
@@ -52,4 +53,6 @@ def declare_crane_parameters(node):
             d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
             value = [float(v) for v in value]
         values[name] = node.declare_parameter(name, value, d).value
-    return CraneParams.from_parameters(values)
+    crane = CraneParams.from_parameters(values)
+    check_max_payload(crane)
+    return crane

@@ -20,6 +20,7 @@ import sys
 import threading
 import time
 
+from cdpc_ros.model.workspace import check_max_payload
 from cdpc_ros.model.params import load_yaml
 
 
@@ -172,7 +173,7 @@ def main(argv=None):
         raise_threads(args.realtime_priority)
         lock_memory()
     try:
-        load_yaml(args.crane)         # the crane's rules, as every node checks them at start
+        check_max_payload(load_yaml(args.crane))    # the crane's rules, as every node's
         crane = build(args, event if args.events else None)
     except (ValueError, TypeError, KeyError, OSError) as err:
         print(f'simulated_crane: cannot start: {type(err).__name__}: '

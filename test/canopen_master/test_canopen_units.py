@@ -266,6 +266,10 @@ def test_a_udp_bus_gets_the_frames_of_the_others_not_its_own():
     (dict(consumer_time=0.04), 'must exceed master.heartbeat_period'),
     (dict(rate=5.0), 'shorter than one control period'),
     (dict(heartbeat_timeout=0.04), 'heartbeat_timeout'), (dict(rate=math.inf), 'rate'),
+    (dict(heartbeat_period=0.0155), r'^heartbeat_period 0.0155 s is not a whole number'),
+    (dict(master_heartbeat_period=0.0505, consumer_time=0.2),
+     r'master.heartbeat_period 0.0505 s is not a whole'),
+    (dict(consumer_time=0.1504), r'master.consumer_time 0.1504 s is not a whole'),
 ])
 def test_bad_master_config(kwargs, words):
     from cdpc_ros.canopen_master.config import MasterConfig

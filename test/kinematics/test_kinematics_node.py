@@ -303,6 +303,8 @@ def test_compensation_none_leaves_a_larger_error(harness, crane):
     ('compensation', 'guess', 'compensation must be one of'),
     ('sway_shaping', 'zzv', 'sway_shaping must be one of'),
     ('travel_height', math.inf, 'travel_height must be finite'),
+    ('travel_height', 100.0, 'below the exit points (3 m)'),
+    ('travel_height', -3.0, 'above the floor (0 m)'),
 ])
 def test_bad_parameters_are_refused(harness, name, value, words):
     res = harness.set(name, value)
@@ -771,6 +773,7 @@ def test_winch_state_garbage_changes_nothing_and_the_loop_keeps_its_rate(harness
 @pytest.mark.parametrize('override, words', [
     ('home:=[1.0]', 'home must be a payload point [x, y] (m), got [1.0]'),
     ('trajectory.max_velocity:=[0.5, 0.0, 0.1]', 'trajectory.max_velocity must be three positive'),
+    ('travel_height:=5.0', 'travel_height must lie above the floor (0 m) and below the exit'),
 ])
 def test_a_bad_start_value_stops_the_node_with_the_reason(override, words):
     """A start value the node cannot use (home:=[1.0]) stops it with the reason, not a failing

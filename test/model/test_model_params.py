@@ -47,6 +47,50 @@ def test_non_physical_values_name_the_parameter(crane, name, value, words):
         or 'anchor_points' in str(err.value)
 
 
+@pytest.mark.parametrize('name, value, words', [
+    ('geometry.exit_points', [1.0, 3.0, -0.975, 3.0, -1.025, 3.0], 'ordered in x'),   # A_1, A_3
+    ('geometry.exit_points', [-1.025, 3.0, -0.975, 3.0, -1.0, 3.0], 'ordered in x'),  # A_3 inside
+    ('geometry.exit_points', [-1.025, -1.0, -0.975, -1.0, 1.0, -1.0], 'above the floor'),
+    ('geometry.exit_points', [-1.1, 3.0, -0.975, 3.0, 1.0, 3.0], '2 r_p = 0.05 m apart'),
+    ('geometry.anchor_points', [-0.225, 0.0, -0.175, 0.0, 2.5, 0.0], 'narrower than the frame'),
+    ('geometry.anchor_points', [-0.225, 0.0, -0.175, 0.0, -0.3, 0.0], 'B_3 must be right'),
+    ('geometry.center_of_mass', [0.0, -5.0], 'closer to P than the exit points'),
+    ('geometry.center_of_mass', [0.0, 0.1], 'below P'),
+    ('geometry.center_of_mass', [0.5, -0.15], 'between B_1 and B_3'),
+    ('geometry.hoist_zero_length', -5.0, 'is a length'),
+])
+def test_a_crane_the_model_cannot_be_is_refused_naming_the_rule(crane, name, value, words):
+    params = crane.to_parameters()
+    params[name] = value
+    with pytest.raises(ValueError, match=words) as err:
+        CraneParams.from_parameters(params)
+    assert name in str(err.value)
+
+
+def test_the_loop_strands_may_lean_as_long_as_they_are_2_r_p_apart(crane):
+    """A_2 = A_1 + R(0.1 rad)[2 r_p, 0]: the strands parallel at a tilted platform."""
+    a = crane.a.copy()
+    a[1] = a[0] + 2 * crane.r_p * np.array([math.cos(0.1), math.sin(0.1)])
+    assert crane.replace(geometry__exit_points=a.ravel().tolist()).a[1, 1] > 3.0
+    a[1] = a[0] + 2.6 * crane.r_p * np.array([1.0, 0.0])       # 30 % too far apart
+    with pytest.raises(ValueError, match='loop strands'):
+        crane.replace(geometry__exit_points=a.ravel().tolist())
+
+
+def test_a_rated_payload_no_pose_can_hold_is_refused(crane, paper_crane):
+    from cdpc_ros.model.workspace import check_max_payload
+    from cdpc_ros.model.statics import stable_equilibrium, tension_margin
+
+    check_max_payload(crane)            # the shipped cranes hold their ratings
+    check_max_payload(paper_crane)
+    # the default crane at its home pose holds 10 kg, by the statics alone
+    eq = stable_equilibrium(crane, (0.0, 1.4), crane.max_payload)
+    assert tension_margin(crane, eq.tensions)[0] >= 0.0
+    heavy = crane.replace(payload__max_mass=1000.0)   # t_max 220 N x 3 < 1003 kg x g
+    with pytest.raises(ValueError, match=r"'payload.max_mass' \(1000 kg\) cannot be held"):
+        check_max_payload(heavy)
+
+
 def test_missing_parameter_is_named(crane):
     params = crane.to_parameters()
     del params['winches.drum_radius']

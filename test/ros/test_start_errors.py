@@ -22,11 +22,15 @@ CASES = [
     ('geometry:\n      hoist_drum_radius: -0.01',
      ['parameter geometry.hoist_drum_radius', '-0.01', 'out of range']),
     ('geometry:\n      loop_drum_radius: 0.0', ['loop_drum_radius']),
+    ('geometry:\n      exit_points: [1.0, 3.0, -0.975, 3.0, -1.025, 3.0]',
+     ['geometry.exit_points', 'ordered in x']),
+    ('payload:\n      max_mass: 1000.0', ['payload.max_mass', 'cannot be held']),
 ]
 
 
 @pytest.mark.parametrize('node', NODES)
-@pytest.mark.parametrize('body, words', CASES, ids=['type', 'range', 'model'])
+@pytest.mark.parametrize('body, words', CASES,
+                         ids=['type', 'range', 'model', 'order', 'rating'])
 def test_a_bad_parameter_file_stops_the_node_in_one_line(tmp_path, node, body, words):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(f'/**:\n  ros__parameters:\n    {body}\n')
@@ -45,7 +49,8 @@ def test_a_bad_parameter_file_stops_the_node_in_one_line(tmp_path, node, body, w
     ('loop_drum_radius: 0.025', 'loop_drum_radius: 0.0', ['geometry.loop_drum_radius', '> 0']),
     ('stiffness: [20000.0, 20000.0, 20000.0]', 'stiffness: "abc"', ['cables.stiffness']),
     ('platform_inertia: 0.06', 'platform_inertia: "heavy"', ['platform_inertia', 'heavy']),
-], ids=['model', 'type', 'plant'])
+    ('max_mass: 10.0', 'max_mass: 1000.0', ['payload.max_mass', 'cannot be held']),
+], ids=['model', 'type', 'plant', 'rating'])
 def test_a_bad_crane_file_stops_the_simulated_crane_in_one_line(tmp_path, old, new, words):
     with open(CONFIG, encoding='utf-8') as f:
         text = f.read()
@@ -57,5 +62,21 @@ def test_a_bad_crane_file_stops_the_simulated_crane_in_one_line(tmp_path, old, n
     out = done.stdout + done.stderr
     assert done.returncode == 1, out[-2000:]
     assert 'Traceback' not in out and 'ready' not in out.split(), out[-3000:]
+    fatal = [line for line in out.splitlines() if 'cannot start' in line]
+    assert len(fatal) == 1 and all(w in fatal[0] for w in words), out[-2000:]
+
+
+@pytest.mark.parametrize('body, words', [
+    ('heartbeat_period: 0.0155', ['heartbeat_period 0.0155 s is not a whole number']),
+    ('master:\n      consumer_time: 0.04', ['master.consumer_time', 'must exceed']),
+], ids=['rounds', 'consumer'])
+def test_a_bad_bus_time_stops_the_bridge_at_start(tmp_path, body, words):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(f'/**:\n  ros__parameters:\n    {body}\n')
+    done = subprocess.run([executable('motor_bridge_node'), '--ros-args', '--params-file',
+                           CONFIG, '--params-file', str(bad)], capture_output=True, text=True,
+                          timeout=60)
+    out = done.stdout + done.stderr
+    assert done.returncode == 1 and 'Traceback' not in out, out[-3000:]
     fatal = [line for line in out.splitlines() if 'cannot start' in line]
     assert len(fatal) == 1 and all(w in fatal[0] for w in words), out[-2000:]
