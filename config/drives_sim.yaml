@@ -18,19 +18,22 @@
     control_rate: 100.0
     heartbeat_period: 0.05       # s: the drives' heartbeat, written to their 0x1017
     # The simulated drives' heartbeats and their consumer of the bridge's run in Python threads
-    # on a shared machine (seen 153 ms late under load); real drives run them in firmware: keep
-    # drives.yaml's 150 ms on hardware.
-    heartbeat_timeout: 0.5       # s: the bridge's consumer time of the drives' heartbeats
-    # SYNCs a drive leaves unanswered while the others answer them. The simulated drives answer
-    # from a Python process beside the nodes, one after the other: on a loaded 2-core machine
-    # one was seen 4 SYNCs behind the others. 50 cycles is the heartbeat timeout's 0.5 s; a
-    # drive in firmware answers every SYNC within its period: drives.yaml's 3 on hardware.
-    tpdo_timeout_cycles: 50
+    # of the plant's process on a shared machine: seen 153 ms late under load, and all three
+    # 650-683 ms late at once while a storm of ros2 commands started beside the crane on 2
+    # cores. Real drives run them in firmware: keep drives.yaml's 150 ms on hardware.
+    heartbeat_timeout: 1.0       # s: the bridge's consumer time of the drives' heartbeats
+    # SYNCs a drive leaves unanswered while the others answer them, and as many periods of
+    # slack in how far a drive may move between two TPDOs (it may sample that much late). The
+    # simulated drives answer from a Python process beside the nodes, one after the other: on
+    # a loaded 2-core machine one was seen 4 SYNCs behind the others, and one sampled its
+    # position 43 ms after a SYNC 11 ms from the one before. 100 cycles is the heartbeat
+    # timeout's 1 s; a drive in firmware answers every SYNC within its period: drives.yaml's 3.
+    tpdo_timeout_cycles: 100
     boot_timeout: 2.0            # s
     master:
       node_id: 127               # the bridge's heartbeat: COB-ID 0x77F
       heartbeat_period: 0.05     # s
-      consumer_time: 0.5         # s, written to every drive's 0x1016:01
+      consumer_time: 1.0         # s, written to every drive's 0x1016:01 (the same stalls)
       abort_option: 3            # the drives' 0x6007 when the bridge is lost: quick stop
     command_timeout: 0.1         # s: watchdog of a command stream, then the drives stop and hold
     jump_tolerance: 1.5          # x winches.max_velocity x (time since the last command + a cycle)

@@ -69,9 +69,7 @@ class DriveBridge:
         self.configs, self.limits = [], None
         self.mode, self.reason = 'unconfigured', 'not configured'
         self.estop, self.cycles = False, 0
-        self.emcy_since = time.monotonic()
-        self._last_cycle = None
-        self._lock = threading.RLock()
+        self.emcy_since, self._last_cycle, self._lock = time.monotonic(), None, threading.RLock()
 
     @property
     def follower(self) -> CommandFollower | None:
@@ -98,7 +96,8 @@ class DriveBridge:
         """
         self.configs, self.limits = configs, limits
         self.drives = WinchDrives(configs, master, lambda text: self._log('warning', text, 0.0))
-        self.supervision = Supervision(self.drives, self._log, limits.max_velocity, limits.cycle)
+        self.supervision = Supervision(self.drives, self._log, limits.max_velocity, limits.cycle,
+                                       master.tpdo_timeout_cycles)
         self.drives.reach = {cfg.node_id: self.supervision.reach(cfg) for cfg in configs}
         self.drives.open()
 

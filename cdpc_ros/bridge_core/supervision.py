@@ -19,7 +19,9 @@ from cdpc_ros.canopen_master.master import WinchDrives
 
 #: A drive's position may move from its last one by what winches.max_velocity covers in
 #: REACH_FACTOR times the time between their SYNCs plus REACH_SLACK SYNC periods (the drives'
-#: own tracking may overshoot the limit a little; a SYNC sent late stretches one period).
+#: own tracking may overshoot the limit a little; a SYNC sent late stretches one period), or
+#: tpdo_timeout_cycles periods if more: a drive allowed to answer that many SYNCs late may
+#: have sampled its position that much after the SYNC it answers.
 REACH_FACTOR = 1.5
 REACH_SLACK = 2.0
 
@@ -33,12 +35,16 @@ class Supervision:
     log : callable(level, text, every)
     max_velocity, cycle : float
         ``winches.max_velocity`` (rad/s) and the SYNC period (s): what a drive can reach.
+    late_cycles : int
+        SYNCs a drive may answer late (``tpdo_timeout_cycles``): the reach's slack in periods
+        when more than REACH_SLACK.
     """
 
     def __init__(self, drives: WinchDrives, log: Callable[[str, str, float], None],
-                 max_velocity: float = math.inf, cycle: float = 0.0):
+                 max_velocity: float = math.inf, cycle: float = 0.0, late_cycles: int = 0):
         self.drives, self._log = drives, log
         self.max_velocity, self.cycle = max_velocity, cycle
+        self.slack = max(REACH_SLACK, float(late_cycles))   # SYNC periods
         self.stalls = 0     # SYNC cycles held up by more than half the consumer time
         self._told = 0.0    # the SYNC whose winch states were told last (s, wall clock)
 
@@ -49,7 +55,7 @@ class Supervision:
         """
         per_rad = abs(cfg.counts_per_rad)
         return lambda dt: per_rad * self.max_velocity * (REACH_FACTOR * dt
-                                                         + REACH_SLACK * self.cycle)
+                                                         + self.slack * self.cycle)
 
     def answered(self, snap: Mapping[int, DriveState]) -> float:
         """Return the SYNC (s, wall clock) whose winch states to tell now, or 0.

@@ -115,3 +115,21 @@ def test_each_winch_state_is_one_syncs_positions_when_the_master_handles_tpdos_l
         assert set.intersection(*at), f'a state mixes SYNCs: {q}'
         moving += len(at[0]) == 1
     assert moving > 50       # the check bit: most states matched one SYNC only
+
+
+def test_the_reach_of_a_drive_allows_for_answers_as_late_as_tpdo_timeout_cycles():
+    """Two position TPDOs labelled 11 ms apart by their SYNCs, sampled 60 ms apart by a drive
+    running late (a simulated drive on a loaded machine): 2.4 rad at 40 rad/s. Drives that may
+    answer 50 SYNCs late are believed; drives held to 3 are not."""
+    from cdpc_ros.bridge_core.supervision import REACH_FACTOR, Supervision
+    from cdpc_ros.canopen_master.master import DriveConfig
+
+    cfg = DriveConfig(1, 4096, 10.0, 1, 0, 1.0)
+    strict = Supervision(None, None, 40.0, 0.01, late_cycles=3).reach(cfg)
+    lenient = Supervision(None, None, 40.0, 0.01, late_cycles=50).reach(cfg)
+    moved = 40.0 * 0.060 * cfg.counts_per_rad
+    assert strict(0.011) < moved < lenient(0.011)
+    assert strict(0.011) == pytest.approx(cfg.counts_per_rad * 40.0 *
+                                          (REACH_FACTOR * 0.011 + 3 * 0.01))
+    assert Supervision(None, None, 40.0, 0.01).reach(cfg)(0.0) == pytest.approx(
+        cfg.counts_per_rad * 40.0 * 2 * 0.01)            # at least REACH_SLACK periods
