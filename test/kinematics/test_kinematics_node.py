@@ -767,7 +767,23 @@ def test_winch_state_garbage_changes_nothing_and_the_loop_keeps_its_rate(harness
     assert np.max(np.diff(stamps)) < 0.2, np.max(np.diff(stamps))
     assert len(stamps) > 0.5 * 3.5 / 0.005                           # the 200 Hz loop ran
     assert np.allclose(harness.measured(), held, atol=1e-9)          # nothing moved
-    _move(harness, (0.1, 1.0), 0.0)
+    # while the impostor was in the graph no winch state was trusted: goals are refused as
+    # stale until the graph has let it go and a fresh state came
+    refused, accepted = [], []
+
+    def fresh():
+        if accepted:            # asked once more by spin_until: the move is under way
+            return True
+        res = call(harness.node, harness.move, MoveTo.Request(
+            target=Point(x=0.1, y=1.0), platform_height=NAN))
+        if not res.accepted:
+            refused.append(res.message)
+            assert 'no fresh winch state' in res.message, res.message
+        accepted.extend([True] if res.accepted else [])
+        return res.accepted
+    assert spin_until(harness.node, fresh, 10.0), refused[-3:]
+    harness.spin(0.5)                       # the status of the move, not the one before it
+    assert harness.wait_state(('idle',), 30.0, 'done'), harness.status()
 
 
 @pytest.mark.parametrize('override, words', [
