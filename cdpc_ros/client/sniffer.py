@@ -260,24 +260,26 @@ def main(argv: list[str] | None = None) -> int:
         except RuntimeError as err:
             print(f'sniffer: {err}', file=sys.stderr)
             return 1
-    if args.priority:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.priority))
-        except OSError as err:
-            print(f'sniffer: SCHED_FIFO {args.priority}: {err}', file=sys.stderr)
-            return 1
-    bus = backend(args.interface).open(args.channel, 1_000_000)
-    with open(args.out, 'w', encoding='ascii') as f:
-        print('ready', flush=True)
-        while not stop.is_set():
-            m = bus.recv(timeout=0.1)
-            if m is None or (cobs is not None and m.arbitration_id not in cobs):
-                continue
-            f.write(f'{m.timestamp:.6f} {m.arbitration_id:x} {bytes(m.data).hex()}\n')
-    bus.shutdown()
-    for proc in witnesses:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=5)
+    try:                    # the witnesses end with the sniffer, whatever ends it
+        if args.priority:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.priority))
+            except OSError as err:
+                print(f'sniffer: SCHED_FIFO {args.priority}: {err}', file=sys.stderr)
+                return 1
+        bus = backend(args.interface).open(args.channel, 1_000_000)
+        with open(args.out, 'w', encoding='ascii') as f:
+            print('ready', flush=True)
+            while not stop.is_set():
+                m = bus.recv(timeout=0.1)
+                if m is None or (cobs is not None and m.arbitration_id not in cobs):
+                    continue
+                f.write(f'{m.timestamp:.6f} {m.arbitration_id:x} {bytes(m.data).hex()}\n')
+        bus.shutdown()
+    finally:
+        for proc in witnesses:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=5)
     return 0
 
 
