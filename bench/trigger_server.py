@@ -17,7 +17,8 @@ import numpy as np
 import rclpy
 from std_srvs.srv import Trigger
 
-from cdpc_ros.ros.spin import declare_executor_parameter, run
+from cdpc_ros.ros.parameters import declare_table
+from cdpc_ros.ros.spin import executor_row, run
 
 #: The fixed answer of the empty tensions server (the sizes of a real one).
 TENSIONS = np.array([100.0, 120.0, 90.0])
@@ -32,7 +33,7 @@ def main(argv=None):
     def node_factory():
         node = rclpy.create_node('bench_tensions' if tensions else 'bench_trigger'
                                  + ('_events' if events else ''))
-        declare_executor_parameter(node, 'events' if events else 'single')
+        declare_table(node, [executor_row('events' if events else 'single')])
 
         def trigger(req, res):
             res.success = True

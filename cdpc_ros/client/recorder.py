@@ -18,8 +18,8 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from cdpc_ros.ros.parameters import descriptor
-from cdpc_ros.ros.spin import declare_executor_parameter, run
+from cdpc_ros.ros.parameters import declare_table
+from cdpc_ros.ros.spin import executor_row, run
 
 
 def message_class(type_name):
@@ -53,15 +53,16 @@ class BagRecorder(Node):
 
     def __init__(self, **kwargs):
         super().__init__('bag_recorder', **kwargs)
-        self.declare_parameter('output', f'cdpc_bag_{time.strftime("%Y%m%d_%H%M%S")}', descriptor(
-            'bag folder to create (must not exist)', read_only=True))
-        self.declare_parameter('topics', [''], descriptor(
-            'fnmatch patterns of topics to record; [""] records every topic', read_only=True))
-        self.declare_parameter('discovery_period', 0.2, descriptor(
-            'how often new topics are looked for (s)', read_only=True, low=0.01, high=10.0))
-        # hundreds of messages a second: each wake of the SingleThreadedExecutor rebuilds its
-        # wait set in Python, the EventsExecutor dispatches from C++
-        declare_executor_parameter(self, 'events')
+        declare_table(self, (
+            ('output', f'cdpc_bag_{time.strftime("%Y%m%d_%H%M%S")}', 'bag folder to create '
+             '(must not exist)', dict(read_only=True)),
+            ('topics', [''], 'fnmatch patterns of topics to record; [""] records every topic',
+             dict(read_only=True)),
+            ('discovery_period', 0.2, 'how often new topics are looked for (s)',
+             dict(read_only=True, low=0.01, high=10.0)),
+            # hundreds of messages a second: each wake of the SingleThreadedExecutor rebuilds
+            # its wait set in Python, the EventsExecutor dispatches from C++
+            executor_row('events')))
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self.output = self.get_parameter('output').value

@@ -7,13 +7,14 @@ import math
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 
 from cdpc_ros.model.kinematics import MODES
-from cdpc_ros.ros.parameters import descriptor
+from cdpc_ros.ros.parameters import declare_table
 from cdpc_ros.ros.spin import REALTIME_PRIORITY_DOC
 from cdpc_ros.planning.shaping import SHAPERS
 
 _D, _DA = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY
 
-#: (name, default, description, extra descriptor arguments); the README's table lists them.
+#: (name, default, description, descriptor options): cdpc_ros.ros.parameters.declare_table's
+#: rows; docs/parameters.md is generated from them.
 PARAMETERS = (
     ('control_rate', 200.0, 'control loop rate (Hz)', dict(read_only=True, low=1.0, high=1000.0)),
     ('compensation', 'exact', 'inclination model of the inverse kinematics (changeable when '
@@ -75,11 +76,7 @@ def declare(node, crane):
     ValueError
         If a start value is refused (read-only ones included): the node does not start.
     """
-    for name, default, text, extra in PARAMETERS:
-        d = descriptor(text, **extra)
-        if name in _TYPES:
-            d.type = _TYPES[name]
-        node.declare_parameter(name, default, d)
+    declare_table(node, PARAMETERS, _TYPES)
     verdict = check([node.get_parameter(name) for name, *_ in PARAMETERS], False, crane)
     if not verdict.successful:
         raise ValueError(verdict.reason)

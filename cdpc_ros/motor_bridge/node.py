@@ -32,7 +32,7 @@ from cdpc_ros.motor_bridge.status import BridgeStatus
 from cdpc_ros.motor_bridge.trajectories import TrajectoryServer
 from cdpc_ros.ros.conversions import joint_command, joint_state, stamp_seconds, WINCH_NAMES
 from cdpc_ros.ros.estop import subscribe_estop
-from cdpc_ros.ros.parameters import declare_crane_parameters, descriptor
+from cdpc_ros.ros.parameters import declare_crane_parameters
 from cdpc_ros.ros.qos import CONTROL_QOS
 from cdpc_ros.ros.rclpy_private import guard_lifecycle, SideSubscription
 from cdpc_ros.ros.spin import run
@@ -55,14 +55,6 @@ class MotorBridgeNode(LifecycleNode):
         guard_lifecycle(self)
         self.crane = declare_crane_parameters(self)
         bp.declare(self)
-        self.declare_parameter('realtime_priority', 55, descriptor(
-            'SCHED_FIFO priority (1-99) of the CAN process\'s SYNC thread (its other threads one '
-            'below, this node\'s threads two below), 0 for normal scheduling; needs CAP_SYS_NICE '
-            'or an rtprio limit (/etc/security/limits.conf), else a warning', read_only=True,
-            low=0, high=99, integer=True))
-        self.declare_parameter('node_timeout', 0.5, descriptor(
-            'silence of this node after which its CAN process stops the drives and ends (s): '
-            'no emergency stop could reach them', read_only=True, low=0.1, high=10.0))
         self.configs = self._values()[0]   # refuse a start with parameters that make no drives
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.can = None

@@ -13,9 +13,10 @@ from cdpc_ros.canopen_master.errors import DriveConfigError
 from cdpc_ros.canopen_master.config import DriveConfig, MasterConfig
 from cdpc_ros.bridge_core.follower import FollowerLimits
 from cdpc_ros.canopen_master.od import interpolation_period
-from cdpc_ros.ros.parameters import descriptor
+from cdpc_ros.ros.parameters import declare_table
 
-#: (name, default, description, extra descriptor arguments); the README's table lists them.
+#: (name, default, description, descriptor options): cdpc_ros.ros.parameters.declare_table's
+#: rows; docs/parameters.md is generated from them.
 PARAMETERS = (
     ('can.interface', 'socketcan', 'python-can interface: socketcan (hardware), virtual '
      '(simulated drives in this process), udp_multicast (drives in another process)', {}),
@@ -85,6 +86,13 @@ PARAMETERS = (
      'no cdpc/planner_alive for this long (s)', dict(low=0.05, high=30.0)),
     ('trajectory.start_tolerance', 0.001, 'largest distance of a trajectory\'s first point from '
      'the drives\' present targets (rad)', dict(low=1e-6, high=0.1)),
+    ('realtime_priority', 55, 'SCHED_FIFO priority (1-99) of the CAN process\'s SYNC thread (its '
+     'other threads one below, this node\'s threads two below), 0 for normal scheduling; needs '
+     'CAP_SYS_NICE or an rtprio limit (/etc/security/limits.conf), else a warning',
+     dict(read_only=True, low=0, high=99, integer=True)),
+    ('node_timeout', 0.5, 'silence of this node after which its CAN process stops the drives '
+     'and ends (s): no emergency stop could reach them',
+     dict(read_only=True, low=0.1, high=10.0)),
 )
 
 #: Parameters that change what the drives do: refused while the drives are enabled.
@@ -110,11 +118,7 @@ _LISTS = {'drives.node_ids': ParameterType.PARAMETER_INTEGER_ARRAY,
 
 def declare(node):
     """Declare every parameter of :data:`PARAMETERS` on the node."""
-    for name, default, text, extra in PARAMETERS:
-        d = descriptor(text, **extra)
-        if name in _LISTS:
-            d.type = _LISTS[name]
-        node.declare_parameter(name, default, d)
+    declare_table(node, PARAMETERS, _LISTS)
 
 
 def drive_configs(values):

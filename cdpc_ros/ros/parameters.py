@@ -1,6 +1,13 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""Crane parameters on a node: descriptors with ranges, the crane read from them."""
+"""Parameters on a node: one table mechanism for every node, the crane read from its table.
+
+A node's parameters are a table of rows ``(name, default, description, descriptor options)``
+(:func:`descriptor`'s keywords: ``read_only``, ``low``, ``high``, ``integer``, ``values``);
+:func:`declare_table` declares them with their descriptors, which ``ros2 param describe`` shows
+and scripts/generated_docs.py turns into docs/parameters.md. The crane's table is made from
+cdpc_ros.model.params.PARAMETERS with config/crane.yaml's values as defaults.
+"""
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
@@ -30,6 +37,41 @@ def descriptor(description, read_only=False, low=None, high=None, integer=False,
     return d
 
 
+def declare_table(node, table, types=None):
+    """Declare every row of a parameter table on ``node``; return {name: value}.
+
+    ``types``: {name: ParameterType} for rows whose default does not tell the type (an array of
+    floats written as integers, an empty array).
+    """
+    values = {}
+    for name, default, text, extra in table:
+        d = descriptor(text, **extra)
+        if types and name in types:
+            d.type = types[name]
+        values[name] = node.declare_parameter(name, default, d).value
+    return values
+
+
+def crane_table():
+    """Return the crane's parameter table (read-only rows) and its types.
+
+    Defaults are the shipped config/crane.yaml's values.
+    """
+    defaults = load_yaml(config_path()).to_parameters()
+    rows, types = [], {}
+    for name, (length, doc) in PARAMETERS.items():
+        value = defaults[name]
+        if length is None:
+            rows.append((name, float(value), doc,
+                         dict(read_only=True, low=0.0 if name in _POSITIVE else None)))
+            types[name] = ParameterType.PARAMETER_DOUBLE
+        else:
+            rows.append((name, [float(v) for v in value], f'{doc}; {length} values',
+                         dict(read_only=True)))
+            types[name] = ParameterType.PARAMETER_DOUBLE_ARRAY
+    return rows, types
+
+
 def declare_crane_parameters(node):
     """Declare every crane parameter (read-only, described) and build the crane from them.
 
@@ -40,19 +82,6 @@ def declare_crane_parameters(node):
     ValueError
         If the parameters do not describe a physical crane (the message names the parameter).
     """
-    defaults = load_yaml(config_path()).to_parameters()
-    values = {}
-    for name, (length, doc) in PARAMETERS.items():
-        value = defaults[name]
-        if length is None:
-            d = descriptor(doc, read_only=True, low=0.0 if name in _POSITIVE else None)
-            d.type = ParameterType.PARAMETER_DOUBLE
-            value = float(value)
-        else:
-            d = descriptor(f'{doc}; {length} values', read_only=True)
-            d.type = ParameterType.PARAMETER_DOUBLE_ARRAY
-            value = [float(v) for v in value]
-        values[name] = node.declare_parameter(name, value, d).value
-    crane = CraneParams.from_parameters(values)
+    crane = CraneParams.from_parameters(declare_table(node, *crane_table()))
     check_max_payload(crane)
     return crane

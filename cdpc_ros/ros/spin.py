@@ -14,7 +14,6 @@ try:
 except ImportError:          # rclpy < 7.1.4: Jazzy installations from before April 2025
     EventsExecutor = None
 
-from cdpc_ros.ros.parameters import descriptor
 from cdpc_ros.timing.loop import claim_process
 
 
@@ -52,21 +51,20 @@ def report_loop_error(node, loop, what, err):
 
 
 #: Executors a node can choose with its read-only ``executor`` parameter
-#: (:func:`declare_executor_parameter`): rclpy's SingleThreadedExecutor, or rclpy's
+#: (:func:`executor_row`): rclpy's SingleThreadedExecutor, or rclpy's
 #: EventsExecutor (rclpy.experimental, in Jazzy since rclpy 7.1.4), which dispatches from C++
 #: instead of rebuilding a wait set of every entity in Python at each wake.
 EXECUTORS = {'single': 'SingleThreadedExecutor', 'events': 'EventsExecutor'}
 
 
-def declare_executor_parameter(node, default):
-    """Declare the read-only ``executor`` parameter that :func:`run` spins the node with.
+def executor_row(default):
+    """Return the table row of the read-only ``executor`` parameter that :func:`run` spins by.
 
-    Returns its value (a key of :data:`EXECUTORS` unless the user gave another).
+    A row of cdpc_ros.ros.parameters.declare_table; its value is a key of :data:`EXECUTORS`.
     """
-    return node.declare_parameter('executor', default, descriptor(
-        "executor that spins this node: 'single' (rclpy's SingleThreadedExecutor) or 'events' "
-        '(rclpy.experimental.EventsExecutor: less Python per wake)', read_only=True,
-        values=tuple(EXECUTORS))).value
+    return ('executor', default, "executor that spins this node: 'single' (rclpy's "
+            "SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor: less "
+            'Python per wake)', dict(read_only=True, values=tuple(EXECUTORS)))
 
 
 def make_executor(node, threads=1):

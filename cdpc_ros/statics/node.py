@@ -22,10 +22,9 @@ from cdpc_ros.model import inclination as inc
 from cdpc_ros.model import statics
 from cdpc_ros.model import workspace as ws
 from cdpc_ros.model.params import check_finite, check_mass
-from cdpc_ros.ros.parameters import declare_crane_parameters, descriptor
-from cdpc_ros.ros.spin import declare_executor_parameter
+from cdpc_ros.ros.parameters import declare_crane_parameters, declare_table
+from cdpc_ros.ros.spin import executor_row, run
 from cdpc_ros.ros.diagnostics import Diagnostics
-from cdpc_ros.ros.spin import run
 
 METHODS = ('exact', 'icr')
 
@@ -36,26 +35,30 @@ METHODS = ('exact', 'icr')
 MAX_GRID_POINTS = 250_000
 
 
+#: The statics node's own parameters (cdpc_ros.ros.parameters.declare_table's rows).
+PARAMETERS = (
+    ('inclination_method', 'exact', 'default method of compute_inclination when the request '
+     'names none', dict(values=METHODS)),
+    ('workspace.max_points', 250000, 'largest workspace grid a request may ask for (250000 '
+     'points answer in about 1.5 s on the 2-core test machine)',
+     dict(low=1, high=MAX_GRID_POINTS, integer=True)),
+    ('workspace.y_min', 0.0, 'lowest platform height of the workspace grid (m): the floor', {}),
+    ('diagnostics_period', 1.0, 'period of the /diagnostics status (s)',
+     dict(read_only=True, low=0.01, high=60.0)),
+    # rclpy's EventsExecutor: about 0.06 ms less per call than the SingleThreadedExecutor,
+    # which visits all 19 of this node's entities in Python at every wake (README,
+    # Benchmarks); 'single' falls back on it
+    executor_row('events'),
+)
+
+
 class StaticsNode(Node):
     """Serve the crane's static model (cdpc_ros.model) over ROS 2 services."""
 
     def __init__(self, **kwargs):
         super().__init__('statics', **kwargs)
         self.crane = declare_crane_parameters(self)
-        self.declare_parameter('inclination_method', 'exact', descriptor(
-            'default method of compute_inclination when the request names none',
-            values=METHODS))
-        self.declare_parameter('workspace.max_points', 250000, descriptor(
-            'largest workspace grid a request may ask for (250000 points answer in about 1.5 s '
-            'on the 2-core test machine)', low=1, high=MAX_GRID_POINTS, integer=True))
-        self.declare_parameter('workspace.y_min', 0.0, descriptor(
-            'lowest platform height of the workspace grid (m): the floor'))
-        self.declare_parameter('diagnostics_period', 1.0, descriptor(
-            'period of the /diagnostics status (s)', read_only=True, low=0.01, high=60.0))
-        # rclpy's EventsExecutor: about 0.06 ms less per call than the SingleThreadedExecutor,
-        # which visits all 19 of this node's entities in Python at every wake (README,
-        # Benchmarks); 'single' falls back on it
-        declare_executor_parameter(self, 'events')
+        declare_table(self, PARAMETERS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._stats = {'served': 0, 'failed': 0, 'last_error': ''}
         self._started = time.monotonic()

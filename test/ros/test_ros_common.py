@@ -14,7 +14,8 @@ from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from cdpc_ros.ros import spin
-from cdpc_ros.ros.spin import declare_executor_parameter, make_executor
+from cdpc_ros.ros.parameters import declare_table
+from cdpc_ros.ros.spin import executor_row, make_executor
 
 # A node whose context is shut down at the rcl level, as rclpy's SIGTERM handler does, without
 # the guard-condition wake that normally follows: a bare executor.spin() then waits forever
@@ -23,7 +24,8 @@ from cdpc_ros.ros.spin import declare_executor_parameter, make_executor
 SCRIPT = textwrap.dedent('''
     import sys, threading, time
     import rclpy.node
-    from cdpc_ros.ros.spin import declare_executor_parameter, run
+    from cdpc_ros.ros.parameters import declare_table
+    from cdpc_ros.ros.spin import executor_row, run
 
     class Node(rclpy.node.Node):
         def close_on_exit(self):
@@ -31,7 +33,7 @@ SCRIPT = textwrap.dedent('''
 
     def factory():
         node = Node('run_exit_test')
-        declare_executor_parameter(node, sys.argv[1])
+        declare_table(node, [executor_row(sys.argv[1])])
         ctx = node.context
 
         def shut():
@@ -71,7 +73,7 @@ def test_make_executor_follows_the_executor_parameter(monkeypatch):
             node = rclpy.create_node('make_executor_test', context=context,
                                      parameter_overrides=overrides)
             if value is not None:
-                assert declare_executor_parameter(node, 'events') == value
+                assert declare_table(node, [executor_row('events')])['executor'] == value
             try:
                 executors.append(make_executor(node))
                 made.append(type(executors[-1]))
@@ -89,7 +91,7 @@ def test_make_executor_follows_the_executor_parameter(monkeypatch):
         monkeypatch.setattr(spin, 'EventsExecutor', None)
         node = rclpy.create_node('make_executor_test', context=context,
                                  parameter_overrides=[Parameter('executor', value='events')])
-        declare_executor_parameter(node, 'events')
+        declare_table(node, [executor_row('events')])
         executors.append(make_executor(node))
         assert type(executors[-1]) is SingleThreadedExecutor
         node.destroy_node()
