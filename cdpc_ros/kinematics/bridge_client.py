@@ -29,6 +29,10 @@ from trajectory_msgs.msg import JointTrajectory
 from cdpc_ros.ros.conversions import joint_trajectory, stamp_seconds, WINCH_NAMES
 from cdpc_ros.ros.qos import LATCHED_QOS
 
+#: Silence of a trajectory's feedback after which it no longer plays (s): the bridge tells its
+#: progress at 20 Hz while the winches follow it or stop from it.
+FEEDBACK_SILENCE = 0.5
+
 
 class BridgeClient:
     """Send trajectories to the motor bridge and hear how they go (see the module docstring).
@@ -77,8 +81,12 @@ class BridgeClient:
 
     @property
     def playing(self) -> bool:
-        """Whether a trajectory sent is not ended yet by the bridge's result (stopping too)."""
-        return self._handle is not None
+        """Whether a trajectory sent still plays or stops on the bridge.
+
+        Not ended by its result, and its feedback (20 Hz while it moves) heard within
+        FEEDBACK_SILENCE: a result whose answer was lost does not hold this forever.
+        """
+        return self._handle is not None and time.monotonic() - self._fed < FEEDBACK_SILENCE
 
     def play(self, samples, timeout: float = 5.0) -> float:
         """Send the winch trajectory of a plan's samples; return its start (the bridge's s).
@@ -102,7 +110,7 @@ class BridgeClient:
             if not handle.accepted:
                 answered.set()
                 return
-            self._handle = handle
+            self._handle, self._fed = handle, time.monotonic()
             res = await handle.get_result_async()
             box['result'] = res.result
             answered.set()
@@ -120,10 +128,10 @@ class BridgeClient:
             raise ValueError('the motor bridge did not take the trajectory')
         raise ValueError('the motor bridge did not start the trajectory in time')
 
-    _start = 0.0
+    _start = _fed = 0.0        # the bridge's start (its clock); when feedback was last heard
 
     def _feedback(self, msg):
-        now = time.monotonic()
+        now = self._fed = time.monotonic()
         fb = msg.feedback
         started = self._started
         if started is not None and not started.is_set():
