@@ -629,12 +629,19 @@ def test_an_eds_that_lacks_a_required_object_is_refused_before_the_bus(tmp_path,
         b.close()
 
 
+def _cycle(bridge, now):
+    """One cycle at the time ``now`` passed (s, monotonic), then a real period for the drives'
+    threads to answer its SYNC, as the loop would leave them."""
+    bridge.core.cycle(now=now)
+    time.sleep(0.005)
+
+
 def _cycles_by_hand(bridge):
     """Stop the SYNC loop: the test runs the cycles, at the times it passes (s, monotonic)."""
     bridge.side.loop.stop()
     t = time.monotonic()
     for k in range(5):
-        bridge.core.cycle(now=t + 0.005 * k)
+        _cycle(bridge, t + 0.005 * k)
     return t + 0.02
 
 
@@ -645,9 +652,9 @@ def test_a_short_stall_is_counted_and_the_bridge_goes_on(bridge):
     bridge.capture()
     t = _cycles_by_hand(bridge)
     stalls = bridge.core.stalls
-    bridge.core.cycle(now=t + 0.085)
+    _cycle(bridge, t + 0.085)
     assert bridge.core.stalls == stalls + 1
-    bridge.core.cycle(now=t + 0.09)
+    _cycle(bridge, t + 0.09)
     assert bridge.core.mode == 'run', bridge.core.reason
     assert any('stalled for 85 ms' in text for _, (level, text) in
                [(n, a) for n, a in bridge.told if n == 'log'])
@@ -660,7 +667,7 @@ def test_a_stalled_bridge_quick_stops_when_it_resumes(bridge):
     bridge.up()
     bridge.capture()
     t = _cycles_by_hand(bridge)
-    bridge.core.cycle(now=t + 0.12)
+    _cycle(bridge, t + 0.12)
     assert bridge.core.mode == 'quick_stop'
     assert 'stalled for 120 ms' in bridge.core.reason
 
