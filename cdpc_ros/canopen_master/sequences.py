@@ -133,22 +133,24 @@ def reconfigure_reset(group: DriveGroup) -> None:
         Naming the drive whose position jumped (re-home it first), or from the configuration.
     """
     from cdpc_ros.canopen_master.configure import DriveSdo
-    reset = group.watch.reset_since_configured()
-    known = group.snapshot()
-    for nid in reset:
-        at, last = DriveSdo(group.nodes[nid], nid).read(c.POSITION_ACTUAL), known[nid].position
-        reach = group.reach[nid](0.0) if nid in group.reach else 0.0
-        if abs(at - last) > reach:
-            raise DriveError(f'drive {nid} reset and its position actual is {at} counts, '
-                             f'{at - last:+d} from the last known one (within {reach:.0f}): '
-                             'its homing is lost; re-home it, then recover')
-    if reset:
-        group.configure(reset)
-        for nid in reset:            # its heartbeat starts with its 0x1017
-            try:
-                group.nodes[nid].nmt.wait_for_heartbeat(timeout=group.heartbeat_timeout)
-            except canopen.nmt.NmtError:
-                pass                 # named by the caller's heartbeat check
+    with group.watch.hold_lock:     # a hold by SDO under way ends first: one SDO client
+        reset = group.watch.reset_since_configured()
+        known = group.snapshot()
+        for nid in reset:
+            at = DriveSdo(group.nodes[nid], nid).read(c.POSITION_ACTUAL)
+            last = known[nid].position
+            reach = group.reach[nid](0.0) if nid in group.reach else 0.0
+            if abs(at - last) > reach:
+                raise DriveError(f'drive {nid} reset and its position actual is {at} counts, '
+                                 f'{at - last:+d} from the last known one (within {reach:.0f}): '
+                                 'its homing is lost; re-home it, then recover')
+        if reset:
+            group.configure(reset)
+            for nid in reset:            # its heartbeat starts with its 0x1017
+                try:
+                    group.nodes[nid].nmt.wait_for_heartbeat(timeout=group.heartbeat_timeout)
+                except canopen.nmt.NmtError:
+                    pass                 # named by the caller's heartbeat check
 
 
 def quick_stop(group: DriveGroup, targets: Mapping[int, float] | None = None,
