@@ -23,8 +23,9 @@ def spin_until(node, predicate, timeout, step=0.01):
 #: wait_for_server see the server from the client's side only; Fast DDS's server drops an answer
 #: when it has not matched the client's reader within 100 ms of the request (rmw_fastrtps,
 #: rmw_send_response), which a busy machine's discovery may take: the request would go
-#: unanswered.
-DISCOVERY_SETTLE = 0.5
+#: unanswered (seen with 0.5 s on a loaded 2-core machine: a winch trajectory's goal answer lost
+#: in 4 of 5 runs of the motor-bridge tests).
+DISCOVERY_SETTLE = 1.0
 
 
 def call(node, client, request, timeout=10.0):

@@ -207,11 +207,13 @@ def test_a_trajectory_sent_through_the_action_is_played_to_its_end(bridge):
     try:
         before = time.time()
         done = play(client, t, q, qd)
+        after = time.time()
     finally:
         client.destroy_node()
     assert done.accepted and done.success, done
     assert done.played == pytest.approx(1.5)
-    assert before < done.start < before + 1.0
+    # started after it was sent, and its whole 1.5 s played before the result came
+    assert before < done.start and done.start + done.played <= after + 0.02
     assert any(m.state == BridgeState.PLAYING for m in bridge.bridge_states)
     assert bridge.wait(lambda: bridge.told(BridgeState.READY), 2.0)
     # measured at the drives: the winches went where the trajectory ends, and passed its middle
