@@ -239,8 +239,8 @@ class KinematicsNode(Node):
         latest = self.watch.latest
         if latest is not None and now - latest[0] < self.p('winch_state_timeout') \
                 and not self._solver.busy():
-            # a pose is measured only once the bridge's own result ended the last trajectory
-            # (a stopped one decelerates on the bridge after the goal ended here)
+            # a pose is measured only once the bridge has ended the last trajectory (its result,
+            # or its feedback silent): a stopped one decelerates there after the goal ended here
             if not self.ctl.holding and not self.no_bridge and self.watch.run >= 3 \
                     and self._bridge_ready and not self.bridge.playing \
                     and now - self._start_tried > 1.0:

@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-
 #: Gravity acceleration used by the paper (m/s^2), ``g`` of eq. 4.
 GRAVITY = 9.81
 

@@ -8,7 +8,6 @@ on the same bus from a python-can bus of its own and hears the drives' position 
 (bench/soak.WinchTap), as a third device on a real bus would.
 """
 
-import os
 import time
 
 import can
@@ -16,6 +15,7 @@ import numpy as np
 import rclpy
 
 from bench import soak
+from helpers.drives_process import udp_channel
 from cdpc_ros.canopen_master.backends import backend
 from cdpc_ros.client.commander import CraneCommander, GoalStatus
 from cdpc_ros.paths import config_path
@@ -36,7 +36,7 @@ def _since(tap, t0):
 
 
 def test_a_foreign_nmt_stop_ends_the_goal_with_the_bridges_reason_and_moves_nothing(tmp_path):
-    channel = f'239.74.163.4:{45200 + os.getpid() % 500}'
+    channel = udp_channel()
     tap = soak.WinchTap(channel, read_drives_yaml(config_path('drives_sim.yaml')))
     rogue = backend('udp_multicast').open(channel, 1_000_000)
     procs = soak.start_crane(str(tmp_path), channel)
