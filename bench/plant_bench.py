@@ -80,7 +80,8 @@ def lockstep(cfg, crane, seconds):
     with lockstep_with_master(cfg, configs, channel) as (sim, master, held):
         targets = dict(held)
         cycles = int(seconds * 200)
-        step = [round(0.02 / crane.winch_radius * cfg_.counts_per_rad / 200) for cfg_ in configs]
+        step = [round(0.02 / r * cfg_.counts_per_rad / 200)
+                for cfg_, r in zip(configs, crane.winch_radius)]
         t0 = time.perf_counter()
         start = sim.steps
         for k in range(cycles):
@@ -132,7 +133,8 @@ def realtime(cfg, crane, seconds, ros=False):
         master.configure()
         targets = dict(master.enable())
         cycles = int(seconds * 200)
-        step = [round(0.02 / crane.winch_radius * cfg_.counts_per_rad / 200) for cfg_ in configs]
+        step = [round(0.02 / r * cfg_.counts_per_rad / 200)
+                for cfg_, r in zip(configs, crane.winch_radius)]
         cpu0, t0 = _cpu_seconds(proc.pid), time.monotonic()
         for k in range(cycles):
             sign = -1 if k < cycles // 2 else 1

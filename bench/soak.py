@@ -249,15 +249,18 @@ class Hostile:
         return msg
 
 
-def start_crane(out, channel):
-    """Start the simulated crane, the motor bridge and the kinematics node as processes."""
+def start_crane(out, channel, sim_args=()):
+    """Start the simulated crane, the motor bridge and the kinematics node as processes.
+
+    ``sim_args``: more arguments of the simulated crane (a true crane's ``--crane --drives``).
+    """
     from cdpc_ros.client.launching import NodeProcess
     from cdpc_ros.paths import config_path, simulation_rate
 
     crane = config_path('crane.yaml')
     return [
         NodeProcess('simulated_crane', None, [], log_dir=out,
-                    args=['--ros', '--channel', channel]),
+                    args=['--ros', '--channel', channel, *sim_args]),
         NodeProcess('kinematics_node', crane, ['-p', f'control_rate:={simulation_rate()}'],
                     log_dir=out),
         NodeProcess('motor_bridge_node', crane, ['--params-file', config_path('drives_sim.yaml'),

@@ -17,6 +17,8 @@
       gear_radii: [0.02, 0.04]       # r_g1, r_g2 (m), eq. 71, assumed
       gear_ratio: 10.0               # triple-stage reducer of the paper
       hoist_zero_length: 1.0         # h_l when the drum angle is zero (m): the homing reference
+      # hoist_point: [0.03, -0.21]   # H in F_p (m), where it differs from eq. 71's construction
+      #                              # c + [r_h, -(r_g1 + r_g2)], its default (measure it)
     platform:
       mass: 3.0                      # kg, assumed (platform, drum and hoist without payload)
     payload:
@@ -32,7 +34,8 @@
       structural_damping: 0.02       # cables' damping ratio at the platform's translation mode (assumed)
       swing_damping: 0.0             # damping ratio of the payload's swing (air drag neglected)
     winches:
-      drum_radius: 0.05              # m: cable paid out per winch radian (assumed)
+      drum_radius: 0.05              # m: cable paid out per winch radian (assumed); one value for
+                                     # the three winches, or [r_w1, r_w2, r_w3]
       max_velocity: 40.0             # rad/s at the winch (2 m/s of cable)
       max_acceleration: 400.0        # rad/s^2
       min_angle: -400.0              # rad: 20 m of cable either side of the homing reference

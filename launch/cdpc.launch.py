@@ -12,6 +12,9 @@ Launch arguments:
 - ``sim_channel``: the simulated bus, ``group:port`` (default: port 43113 + ROS_DOMAIN_ID, so
   that launches in different ROS domains do not share drives).
 - ``crane_config``, ``drives_config``: other parameter files.
+- ``sim_crane``, ``sim_drives``: the crane and drives files the simulated crane is built from,
+  when it is not its model (default: ``crane_config`` and ``config/drives_sim.yaml``, the files
+  the nodes read): a true crane of ``python -m cdpc_ros.sim.true_crane``.
 - ``autostart:=false``: leave the motor bridge unconfigured (configure and activate it with
   ``ros2 lifecycle set /motor_bridge configure`` and ``activate``).
 - ``dds_profile``: the Fast DDS profile of the processes it starts (default
@@ -102,6 +105,10 @@ def generate_launch_description():
                               default_value=os.path.join(share, 'config', 'crane.yaml')),
         DeclareLaunchArgument('drives_config',
                               default_value=os.path.join(share, 'config', 'drives.yaml')),
+        DeclareLaunchArgument('sim_crane', default_value=crane,
+                              description='crane file of the simulated crane (a true crane)'),
+        DeclareLaunchArgument('sim_drives', default_value=sim_yaml,
+                              description='drives file of the simulated crane (its offsets)'),
         DeclareLaunchArgument('simulate', default_value='false',
                               description='the simulated crane (drives and MuJoCo plant) on '
                               'udp_multicast instead of the drives on can0'),
@@ -116,7 +123,8 @@ def generate_launch_description():
         OpaqueFunction(function=_dds),
         Node(package='cdpc_ros', executable='simulated_crane', name='cdpc_plant',
              output='screen', arguments=['--ros', '--channel', channel,
-                                         '--crane', crane, '--drives', sim_yaml],
+                                         '--crane', LaunchConfiguration('sim_crane'),
+                                         '--drives', LaunchConfiguration('sim_drives')],
              condition=IfCondition(simulate)),
         Node(package='cdpc_ros', executable='statics_node', name='statics', output='screen',
              parameters=[crane]),

@@ -92,9 +92,27 @@ def parameter_tables():
                 if close is not None and cls is KinematicsNode:
                     close()
                 node.destroy_node()
+        lines += instrument_rows(rclpy)
     finally:
         rclpy.try_shutdown()
     return '\n'.join(lines).rstrip() + '\n'
+
+
+def instrument_rows(rclpy):
+    """Return the rows of the simulated crane's instrument (node ``cdpc_plant``)."""
+    from cdpc_ros.ros.parameters import declare_table
+    from cdpc_ros.sim.observer import PARAMETERS
+
+    node = rclpy.create_node('cdpc_plant')
+    try:
+        declare_table(node, PARAMETERS)
+        return ['## simulated_crane --ros (node `cdpc_plant`: its instrument)', '',
+                'What `cdpc/payload_observed` and `cdpc/platform_observed` are: a tracker\'s '
+                'view of a marker on the payload (`cdpc_ros/sim/observer.py`); '
+                '`--ros-args -p observer.noise:=0.001` after the crane\'s own options.', ''] \
+            + _rows(node, [name for name, *_ in PARAMETERS]) + ['']
+    finally:
+        node.destroy_node()
 
 
 def layout():

@@ -51,6 +51,10 @@ def parse(argv=None):
                    metavar=('AT', 'FOR'),
                    help='stop the kinematics node (SIGSTOP) AT s into each pick-and-place, FOR '
                    's, then let it go on (SIGCONT): the bridge plays the trajectory it has')
+    p.add_argument('--true-crane', type=int, default=None, metavar='SEED',
+                   help='simulate a true crane drawn from SEED (python -m cdpc_ros.sim.true_crane)'
+                   ', the nodes on the nominal crane.yaml: the payload lands off by the model '
+                   'error')
     args = p.parse_args(argv)
     args.runs = [tuple(r.split(':')) if ':' in r else (r, 'zv') for r in args.runs]
     if args.rate is None:
@@ -83,6 +87,15 @@ def start(args, out):
     from cdpc_ros.canopen_master.config import read_drives_yaml
 
     ids = [c.node_id for c in read_drives_yaml(config_path('drives_sim.yaml'))]
+    plant = ['--ros', '--channel', args.channel]
+    if args.true_crane is not None:
+        import subprocess
+        import sys
+
+        pair = subprocess.run([sys.executable, '-m', 'cdpc_ros.sim.true_crane', '--seed',
+                               str(args.true_crane), '--out', os.path.join(out, 'true_crane')],
+                              check=True, capture_output=True, text=True).stdout.split()
+        plant += ['--crane', pair[0], '--drives', pair[1]]
     return bag, [
         BusSniffer(args.channel, os.path.join(out, 'bus.txt'), ids),
         # SCHED_FIFO 45, below the nodes' 50 and the simulated hardware's 60: at normal
@@ -90,8 +103,7 @@ def start(args, out):
         NodeProcess('bag_recorder', None, ['-p', f'output:={bag}',
                                            '-p', "topics:=['/cdpc/*', '/diagnostics']"],
                     log_dir=logs, realtime_priority=RECORDER_PRIORITY),
-        NodeProcess('simulated_crane', None, [], log_dir=logs,
-                    args=['--ros', '--channel', args.channel]),
+        NodeProcess('simulated_crane', None, [], log_dir=logs, args=plant),
         NodeProcess('statics_node', crane, [], log_dir=logs),
         NodeProcess('kinematics_node', crane, rate + [
             '-p', f'monitor_decimation:={max(1, round(args.rate / 50))}'], log_dir=logs),

@@ -119,9 +119,12 @@ def hoist_limits(crane):
     The loop drum turns by the difference of the loop strands' effective lengths, phi =
     (L_1 - L_2) / (2 r_p) with the platform still (cdpc_ros.model.geometry.effective_lengths),
     and the hoist drum by phi / gear_ratio: with each strand paid out at most at the winch
-    limit x winches.drum_radius, h_l changes at most r_h / (r_p gear_ratio) times that.
+    limit x winches.drum_radius (r_w1, r_w2 of the loop's winches, both turning at the limit
+    in opposite senses: (r_w1 + r_w2) / 2 per strand on average), h_l changes at most r_h /
+    (r_p gear_ratio) times that.
     """
-    scale = crane.r_h * crane.winch_radius / (crane.r_p * crane.gear_ratio)
+    strand = 0.5 * float(crane.winch_radius[0] + crane.winch_radius[1])
+    scale = crane.r_h * strand / (crane.r_p * crane.gear_ratio)
     return {'trajectory.max_velocity': scale * crane.winch_max_velocity,
             'trajectory.max_acceleration': scale * crane.winch_max_acceleration}
 

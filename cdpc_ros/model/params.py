@@ -30,12 +30,15 @@ PARAMETERS = {
     'geometry.gear_radii': (2, 'gear radii r_g1, r_g2 of eq. 71 (m)'),
     'geometry.gear_ratio': (None, 'reduction from the loop drum to the hoist drum (-)'),
     'geometry.hoist_zero_length': (None, 'hoist length h_l at zero drum angle (m)'),
+    'geometry.hoist_point': (2, 'hoist point H in the platform frame (m); empty: eq. 71, '
+                                'c + [r_h, -(r_g1 + r_g2)]'),
     'platform.mass': (None, 'platform mass m (kg)'),
     'payload.max_mass': (None, 'largest payload mass (kg)'),
     'cables.t_min': (None, 'smallest admissible cable tension (N)'),
     'cables.t_max': (None, 'largest admissible cable tension (N)'),
     'cables.stiffness': (3, 'cable stiffness k_1, k_2, k_3 of eq. 17 (N/m)'),
-    'winches.drum_radius': (None, 'winch drum radius: cable paid out per radian (m)'),
+    'winches.drum_radius': (3, 'winch drum radii r_w1, r_w2, r_w3: cable paid out per radian '
+                               '(m)'),
     'winches.max_velocity': (None, 'largest winch angular velocity (rad/s)'),
     'winches.max_acceleration': (None, 'largest winch angular acceleration (rad/s^2)'),
     'winches.min_angle': (None, 'smallest winch angle (rad)'),
@@ -43,8 +46,16 @@ PARAMETERS = {
 }
 
 
+#: Parameters that may be left out or empty (their default is a construction of the others).
+OPTIONAL = {'geometry.hoist_point'}
+#: Per-winch parameters that accept one value for all three winches.
+PER_WINCH = {'winches.drum_radius'}
+
+
 def _vector(params, name):
     length, _ = PARAMETERS[name]
+    if name in OPTIONAL and np.size(params.get(name, [])) == 0:
+        return None
     try:
         value = np.asarray(params[name], dtype=float)
     except KeyError:
@@ -52,6 +63,8 @@ def _vector(params, name):
     except (TypeError, ValueError):
         raise ValueError(
             f'crane parameter {name!r} must be numeric, got {params[name]!r}') from None
+    if name in PER_WINCH and value.ndim == 0:
+        value = np.full(3, float(value))
     if length is None:
         if value.ndim != 0:
             raise ValueError(f'crane parameter {name!r} must be a number, got {params[name]!r}')
@@ -84,7 +97,10 @@ class CraneParams:
     c : ndarray, shape (2,)
         Platform centre of mass in the platform frame (m).
     h : ndarray, shape (2,)
-        Hoist point H in the platform frame, eq. 71: ``c + [r_h, -(r_g1 + r_g2)]`` (m).
+        Hoist point H in the platform frame (m): ``hoist_point`` where given, else eq. 71's
+        construction ``c + [r_h, -(r_g1 + r_g2)]``.
+    hoist_point : ndarray, shape (2,), or None
+        H as given (``geometry.hoist_point``), None for eq. 71's construction.
     gear_ratio : float
         Loop drum angle per hoist drum angle (-).
     hoist_zero_length : float
@@ -95,8 +111,10 @@ class CraneParams:
         Admissible cable tensions (N).
     k : ndarray, shape (3,)
         Cable stiffness (N/m), eq. 17.
-    winch_radius, winch_max_velocity, winch_max_acceleration, winch_min_angle, winch_max_angle
-        Winch drum radius (m) and limits (rad/s, rad/s^2, rad).
+    winch_radius : ndarray, shape (3,)
+        Winch drum radius of each cable's winch (m): cable paid out per radian.
+    winch_max_velocity, winch_max_acceleration, winch_min_angle, winch_max_angle
+        Winch limits (rad/s, rad/s^2, rad), the same for the three winches.
     """
 
     a: np.ndarray
@@ -112,17 +130,23 @@ class CraneParams:
     t_min: float
     t_max: float
     k: np.ndarray
-    winch_radius: float
+    winch_radius: np.ndarray
     winch_max_velocity: float
     winch_max_acceleration: float
     winch_min_angle: float
     winch_max_angle: float
+    hoist_point: np.ndarray | None = None
     h: np.ndarray = field(init=False)
 
     def __post_init__(self):
-        hoist = self.c + np.array([self.r_h, -float(np.sum(self.gear_radii))])  # eq. 71
+        if self.hoist_point is None:
+            hoist = self.c + np.array([self.r_h, -float(np.sum(self.gear_radii))])  # eq. 71
+        else:
+            hoist = np.array(self.hoist_point, dtype=float)
         object.__setattr__(self, 'h', hoist)
-        for arr in (self.a, self.b, self.c, self.h, self.k, self.gear_radii):
+        radius = np.broadcast_to(np.asarray(self.winch_radius, dtype=float), (3,)).copy()
+        object.__setattr__(self, 'winch_radius', radius)
+        for arr in (self.a, self.b, self.c, self.h, self.k, self.gear_radii, self.winch_radius):
             arr.setflags(write=False)
         self._validate()
 
@@ -144,11 +168,12 @@ class CraneParams:
             hoist_zero_length=float(v['geometry.hoist_zero_length']),
             mass=float(v['platform.mass']), max_payload=float(v['payload.max_mass']),
             t_min=float(v['cables.t_min']), t_max=float(v['cables.t_max']),
-            k=v['cables.stiffness'], winch_radius=float(v['winches.drum_radius']),
+            k=v['cables.stiffness'], winch_radius=v['winches.drum_radius'],
             winch_max_velocity=float(v['winches.max_velocity']),
             winch_max_acceleration=float(v['winches.max_acceleration']),
             winch_min_angle=float(v['winches.min_angle']),
-            winch_max_angle=float(v['winches.max_angle']))
+            winch_max_angle=float(v['winches.max_angle']),
+            hoist_point=v['geometry.hoist_point'])
 
     def to_parameters(self) -> dict[str, object]:
         """Return the flat ``{dotted name: value}`` dict that :meth:`from_parameters` reads."""
@@ -162,7 +187,9 @@ class CraneParams:
             'geometry.hoist_zero_length': self.hoist_zero_length,
             'platform.mass': self.mass, 'payload.max_mass': self.max_payload,
             'cables.t_min': self.t_min, 'cables.t_max': self.t_max,
-            'cables.stiffness': self.k.tolist(), 'winches.drum_radius': self.winch_radius,
+            'geometry.hoist_point': [] if self.hoist_point is None else self.h.tolist(),
+            'cables.stiffness': self.k.tolist(),
+            'winches.drum_radius': self.winch_radius.tolist(),
             'winches.max_velocity': self.winch_max_velocity,
             'winches.max_acceleration': self.winch_max_acceleration,
             'winches.min_angle': self.winch_min_angle, 'winches.max_angle': self.winch_max_angle,
@@ -187,7 +214,9 @@ class CraneParams:
         positive('geometry.hoist_drum_radius', self.r_h)
         positive('geometry.gear_ratio', self.gear_ratio)
         positive('platform.mass', self.mass)
-        positive('winches.drum_radius', self.winch_radius)
+        if np.any(self.winch_radius <= 0):
+            raise ValueError(f"crane parameter 'winches.drum_radius' must be > 0, "
+                             f'got {self.winch_radius.tolist()}')
         positive('winches.max_velocity', self.winch_max_velocity)
         positive('winches.max_acceleration', self.winch_max_acceleration)
         if np.any(self.gear_radii <= 0):
@@ -262,6 +291,7 @@ def check_geometry(crane: CraneParams) -> None:
       to A_3): a platform wider than its frame cannot hang between its cables;
     - the centre of mass below P (c_y < 0: P is on the top edge), horizontally between B_1 and
       B_3, and closer to P than the exit points are to the floor;
+    - the hoist point H below P (h_y < 0);
     - hoist_zero_length >= 0 (a length).
     """
     a, b, c, r_p = crane.a, crane.b, crane.c, crane.r_p
@@ -296,6 +326,9 @@ def check_geometry(crane: CraneParams) -> None:
     if not np.hypot(*c) < float(a[:, 1].min()):
         raise ValueError(f'{com} closer to P than the exit points are to the floor '
                          f'({float(a[:, 1].min()):g} m); got {c.tolist()}')
+    if not crane.h[1] < 0.0:
+        raise ValueError("crane parameter 'geometry.hoist_point' must lie below P, which is on "
+                         f'the platform\'s top edge (h_y < 0); got {crane.h.tolist()}')
     if crane.hoist_zero_length < 0.0:
         raise ValueError("crane parameter 'geometry.hoist_zero_length' is a length (>= 0 m), "
                          f'got {crane.hoist_zero_length}')

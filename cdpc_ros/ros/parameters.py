@@ -3,7 +3,8 @@
 """Parameters on a node: one table mechanism for every node, the crane read from its table.
 
 A node's parameters are a table of rows ``(name, default, description, descriptor options)``
-(:func:`descriptor`'s keywords: ``read_only``, ``low``, ``high``, ``integer``, ``values``);
+(:func:`descriptor`'s keywords: ``read_only``, ``low``, ``high``, ``integer``, ``values``,
+``dynamic``);
 :func:`declare_table` declares them with their descriptors, which ``ros2 param describe`` shows
 and scripts/generated_docs.py turns into docs/parameters.md. The crane's table is made from
 cdpc_ros.model.params.PARAMETERS with config/crane.yaml's values as defaults.
@@ -13,7 +14,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType
 
 from cdpc_ros.model.workspace import check_max_payload
-from cdpc_ros.model.params import CraneParams, load_yaml, PARAMETERS
+from cdpc_ros.model.params import CraneParams, load_yaml, OPTIONAL, PARAMETERS, PER_WINCH
 from cdpc_ros.paths import config_path
 
 
@@ -22,9 +23,14 @@ _POSITIVE = {'geometry.loop_drum_radius', 'geometry.hoist_drum_radius', 'geometr
              'winches.max_acceleration'}
 
 
-def descriptor(description, read_only=False, low=None, high=None, integer=False, values=None):
-    """Build a ParameterDescriptor with an optional range (and the allowed values in the text)."""
-    d = ParameterDescriptor(description=description, read_only=read_only)
+def descriptor(description, read_only=False, low=None, high=None, integer=False, values=None,
+               dynamic=False):
+    """Build a ParameterDescriptor with an optional range (and the allowed values in the text).
+
+    ``dynamic``: the parameter may be given as a number or as an array (dynamic typing).
+    """
+    d = ParameterDescriptor(description=description, read_only=read_only,
+                            dynamic_typing=dynamic)
     if values:
         d.additional_constraints = 'one of: ' + ', '.join(values)
     if low is not None or high is not None:
@@ -65,6 +71,13 @@ def crane_table():
             rows.append((name, float(value), doc,
                          dict(read_only=True, low=0.0 if name in _POSITIVE else None)))
             types[name] = ParameterType.PARAMETER_DOUBLE
+        elif name in PER_WINCH:     # one number, or one per winch
+            text = f'{doc}; {length} values, or one for all'
+            rows.append((name, [float(v) for v in value], text,
+                         dict(read_only=True, dynamic=True)))
+        elif name in OPTIONAL:      # an empty array (rclpy types it as bytes) or the values
+            rows.append((name, [float(v) for v in value], f'{doc}; {length} values or none',
+                         dict(read_only=True, dynamic=True)))
         else:
             rows.append((name, [float(v) for v in value], f'{doc}; {length} values',
                          dict(read_only=True)))

@@ -74,8 +74,8 @@ class SimulatedCrane:
         self._tensions = self.plant.tensions.tolist()   # of the last step, for the TPDOs
         self._stale = False     # the plant stepped since self._tensions were read
         scale = min(abs(cfg.counts_per_rad) for cfg in self.configs)
-        counts = [cfg.to_counts(s / plant_cfg.winch_radius)
-                  for cfg, s in zip(self.configs, self.plant.payouts)]
+        counts = [cfg.to_counts(s / r) for cfg, s, r in
+                  zip(self.configs, self.plant.payouts, plant_cfg.winch_radius)]
         self.drives = SimulatedDrives(channel, [c.node_id for c in self.configs], counts,
                                       max_velocity=scale * max_velocity,
                                       max_acceleration=scale * max_acceleration,
@@ -115,7 +115,8 @@ class SimulatedCrane:
         index = self.configs.index(cfg)
         # per mille of rated torque per N: the tension on the winch drum (N m at the winch),
         # through the gear, signed as the drive counts
-        per_newton = cfg.sign * self.cfg.winch_radius / (cfg.gear_ratio * cfg.rated_torque) * 1e3
+        radius = self.cfg.winch_radius[index]
+        per_newton = cfg.sign * radius / (cfg.gear_ratio * cfg.rated_torque) * 1e3
 
         def torque(drive):
             return self.tensions()[index] * per_newton
@@ -138,9 +139,8 @@ class SimulatedCrane:
 
     def payouts(self):
         """Return the winches' pay-outs (m) from the drives' actual positions."""
-        r = self.cfg.winch_radius
-        return np.array([cfg.to_rad(drive.position) * r
-                         for cfg, drive in zip(self.configs, self.drives.drives.values())])
+        return np.array([cfg.to_rad(drive.position) * r for cfg, drive, r in
+                         zip(self.configs, self.drives.drives.values(), self.cfg.winch_radius)])
 
     def _on_sync(self, can_id, data, timestamp):
         drive = next(iter(self.drives.drives.values()))

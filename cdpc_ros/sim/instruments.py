@@ -14,6 +14,13 @@ sampled:
 - ``cdpc/platform_measured`` (geometry_msgs/PoseStamped),
 - ``cdpc/cable_tensions_measured`` (sensor_msgs/JointState efforts, load cells);
 
+these are the plant's truth, for judging. What a real instrument would give, a camera or a laser
+tracker with its noise, rate and latency, seeing a marker on the payload from a frame of its own
+(cdpc_ros.sim.observer, parameters ``observer.*``), is published as
+
+- ``cdpc/payload_observed`` (geometry_msgs/PointStamped, in frame ``observer.frame``),
+- ``cdpc/platform_observed`` (geometry_msgs/PoseStamped, with ``observer.platform``);
+
 it hands the crane the payload on the hook from ``cdpc/payload_mass`` (the gripper), and serves
 ``cdpc_plant/steady_payload`` (std_srvs/Trigger), which stills the payload's swing as a hand on
 the rope would, and ``cdpc_plant/timing`` (std_srvs/Trigger), whose message is a JSON object of
@@ -22,11 +29,13 @@ does.
 """
 
 import argparse
+import collections
 import json
 import math
 import os
 import sys
 import threading
+import time
 
 
 def main(argv=None):
@@ -48,6 +57,7 @@ def main(argv=None):
 
     from geometry_msgs.msg import PointStamped, PoseStamped
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
     from rclpy.time import Time
@@ -57,10 +67,24 @@ def main(argv=None):
 
     from cdpc_ros.ipc import child_link
     from cdpc_ros.ros.conversions import CABLE_NAMES, joint_state, planar_pose, xy_to_point
+    from cdpc_ros.ros.parameters import declare_table
     from cdpc_ros.ros.qos import CONTROL_QOS, LATCHED_QOS
+    from cdpc_ros.ros.spin import start_error
+    from cdpc_ros.sim.observer import Observer, observer_config, PARAMETERS
 
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('cdpc_plant')
+    try:
+        observer = Observer(observer_config(declare_table(node, PARAMETERS)))
+    except (ValueError, ParameterException) as err:
+        print(f'simulated_crane: cannot start: {start_error(err)}', file=sys.stderr, flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 1
+    observed = node.create_publisher(PointStamped, 'cdpc/payload_observed', CONTROL_QOS)
+    observed_platform = node.create_publisher(PoseStamped, 'cdpc/platform_observed',
+                                              CONTROL_QOS)
+    pending = collections.deque()      # observations taken, waiting out their latency
     payload = node.create_publisher(PointStamped, 'cdpc/payload_measured', CONTROL_QOS)
     platform = node.create_publisher(PoseStamped, 'cdpc/platform_measured', CONTROL_QOS)
     tensions = node.create_publisher(JointState, 'cdpc/cable_tensions_measured', CONTROL_QOS)
@@ -77,6 +101,21 @@ def main(argv=None):
         payload.publish(msg)
         platform.publish(planar_pose(stamp, 'cdpc_base', p_xy, theta))
         tensions.publish(joint_state(stamp, CABLE_NAMES, [0.0] * 3, None, t))
+        seen = observer.observe(when, xy, p_xy, theta)
+        if seen is not None:
+            pending.append(seen)
+
+    def publish_observations():
+        frame = observer.cfg.frame
+        while pending and pending[0].publish_at <= time.time():
+            seen = pending.popleft()
+            stamp = Time(seconds=seen.stamp).to_msg()
+            msg = PointStamped()
+            msg.header.stamp, msg.header.frame_id = stamp, frame
+            msg.point = xy_to_point(seen.marker)
+            observed.publish(msg)
+            if seen.platform is not None:
+                observed_platform.publish(planar_pose(stamp, frame, *seen.platform))
 
     link = child_link(args.ipc_fd, on_message=sample, on_lost=lambda why: done.set(),
                       timeout=2.0, name='cdpc-plant')
@@ -106,6 +145,7 @@ def main(argv=None):
         return res
 
     node.create_service(Trigger, 'cdpc_plant/timing', timing)
+    node.create_timer(0.005, publish_observations)     # the latency to 5 ms
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -15,10 +15,11 @@ HOIST_DEPTH = 20.0
 class PlantConfig:
     """The crane as the plant sees it (SI units), from crane.yaml and drives.yaml.
 
-    ``from_yaml`` reads the files; every field is the parameter of the same name there, except
-    ``mass_offset``: where the platform's mass really is, relative to the model's C (m, platform
-    frame; C also places the hoist point H, which it does not move), for the study of model
-    errors (scripts/sensitivity_table.py).
+    ``from_yaml`` reads the files; every field is the parameter of the same name there
+    (``winch_radius``: winches.drum_radius, one per winch; ``hoist``: geometry.hoist_point,
+    empty for eq. 71's construction), except ``mass_offset``: where the platform's mass really
+    is, relative to the model's C (m, platform frame; C also places an eq. 71 hoist point H,
+    which it does not move), for the study of model errors (scripts/sensitivity_table.py).
     """
 
     exit_points: tuple
@@ -31,7 +32,7 @@ class PlantConfig:
     hoist_zero_length: float
     platform_mass: float
     stiffness: tuple
-    winch_radius: float
+    winch_radius: tuple
     platform_inertia: float = 0.06
     drum_inertia: float = 1e-5
     structural_damping: float = 0.02
@@ -39,6 +40,7 @@ class PlantConfig:
     timestep: float = 0.00025
     min_payload_mass: float = 1e-6
     mass_offset: tuple = (0.0, 0.0)
+    hoist: tuple = ()
 
     @classmethod
     def from_yaml(cls, crane_yaml, **overrides):
@@ -54,7 +56,7 @@ class PlantConfig:
             hoist_drum_radius=g['hoist_drum_radius'], gear_radii=tuple(g['gear_radii']),
             gear_ratio=g['gear_ratio'], hoist_zero_length=g['hoist_zero_length'],
             platform_mass=p['platform']['mass'], stiffness=tuple(p['cables']['stiffness']),
-            winch_radius=p['winches']['drum_radius'],
+            winch_radius=p['winches']['drum_radius'], hoist=tuple(g.get('hoist_point') or ()),
             platform_inertia=dyn.get('platform_inertia', cls.platform_inertia),
             drum_inertia=dyn.get('drum_inertia', cls.drum_inertia),
             structural_damping=dyn.get('structural_damping', cls.structural_damping),
@@ -68,11 +70,18 @@ class PlantConfig:
                 raise ValueError(f'plant parameter {k} must be numeric, got {v!r}') from None
             if not np.all(np.isfinite(values[k])):
                 raise ValueError(f'plant parameter {k} must be finite, got {v!r}')
+        radius = values['winch_radius']
+        values['winch_radius'] = radius if isinstance(radius, tuple) else (radius,) * 3
+        for k, n in (('winch_radius', 3), ('hoist', (0, 2))):
+            if len(values[k]) not in (n if isinstance(n, tuple) else (n,)):
+                raise ValueError(f'plant parameter {k} must have {n} values, got {values[k]}')
         return cls(**values)
 
     @property
     def hoist_point(self):
-        """H in the platform frame (eq. 71 of the paper): c + [r_h, -(r_g1 + r_g2)] (m)."""
+        """H in the platform frame (m): ``hoist``, else eq. 71: c + [r_h, -(r_g1 + r_g2)]."""
+        if self.hoist:
+            return tuple(self.hoist)
         cx, cy = self.center_of_mass
         return cx + self.hoist_drum_radius, cy - sum(self.gear_radii)
 

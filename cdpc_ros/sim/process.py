@@ -84,18 +84,31 @@ class Instruments:
 
     A thread of this process hands them a sample of the plant at ``rate``; they hand back the
     payload on the hook and the requests to still the payload. Nothing here waits for them.
+    ``on_lost(exit status)`` runs if they end before :meth:`close` (parameters they refused).
     """
 
-    def __init__(self, crane, rate, ros_args=(), priority=0):
+    def __init__(self, crane, rate, ros_args=(), priority=0, on_lost=None):
         from cdpc_ros.ipc import spawn
         from cdpc_ros.timing.loop import PeriodicLoop
 
         self.crane = crane
+        self._closing = False
+        self._on_lost = on_lost
         extra = ['--priority', str(priority)] + (['--ros-args', *ros_args] if ros_args else [])
         self.proc, self.link = spawn('cdpc_ros.sim.instruments', extra, on_message=self._message,
                                      on_request=self._request, timeout=2.0, name='cdpc-plant',
-                                     startup=20.0)     # it imports rclpy before its first word
+                                     startup=20.0,      # it imports rclpy before its first word
+                                     on_lost=self._lost)
         self.loop = PeriodicLoop(rate, self.publish, name='cdpc-plant-instruments').start()
+
+    def _lost(self, why):
+        if self._closing or self._on_lost is None:
+            return
+        try:
+            status = self.proc.wait(5.0)
+        except Exception:  # noqa: B902 - still running: the pipe broke, not the process
+            status = None
+        self._on_lost(status)
 
     def _message(self, name, args):
         if name == 'payload_mass':
@@ -116,6 +129,7 @@ class Instruments:
 
     def close(self):
         """Stop the samples and end the instruments' process."""
+        self._closing = True
         self.loop.stop()
         self.link.close()
         try:
@@ -187,9 +201,14 @@ def main(argv=None):
         _outlive_the_master(crane)
         crane.close()
         return 0
+    failed = []
+
+    def instruments_lost(status):
+        failed.append(status)
+        stop.set()
     # the instruments below the nodes (50, 55), as the demo's bag recorder (45)
     instruments = Instruments(crane, args.rate, args.ros_args,
-                              max(args.realtime_priority - 15, 0))
+                              max(args.realtime_priority - 15, 0), instruments_lost)
     try:
         stop.wait()
     finally:
@@ -197,6 +216,10 @@ def main(argv=None):
         instruments.close()
         _outlive_the_master(crane)
         crane.close()
+    if failed:
+        print(f'simulated_crane: its instruments ended (exit {failed[0]})', file=sys.stderr,
+              flush=True)
+        return 1
     return 0
 
 

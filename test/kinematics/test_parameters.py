@@ -16,12 +16,14 @@ def _set(crane, name, value, busy=False):
     return kp.check([Parameter(name, value=value)], busy, crane)
 
 
-def test_the_hoist_limit_is_what_the_strands_can_turn_the_drum(crane):
+@pytest.mark.parametrize('radii', [(0.05, 0.05, 0.05), (0.045, 0.06, 0.05)])
+def test_the_hoist_limit_is_what_the_strands_can_turn_the_drum(crane, radii):
     """Both loop winches at full speed against each other, the platform still: h_l's rate by
-    finite difference of the model's own geometry is the limit."""
-    v = crane.winch_max_velocity * crane.winch_radius       # m/s of each strand
+    finite difference of the model's own geometry is the limit, with winch drums of their own."""
+    crane = crane.replace(winches__drum_radius=list(radii))
+    v1, v2 = crane.winch_max_velocity * np.asarray(radii[:2])   # m/s of each loop strand
     dt = 1e-3
-    phi = (2 * v * dt) / (2 * crane.r_p)                      # L_1 - L_2 grows by 2 v dt
+    phi = (v1 + v2) * dt / (2 * crane.r_p)                   # L_1 - L_2 grows by (v1 + v2) dt
     dh = geo.hoist_length_from_drum_angle(crane, 0.0) - geo.hoist_length_from_drum_angle(
         crane, phi)
     assert kp.hoist_limits(crane)['trajectory.max_velocity'] == pytest.approx(dh / dt)

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from cdpc_ros.model import load_yaml
+from cdpc_ros.model.forward import forward_kinematics
+from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.model.params import CraneParams, PARAMETERS
 
 
@@ -58,6 +60,10 @@ def test_non_physical_values_name_the_parameter(crane, name, value, words):
     ('geometry.center_of_mass', [0.0, 0.1], 'below P'),
     ('geometry.center_of_mass', [0.5, -0.15], 'between B_1 and B_3'),
     ('geometry.hoist_zero_length', -5.0, 'is a length'),
+    ('geometry.hoist_point', [0.03, 0.1], 'below P'),
+    ('geometry.hoist_point', [0.03], '2 values'),
+    ('winches.drum_radius', [0.05, 0.05], '3 values'),
+    ('winches.drum_radius', [0.05, -0.05, 0.05], 'must be > 0'),
 ])
 def test_a_crane_the_model_cannot_be_is_refused_naming_the_rule(crane, name, value, words):
     params = crane.to_parameters()
@@ -65,6 +71,37 @@ def test_a_crane_the_model_cannot_be_is_refused_naming_the_rule(crane, name, val
     with pytest.raises(ValueError, match=words) as err:
         CraneParams.from_parameters(params)
     assert name in str(err.value)
+
+
+def test_one_winch_drum_radius_is_every_winch_s_and_three_are_one_per_winch(crane):
+    params = crane.to_parameters()
+    params['winches.drum_radius'] = 0.06
+    np.testing.assert_array_equal(CraneParams.from_parameters(params).winch_radius, [0.06] * 3)
+    params['winches.drum_radius'] = [0.05, 0.051, 0.049]
+    own = CraneParams.from_parameters(params)
+    assert own.to_parameters()['winches.drum_radius'] == [0.05, 0.051, 0.049]
+    # q_i = L0_i / r_wi, each winch by its own drum
+    ik = inverse_kinematics(own, (0.2, 1.0), 2.0, 2.4, 'exact')
+    np.testing.assert_allclose(ik.motor_angles, ik.unstretched / np.array([0.05, 0.051, 0.049]))
+    fk = forward_kinematics(own, ik.motor_angles, 2.0)
+    np.testing.assert_allclose(fk.end_effector, (0.2, 1.0), atol=1e-9)
+
+
+def test_a_hoist_point_of_its_own_replaces_eq_71_and_moves_the_payload(crane):
+    assert crane.to_parameters()['geometry.hoist_point'] == []      # eq. 71's construction
+    moved = crane.replace(geometry__hoist_point=[0.035, -0.205])
+    np.testing.assert_array_equal(moved.h, [0.035, -0.205])
+    assert moved.to_parameters()['geometry.hoist_point'] == [0.035, -0.205]
+    # eq. 71 no longer places H: the centre of mass moves, H stays
+    np.testing.assert_array_equal(moved.replace(geometry__center_of_mass=[0.01, -0.15]).h,
+                                  [0.035, -0.205])
+    # the same pay-outs hang the payload elsewhere: E = P + R(theta) h + [0, -h_l]
+    ik = inverse_kinematics(crane, (0.2, 1.0), 2.0, 2.4, 'exact')
+    fk = forward_kinematics(moved, ik.motor_angles, 2.0)
+    c, s = np.cos(fk.theta), np.sin(fk.theta)
+    e = fk.p + np.array([c * 0.035 + s * 0.205, s * 0.035 - c * 0.205]) - [0.0, fk.hoist_length]
+    np.testing.assert_allclose(fk.end_effector, e, atol=1e-9)
+    assert 1e-3 < np.hypot(*(fk.end_effector - np.array([0.2, 1.0]))) < 2e-2
 
 
 def test_the_loop_strands_may_lean_as_long_as_they_are_2_r_p_apart(crane):

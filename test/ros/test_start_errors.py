@@ -25,12 +25,14 @@ CASES = [
     ('geometry:\n      exit_points: [1.0, 3.0, -0.975, 3.0, -1.025, 3.0]',
      ['geometry.exit_points', 'ordered in x']),
     ('payload:\n      max_mass: 1000.0', ['payload.max_mass', 'cannot be held']),
+    ('winches:\n      drum_radius: [0.05, 0.05]', ['winches.drum_radius', '3 values']),
+    ('geometry:\n      hoist_point: [0.03, 0.1]', ['geometry.hoist_point', 'below P']),
 ]
 
 
 @pytest.mark.parametrize('node', NODES)
 @pytest.mark.parametrize('body, words', CASES,
-                         ids=['type', 'range', 'model', 'order', 'rating'])
+                         ids=['type', 'range', 'model', 'order', 'rating', 'drums', 'hoist'])
 def test_a_bad_parameter_file_stops_the_node_in_one_line(tmp_path, node, body, words):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(f'/**:\n  ros__parameters:\n    {body}\n')
@@ -78,5 +80,20 @@ def test_a_bad_bus_time_stops_the_bridge_at_start(tmp_path, body, words):
                           timeout=60)
     out = done.stdout + done.stderr
     assert done.returncode == 1 and 'Traceback' not in out, out[-3000:]
+    fatal = [line for line in out.splitlines() if 'cannot start' in line]
+    assert len(fatal) == 1 and all(w in fatal[0] for w in words), out[-2000:]
+
+
+@pytest.mark.parametrize('name, value, words', [
+    ('observer.rate', '0.0', ['observer.rate must be > 0 Hz']),
+    ('observer.noise', '-1.0', ['parameter observer.noise', 'out of range']),
+], ids=['rate', 'noise'])
+def test_a_bad_instrument_parameter_stops_the_simulated_crane_in_one_line(name, value, words):
+    done = subprocess.run([executable('simulated_crane'), '--ros', '--realtime-priority', '0',
+                           '--channel', '239.74.163.9:47002', '--ros-args', '-p',
+                           f'{name}:={value}'], capture_output=True, text=True, timeout=90)
+    out = done.stdout + done.stderr
+    assert done.returncode == 1, out[-2000:]
+    assert 'Traceback' not in out, out[-3000:]
     fatal = [line for line in out.splitlines() if 'cannot start' in line]
     assert len(fatal) == 1 and all(w in fatal[0] for w in words), out[-2000:]

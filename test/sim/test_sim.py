@@ -243,7 +243,8 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
         time.sleep(0.1)     # the SYNCs enable() sent have stepped the plant
         t0, steps0 = sim.measured()[0], sim.steps
         # 200 SYNCs at uneven wall-clock intervals: 1 s of plant time, the cables hauled in 2 cm
-        step = [round(0.02 / crane.winch_radius * cfg.counts_per_rad / 200) for cfg in configs]
+        step = [round(0.02 / r * cfg.counts_per_rad / 200)
+                for cfg, r in zip(configs, crane.winch_radius)]
         targets = dict(held)
         for k in range(200):
             targets = {cfg.node_id: targets[cfg.node_id] - s for cfg, s in zip(configs, step)}
@@ -257,7 +258,8 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
         assert sim.measured()[0] - t0 == pytest.approx(1.0, abs=1e-9)
         assert all(st.cia402_state == c.OPERATION_ENABLED for st in master.snapshot().values())
         # the pay-outs are the drives' positions through counts, gear and sign
-        expected = [cfg.to_rad(targets[cfg.node_id]) * crane.winch_radius for cfg in configs]
+        expected = [cfg.to_rad(targets[cfg.node_id]) * r
+                    for cfg, r in zip(configs, crane.winch_radius)]
         assert np.allclose(sim.payouts(), expected, atol=1e-9)
         assert np.allclose(sim.plant.payouts, expected, atol=1e-9)
         # torque actual (per mille of rated torque, at the motor) is the plant's tension: the
@@ -271,7 +273,7 @@ def test_lockstep_advances_one_cycle_per_sync_and_reports_tensions_as_torque(cra
         time.sleep(0.05)
         snap = master.snapshot()
         for k, cfg in enumerate(configs):
-            permille = cfg.sign * tensions[k] * crane.winch_radius / cfg.gear_ratio \
+            permille = cfg.sign * tensions[k] * crane.winch_radius[k] / cfg.gear_ratio \
                 / cfg.rated_torque * 1e3
             assert snap[cfg.node_id].torque == pytest.approx(permille, abs=0.5)
         assert min(sim.plant.tensions) > 0
