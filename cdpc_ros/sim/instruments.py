@@ -104,10 +104,12 @@ def main(argv=None):
         seen = observer.observe(when, xy, p_xy, theta)
         if seen is not None:
             pending.append(seen)
+        publish_observations()
 
     def publish_observations():
+        """Publish the observations whose latency is over (to within a sample's period)."""
         frame = observer.cfg.frame
-        while pending and pending[0].publish_at <= time.time():
+        while pending and pending[0].publish_at <= time.time() + 1e-4:
             seen = pending.popleft()
             stamp = Time(seconds=seen.stamp).to_msg()
             msg = PointStamped()
@@ -145,7 +147,6 @@ def main(argv=None):
         return res
 
     node.create_service(Trigger, 'cdpc_plant/timing', timing)
-    node.create_timer(0.005, publish_observations)     # the latency to 5 ms
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -67,7 +67,8 @@ PARAMETERS = [
      'observations per second (Hz), at most the simulated crane\'s --rate',
      dict(read_only=True, low=0.0)),
     ('observer.latency', ObserverConfig.latency,
-     'from taking an observation (its stamp) to publishing it (s)',
+     'from taking an observation (its stamp) to publishing it (s), to within a period of the '
+     'simulated crane\'s --rate',
      dict(read_only=True, low=0.0)),
     ('observer.platform', ObserverConfig.platform,
      "also publish the platform's observed pose (cdpc/platform_observed)",

@@ -84,7 +84,9 @@ class Instruments:
 
     A thread of this process hands them a sample of the plant at ``rate``; they hand back the
     payload on the hook and the requests to still the payload. Nothing here waits for them.
-    ``on_lost(exit status)`` runs if they end before :meth:`close` (parameters they refused).
+    ``on_lost(exit status)`` runs if they end with an error before :meth:`close` (parameters
+    they refused). A pipe that falls silent (a stalled machine) ends only them, as it ends the
+    instruments' side on its own: the drives and the plant run on.
     """
 
     def __init__(self, crane, rate, ros_args=(), priority=0, on_lost=None):
@@ -106,9 +108,10 @@ class Instruments:
             return
         try:
             status = self.proc.wait(5.0)
-        except Exception:  # noqa: B902 - still running: the pipe broke, not the process
-            status = None
-        self._on_lost(status)
+        except Exception:  # noqa: B902 - still running: the pipe fell silent, not an error
+            return
+        if status != 0:
+            self._on_lost(status)
 
     def _message(self, name, args):
         if name == 'payload_mass':
