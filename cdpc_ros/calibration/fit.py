@@ -4,10 +4,10 @@
 
 Each pose is what the crane measured standing still: the winch angles the drives report, the
 payload mass hung (known: a reference mass), the instrument's view of the marker (its frame),
-and where present the cable tensions (the drives' torques) and the platform's pose seen by the
-instrument. The model of a pose is the forward geometrico-static model
-(cdpc_ros.model.forward: eqs. 7-9 and 20 with elastic cables, eq. 17) of the candidate crane at
-the angles plus the winch offsets, seen through the instrument (cdpc_ros.calibration.unknowns).
+and where present the cable tensions (the drives' torques). The model of a pose is the forward
+geometrico-static model (cdpc_ros.model.forward: eqs. 7-9 and 20 with elastic cables, eq. 17) of
+the candidate crane at the angles plus the winch offsets, seen through the instrument
+(cdpc_ros.calibration.unknowns).
 
 The residuals, each divided by its measurement's standard deviation (:class:`Noise`), are
 minimised by scipy.optimize.least_squares (trust region reflective, a soft-L1 loss against
@@ -75,24 +75,19 @@ class Pose:
         The marker in the instrument's frame (m).
     tensions : ndarray, shape (3,), or None
         Cable tensions (N).
-    platform : ndarray, shape (3,), or None
-        The platform's P and inclination in the instrument's frame (m, m, rad).
     """
 
     angles: np.ndarray
     payload_mass: float
     marker: np.ndarray
     tensions: np.ndarray | None = None
-    platform: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
 class Noise:
-    """Standard deviations of the measurements (m, m, rad, N)."""
+    """Standard deviations of the measurements: the marker's coordinates (m), tensions (N)."""
 
     marker: float = 0.0003
-    platform: float = 0.0003
-    angle: float = 0.0015
     tension: float = 0.5
 
 
@@ -110,9 +105,8 @@ class Model:
     (:func:`cdpc_ros.calibration.unknowns.pack`); ``free`` a boolean mask of the unknowns fitted.
     """
 
-    def __init__(self, nominal, poses, x0, noise, free=None, prior=None, homing=None):
+    def __init__(self, nominal, poses, x0, noise, free=None, prior=None):
         self.nominal, self.poses, self.noise = nominal, list(poses), noise
-        self.homing = homing
         self.x0 = np.asarray(x0, float)
         self.free = np.ones(len(self.x0), bool) if free is None else np.asarray(free, bool)
         #: scales of the free unknowns' prior (None: no prior residuals)
@@ -128,7 +122,7 @@ class Model:
 
     def pose_residuals(self, x, keep_guess=True):
         """Return each pose's residual vector (in standard deviations) at the vector ``x``."""
-        state = unpack(self.nominal, x, self.homing)
+        state = unpack(self.nominal, x)
         out = []
         for i, pose in enumerate(self.poses):
             fk = forward_kinematics(state.crane, np.asarray(pose.angles) + state.offsets,
@@ -143,10 +137,6 @@ class Model:
         n = self.noise
         seen = _in_frame(state.instrument, fk.end_effector + np.asarray(state.marker))
         r = [(seen - pose.marker) / n.marker]
-        if pose.platform is not None:
-            p = _in_frame(state.instrument, fk.p)
-            r.append((p - pose.platform[:2]) / n.platform)
-            r.append([(fk.theta - state.instrument[2] - pose.platform[2]) / n.angle])
         if pose.tensions is not None:
             r.append((fk.tensions - pose.tensions) / n.tension)
         return np.concatenate(r)
@@ -160,8 +150,7 @@ class Model:
             return np.concatenate([np.full(sum(self._sizes()), 1e4)] + prior)
 
     def _sizes(self):
-        return [2 + (3 if p.platform is not None else 0) + (3 if p.tensions is not None else 0)
-                for p in self.poses]
+        return [2 + (3 if p.tensions is not None else 0) for p in self.poses]
 
     def jacobian(self, z, scales):
         """Forward-difference Jacobian of :meth:`residuals` (columns of the free unknowns)."""
@@ -234,7 +223,7 @@ def identifiability(jac_scaled, names, free):
 
 
 def calibrate(nominal: CraneParams, poses, instrument=(0.0, 0.0, 0.0), marker=(0.0, 0.0),
-              offsets=(0.0, 0.0, 0.0), noise: Noise = Noise(), homing=None,
+              offsets=(0.0, 0.0, 0.0), noise: Noise = Noise(),
               max_nfev: int = 60) -> Calibration:
     """Fit the unknowns to still poses (see the module docstring).
 
@@ -248,9 +237,6 @@ def calibrate(nominal: CraneParams, poses, instrument=(0.0, 0.0, 0.0), marker=(0
     offsets : tuple
         The winch offsets to start from (rad; zero: the drives file is right).
     noise : Noise
-    homing : (x, y, platform height), optional
-        Where the drives were homed (payload 0 kg), if known: the offsets are then what that
-        homing leaves plus an error of its own (cdpc_ros.calibration.unknowns).
     max_nfev : int
         Most iterations of the fit.
 
@@ -263,11 +249,11 @@ def calibrate(nominal: CraneParams, poses, instrument=(0.0, 0.0, 0.0), marker=(0
     poses = list(poses)
     if len(poses) < MIN_POSES:
         raise CalibrationError(f'calibration needs at least {MIN_POSES} poses, got {len(poses)}')
-    typical = None if homing is not None else np.mean([p.angles for p in poses], axis=0)
+    typical = np.mean([p.angles for p in poses], axis=0)
     names = [u.name for u in unknowns(nominal, typical)]
     scales = np.array([u.scale for u in unknowns(nominal, typical)])
     x0 = pack(nominal, offsets, instrument, marker)
-    model = Model(nominal, poses, x0, noise, homing=homing)
+    model = Model(nominal, poses, x0, noise)
     try:
         before = [float(np.sqrt(np.mean(r ** 2))) for r in model.pose_residuals(x0)]
     except ValueError as err:
@@ -284,7 +270,7 @@ def calibrate(nominal: CraneParams, poses, instrument=(0.0, 0.0, 0.0), marker=(0
     x = x0
     for _ in range(2):      # a fit, then one without the outliers it found
         use = [i for i in range(len(poses)) if i not in rejected]
-        model = Model(nominal, [poses[i] for i in use], x0, noise, free, scales[free], homing)
+        model = Model(nominal, [poses[i] for i in use], x0, noise, free, scales[free])
         s = scales[free]
         fit = least_squares(model.residuals, x0[free], jac=lambda z: model.jacobian(z, s),
                             x_scale=s, bounds=(x0[free] - 20 * s, x0[free] + 20 * s),
@@ -292,7 +278,7 @@ def calibrate(nominal: CraneParams, poses, instrument=(0.0, 0.0, 0.0), marker=(0
         if fit.status <= 0:
             raise CalibrationError(f'the fit did not converge: {fit.message}')
         x = model.full(fit.x)
-        after = Model(nominal, poses, x, noise, homing=homing).pose_residuals(x)
+        after = Model(nominal, poses, x, noise).pose_residuals(x)
         rms = np.array([float(np.sqrt(np.mean(r ** 2))) for r in after])
         new = [i for i in np.flatnonzero(rms > OUTLIER) if i not in rejected]
         if not new:
@@ -306,7 +292,7 @@ def calibrate(nominal: CraneParams, poses, instrument=(0.0, 0.0, 0.0), marker=(0
     sigma2 = max(float(np.sum(fit.fun ** 2)) / dof, 1.0)
     std = np.full(len(x), np.nan)
     std[free] = np.sqrt(np.diag(np.linalg.pinv(j.T @ j)) * sigma2)
-    return Calibration(unpack(nominal, x, homing), x, std, names,
+    return Calibration(unpack(nominal, x), x, std, names,
                        [(n, t, ADVICE.get(n, 'poses spread further over the workspace'))
                         for n, t in held],
                        [(n, t, ADVICE.get(n, 'poses spread further over the workspace'))

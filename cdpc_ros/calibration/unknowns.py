@@ -9,10 +9,7 @@ spreads of a crane as built): the fit and the identifiability analysis work in t
   [2 r_p, 0]) and B_3, the hoist point H, each winch's drum radius r_w,i, the hoist drum r_h;
 - ``mass`` (calibrated once): the platform's centre of mass c and mass m;
 - ``zero`` (after every homing): each winch's angle offset dq_i (true angle minus the angle the
-  drives file reads, rad) and hoist_zero_length h0. Where the homing pose is known (the drives
-  were homed to read the nominal model's angles there, payload 0 kg), dq_i is what that homing
-  leaves on the candidate crane, q_i(candidate, home) - q_i(nominal, home), plus the unknown
-  homing error e_i: the unknown is e_i;
+  drives file reads, rad) and hoist_zero_length h0;
 - ``instrument`` (always): its frame's pose (T_x, T_y, T_a) in the base frame and the marker's
   offset (M_x, M_y) from the payload's reference point, as cdpc_ros.sim.observer defines them.
 """
@@ -38,10 +35,9 @@ class Unknown:
 def unknowns(nominal: CraneParams, angles=None) -> list[Unknown]:
     """Return the unknowns of a crane, in the order of the vector.
 
-    ``angles`` (shape (3,), rad): typical winch angles of the poses, for a homing pose not known.
-    A winch offset left by a homing with the nominal drum radius is off by the drum's error
-    times the angle there (0.5 % of 60 rad is 0.3 rad) plus the homing's own error (0.02 rad):
-    its scale; with the homing pose known only the homing's error is unknown (``angles`` None).
+    ``angles`` (shape (3,), rad): typical winch angles of the poses. A winch offset left by a
+    homing with the nominal drum radius is off by the drum's error times the angle there (0.5 %
+    of 60 rad is 0.3 rad) plus the homing's own error (0.02 rad): its scale.
     """
     mm = 0.005
     typical = np.zeros(3) if angles is None else np.abs(np.asarray(angles, float))
@@ -92,23 +88,8 @@ def pack(crane: CraneParams, offsets=(0.0, 0.0, 0.0), instrument=(0.0, 0.0, 0.0)
                            np.asarray(marker, float)])
 
 
-def homing_offsets(nominal: CraneParams, crane: CraneParams, homing) -> np.ndarray:
-    """Return the winch offsets a homing at ``homing`` (x, y, platform height) leaves on ``crane``.
-
-    The drives read the nominal crane's angles there; ``crane``'s winches stand at its own.
-    """
-    from cdpc_ros.model.kinematics import inverse_kinematics
-
-    x, y, py = homing
-    return (inverse_kinematics(crane, (x, y), 0.0, py, 'exact').motor_angles
-            - inverse_kinematics(nominal, (x, y), 0.0, py, 'exact').motor_angles)
-
-
-def unpack(nominal: CraneParams, x: np.ndarray, homing=None) -> State:
+def unpack(nominal: CraneParams, x: np.ndarray) -> State:
     """Return the State of vector ``x`` (the crane's other parameters: ``nominal``'s).
-
-    ``homing``: the pose (x, y, platform height) the drives were homed at, if known: then the
-    offsets in ``x`` are the homing errors e_i (see the module docstring).
 
     Raises
     ------
@@ -123,10 +104,7 @@ def unpack(nominal: CraneParams, x: np.ndarray, homing=None) -> State:
         geometry__hoist_point=x[10:12].tolist(), winches__drum_radius=x[12:15].tolist(),
         geometry__hoist_drum_radius=float(x[15]), geometry__center_of_mass=x[16:18].tolist(),
         platform__mass=float(x[18]), geometry__hoist_zero_length=float(x[22]))
-    offsets = x[19:22].copy()
-    if homing is not None:
-        offsets = offsets + homing_offsets(nominal, crane, homing)
-    return State(crane, offsets, tuple(x[23:26]), tuple(x[26:28]))
+    return State(crane, x[19:22].copy(), tuple(x[23:26]), tuple(x[26:28]))
 
 
-__all__ = ['homing_offsets', 'pack', 'State', 'Unknown', 'unknowns', 'unpack']
+__all__ = ['pack', 'State', 'Unknown', 'unknowns', 'unpack']

@@ -31,7 +31,7 @@ def _start(ik):
 
 
 def measure(nominal, true, plant_cfg, targets, observer, tension_noise=0.5, tensions=True,
-            platform=False, seed=0):
+            seed=0):
     """Return the Poses measured at ``targets`` ((x, y, platform height, payload mass) each).
 
     ``nominal`` commands them (exact compensation); ``observer`` (an ObserverConfig) is the
@@ -45,13 +45,7 @@ def measure(nominal, true, plant_cfg, targets, observer, tension_noise=0.5, tens
         seen = to_frame(observer.pose, plant.payload + np.asarray(observer.marker)) \
             + rng.normal(0.0, observer.noise, 2)
         t = plant.tensions + rng.normal(0.0, tension_noise, 3) if tensions else None
-        pf = None
-        if platform:
-            p, theta = plant.pose
-            pf = np.concatenate([to_frame(observer.pose, p) + rng.normal(0, observer.noise, 2),
-                                 [theta - observer.pose[2]
-                                  + rng.normal(0, observer.angle_noise)]])
-        out.append(Pose(ik.motor_angles.copy(), float(ml), seen, t, pf))
+        out.append(Pose(ik.motor_angles.copy(), float(ml), seen, t))
     return out
 
 
