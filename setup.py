@@ -53,6 +53,7 @@ setup(
             'bag_recorder = cdpc_ros.client.recorder:main',
             'cdpc_plot = cdpc_ros.client.plots:plot_main',
             'cdpc_workspace = cdpc_ros.client.plots:workspace_main',
+            'calibrate = cdpc_ros.client.calibrate:main',
         ],
     },
 )
