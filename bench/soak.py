@@ -268,6 +268,23 @@ def start_crane(out, channel, sim_args=()):
     ]
 
 
+def bring_up(crane, procs, timeout=60.0):
+    """Wait for start_crane's processes, configure and activate the bridge, wait for a pose.
+
+    Raises
+    ------
+    AssertionError
+        Saying which step failed, with the end of the process's output.
+    """
+    if not crane.wait_until_ready(timeout):
+        raise AssertionError(f'the crane is not ready: {[p.output()[-2000:] for p in procs]}')
+    for transition in ('configure', 'activate'):
+        if not crane.bridge_transition(transition):
+            raise AssertionError(f'bridge {transition} failed: {procs[2].output()[-3000:]}')
+    if not crane.wait_for_state(('idle',), 20.0, 'measured'):
+        raise AssertionError(f'no measured pose: {crane.status()}')
+
+
 def make_ready(crane, timeout=20.0, steady=1.0):
     """Release the estop and recover the bridge until goals can start; True if so.
 

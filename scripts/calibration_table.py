@@ -13,13 +13,12 @@ docs/calibration.md`` rewrites the part between ``<!-- calibration-table -->`` a
 ``<!-- /calibration-table -->``.
 """
 
-import argparse
-import re
 import tempfile
 import time
 
 import numpy as np
 
+from doc_tables import table_main
 from cdpc_ros.calibration.fit import calibrate
 from cdpc_ros.calibration.poses import spread
 from cdpc_ros.paths import config_path, default_crane
@@ -64,22 +63,8 @@ def table():
 
 
 def main():
-    """Print the table, or write it into a markdown file."""
-    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    p.add_argument('--update', help='markdown file to rewrite between the markers')
-    args = p.parse_args()
-    text = table()
-    print(text)
-    if not args.update:
-        return
-    with open(args.update, encoding='utf-8') as f:
-        doc = f.read()
-    new, n = re.subn(r'(<!-- calibration-table -->\n).*?(<!-- /calibration-table -->)',
-                     lambda m: m.group(1) + text + '\n' + m.group(2), doc, flags=re.S)
-    if n != 1:
-        raise SystemExit(f'{args.update}: no <!-- calibration-table --> markers')
-    with open(args.update, 'w', encoding='utf-8') as f:
-        f.write(new)
+    """Print the table, or write it into a markdown file (``--update``)."""
+    table_main(table, 'calibration-table', __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -6,12 +6,11 @@
 the markers ``<!-- model-table -->`` and ``<!-- /model-table -->``.
 """
 
-import argparse
 import math
-import re
 
 import numpy as np
 
+from doc_tables import table_main
 from cdpc_ros.paths import default_crane
 from cdpc_ros.model.inclination import inclination
 from cdpc_ros.model.kinematics import inverse_kinematics
@@ -44,19 +43,8 @@ def table():
 
 
 def main():
-    """Print or update."""
-    p = argparse.ArgumentParser()
-    p.add_argument('--update', help='markdown file to rewrite between the markers')
-    args = p.parse_args()
-    text = table()
-    if args.update:
-        with open(args.update, encoding='utf-8') as f:
-            doc = f.read()
-        doc = re.sub(r'(<!-- model-table -->\n).*?(<!-- /model-table -->)',
-                     lambda m: m.group(1) + text + '\n' + m.group(2), doc, flags=re.S)
-        with open(args.update, 'w', encoding='utf-8') as f:
-            f.write(doc)
-    print(text)
+    """Print the table, or write it into a markdown file (``--update``)."""
+    table_main(table, 'model-table', __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

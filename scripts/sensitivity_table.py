@@ -17,13 +17,12 @@ docs/model.md`` rewrites the part between ``<!-- sensitivity-table -->`` and
 ``<!-- /sensitivity-table -->``.
 """
 
-import argparse
 import dataclasses
-import re
 import tempfile
 
 import numpy as np
 
+from doc_tables import table_main
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.paths import config_path, default_crane
 from cdpc_ros.sim.plant import Plant
@@ -118,22 +117,8 @@ def table():
 
 
 def main():
-    """Print the table, or write it into a markdown file."""
-    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    p.add_argument('--update', help='markdown file to rewrite between the markers')
-    args = p.parse_args()
-    text = table()
-    print(text)
-    if not args.update:
-        return
-    with open(args.update, encoding='utf-8') as f:
-        doc = f.read()
-    new, n = re.subn(r'(<!-- sensitivity-table -->\n).*?(<!-- /sensitivity-table -->)',
-                     lambda m: m.group(1) + text + '\n' + m.group(2), doc, flags=re.S)
-    if n != 1:
-        raise SystemExit(f'{args.update}: no <!-- sensitivity-table --> markers')
-    with open(args.update, 'w', encoding='utf-8') as f:
-        f.write(new)
+    """Print the table, or write it into a markdown file (``--update``)."""
+    table_main(table, 'sensitivity-table', __doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

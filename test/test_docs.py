@@ -47,3 +47,27 @@ def test_the_check_finds_a_stale_table_and_a_stale_layout_and_writes_nothing(tmp
     # without --check it rewrites both to what the code declares
     assert _generated_docs(parameters_md=stale_md, readme=stale_readme).returncode == 0
     assert (stale_md.read_text(), stale_readme.read_text()) == (tables, readme)
+
+
+def test_a_measured_table_replaces_only_its_own_section():
+    sys.path.insert(0, os.path.dirname(SCRIPT))
+    try:
+        from doc_tables import replace_section
+    finally:
+        sys.path.remove(os.path.dirname(SCRIPT))
+    doc = 'a\n<!-- t -->\nold\n<!-- /t -->\nb <!-- u -->\nkeep\n<!-- /u -->\n'
+    assert replace_section(doc, 't', 'new') == doc.replace('old', 'new')
+    import pytest
+
+    with pytest.raises(ValueError, match='no <!-- v --> markers'):
+        replace_section(doc, 'v', 'x')
+    # every table script's markers are in its doc
+    for script, doc_file, name in (('sensitivity_table.py', 'model.md', 'sensitivity-table'),
+                                   ('model_table.py', 'model.md', 'model-table'),
+                                   ('calibration_table.py', 'calibration.md',
+                                    'calibration-table')):
+        with open(os.path.join(ROOT, 'scripts', script), encoding='utf-8') as f:
+            assert f"'{name}'" in f.read(), script
+        with open(os.path.join(ROOT, 'docs', doc_file), encoding='utf-8') as f:
+            text = f.read()
+        assert f'<!-- {name} -->' in text and f'<!-- /{name} -->' in text, (doc_file, name)

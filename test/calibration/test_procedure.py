@@ -99,10 +99,7 @@ def test_the_procedure_on_the_simulated_true_crane_measures_fits_and_writes(tmp_
     rclpy.init()
     crane = CraneCommander('cdpc_calibrate_test')
     try:
-        assert crane.wait_until_ready(60.0), [p.output()[-2000:] for p in procs]
-        for transition in ('configure', 'activate'):
-            assert crane.bridge_transition(transition), procs[2].output()[-3000:]
-        assert crane.wait_for_state(('idle',), 20.0, 'measured'), crane.status()
+        soak.bring_up(crane, procs)
         args = procedure.parse(['--out', str(tmp_path / 'cal'), '--no-prompt', '--masses', '0',
                                 '--columns', '3', '--drives', config_path('drives_sim.yaml')])
         assert procedure.run(args, crane) == 0

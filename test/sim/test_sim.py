@@ -326,9 +326,12 @@ def test_the_drives_torque_actual_never_waits_for_the_plant(cfg):
 
 def _sensitivity():
     import importlib.util
+    import sys
 
-    path = os.path.join(ROOT, 'scripts',
-                        'sensitivity_table.py')
+    scripts = os.path.join(ROOT, 'scripts')
+    if scripts not in sys.path:
+        sys.path.insert(0, scripts)     # its helper, as when it runs as a script
+    path = os.path.join(scripts, 'sensitivity_table.py')
     spec = importlib.util.spec_from_file_location('sensitivity_table', path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

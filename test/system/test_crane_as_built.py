@@ -69,10 +69,7 @@ def test_a_true_crane_places_the_payload_off_by_its_model_error_and_the_tracker_
     crane.create_subscription(PointStamped, 'cdpc/payload_observed',
                               lambda m: seen.__setitem__(_stamp(m), m), 200)
     try:
-        assert crane.wait_until_ready(60.0), [p.output()[-2000:] for p in procs]
-        for transition in ('configure', 'activate'):
-            assert crane.bridge_transition(transition), procs[2].output()[-3000:]
-        assert crane.wait_for_state(('idle',), 20.0, 'measured'), crane.status()
+        soak.bring_up(crane, procs)
         assert crane.move_to(*TARGET, 0.0, HEIGHT)
         done = crane.wait_until_done(90.0)
         assert done.status == GoalStatus.SUCCEEDED, done

@@ -43,10 +43,7 @@ def test_a_foreign_nmt_stop_ends_the_goal_with_the_bridges_reason_and_moves_noth
     rclpy.init()
     crane = CraneCommander('cdpc_hostile_bus')
     try:
-        assert crane.wait_until_ready(60.0), [p.output()[-2000:] for p in procs]
-        for transition in ('configure', 'activate'):
-            assert crane.bridge_transition(transition), procs[2].output()[-3000:]
-        assert crane.wait_for_state(('idle',), 20.0, 'measured'), crane.status()
+        soak.bring_up(crane, procs)
         assert crane.move_to(0.35, 0.8, 2.0)
         assert crane.spin_until(lambda: crane.status().state == 'moving', 5.0)
         crane.spin_for(1.0)
