@@ -65,3 +65,26 @@ def test_rviz_config_shows_the_markers_in_the_kinematics_frame():
     installed = os.path.join(ROOT, 'install', 'cdpc_ros', 'share', 'cdpc_ros', 'rviz',
                              'cdpc.rviz')
     assert os.path.isfile(installed), 'make setup installs rviz/ to share'
+
+
+def test_the_simulated_crane_is_built_from_the_sim_files_and_the_nodes_are_not():
+    """sim_crane:= and sim_drives:= reach the simulated crane's --crane and --drives, and only
+    them: the nodes keep crane_config (a true crane for the plant, the nominal for the nodes)."""
+    with open(LAUNCH, encoding='utf-8') as f:
+        tree = ast.parse(f.read(), LAUNCH)
+    declared = {c.args[0].value for c in _calls(tree, 'DeclareLaunchArgument')}
+    assert {'sim_crane', 'sim_drives'} <= declared
+    (plant,) = [c for c in _calls(tree, 'Node') if any(
+        kw.arg == 'executable' and kw.value.value == 'simulated_crane' for kw in c.keywords)]
+    arguments = next(kw.value for kw in plant.keywords if kw.arg == 'arguments')
+    items = arguments.elts
+    for flag, name in (('--crane', 'sim_crane'), ('--drives', 'sim_drives')):
+        k = [i for i, e in enumerate(items) if isinstance(e, ast.Constant) and e.value == flag]
+        assert k, flag
+        value = items[k[0] + 1]
+        assert isinstance(value, ast.Call) and value.func.id == 'LaunchConfiguration' \
+            and value.args[0].value == name, ast.dump(value)
+    uses = [c for c in _calls(tree, 'LaunchConfiguration')
+            if c.args and isinstance(c.args[0], ast.Constant)
+            and c.args[0].value in ('sim_crane', 'sim_drives')]
+    assert len(uses) == 2                 # the simulated crane's two arguments, nothing else
