@@ -17,6 +17,9 @@ NOT_RUN = {
     'cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share '
     'cdpc_ros)/config/drives.yaml': 'drives on can0',
     'ros2 launch cdpc_ros cdpc.launch.py': 'drives on can0 (simulate:=false)',
+    'ros2 run cdpc_ros calibrate --out out/calibration --drives config/drives.yaml':
+        'a crane on can0 and a tracker (test/calibration/test_procedure.py runs the procedure '
+        'on the simulated true crane)',
 }
 
 
