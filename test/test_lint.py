@@ -89,7 +89,7 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'ruckig': None, 'canopen': None, 'rosbags': None, 'mujoco': None}
 #: Imports that are this repository's own modules.
 LOCAL = {'cdpc_ros', 'bench', 'helpers', 'conftest', 'dds_shm', 'derive_icr_polynomial',
-         'test_ros2_cli', 'test_ros2_cli_bridge', 'test_can_process'}
+         'test_ros2_cli', 'test_ros2_cli_bridge', 'test_can_process', 'doc_tables'}
 #: Test dependencies run as tools (python -m), not imported.
 TOOLS = {'python3-flake8', 'python3-pydocstyle'}
 

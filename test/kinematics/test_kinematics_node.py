@@ -126,9 +126,11 @@ class Harness:
         return call(self.node, self.triggers[name], Trigger.Request(), 20.0)
 
     def recover(self):
-        """Release a quick stop of the bridge once it is in it (after an estop's release)."""
+        """Release a quick stop of the bridge once it is in it (after an estop's release), and
+        wait for the node to hold the pose measured once the bridge is ready again (idle alone
+        is the estop's release, before any pose)."""
         assert spin_until(self.node, lambda: self.trigger('recover').success, 10.0)
-        assert self.wait_state(('idle',), 10.0), self.status()
+        assert self.wait_state(('idle',), 10.0, 'holding the measured pose'), self.status()
 
     def status(self):
         return self.msgs['status'][-1] if self.msgs['status'] else None
