@@ -23,6 +23,7 @@ from scipy.optimize import least_squares
 
 from cdpc_ros.calibration.unknowns import pack, State, unknowns, unpack
 from cdpc_ros.model.forward import forward_kinematics
+from cdpc_ros.model.geometry import to_frame
 from cdpc_ros.model.params import CraneParams
 
 #: A combination of unknowns the poses pin to worse than its scale is not identifiable from them:
@@ -91,13 +92,6 @@ class Noise:
     tension: float = 0.5
 
 
-def _in_frame(pose, xy):
-    x, y, a = pose
-    c, s = np.cos(a), np.sin(a)
-    d = np.asarray(xy, float) - (x, y)
-    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
-
-
 class Model:
     """Residuals of a set of poses as a function of the free unknowns.
 
@@ -135,7 +129,7 @@ class Model:
 
     def _one(self, state, pose, fk):
         n = self.noise
-        seen = _in_frame(state.instrument, fk.end_effector + np.asarray(state.marker))
+        seen = to_frame(state.instrument, fk.end_effector + np.asarray(state.marker))
         r = [(seen - pose.marker) / n.marker]
         if pose.tensions is not None:
             r.append((fk.tensions - pose.tensions) / n.tension)

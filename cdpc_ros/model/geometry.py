@@ -134,6 +134,31 @@ def effective_lengths(crane: CraneParams, length: ArrayLike, phi: ArrayLike) -> 
     return length + delta
 
 
+def to_frame(pose: ArrayLike, xy: ArrayLike) -> np.ndarray:
+    """Base-frame points seen from a planar frame at ``pose``: R(a)^T (X - t), R of eq. 2.
+
+    Parameters
+    ----------
+    pose : array_like, shape (3,)
+        The frame in the base frame: origin t = (x, y) (m) and angle a about z (rad).
+    xy : array_like, shape (..., 2)
+        Points in the base frame (m).
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        The points in that frame (m).
+    """
+    x, y, a = (float(v) for v in pose)
+    return np.einsum('kj,...k->...j', rotation(a), np.asarray(xy, dtype=float) - (x, y))
+
+
+def from_frame(pose: ArrayLike, xy: ArrayLike) -> np.ndarray:
+    """Points of a planar frame at ``pose`` in the base frame: R(a) X + t (inverse of to_frame)."""
+    x, y, a = (float(v) for v in pose)
+    return np.einsum('jk,...k->...j', rotation(a), np.asarray(xy, dtype=float)) + (x, y)
+
+
 def motor_angles(crane: CraneParams, unstretched: ArrayLike) -> np.ndarray:
     """Winch angles (rad) that pay out the unstretched effective lengths (m): q = L0 / r_w.
 

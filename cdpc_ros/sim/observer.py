@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from cdpc_ros.model.geometry import from_frame, to_frame
+
 
 @dataclass(frozen=True)
 class ObserverConfig:
@@ -91,23 +93,6 @@ def observer_config(values):
         marker=tuple(float(x) for x in v['marker']), noise=float(v['noise']),
         angle_noise=float(v['angle_noise']), rate=float(v['rate']),
         latency=float(v['latency']), platform=bool(v['platform']), seed=int(v['seed']))
-
-
-def to_frame(pose, xy):
-    """Return base-frame points ``xy`` (shape (..., 2), m) in the frame at ``pose``."""
-    x, y, a = pose
-    c, s = math.cos(a), math.sin(a)
-    d = np.asarray(xy, float) - (x, y)
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
-
-
-def from_frame(pose, xy):
-    """Return points ``xy`` of the frame at ``pose`` (shape (..., 2), m) in the base frame."""
-    x, y, a = pose
-    c, s = math.cos(a), math.sin(a)
-    q = np.asarray(xy, float)
-    return np.stack([c * q[..., 0] - s * q[..., 1] + x, s * q[..., 0] + c * q[..., 1] + y],
-                    axis=-1)
 
 
 @dataclass(frozen=True)
