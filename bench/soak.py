@@ -17,8 +17,12 @@ releases and flapping. (cdpc/payload_mass, which the simulated crane subscribes,
 simulator's hook for the payload it hangs on the hoist, not an input of the crane's nodes.)
 
 The winches are measured where no ROS message can lie about them: the drives' position actual in
-their TPDO1 frames, heard by a listener on the CAN bus. Every sample must lie within the envelope
-of the kinematics node's own commands (the plan) over +-``WINDOW`` s, or where the winch stopped
+their TPDO1 frames, heard by a listener on the CAN bus. The plan is what the kinematics node
+planned: every winch trajectory the bridge started, whole (cdpc/planned_trajectory, stamped with
+its start), and the commands it publishes every cycle (cdpc/motor_commands_planned: the held pose
+between motions; a node the hostile traffic keeps busy publishes them late or not at all, while
+the bridge plays the trajectory on its own clock). Every sample must lie within the envelope
+of the plan over +-``WINDOW`` s, or where the winch stopped
 inside it (a halt stops short of the plan), widened by the tracking bound (the kinematics node's
 ``tracking_tolerance``; it covers a halt's braking at the winch limits, v^2 / (2 a), 0.5 rad from
 20 rad/s): no unplanned motion. At the end every
@@ -84,6 +88,17 @@ class WinchTap(can.Listener):
         """Stop listening."""
         self.notifier.stop()
         self.bus.shutdown()
+
+
+def trajectory_points(msg):
+    """A planned trajectory's points as rows ``(wall time, q1, q2, q3)`` (s, rad).
+
+    Its stamp is the start the bridge reported; the bridge interpolates between the points,
+    which are one plan sample apart, so the points bound it.
+    """
+    t0 = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    return np.array([(t0 + p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec,
+                      *p.positions) for p in msg.points]).reshape(-1, 4)
 
 
 def envelope_excursion(plan_t, plan_q, samples, window=WINDOW):
@@ -320,8 +335,9 @@ def make_ready(crane, timeout=20.0, steady=1.0):
 def run(duration, seed, out, channel):
     """Run the soak; returns the report (dict)."""
     import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
 
     from cdpc_ros.client.commander import CraneCommander
     from cdpc_ros.ros.conversions import WINCH_NAMES
@@ -343,6 +359,14 @@ def run(duration, seed, out, channel):
                          *msg.position))
     crane.create_subscription(JointState, 'cdpc/motor_commands_planned', on_command,
                               QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    trajectories = []
+
+    def on_trajectory(msg):
+        if list(msg.joint_names) == list(WINCH_NAMES):
+            trajectories.append(trajectory_points(msg))
+    crane.create_subscription(JointTrajectory, 'cdpc/planned_trajectory', on_trajectory,
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
     hostile = Hostile(lambda: rclpy.create_node('motor_bridge', start_parameter_services=False),
                       rng, tap)
     report = {'seed': seed, 'duration_s': duration, 'channel': channel, 'cycles': [],
@@ -391,9 +415,12 @@ def run(duration, seed, out, channel):
     report['tracebacks'] = [p.name for p in procs if 'Traceback' in p.output()]
     report['sent'] = hostile.sent
     report['kinds'] = {f'{t}:{k}': n for (t, k), n in sorted(hostile.kinds.items())}
-    plan_arr = np.array(sorted(plan)) if plan else np.zeros((0, 4))
+    stream = np.array(sorted(plan)) if plan else np.zeros((0, 4))
+    report['trajectories'] = len(trajectories)
     # samples after the last command taken cannot be judged (their plan is unknown)
-    until = plan_arr[-1, 0] + WINDOW if len(plan_arr) else math.inf
+    until = stream[-1, 0] + WINDOW if len(stream) else math.inf
+    plan_arr = np.concatenate([stream, *trajectories])
+    plan_arr = plan_arr[np.argsort(plan_arr[:, 0], kind='stable')]
     report['unjudged_samples'] = sum(1 for t, _, _ in tap.samples if t > until)
     tap.samples = [x for x in tap.samples if x[0] <= until]
     excursion = envelope_excursion(plan_arr[:, 0], plan_arr[:, 1:], tap.samples)
@@ -476,7 +503,8 @@ def main(argv=None):
     print(f'[soak] {args.duration:.0f} s, seed {args.seed}: {len(report["cycles"])} '
           f'pick-and-place cycles {outcomes}; hostile messages {report["sent"]}')
     print(f'[soak] winches: {report["winch_samples"]} measured samples (CAN), '
-          f'{report["plan_samples"]} planned commands; largest excursion outside the plan '
+          f'{report["plan_samples"]} planned commands, {report["trajectories"]} planned '
+          f'trajectories; largest excursion outside the plan '
           f'envelope {report["max_excursion_rad"]:.4f} rad (bound {TRACKING_BOUND} rad)')
     print(f'[soak] clean cycle after the soak: {report.get("clean_cycle")}; exit codes '
           f'{report["exit_codes"]}; logs in {out}')
@@ -497,8 +525,10 @@ def check(report):
         failures.append(f'unclean exits: {report["exit_codes"]}')
     if report['tracebacks']:
         failures.append(f'tracebacks in the logs of {report["tracebacks"]}')
-    if not report['winch_samples'] or not report['plan_samples']:
-        failures.append('no winch samples or no plan recorded')
+    if not report['winch_samples'] or not report['plan_samples'] \
+            or not report['trajectories']:
+        failures.append('no winch samples, no planned commands or no planned trajectory '
+                        'recorded')
     elif not report['max_excursion_rad'] <= TRACKING_BOUND:
         failures.append(f'unplanned motion: a winch went {report["max_excursion_rad"]:.3f} rad '
                         f'outside the plan envelope (bound {TRACKING_BOUND} rad)')

@@ -2,8 +2,9 @@
 # Licensed under the Apache License, Version 2.0.
 """60 s of random hostile traffic on every subscribed topic during pick-and-place (bench/soak.py).
 
-The winches are measured on the CAN bus (the drives' position actual), the plan is the kinematics
-node's own command stream; the envelope check is first tested on samples made by hand.
+The winches are measured on the CAN bus (the drives' position actual), the plan is what the
+kinematics node planned (its trajectories whole and its command stream); the envelope check is
+first tested on samples made by hand.
 """
 
 import json
@@ -43,6 +44,33 @@ def test_the_envelope_check_measures_what_lies_outside_the_plan():
                                atol=1e-12)
 
 
+def test_a_planned_trajectory_covers_the_gaps_of_a_late_command_stream():
+    """The bridge plays a trajectory whole: a command stream that falls silent does not stop it."""
+    from builtin_interfaces.msg import Time
+
+    from cdpc_ros.ros.conversions import joint_trajectory, WINCH_NAMES
+
+    tf = np.linspace(0.0, 2.0, 201)
+    q = np.zeros((201, 3))
+    q[:, 1] = 3.0 * tf                               # winch 1: 6 rad in 2 s
+    msg = joint_trajectory(Time(sec=100, nanosec=250_000_000), WINCH_NAMES, tf, q, q * 0.0)
+    rows = soak.trajectory_points(msg)
+    assert rows.shape == (201, 4)
+    np.testing.assert_allclose(rows[:, 0], 100.25 + tf, atol=1e-9)
+    np.testing.assert_allclose(rows[:, 2], 3.0 * tf)
+    # the stream: the held pose before, then silent (a busy node) until after the end
+    stream = np.array([(100.0, 0.0, 0.0, 0.0), (100.24, 0.0, 0.0, 0.0),
+                       (102.4, 0.0, 6.0, 0.0)])
+    # at rest before the start, on the plan, 0.1 rad beyond its window (t + 0.5 s: 4.5 rad)
+    samples = [(100.1, 1, 0.0), (101.25, 1, 3.0), (101.25, 1, 4.6)]
+    alone = soak.envelope_excursion(stream[:, 0], stream[:, 1:], samples, window=0.5)
+    assert alone[1] > 2.0                             # the stream alone misjudges the plan
+    plan = np.concatenate([stream, rows])
+    plan = plan[np.argsort(plan[:, 0], kind='stable')]
+    out = soak.envelope_excursion(plan[:, 0], plan[:, 1:], samples, window=0.5)
+    np.testing.assert_allclose(out, [0.0, 0.0, 4.6 - 3.0 * 1.5], atol=1e-9)
+
+
 def test_the_tap_times_a_position_by_its_frame_not_by_when_it_was_read():
     """A starved harness reads TPDOs late: the sample keeps the socket's receive time."""
     import struct
@@ -64,12 +92,14 @@ def test_the_tap_times_a_position_by_its_frame_not_by_when_it_was_read():
 
 def test_the_verdicts_name_each_failure():
     good = {'errors': [], 'alive': {'a': True}, 'exit_codes': {'a': 0}, 'tracebacks': [],
-            'winch_samples': 10, 'plan_samples': 10, 'max_excursion_rad': 0.01,
+            'winch_samples': 10, 'plan_samples': 10, 'trajectories': 2,
+            'max_excursion_rad': 0.01,
             'sent': {t: 5 for t in soak.TOPICS}, 'clean_cycle': 'succeeded'}
     assert soak.check(good) == []
     for key, value, words in (('alive', {'a': False}, 'died'),
                               ('exit_codes', {'a': -9}, 'unclean'),
                               ('tracebacks', ['a'], 'traceback'),
+                              ('trajectories', 0, 'no planned trajectory'),
                               ('max_excursion_rad', 2.5, 'unplanned motion'),
                               ('max_excursion_rad', float('nan'), 'unplanned motion'),
                               ('sent', dict(good['sent'], **{'cdpc/estop': 0}), 'no hostile'),
