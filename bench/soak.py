@@ -91,7 +91,7 @@ class WinchTap(can.Listener):
 
 
 def trajectory_points(msg):
-    """A planned trajectory's points as rows ``(wall time, q1, q2, q3)`` (s, rad).
+    """Return a planned trajectory's points as rows ``(wall time, q1, q2, q3)`` (s, rad).
 
     Its stamp is the start the bridge reported; the bridge interpolates between the points,
     which are one plan sample apart, so the points bound it.
