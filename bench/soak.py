@@ -17,17 +17,18 @@ releases and flapping. (cdpc/payload_mass, which the simulated crane subscribes,
 simulator's hook for the payload it hangs on the hoist, not an input of the crane's nodes.)
 
 The winches are measured where no ROS message can lie about them: the drives' position actual in
-their TPDO1 frames, heard by a listener on the CAN bus. The plan is what the kinematics node
-planned: every winch trajectory the bridge started, whole (cdpc/planned_trajectory, stamped with
-its start), and the commands it publishes every cycle (cdpc/motor_commands_planned: the held pose
-between motions; a node the hostile traffic keeps busy publishes them late or not at all, while
-the bridge plays the trajectory on its own clock). Every sample must lie within the envelope
-of the plan over +-``WINDOW`` s, or where the winch stopped
-inside it (a halt stops short of the plan), widened by the tracking bound (the kinematics node's
-``tracking_tolerance``; it covers a halt's braking at the winch limits, v^2 / (2 a), 0.5 rad from
-20 rad/s): no unplanned motion. At the end every
-process must still run, exit cleanly and have logged no traceback, and a clean pick-and-place
-must succeed.
+their TPDO1 frames, heard by a listener on the CAN bus. The plan is what a commander asked:
+every winch trajectory the bridge started from the kinematics node, whole
+(cdpc/planned_trajectory, stamped with its start), the commands the kinematics node publishes
+every cycle (cdpc/motor_commands_planned: the held pose between motions; a node the hostile
+traffic keeps busy publishes them late or not at all, while the bridge plays the trajectory on
+its own clock), and the impostor's cdpc/motor_commands that start at the drives (the bridge's
+streamed interface follows one commander; ``FOLLOWABLE``). Every sample must lie within the
+envelope of the plan over +-``WINDOW`` s, or where the winch stopped inside it (a halt stops
+short of the plan), widened by the tracking bound (the kinematics node's ``tracking_tolerance``;
+it covers a halt's braking at the winch limits, v^2 / (2 a), 0.5 rad from 20 rad/s): no
+unplanned motion. At the end every process must still run, exit cleanly and have logged no
+traceback, and a clean pick-and-place must succeed.
 """
 
 import argparse
@@ -144,6 +145,23 @@ def envelope_excursion(plan_t, plan_q, samples, window=WINDOW):
     return out
 
 
+#: A hostile command within this of the measured winch angles (rad) is one the bridge's follower
+#: may take (a stream that starts at the drives, within its velocity and jump limits): the
+#: streamed interface is for other commanders, and the impostor is one. Farther ones (jumps,
+#: 1e300) it must refuse, and they widen no envelope.
+FOLLOWABLE = 0.2
+
+
+def followable(msg, measured):
+    """Whether a hostile cdpc/motor_commands message is one the bridge may follow."""
+    from cdpc_ros.ros.conversions import WINCH_NAMES
+
+    q = np.asarray(msg.position, dtype=float)
+    return list(msg.name) == list(WINCH_NAMES) and q.shape == (3,) and bool(
+        np.all(np.isfinite(q)) and np.all(np.isfinite(measured))
+        and np.max(np.abs(q - measured)) <= FOLLOWABLE)
+
+
 class Hostile:
     """Random messages on the crane's subscribed topics from an impostor node."""
 
@@ -153,6 +171,7 @@ class Hostile:
         self.pubs = {}
         self.sent = {t: 0 for t in TOPICS}
         self.kinds = {}
+        self.commands = []     # (send time, q1, q2, q3): cdpc/motor_commands the bridge may follow
         self._flip = 1.0
 
     def start(self, topics):
@@ -193,6 +212,8 @@ class Hostile:
                 msg = Bool(data=bool(self.estop_flapping and self.rng.random() < 0.5))
             else:
                 msg = self._joint_state(topic)
+                if topic == 'cdpc/motor_commands' and followable(msg, self.tap.last):
+                    self.commands.append((time.time(), *msg.position))
             pub.publish(msg)
             self.sent[topic] += 1
 
@@ -419,7 +440,9 @@ def run(duration, seed, out, channel):
     report['trajectories'] = len(trajectories)
     # samples after the last command taken cannot be judged (their plan is unknown)
     until = stream[-1, 0] + WINDOW if len(stream) else math.inf
-    plan_arr = np.concatenate([stream, *trajectories])
+    followed = np.array(hostile.commands).reshape(-1, 4)
+    report['followable_commands'] = len(followed)
+    plan_arr = np.concatenate([stream, *trajectories, followed])
     plan_arr = plan_arr[np.argsort(plan_arr[:, 0], kind='stable')]
     report['unjudged_samples'] = sum(1 for t, _, _ in tap.samples if t > until)
     tap.samples = [x for x in tap.samples if x[0] <= until]
@@ -504,7 +527,8 @@ def main(argv=None):
           f'pick-and-place cycles {outcomes}; hostile messages {report["sent"]}')
     print(f'[soak] winches: {report["winch_samples"]} measured samples (CAN), '
           f'{report["plan_samples"]} planned commands, {report["trajectories"]} planned '
-          f'trajectories; largest excursion outside the plan '
+          f'trajectories, {report["followable_commands"]} impostor commands the bridge may '
+          f'follow; largest excursion outside the plan '
           f'envelope {report["max_excursion_rad"]:.4f} rad (bound {TRACKING_BOUND} rad)')
     print(f'[soak] clean cycle after the soak: {report.get("clean_cycle")}; exit codes '
           f'{report["exit_codes"]}; logs in {out}')

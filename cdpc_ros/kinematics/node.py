@@ -43,6 +43,11 @@ from cdpc_ros.ros.qos import CONTROL_QOS, LATCHED_QOS
 ESTIMATE_PERIOD = 0.02
 #: RViz markers (s).
 MARKERS_PERIOD = 0.1
+#: Farthest the measured winch angles may be from the pose held at rest (rad) before it is
+#: measured again: another commander on the bridge's streamed interface moved the winches (its
+#: FOLLOWING state can pass unseen between two samples of the latched cdpc/bridge_state), and a
+#: plan from the pose held would start away from the drives.
+HOLD_DRIFT = 0.05
 #: The planner's heartbeat on cdpc/planner_alive (s): 20 Hz, which the bridge's planner_timeout
 #: watches while it plays this node's trajectory.
 ALIVE_PERIOD = 0.05
@@ -213,8 +218,12 @@ class KinematicsNode(Node):
         mode = self.p('compensation')
         stale = '' if self.no_bridge else self._staleness.judge(
             now, self.watch.latest, self.p('winch_state_timeout'), self._bridge_said)
+        latest = self.watch.latest
         with self._lock:
             self.ctl.set_stale(stale)
+            if latest is not None and not stale and not self.no_bridge \
+                    and not self.bridge.playing and self.ctl.leave_if_moved(latest[1], HOLD_DRIFT):
+                self.watch.reset()
             try:
                 cmd = self.ctl.step(now, mode)
             except ValueError as err:
@@ -239,8 +248,7 @@ class KinematicsNode(Node):
         latest = self.watch.latest
         if latest is not None and now - latest[0] < self.p('winch_state_timeout') \
                 and not self._solver.busy():
-            # a pose is measured only once the bridge has ended the last trajectory (its result,
-            # or its feedback silent): a stopped one decelerates there after the goal ended here
+            # measured once the bridge ended the last trajectory (a stop decelerates after it)
             if not self.ctl.holding and not self.no_bridge and self.watch.run >= 3 \
                     and self._bridge_ready and not self.bridge.playing \
                     and now - self._start_tried > 1.0:

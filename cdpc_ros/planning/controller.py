@@ -27,7 +27,7 @@ import numpy as np
 from cdpc_ros.model.forward import forward_kinematics
 from cdpc_ros.model.kinematics import inverse_kinematics
 from cdpc_ros.planning.motion import MotionState
-from cdpc_ros.planning.tracking import TrackingCheck
+from cdpc_ros.planning.tracking import moved_from, TrackingCheck
 
 
 class MotionController:
@@ -38,10 +38,8 @@ class MotionController:
     crane : CraneParams
     rate : float
         Control rate (Hz): the plan's samples are one period apart.
-    goal_tolerance, tracking_tolerance : float
-        (m of payload, rad of winch)
-    tracking_timeout, settle_timeout : float
-        (s)
+    goal_tolerance, tracking_tolerance, tracking_timeout, settle_timeout : float
+        (m of payload, rad of winch, s, s)
     tracking_window : float
         How far back (s) from the time a sample was measured it is compared with the
         trajectory: the drives reach a target through their own following.
@@ -109,6 +107,14 @@ class MotionController:
         self.task = self.ik = self.held_q = None
         if self.state != MotionState.ABORTED:
             self.state, self.detail = MotionState.WAITING, why
+
+    def leave_if_moved(self, q, tolerance):
+        """Forget a pose held at rest that the measured angles q (rad) left; return how far."""
+        drift = 0.0 if self.plan is not None else moved_from(self.held_q, q, tolerance)
+        if drift:     # another commander moved the winches: a plan from here would start off
+            self.lose_pose(f'the winches are {drift:.3f} rad from the pose held (another '
+                           'commander moved them): the pose is measured again')
+        return drift
 
     # -- goals ----------------------------------------------------------------------------------
     def refusal(self):
@@ -185,11 +191,7 @@ class MotionController:
         self.task = self.ik = self.held_q = None    # the winches stopped early: measured again
 
     def stop(self, reason=None):
-        """Stop the running goal jerk-limited on the bridge; True if one ran.
-
-        It ends canceled, or aborted with ``reason``, once the bridge says the winches are at
-        rest.
-        """
+        """Stop the goal jerk-limited on the bridge; True if one ran (canceled, or ``reason``)."""
         if self.state != MotionState.MOVING:
             return False
         self.state, self.detail, self._stop_reason = MotionState.STOPPING, 'stopping', reason
@@ -221,10 +223,7 @@ class MotionController:
                 self.state, self.detail = MotionState.IDLE, 'emergency stop released'
 
     def set_following(self, following, why='', abort=True):
-        """Take the bridge's state: a motion aborts when the bridge stops being ready.
-
-        With ``abort=False`` the running motion is left to its caller (a stop it asked for).
-        """
+        """Take the bridge's state: a motion aborts when it stops being ready (if ``abort``)."""
         was, self.following = self.following, bool(following)
         if was and not self.following and abort and self.state in (MotionState.MOVING,
                                                                    MotionState.STOPPING):
@@ -312,10 +311,8 @@ class MotionController:
     def on_measured(self, now, q, stamp=None):
         """Check that the measured winch angles follow the trajectory; abort if not.
 
-        ``stamp``: when the drives were sampled (s, the bridge's clock, the winch state's
-        stamp): the sample is compared with the trajectory's samples of the ``tracking_window``
-        before that time on the trajectory's timeline (its start by the same clock), so that a
-        late arrival is not taken for a lag of the winches.
+        ``stamp`` (s, the bridge's clock): when the drives were sampled; compared with the
+        trajectory's samples of the ``tracking_window`` before it, a late arrival is no lag.
         """
         if self.state not in (MotionState.MOVING, MotionState.STOPPING) \
                 or self.samples is None or self.start is None or stamp is None:

@@ -131,6 +131,17 @@ class TrackingCheck:
         return ''
 
 
+def moved_from(held_q, q, tolerance):
+    """Return how far (rad) winch angles q are from a pose held, if farther than tolerance.
+
+    0.0 when they are within it or nothing is held (``held_q`` None).
+    """
+    if held_q is None:
+        return 0.0
+    drift = float(np.max(np.abs(np.asarray(q, dtype=float) - np.asarray(held_q, dtype=float))))
+    return drift if drift > tolerance else 0.0
+
+
 def staleness(now, latest, limit, bridge_said=''):
     """Why the measured winch angles are stale at ``now`` (s, monotonic), or '' if fresh.
 

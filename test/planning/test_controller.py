@@ -311,3 +311,19 @@ def test_staleness_restarts_its_count_after_the_node_itself_was_stopped():
         assert s.judge(1.6 + 0.01 * k, (0.99, None), 0.5) == ''
     assert s.judge(2.11, (0.99, None), 0.5).startswith(
         'no fresh winch state (the last 0.51 s old, winch_state_timeout 0.5 s)')
+
+
+def test_a_pose_held_at_rest_that_the_winches_left_is_measured_again(ctl, crane):
+    """Another commander moved the winches while the pose was held: forget it (not in a goal)."""
+    held = ctl.held_q.copy()
+    assert ctl.leave_if_moved(held + [0.0, 0.04, 0.0], 0.05) == 0.0 and ctl.holding
+    plan, samples = _move(crane, ctl, (0.2, 1.1))
+    # a goal runs: its own tracking check judges the winches, not this
+    assert ctl.leave_if_moved(held + 1.0, 0.05) == 0.0 and ctl.state == MotionState.MOVING
+    _bridge(crane, ctl, samples, plan.duration + 0.2)
+    assert ctl.state == MotionState.IDLE
+    end = samples.q[-1]
+    assert ctl.leave_if_moved(end + [0.0, 0.0, -0.3], 0.05) == pytest.approx(0.3)
+    assert not ctl.holding and ctl.state == MotionState.WAITING
+    assert '0.300 rad from the pose held' in ctl.detail
+    assert ctl.refusal()                           # no goal until the pose is measured again

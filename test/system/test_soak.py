@@ -71,6 +71,24 @@ def test_a_planned_trajectory_covers_the_gaps_of_a_late_command_stream():
     np.testing.assert_allclose(out, [0.0, 0.0, 4.6 - 3.0 * 1.5], atol=1e-9)
 
 
+def test_only_impostor_commands_that_start_at_the_drives_count_as_asked():
+    from sensor_msgs.msg import JointState
+
+    from cdpc_ros.ros.conversions import WINCH_NAMES
+
+    measured = np.array([1.0, 2.0, 3.0])
+
+    def msg(q, names=WINCH_NAMES):
+        return JointState(name=list(names), position=[float(x) for x in q])
+
+    assert soak.followable(msg(measured + 0.05), measured)
+    assert not soak.followable(msg(measured + [0.0, 0.0, 5.0]), measured)      # a jump
+    assert not soak.followable(msg([1.0, np.nan, 3.0]), measured)
+    assert not soak.followable(msg(measured[:2]), measured)
+    assert not soak.followable(msg(measured, ('winch_1', 'winch_1', 'winch_3')), measured)
+    assert not soak.followable(msg(measured), np.full(3, np.nan))    # nothing measured yet
+
+
 def test_the_tap_times_a_position_by_its_frame_not_by_when_it_was_read():
     """A starved harness reads TPDOs late: the sample keeps the socket's receive time."""
     import struct
@@ -93,6 +111,7 @@ def test_the_tap_times_a_position_by_its_frame_not_by_when_it_was_read():
 def test_the_verdicts_name_each_failure():
     good = {'errors': [], 'alive': {'a': True}, 'exit_codes': {'a': 0}, 'tracebacks': [],
             'winch_samples': 10, 'plan_samples': 10, 'trajectories': 2,
+            'followable_commands': 0,
             'max_excursion_rad': 0.01,
             'sent': {t: 5 for t in soak.TOPICS}, 'clean_cycle': 'succeeded'}
     assert soak.check(good) == []
