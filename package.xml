@@ -21,6 +21,7 @@
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>action_msgs</exec_depend>
+  <exec_depend>unique_identifier_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -38,7 +39,6 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-sympy</test_depend>
   <test_depend>launch_testing</test_depend>
-  <test_depend>unique_identifier_msgs</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-pydocstyle</test_depend>
