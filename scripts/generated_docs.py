@@ -38,12 +38,17 @@ def _value(p):
 
 
 def _rows(node, names):
-    """Markdown rows of a node's parameters ``names``: name, default, read-only, meaning."""
-    out = ['| parameter | default | read-only | meaning |', '|---|---|---|---|']
+    """Markdown rows of a node's parameters ``names``: name, default, a change, meaning."""
+    from cdpc_ros.ros.parameters import EFFECT
+
+    out = ['| parameter | default | a change takes effect | meaning |', '|---|---|---|---|']
     for name, d in zip(names, node.describe_parameters(names)):
         meaning = d.description.rstrip('.')
-        if d.additional_constraints:
-            meaning += f' ({d.additional_constraints})'
+        rest, _, effect = d.additional_constraints.partition(EFFECT)   # the effect comes last
+        rest = rest.rstrip('; ')
+        effect = 'read-only (at start)' if d.read_only else effect
+        if rest:
+            meaning += f' ({rest})'
         if d.floating_point_range:
             r = d.floating_point_range[0]
             low = '' if r.from_value <= -1e299 else f'{r.from_value:g}'
@@ -52,7 +57,7 @@ def _rows(node, names):
         if d.integer_range:
             meaning += f'; range [{d.integer_range[0].from_value}, {d.integer_range[0].to_value}]'
         out.append(f'| `{name}` | {_value(node.get_parameter(name))} | '
-                   f'{"yes" if d.read_only else ""} | {meaning.replace("|", "/")} |')
+                   f'{effect} | {meaning.replace("|", "/")} |')
     return out
 
 
@@ -92,10 +97,25 @@ def parameter_tables():
                 if close is not None and cls is KinematicsNode:
                     close()
                 node.destroy_node()
+        lines += recorder_rows(rclpy)
         lines += instrument_rows(rclpy)
     finally:
         rclpy.try_shutdown()
     return '\n'.join(lines).rstrip() + '\n'
+
+
+def recorder_rows(rclpy):
+    """Return the rows of bag_recorder (its table on a plain node: no bag is created)."""
+    from cdpc_ros.client.recorder import PARAMETERS
+    from cdpc_ros.ros.parameters import declare_table
+
+    node = rclpy.create_node('bag_recorder')
+    try:
+        declare_table(node, PARAMETERS)
+        return ['## bag_recorder (node `bag_recorder`)', ''] \
+            + _rows(node, [name for name, *_ in PARAMETERS]) + ['']
+    finally:
+        node.destroy_node()
 
 
 def instrument_rows(rclpy):

@@ -48,24 +48,30 @@ def typestore_for(type_names):
     return store
 
 
+#: The recorder's parameters (cdpc_ros.ros.parameters.declare_table's rows).
+PARAMETERS = (
+    ('output', '', 'bag folder to create (must not exist); empty: cdpc_bag_<YYYYmmdd_HHMMSS> '
+     'in the working directory', dict(read_only=True)),
+    ('topics', [''], 'fnmatch patterns of topics to record; [""] records every topic',
+     dict(read_only=True)),
+    ('discovery_period', 0.2, 'how often new topics are looked for (s)',
+     dict(read_only=True, low=0.01, high=10.0)),
+    # hundreds of messages a second: each wake of the SingleThreadedExecutor rebuilds its wait
+    # set in Python, the EventsExecutor dispatches from C++
+    executor_row('events'),
+)
+
+
 class BagRecorder(Node):
     """Raw subscriptions to every matching topic, written to one MCAP bag."""
 
     def __init__(self, **kwargs):
         super().__init__('bag_recorder', **kwargs)
-        declare_table(self, (
-            ('output', f'cdpc_bag_{time.strftime("%Y%m%d_%H%M%S")}', 'bag folder to create '
-             '(must not exist)', dict(read_only=True)),
-            ('topics', [''], 'fnmatch patterns of topics to record; [""] records every topic',
-             dict(read_only=True)),
-            ('discovery_period', 0.2, 'how often new topics are looked for (s)',
-             dict(read_only=True, low=0.01, high=10.0)),
-            # hundreds of messages a second: each wake of the SingleThreadedExecutor rebuilds
-            # its wait set in Python, the EventsExecutor dispatches from C++
-            executor_row('events')))
+        declare_table(self, PARAMETERS)
         from rosbags.rosbag2 import StoragePlugin, Writer
 
-        self.output = self.get_parameter('output').value
+        self.output = self.get_parameter('output').value or \
+            f'cdpc_bag_{time.strftime("%Y%m%d_%H%M%S")}'
         self.patterns = [p for p in self.get_parameter('topics').value if p]
         self.writer = Writer(self.output, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()

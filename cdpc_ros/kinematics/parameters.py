@@ -13,42 +13,50 @@ from cdpc_ros.planning.shaping import SHAPERS
 
 _D, _DA = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY
 
+#: A change that applies to the running goal as well.
+NOW = 'at once (a running goal too)'
+
 #: (name, default, description, descriptor options): cdpc_ros.ros.parameters.declare_table's
 #: rows; docs/parameters.md is generated from them.
 PARAMETERS = (
     ('control_rate', 200.0, 'control loop rate (Hz)', dict(read_only=True, low=1.0, high=1000.0)),
-    ('compensation', 'exact', 'inclination model of the inverse kinematics (changeable when '
-     'no goal runs)', dict(values=MODES)),
+    ('compensation', 'exact', 'inclination model of the inverse kinematics',
+     dict(values=MODES, effect='at once (the held pose) and for the next goal; refused while a '
+          'goal runs')),
     ('sway_shaping', 'zv', 'input shaping of the payload\'s horizontal travel against its swing',
-     dict(values=SHAPERS)),
+     dict(values=SHAPERS, effect='at the next goal; refused while a goal runs')),
     ('travel_height', 2.4, 'platform height P_y for motions (m), above the floor and below the '
-     'exit points; taken at the next goal', {}),
-    ('clearance', 0.3, 'default lift above pick and place points (m)', dict(low=0.0, high=10.0)),
-    ('dwell', 0.5, 'wait at the pick and place points (s)', dict(low=0.0, high=60.0)),
+     'exit points', dict(effect='at the next goal')),
+    ('clearance', 0.3, 'default lift above pick and place points (m)',
+     dict(low=0.0, high=10.0, effect='at the next goal')),
+    ('dwell', 0.5, 'wait at the pick and place points (s)',
+     dict(low=0.0, high=60.0, effect='at the next goal')),
     ('goal_tolerance', 0.002, 'a goal is done when the payload, from the measured winch angles, '
-     'is this close to its target (m)', dict(low=1e-6, high=1.0)),
+     'is this close to its target (m)', dict(low=1e-6, high=1.0, effect=NOW)),
     ('settle_timeout', 2.0, 'time after a plan\'s end for the payload to come within '
-     'goal_tolerance; later aborts (s)', dict(low=0.0, high=60.0)),
+     'goal_tolerance; later aborts (s)', dict(low=0.0, high=60.0, effect=NOW)),
     ('tracking_tolerance', 2.0, 'largest distance of the measured winch angles from the '
      'commands of the tracking_window before their measurement (rad); a late stream is caught '
-     'up by the bridge within its max_lag', dict(low=0.001, high=100.0)),
+     'up by the bridge within its max_lag', dict(low=0.001, high=100.0, effect=NOW)),
     ('tracking_window', 0.3, 'how long the measured winch angles may trail the commands (s), '
      'by the time the drives were sampled (the winch states\' stamps): the bridge\'s timeline '
-     'and the drives\' following', dict(low=0.01, high=2.0)),
+     'and the drives\' following', dict(low=0.01, high=2.0, effect=NOW)),
     ('tracking_timeout', 0.5, 'how long the winches may be farther than tracking_tolerance '
-     'before the motion aborts (s)', dict(low=0.0, high=10.0)),
+     'before the motion aborts (s)', dict(low=0.0, high=10.0, effect=NOW)),
     ('start_from_home', False, 'run without a motor bridge: hold the home pose at start and '
      'accept goals without cdpc/bridge_state', dict(read_only=True)),
     ('home', [0.0, 1.4], 'payload point [x, y] (m) of start_from_home', dict(read_only=True)),
     ('bridge_node', 'motor_bridge', 'name of the node whose cdpc/winch_states and '
      'cdpc/bridge_state are trusted', dict(read_only=True)),
-    ('initial_payload_mass', 0.0, 'payload on the hook at start (kg)', dict(low=0.0)),
+    ('initial_payload_mass', 0.0, 'payload on the hook at start (kg)',
+     dict(read_only=True, low=0.0)),
     ('trajectory.max_velocity', [0.5, 0.2, 0.15], 'task-space velocity limits of (E_x, P_y, '
-     'h_l) (m/s), h_l\'s at most what the loop winches can turn the hoist; taken at the next '
-     'goal', {}),
+     'h_l) (m/s), h_l\'s at most what the loop winches can turn the hoist',
+     dict(effect='at the next goal')),
     ('trajectory.max_acceleration', [1.0, 0.5, 0.4], 'task-space acceleration limits (m/s^2), '
-     'h_l\'s as the velocity\'s; taken at the next goal', {}),
-    ('trajectory.max_jerk', [5.0, 2.5, 2.0], 'task-space jerk limits (m/s^3)', {}),
+     'h_l\'s as the velocity\'s', dict(effect='at the next goal')),
+    ('trajectory.max_jerk', [5.0, 2.5, 2.0], 'task-space jerk limits (m/s^3)',
+     dict(effect='at the next goal')),
     ('frame_id', 'cdpc_base', 'frame of the published poses and markers', dict(read_only=True)),
     ('monitor_decimation', 1, 'publish cable lengths, pose, payload target and estimate every '
      'N-th cycle (motor commands go out every cycle)',
@@ -56,10 +64,10 @@ PARAMETERS = (
     ('realtime_priority', 50, REALTIME_PRIORITY_DOC,
      dict(read_only=True, low=0, high=99, integer=True)),
     ('plan_check_timeout', 30.0, 'longest time a request may wait for its plan check (s)',
-     dict(low=0.1, high=600.0)),
+     dict(low=0.1, high=600.0, effect='at the next request')),
     ('winch_state_timeout', 1.0, 'age after which winch states count as stale: goals are '
      'refused and a running one aborts (s)',
-     dict(low=0.0, high=60.0)),
+     dict(low=0.0, high=60.0, effect='at once')),
 )
 
 _TYPES = {'trajectory.max_velocity': _DA, 'trajectory.max_acceleration': _DA,

@@ -25,7 +25,6 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from cdpc_ros.bridge_core.can_link import CanLink, IDLE, MODULE
-from cdpc_ros.bridge_core.core import ENABLED
 from cdpc_ros.canopen_master.errors import DriveError
 from cdpc_ros.motor_bridge import parameters as bp
 from cdpc_ros.motor_bridge.status import BridgeStatus
@@ -101,11 +100,11 @@ class MotorBridgeNode(LifecycleNode):
 
     def _on_set_parameters(self, params):
         changed = {p.name for p in params}
-        locked = sorted(changed & set(bp.SAFETY))
-        if locked and self.mode in ENABLED:
+        locked = sorted(changed & set(bp.AT_CONFIGURE))
+        if locked and self.can is not None:
             return SetParametersResult(successful=False, reason=(
-                f'{", ".join(locked)}: safety parameters cannot change while the drives are '
-                'enabled (deactivate the bridge first)'))
+                f'{", ".join(locked)}: taken when the bridge configures, and it is configured '
+                '(deactivate and clean it up first, set, then configure again)'))
         names = [n for n, *_ in bp.PARAMETERS]
         values = {n: self.get_parameter(n).value for n in names}
         values.update({p.name: p.value for p in params if p.name in values})

@@ -3,8 +3,9 @@
 """The motor bridge's ROS parameters.
 
 Declared with descriptors, read into the drive layer's configurations (DriveConfig,
-MasterConfig, FollowerLimits); :data:`SAFETY` lists those that are read-only while the drives
-are enabled.
+MasterConfig, FollowerLimits), which the CAN process gets at configure: a change of one of
+:data:`AT_CONFIGURE` is refused while the bridge is configured (it would not take effect until
+the next configure). :data:`AT_PLAY` are read for each trajectory.
 """
 
 from rcl_interfaces.msg import ParameterType
@@ -16,8 +17,8 @@ from cdpc_ros.canopen_master.od import interpolation_period
 from cdpc_ros.ros.parameters import declare_table
 
 #: (name, default, description, descriptor options): cdpc_ros.ros.parameters.declare_table's
-#: rows; docs/parameters.md is generated from them.
-PARAMETERS = (
+#: rows, without the ``effect`` of :data:`PARAMETERS`.
+_ROWS = (
     ('can.interface', 'socketcan', 'python-can interface: socketcan (hardware), virtual '
      '(simulated drives in this process), udp_multicast (drives in another process)', {}),
     ('can.channel', 'can0', 'CAN channel (udp_multicast: the multicast group)', {}),
@@ -95,15 +96,17 @@ PARAMETERS = (
      dict(read_only=True, low=0.1, high=10.0)),
 )
 
-#: Parameters that change what the drives do: refused while the drives are enabled.
-SAFETY = ('command_timeout', 'jump_tolerance', 'max_lag', 'command_extrapolation',
-          'command_delay', 'chatter.max_reversals',
-          'chatter.window', 'chatter.min_amplitude', 'stop_jerk', 'heartbeat_period',
-          'heartbeat_timeout', 'tpdo_timeout_cycles',
-          'master.node_id', 'master.heartbeat_period', 'master.consumer_time',
-          'master.abort_option', 'drives.allow_unsupervised', 'drives.eds', 'drives.node_ids',
-          'drives.counts_per_revolution', 'drives.gear_ratio', 'drives.sign', 'drives.offset',
-          'drives.rated_torque', 'control_rate')
+#: Read for each trajectory the bridge takes.
+AT_PLAY = ('planner_timeout', 'trajectory.start_tolerance')
+#: The writable parameters the CAN process gets at configure (what the drives do, their units,
+#: the bus, the heartbeats, the follower's limits): refused while the bridge is configured.
+AT_CONFIGURE = tuple(n for n, _, _, o in _ROWS if not o.get('read_only') and n not in AT_PLAY)
+#: The rows declared; docs/parameters.md is generated from them.
+_AT_CONFIGURE = 'at the next configure (refused while the bridge is configured)'
+PARAMETERS = tuple(
+    (n, d, t, o if o.get('read_only') else
+     dict(o, effect='at the next trajectory' if n in AT_PLAY else _AT_CONFIGURE))
+    for n, d, t, o in _ROWS)
 
 _LISTS = {'drives.node_ids': ParameterType.PARAMETER_INTEGER_ARRAY,
           'drives.counts_per_revolution': ParameterType.PARAMETER_INTEGER_ARRAY,

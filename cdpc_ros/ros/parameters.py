@@ -4,7 +4,7 @@
 
 A node's parameters are a table of rows ``(name, default, description, descriptor options)``
 (:func:`descriptor`'s keywords: ``read_only``, ``low``, ``high``, ``integer``, ``values``,
-``dynamic``);
+``dynamic``, ``effect``: when a change takes effect, which every writable row must say);
 :func:`declare_table` declares them with their descriptors, which ``ros2 param describe`` shows
 and scripts/generated_docs.py turns into docs/parameters.md. The crane's table is made from
 cdpc_ros.model.params.PARAMETERS with config/crane.yaml's values as defaults.
@@ -23,16 +23,32 @@ _POSITIVE = {'geometry.loop_drum_radius', 'geometry.hoist_drum_radius', 'geometr
              'winches.max_acceleration'}
 
 
+#: How additional_constraints tells when a change takes effect (``ros2 param describe``).
+EFFECT = 'a change takes effect: '
+
+
 def descriptor(description, read_only=False, low=None, high=None, integer=False, values=None,
-               dynamic=False):
+               dynamic=False, effect=None):
     """Build a ParameterDescriptor with an optional range (and the allowed values in the text).
 
     ``dynamic``: the parameter may be given as a number or as an array (dynamic typing).
+    ``effect``: when a change (``ros2 param set``) takes effect, in additional_constraints;
+    required unless ``read_only`` (read at start).
+
+    Raises
+    ------
+    ValueError
+        A writable parameter that does not say when a change takes effect.
     """
+    if not read_only and not effect:
+        raise ValueError(f'a writable parameter must say when a change takes effect: '
+                         f'{description!r}')
     d = ParameterDescriptor(description=description, read_only=read_only,
                             dynamic_typing=dynamic)
-    if values:
-        d.additional_constraints = 'one of: ' + ', '.join(values)
+    constraints = ['one of: ' + ', '.join(values)] if values else []
+    if effect:
+        constraints.append(EFFECT + effect)
+    d.additional_constraints = '; '.join(constraints)
     if low is not None or high is not None:
         if integer:
             d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]

@@ -38,11 +38,12 @@ MAX_GRID_POINTS = 250_000
 #: The statics node's own parameters (cdpc_ros.ros.parameters.declare_table's rows).
 PARAMETERS = (
     ('inclination_method', 'exact', 'default method of compute_inclination when the request '
-     'names none', dict(values=METHODS)),
+     'names none', dict(values=METHODS, effect='at the next request')),
     ('workspace.max_points', 250000, 'largest workspace grid a request may ask for (250000 '
      'points answer in about 1.5 s on the 2-core test machine)',
-     dict(low=1, high=MAX_GRID_POINTS, integer=True)),
-    ('workspace.y_min', 0.0, 'lowest platform height of the workspace grid (m): the floor', {}),
+     dict(low=1, high=MAX_GRID_POINTS, integer=True, effect='at the next request')),
+    ('workspace.y_min', 0.0, 'lowest platform height of the workspace grid (m): the floor',
+     dict(effect='at the next request')),
     ('diagnostics_period', 1.0, 'period of the /diagnostics status (s)',
      dict(read_only=True, low=0.01, high=60.0)),
     # rclpy's EventsExecutor: about 0.06 ms less per call than the SingleThreadedExecutor,

@@ -363,17 +363,27 @@ def test_a_second_publisher_on_the_command_topic_halts(bridge):
         other.destroy_node()
 
 
-def test_safety_parameters_are_read_only_while_the_drives_are_enabled(bridge):
+def test_what_the_can_process_takes_at_configure_is_refused_while_configured(bridge):
+    """A change that could only take effect at the next configure is refused until cleanup."""
     bridge.up()
     for name, value in (('jump_tolerance', 5.0), ('max_lag', 1.0), ('command_timeout', 0.5),
-                        ('drives.sign', [1, -1, 1]), ('master.consumer_time', 0.5)):
+                        ('drives.sign', [1, -1, 1]), ('master.consumer_time', 0.5),
+                        ('can.channel', 'other')):
         res = bridge.node.set_parameters([Parameter(name, value=value)])[0]
-        assert not res.successful and 'while the drives are enabled' in res.reason, name
+        assert not res.successful and 'taken when the bridge configures' in res.reason, name
     assert bridge.node.get_parameter('jump_tolerance').value == 1.5
     assert bridge.node.trigger_deactivate() == SUCCESS
+    res = bridge.node.set_parameters([Parameter('jump_tolerance', value=2.0)])[0]
+    assert not res.successful and 'clean it up first' in res.reason
+    # read for each trajectory: taken at once, configured or not
+    assert bridge.node.set_parameters([Parameter('planner_timeout', value=2.0)])[0].successful
+    assert bridge.node.trigger_cleanup() == SUCCESS
     assert bridge.node.set_parameters([Parameter('jump_tolerance', value=2.0)])[0].successful
     res = bridge.node.set_parameters([Parameter('drives.sign', value=[5, 5, 5])])[0]
     assert not res.successful and 'sign must be 1 or -1' in res.reason
+    # the next configure hands the CAN process the value set
+    assert bridge.node.trigger_configure() == SUCCESS
+    assert bridge.node._values()[2].jump_tolerance == 2.0
 
 
 @pytest.mark.parametrize('overrides, words', [

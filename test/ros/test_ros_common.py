@@ -201,3 +201,26 @@ def test_side_subscription_hands_on_every_message_with_or_without_info_and_stops
         owner.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_every_writable_parameter_says_when_a_change_takes_effect():
+    """descriptor refuses a writable row without its effect; ros2 param describe shows it."""
+    import pytest
+
+    from cdpc_ros.ros.parameters import descriptor, EFFECT
+
+    with pytest.raises(ValueError, match='when a change takes effect'):
+        descriptor('a gain', low=0.0)
+    d = descriptor('a gain', values=('a', 'b'), effect='at the next goal')
+    assert d.additional_constraints == f'one of: a, b; {EFFECT}at the next goal'
+    assert not descriptor('a rate', read_only=True).additional_constraints
+    # every node's table: a writable row names its effect, a read-only one none
+    from cdpc_ros.client.recorder import PARAMETERS as RECORDER
+    from cdpc_ros.kinematics.parameters import PARAMETERS as KINEMATICS
+    from cdpc_ros.motor_bridge.parameters import PARAMETERS as BRIDGE
+    from cdpc_ros.sim.observer import PARAMETERS as OBSERVER
+    from cdpc_ros.statics.node import PARAMETERS as STATICS
+
+    for table in (RECORDER, KINEMATICS, BRIDGE, OBSERVER, STATICS):
+        for name, _, text, extra in table:
+            assert bool(extra.get('read_only')) != bool(extra.get('effect')), name
