@@ -304,6 +304,7 @@ class KinematicsNode(Node):
                 self.ctl.start_from(fk, q, mass)
                 self.ctl.on_estimate(time.monotonic(), fk.end_effector)
                 self._guess = [*fk.p, fk.theta, fk.drum_angle]
+        self.out.measured(fk)
         self.get_logger().info(f'started from the measured winch angles: payload at '
                                f'({fk.end_effector[0]:.4f}, {fk.end_effector[1]:.4f}) m')
 
@@ -320,6 +321,7 @@ class KinematicsNode(Node):
         self._guess = [*fk.p, fk.theta, fk.drum_angle]
         with self._lock:
             self.ctl.on_estimate(time.monotonic(), fk.end_effector)
+        self.out.measured(fk)
 
     def _marker_steps(self, ik):
         arr = yield from marker_steps(self.crane, ik, self.out.frame, self.out.stamp())

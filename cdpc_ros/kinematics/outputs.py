@@ -9,11 +9,13 @@ from geometry_msgs.msg import PointStamped
 import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from cdpc_ros.ros.conversions import (CABLE_NAMES, joint_state, planar_pose, stamp_msg,
                                       WINCH_NAMES, xy_to_point)
 from cdpc_ros.model import geometry as geo
+from cdpc_ros.ros import frames
 from cdpc_ros.ros.diagnostics import Diagnostics
 from cdpc_ros.ros.qos import CONTROL_QOS, HEARTBEAT_QOS, LATCHED_QOS
 
@@ -35,6 +37,9 @@ class KinematicsOutputs:
         self.status = pub(MotionStatus, 'cdpc/motion_status', LATCHED_QOS)
         self.markers = pub(MarkerArray, 'cdpc/markers', LATCHED_QOS)
         self.diagnostics = Diagnostics(node)
+        self.tf = pub(TFMessage, '/tf', frames.TF_QOS)
+        self.tf_static = pub(TFMessage, '/tf_static', frames.TF_STATIC_QOS)
+        self.tf_static.publish(frames.static_frames(crane, self.stamp(), frame))
         self._mass = None
         self._status = None
         self._status_time = 0.0
@@ -75,6 +80,13 @@ class KinematicsOutputs:
         self.target.publish(self._point(stamp, target))
         if estimate is not None:
             self.estimate.publish(self._point(stamp, estimate))
+        self.tf.publish(TFMessage(transforms=frames.moving_frames(stamp, ik.p, ik.theta, target,
+                                                                  frames.COMMANDED, self.frame)))
+
+    def measured(self, fk):
+        """Publish the forward model of the measured winch angles on /tf (``measured/``)."""
+        self.tf.publish(TFMessage(transforms=frames.moving_frames(
+            self.stamp(), fk.p, fk.theta, fk.end_effector, frames.MEASURED, self.frame)))
 
     def _point(self, stamp, xy):
         msg = PointStamped()

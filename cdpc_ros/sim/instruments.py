@@ -12,7 +12,8 @@ sampled:
 
 - ``cdpc/payload_measured`` (geometry_msgs/PointStamped, a motion-capture system),
 - ``cdpc/platform_measured`` (geometry_msgs/PoseStamped),
-- ``cdpc/cable_tensions_measured`` (sensor_msgs/JointState efforts, load cells);
+- ``cdpc/cable_tensions_measured`` (sensor_msgs/JointState efforts, load cells),
+- ``/tf``: ``sim/cdpc_platform`` and ``sim/cdpc_payload`` (cdpc_ros.ros.frames);
 
 these are the plant's truth, for judging. What a real instrument would give, a camera or a laser
 tracker with its noise, rate and latency, seeing a marker on the payload from a frame of its own
@@ -64,8 +65,10 @@ def main(argv=None):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
     from std_srvs.srv import Trigger
+    from tf2_msgs.msg import TFMessage
 
     from cdpc_ros.ipc import child_link
+    from cdpc_ros.ros import frames
     from cdpc_ros.ros.conversions import CABLE_NAMES, joint_state, planar_pose, xy_to_point
     from cdpc_ros.ros.parameters import declare_table
     from cdpc_ros.ros.qos import CONTROL_QOS, LATCHED_QOS
@@ -88,6 +91,7 @@ def main(argv=None):
     payload = node.create_publisher(PointStamped, 'cdpc/payload_measured', CONTROL_QOS)
     platform = node.create_publisher(PoseStamped, 'cdpc/platform_measured', CONTROL_QOS)
     tensions = node.create_publisher(JointState, 'cdpc/cable_tensions_measured', CONTROL_QOS)
+    tf = node.create_publisher(TFMessage, '/tf', frames.TF_QOS)
     done = threading.Event()
 
     def sample(name, a):
@@ -101,6 +105,8 @@ def main(argv=None):
         payload.publish(msg)
         platform.publish(planar_pose(stamp, 'cdpc_base', p_xy, theta))
         tensions.publish(joint_state(stamp, CABLE_NAMES, [0.0] * 3, None, t))
+        tf.publish(TFMessage(transforms=frames.moving_frames(stamp, p_xy, theta, xy,
+                                                             frames.SIMULATED)))
         seen = observer.observe(when, xy, p_xy, theta)
         if seen is not None:
             pending.append(seen)
