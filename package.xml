@@ -20,6 +20,7 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>action_msgs</exec_depend>
   <exec_depend>unique_identifier_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
@@ -33,7 +34,8 @@
   <exec_depend>python3-can</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- ruckig, canopen, rosbags and mujoco have no rosdep key for their Python bindings:
-       install them with pip, at the versions of requirements.txt (see README). -->
+       install them with pip, at the versions of requirements.txt (see README); foxglove
+       (pip install foxglove-sdk) is the optional extra of the live view, cdpc_live. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

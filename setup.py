@@ -36,8 +36,10 @@ setup(
         ('share/' + package_name + '/config/eds', glob('config/eds/*.eds')),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
         ('share/' + package_name + '/rviz', glob('rviz/*.rviz')),
+        ('share/' + package_name + '/foxglove', glob('foxglove/*.json')),
     ],
     install_requires=['setuptools'],
+    extras_require={'live': ['foxglove-sdk']},
     zip_safe=True,
     maintainer='cdpc_ros maintainers',
     maintainer_email='maintainers@cdpc-ros.org',
@@ -54,6 +56,7 @@ setup(
             'cdpc_plot = cdpc_ros.client.plots:plot_main',
             'cdpc_workspace = cdpc_ros.client.plots:workspace_main',
             'calibrate = cdpc_ros.client.calibrate:main',
+            'cdpc_live = cdpc_ros.client.live:main',
         ],
     },
 )

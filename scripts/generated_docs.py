@@ -147,7 +147,8 @@ def layout():
               'other.'),
              ('cdpc_ros/paths.py', 'Where the shipped files are: a clone or the installed share.'),
              ('cdpc_interfaces/', 'The .msg, .srv and .action files (ament_cmake).'),
-             ('config/ launch/ rviz/', 'Parameter files, the launch file, the RViz view.'),
+             ('config/ launch/', 'Parameter files, the launch file.'),
+             ('rviz/ foxglove/', 'The RViz view and the Foxglove layout of the live view.'),
              ('test/', 'The tests, a folder per part of cdpc_ros; test/system: whole crane.'),
              ('bench/', 'Benchmarks, run on demand (make bench).'),
              ('docs/ scripts/', 'Manuals, parameter tables, measured figures; their generators.')]

@@ -86,7 +86,8 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
                'can': 'python3-can', 'matplotlib': 'python3-matplotlib',
                'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
                'catkin_pkg': 'python3-catkin-pkg', 'sympy': 'python3-sympy',
-               'ruckig': None, 'canopen': None, 'rosbags': None, 'mujoco': None}
+               'ruckig': None, 'canopen': None, 'rosbags': None, 'mujoco': None,
+               'foxglove': None, 'google': None, 'websockets': None}
 #: Imports that are this repository's own modules.
 LOCAL = {'cdpc_ros', 'bench', 'helpers', 'conftest', 'dds_shm', 'derive_icr_polynomial',
          'test_ros2_cli', 'test_ros2_cli_bridge', 'test_can_process', 'doc_tables'}

@@ -55,6 +55,9 @@ def parse(argv=None):
                    help='simulate a true crane drawn from SEED (python -m cdpc_ros.sim.true_crane)'
                    ', the nodes on the nominal crane.yaml: the payload lands off by the model '
                    'error')
+    p.add_argument('--live', type=int, nargs='?', const=8765, default=None, metavar='PORT',
+                   help='serve the crane live to the Foxglove app on PORT (default 8765; '
+                   'cdpc_live) and keep the crane up after the runs until Ctrl-C')
     args = p.parse_args(argv)
     args.runs = [tuple(r.split(':')) if ':' in r else (r, 'zv') for r in args.runs]
     if args.rate is None:
@@ -73,6 +76,7 @@ RECORDER_PRIORITY = 45
 def start(args, out):
     """Start every process; returns them (the sniffer and the recorder first: stopped last)."""
     from cdpc_ros.client.launching import NodeProcess
+    from cdpc_ros.client.sniffer import BusSniffer
     from cdpc_ros.paths import config_path
 
     logs = os.path.join(out, 'logs')
@@ -96,12 +100,15 @@ def start(args, out):
                                str(args.true_crane), '--out', os.path.join(out, 'true_crane')],
                               check=True, capture_output=True, text=True).stdout.split()
         plant += ['--crane', pair[0], '--drives', pair[1]]
+    live = [] if args.live is None else [
+        NodeProcess('cdpc_live', None, [], log_dir=logs, args=['--port', str(args.live)])]
     return bag, [
-        BusSniffer(args.channel, os.path.join(out, 'bus.txt'), ids),
+        BusSniffer(args.channel, os.path.join(out, 'bus.txt'), ids), *live,
         # SCHED_FIFO 45, below the nodes' 50 and the simulated hardware's 60: at normal
         # priority the busy machine starves it of whole runs of the plant's measurements
-        NodeProcess('bag_recorder', None, ['-p', f'output:={bag}',
-                                           '-p', "topics:=['/cdpc/*', '/diagnostics']"],
+        NodeProcess('bag_recorder', None,
+                    ['-p', f'output:={bag}',
+                     '-p', "topics:=['/cdpc/*', '/diagnostics', '/tf', '/tf_static']"],
                     log_dir=logs, realtime_priority=RECORDER_PRIORITY),
         NodeProcess('simulated_crane', None, [], log_dir=logs, args=plant),
         NodeProcess('statics_node', crane, [], log_dir=logs),
@@ -113,44 +120,15 @@ def start(args, out):
     ]
 
 
-class BusSniffer:
-    """A CAN analyser on the simulated bus, as a process of its own (cdpc_ros.client.sniffer).
-
-    It records the SYNCs and the drives' RPDO1 (their targets) to ``path``.
-    """
-
-    def __init__(self, channel, path, node_ids):
-        import subprocess
-
-        self.name, self.path = 'bus_sniffer', path
-        self.log_path = path
-        self.proc = subprocess.Popen(
-            [sys.executable, '-m', 'cdpc_ros.client.sniffer', '--channel', channel, '--out',
-             path, '--cobs', '80', *(f'{0x200 + n:x}' for n in node_ids)],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        if self.proc.stdout.readline().strip() != 'ready':
-            raise StageError(f'the bus sniffer did not start: {self.proc.stdout.read()[-500:]}')
-
-    def alive(self):
-        """Whether the process runs."""
-        return self.proc.poll() is None
-
-    def output(self):
-        """Return what it printed (only errors: the frames go to the file)."""
-        return '' if self.alive() else self.proc.stdout.read()
-
-    def stop(self):
-        """End it (SIGINT: it closes its file); its exit code."""
-        import signal
-        import subprocess
-
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-        try:
-            return self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            return self.proc.wait()
+def hold_open(procs):
+    """Keep every process up (the live view) until Ctrl-C or one of them ends."""
+    print('[demo] the runs are done; the crane and the live view stay up: Ctrl-C ends them',
+          flush=True)
+    try:
+        while all(p.alive() for p in procs):
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
 
 
 def stop(procs):
@@ -343,7 +321,12 @@ def main(argv=None):
         stage('starting the simulated crane (drives and plant), motor bridge, kinematics, '
               'statics and the recorder')
         bag, procs = start(args, out)
+        if args.live is not None:
+            print(f'[demo] live view: ws://127.0.0.1:{args.live} (the Foxglove app: Open '
+                  'connection, Foxglove WebSocket; layout foxglove/cdpc_layout.json)', flush=True)
         runs, bridge = scenario(args, procs)
+        if args.live is not None:
+            hold_open(procs)
         stage('stopping every process')
         codes = stop(procs)
         bad = {k: v for k, v in codes.items() if v != 0}
@@ -352,6 +335,7 @@ def main(argv=None):
         stage('reading the bag back and writing the plots')
         from cdpc_ros.client.bag_analysis import run_metrics
         from cdpc_ros.paths import default_crane
+        from cdpc_ros.client.live import render_bag
         from cdpc_ros.client.plots import plot_run, plot_workspace, read_bag
 
         from cdpc_ros.canopen_master.config import read_drives_yaml
@@ -367,7 +351,8 @@ def main(argv=None):
         pngs = [plot_run(bag, os.path.join(out, 'run.png'), crane),
                 plot_workspace(crane, [crane.mass, crane.mass + max(args.masses),
                                        crane.mass + crane.max_payload],
-                               os.path.join(out, 'workspace.png'), resolution=0.03)]
+                               os.path.join(out, 'workspace.png'), resolution=0.03),
+                render_bag(bag, os.path.join(out, 'scene.png'), crane)]
     except (StageError, TimeoutError, ValueError, OSError) as err:
         print(f'[demo] FAILED at stage "{STAGES[-1] if STAGES else "start"}": {err}',
               file=sys.stderr, flush=True)

@@ -223,6 +223,47 @@ def held_back(frames: list[tuple[float, int, bytes]], configs, t: np.ndarray, q:
     return held, played, late
 
 
+class BusSniffer:
+    """A CAN analyser on the simulated bus, as a process of its own (cdpc_ros.client.sniffer).
+
+    It records the SYNCs and the drives' RPDO1 (their targets) to ``path``.
+    """
+
+    def __init__(self, channel, path, node_ids):
+        import subprocess
+
+        self.name, self.path = 'bus_sniffer', path
+        self.log_path = path
+        self.proc = subprocess.Popen(
+            [sys.executable, '-m', 'cdpc_ros.client.sniffer', '--channel', channel, '--out',
+             path, '--cobs', '80', *(f'{0x200 + n:x}' for n in node_ids)],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if self.proc.stdout.readline().strip() != 'ready':
+            raise ConnectionError('the bus sniffer did not start: '
+                                  f'{self.proc.stdout.read()[-500:]}')
+
+    def alive(self):
+        """Whether the process runs."""
+        return self.proc.poll() is None
+
+    def output(self):
+        """Return what it printed (only errors: the frames go to the file)."""
+        return '' if self.alive() else self.proc.stdout.read()
+
+    def stop(self):
+        """End it (SIGINT: it closes its file); its exit code."""
+        import signal
+        import subprocess
+
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            return self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Record the frames of a bus to a file, as they arrive, until SIGINT or SIGTERM."""
     from cdpc_ros.canopen_master.backends import backend

@@ -133,7 +133,7 @@ def test_bag_holds_every_topic(demo):
                   '/cdpc/platform_pose', '/cdpc/payload_target', '/cdpc/payload_estimate',
                   '/cdpc/motion_status', '/cdpc/markers', '/cdpc/payload_mass', '/diagnostics',
                   '/cdpc/payload_measured', '/cdpc/platform_measured',
-                  '/cdpc/cable_tensions_measured'):
+                  '/cdpc/cable_tensions_measured', '/tf', '/tf_static'):
         assert counts.get(topic, 0) > 0, topic
     # the control-rate streams: the bridge's winch states at every SYNC, the kinematics'
     # commands at every control cycle it ran (a late loop skips cycles: fewer, never more)
@@ -146,6 +146,46 @@ def test_bag_holds_every_topic(demo):
     # the monitors at 50 Hz (monitor_decimation: the rate / 50)
     ratio = counts['/cdpc/motor_commands_planned'] / counts['/cdpc/payload_target']
     assert abs(ratio - RATE / 50) < 0.5
+
+
+def test_the_bags_tf_puts_the_payload_where_the_node_said(demo):
+    """/tf composed (cdpc_base -> cdpc_platform -> cdpc_payload) against cdpc/payload_target
+    of the same stamp, and the plant's sim/ tree against cdpc/payload_measured."""
+    from cdpc_ros.client.plots import read_bag
+
+    results, _ = demo
+    data = read_bag(results['bag'], ['/tf', '/tf_static', '/cdpc/payload_target',
+                                     '/cdpc/payload_measured'])
+    static = {t.child_frame_id: t.header.frame_id for _, m in data['/tf_static']
+              for t in m.transforms}
+    assert static['cdpc_base'] == 'world' and static['cdpc_hoist'] == 'cdpc_platform'
+
+    def stamp(h):
+        return (h.stamp.sec, h.stamp.nanosec)
+
+    def composed(prefix):
+        """{stamp: payload xy in cdpc_base} of one tree, composed by hand."""
+        out = {}
+        for _, m in data['/tf']:
+            by = {t.child_frame_id: t for t in m.transforms}
+            plat, pay = by.get(prefix + 'cdpc_platform'), by.get(prefix + 'cdpc_payload')
+            if plat is None or pay is None:
+                continue
+            r = plat.transform.rotation
+            theta = 2.0 * math.atan2(r.z, r.w)
+            c, s = math.cos(theta), math.sin(theta)
+            lx, ly = pay.transform.translation.x, pay.transform.translation.y
+            out[stamp(plat.header)] = (plat.transform.translation.x + c * lx - s * ly,
+                                       plat.transform.translation.y + s * lx + c * ly)
+        return out
+
+    for prefix, topic in (('', '/cdpc/payload_target'), ('sim/', '/cdpc/payload_measured')):
+        tf = composed(prefix)
+        points = {stamp(m.header): (m.point.x, m.point.y) for _, m in data[topic]}
+        common = set(tf) & set(points)
+        assert len(common) > 0.5 * len(points), (prefix, len(common), len(points))
+        worst = max(math.dist(tf[k], points[k]) for k in common)
+        assert worst < 1e-9, (prefix, worst)
 
 
 def test_plots_are_written(demo):

@@ -18,8 +18,12 @@ CONFIG = os.path.join(ROOT, 'config', 'crane.yaml')
 
 @contextlib.contextmanager
 def running_nodes(log_dir, *specs):
-    """Run (executable, ros_args) specs as processes; yield a client rclpy node."""
-    procs = [NodeProcess(exe, CONFIG, ros_args, log_dir=str(log_dir)) for exe, ros_args in specs]
+    """Run (executable, ros_args[, args]) specs as processes; yield a client rclpy node.
+
+    ``args``: the executable's own options, before ``--ros-args``.
+    """
+    procs = [NodeProcess(exe, CONFIG, ros_args, log_dir=str(log_dir),
+                         args=rest[0] if rest else ()) for exe, ros_args, *rest in specs]
     rclpy.init()
     node = rclpy.create_node('cdpc_test_client')
     try:

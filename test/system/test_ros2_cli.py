@@ -8,6 +8,7 @@ udp_multicast bus, and the three nodes) for the module, in a domain of its own; 
 while a pick-and-place moves.
 """
 
+import os
 import re
 import time
 
@@ -19,13 +20,22 @@ from cdpc_ros.paths import simulation_rate
 
 pytestmark = needs_ros2
 
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
 #: The control rate of the launch's simulate:=true (the kinematics node runs at it).
 RATE = simulation_rate()
 
 NODES = ('/cdpc_plant', '/kinematics', '/motor_bridge', '/statics')
+#: The moving frames of the three trees (commanded, measured, the plant's truth): docs/frames.md.
+TF_FRAMES = ('cdpc_platform', 'cdpc_payload', 'measured/cdpc_platform', 'measured/cdpc_payload',
+             'sim/cdpc_platform', 'sim/cdpc_payload')
+TF_STATIC_FRAMES = ('cdpc_base', 'cdpc_exit_1', 'cdpc_exit_2', 'cdpc_exit_3', 'cdpc_anchor_1',
+                    'cdpc_anchor_2', 'cdpc_anchor_3', 'cdpc_center_of_mass', 'cdpc_hoist')
 LAUNCH = 'ros2 launch cdpc_ros cdpc.launch.py simulate:=true'
 #: Once both nodes' volatile estop listeners have matched, five times.
 ESTOP = 'ros2 topic pub -w 2 -r 10 -t 5 /cdpc/estop std_msgs/msg/Bool "{{data: {}}}"'
+#: The live view (Foxglove SDK): docs/viewing.md.
+LIVE = 'ros2 run cdpc_ros cdpc_live'
 PICK_AND_PLACE = ('"{pick: {x: -0.5, y: 0.6}, place: {x: 0.45, y: 0.9}, payload_mass: 5.0, '
                   'clearance: 0.0}"')
 
@@ -244,6 +254,11 @@ README_COMMANDS = {
     'ros2 service call /cdpc/compute_inclination cdpc_interfaces/srv/ComputeInclination '
     '"{x: 0.3, y: 1.0, payload_mass: 5.0, method: exact}"': (r'success=True', False),
     'ros2 topic echo /cdpc/payload_measured': (r'point:\s+x: ', True),
+    'ros2 topic echo /tf': (''.join(f'(?=[\\s\\S]*child_frame_id: {f}\\n)' for f in TF_FRAMES),
+                            True),
+    LIVE: (r'cdpc_live: serving ws://127\.0\.0\.1:8765', True),
+    'ros2 topic echo /tf_static': (''.join(f'(?=[\\s\\S]*child_frame_id: {f}\\n)'
+                                           for f in TF_STATIC_FRAMES), True),
     'ros2 topic hz /cdpc/motor_commands_planned': (r'average rate: (%s)\.' % '|'.join(
         str(n) for n in range(int(0.9 * RATE), int(1.1 * RATE) + 1)), True),
     'ros2 param set /kinematics compensation icr': ('Set parameter successful', False),
@@ -258,7 +273,7 @@ def test_the_readme_commands_run_as_printed(ws):
         if command == LAUNCH:
             continue
         if stream:
-            _, out = ws.stream(command, shows, name='readme_stream')
+            _, out = ws.stream(command, shows, timeout=60, name='readme_stream')
         else:
             done = ws.run(command, timeout=120)
             out = done.stdout + done.stderr
@@ -270,6 +285,78 @@ def test_the_readme_commands_run_as_printed(ws):
             time.sleep(1.0)
     ws.run('ros2 param set /kinematics compensation exact', check=True)
     ws.wait_for('ros2 topic echo --once /cdpc/motion_status', r'state: idle', timeout=30)
+
+
+def _rviz_names():
+    """The frames and topics rviz/cdpc.rviz names: (frames, {topic: its durability})."""
+    import yaml
+
+    with open(os.path.join(ROOT, 'rviz', 'cdpc.rviz'), encoding='utf-8') as f:
+        config = yaml.safe_load(f)
+    manager = config['Visualization Manager']
+    frames = {manager['Global Options']['Fixed Frame']}
+    topics = {}
+    for display in manager['Displays']:
+        if isinstance(display.get('Topic'), dict):
+            topics[display['Topic']['Value']] = display['Topic'].get('Durability Policy', '')
+        for name in display.get('Frames', {}):
+            if name != 'All Enabled':
+                frames.add(name)
+    return frames, topics
+
+
+def test_every_frame_and_topic_of_the_rviz_config_is_published_under_the_launch(ws):
+    frames, topics = _rviz_names()
+    assert {'world', 'cdpc_payload', 'sim/cdpc_payload'} <= frames and '/cdpc/markers' in topics
+    seen = set()
+    for topic in ('/tf_static', '/tf'):
+        _, out = ws.stream(f'ros2 topic echo {topic}',
+                           ''.join(f'(?=[\\s\\S]*child_frame_id: {f}\\n)'
+                                   for f in (TF_STATIC_FRAMES if topic == '/tf_static'
+                                             else TF_FRAMES)),
+                           timeout=60, name='tf')
+        seen |= set(re.findall(r'(?:frame_id|child_frame_id): (\S+)', out))
+    assert frames <= seen, frames - seen
+    for topic, durability in topics.items():
+        info = ws.run(f'ros2 topic info -v {topic}', timeout=60).stdout
+        assert re.search(r'Publisher count: [1-9]', info), info
+        if durability == 'Transient Local':      # RViz asks it: a volatile publisher is unseen
+            assert 'TRANSIENT_LOCAL' in info, info
+
+
+def test_the_live_view_shows_the_payload_moving_during_a_pick_and_place(ws):
+    """A Foxglove client of cdpc_live, decoding with the advertised schemas, during a motion."""
+    from helpers.foxglove_client import FoxgloveClient
+
+    idle(ws)
+    live = ws.start(f'{LIVE} --port 8766', 'live')
+    client = FoxgloveClient('ws://127.0.0.1:8766', timeout=60)
+    topics = {'/cdpc/scene', '/cdpc/sway', '/cdpc/motion_status', '/tf'}
+    try:
+        client.read_advertisements(topics)
+        client.subscribe(topics)
+        goal = ws.start('ros2 action send_goal /cdpc/pick_and_place '
+                        'cdpc_interfaces/action/PickAndPlace ' + PICK_AND_PLACE, 'live_goal')
+
+        def payload_x(c, entity):
+            return [e.spheres[0].pose.position.x for _, u in c.messages.get('/cdpc/scene', [])
+                    for e in u.entities if e.id == entity]
+
+        got = client.collect(120.0, until=lambda c: np.ptp(payload_x(c, 'payload') or [0]) > 0.8
+                             and np.ptp(payload_x(c, 'plant_payload') or [0]) > 0.8)
+        ws.stop(goal)
+    finally:
+        client.close()
+        ws.stop(live)
+    # pick at x = -0.5, place at 0.45: the commanded payload and the plant's crossed the frame
+    assert np.ptp(payload_x(client, 'payload')) > 0.8, payload_x(client, 'payload')[-5:]
+    assert np.ptp(payload_x(client, 'plant_payload')) > 0.8
+    states = {m['state'] for _, m in got['/cdpc/motion_status']}
+    assert 'moving' in states, states
+    assert any(abs(m['angle_deg']) > 0.0 for _, m in got['/cdpc/sway'])
+    frames = {t.child_frame_id for _, m in got['/tf'] for t in m.transforms}
+    assert {'cdpc_base', 'cdpc_payload', 'measured/cdpc_payload', 'sim/cdpc_payload'} <= frames
+    idle(ws, timeout=90)
 
 
 def test_ctrl_c_while_a_pick_and_place_moves_ends_every_process_cleanly(ws):
