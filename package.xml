@@ -22,7 +22,6 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>action_msgs</exec_depend>
-  <exec_depend>unique_identifier_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
@@ -41,6 +40,7 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-sympy</test_depend>
   <test_depend>launch_testing</test_depend>
+  <test_depend>unique_identifier_msgs</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-flake8</test_depend>
   <test_depend>python3-pydocstyle</test_depend>

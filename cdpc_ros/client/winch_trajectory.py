@@ -14,9 +14,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import time
-import uuid
-
-from action_msgs.msg import GoalStatus
 
 from builtin_interfaces.msg import Time
 from cdpc_interfaces.action import PlayTrajectory
@@ -24,9 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 import rclpy
 from rclpy.action import ActionClient
-from rclpy.action.client import ClientGoalHandle
 from std_msgs.msg import Header
-from unique_identifier_msgs.msg import UUID
 
 from cdpc_ros.client.calls import DISCOVERY_SETTLE
 from cdpc_ros.ros.conversions import joint_trajectory, stamp_seconds, WINCH_NAMES
@@ -34,8 +29,6 @@ from cdpc_ros.ros.qos import HEARTBEAT_QOS
 
 #: Period of cdpc/planner_alive while a trajectory plays (s).
 ALIVE_PERIOD = 0.05
-#: How long the goal's answer is waited for before the result service is asked (s).
-GOAL_ANSWER = 3.0
 
 
 @dataclass
@@ -107,21 +100,12 @@ def play(node, t: ArrayLike, q: ArrayLike, qd: ArrayLike, bridge: str = 'motor_b
         spin_until(lambda: False, DISCOVERY_SETTLE)
         goal = PlayTrajectory.Goal(trajectory=joint_trajectory(Time(), WINCH_NAMES, t, q, qd),
                                    planner=name)
-        goal_id = UUID(uuid=list(uuid.uuid4().bytes))
-        sent = client.send_goal_async(goal, feedback_callback=feedback, goal_uuid=goal_id)
-        if spin_until(sent.done, GOAL_ANSWER):
-            handle = sent.result()
-        else:
-            # the answer can be lost (DDS: the bridge's reply writer had not yet matched this
-            # client's reader); the bridge takes every goal and ends a refused one at once, so
-            # the result service tells what became of it
-            handle = ClientGoalHandle(client, goal_id,
-                                      PlayTrajectory.Impl.SendGoalService.Response(accepted=True))
-        result = handle.get_result_async()
+        sent = client.send_goal_async(goal, feedback_callback=feedback)
+        if not spin_until(sent.done, 10.0):
+            raise TimeoutError(f'{bridge}/play_trajectory did not answer the goal')
+        result = sent.result().get_result_async()
         if not spin_until(result.done, timeout):
             raise TimeoutError(f'the trajectory did not end within {timeout:.1f} s')
-        if result.result().status == GoalStatus.STATUS_UNKNOWN:
-            raise TimeoutError(f'{bridge}/play_trajectory did not answer the goal')
         r = result.result().result
         refused = r.message.startswith('refused')
         return Played(not refused, bool(r.success), r.message, box['start'],
