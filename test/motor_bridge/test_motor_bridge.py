@@ -66,7 +66,7 @@ class Bridge:
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.executor.add_node(self.client)
-        self.spinning = True
+        self.spinning, self._spinning = True, threading.Lock()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
@@ -76,8 +76,13 @@ class Bridge:
         assert self.wait(lambda: len(self.states) > 0, 3.0)
 
     def no_streaming(self):
-        """Take this client's cdpc/motor_commands publisher out of the graph (one commander)."""
-        self.client.destroy_publisher(self.pub_cmd)
+        """Take this client's cdpc/motor_commands publisher out of the graph (one commander).
+
+        Between two waits of the executor: an entity destroyed while the executor's thread
+        waits on it ends that thread (rclpy InvalidHandle), and the bridge with it.
+        """
+        with self._spinning:
+            self.client.destroy_publisher(self.pub_cmd)
         topic = self.node.resolve_topic_name('cdpc/motor_commands')
         assert self.wait(lambda: self.node.count_publishers(topic) == 0, 3.0)
 
@@ -133,7 +138,8 @@ class Bridge:
         # until close() asks: an executor shut down from another thread while it waits
         # destroys the guard condition its wait is using
         while self.spinning:
-            self.executor.spin_once(timeout_sec=0.05)
+            with self._spinning:
+                self.executor.spin_once(timeout_sec=0.05)
 
     def close(self):
         if self.node.can is not None:
