@@ -43,17 +43,24 @@ def test_launch_file_is_installed():
 
 
 def test_rviz_config_shows_the_markers_in_the_kinematics_frame():
-    """rviz/cdpc.rviz: cdpc/markers with the publisher's (latched) QoS, fixed frame frame_id."""
+    """rviz/cdpc.rviz: cdpc/markers with the publisher's (latched) QoS; the fixed frame world,
+    the root of the static transform to the markers' frame (frame_id)."""
+    from builtin_interfaces.msg import Time
     import yaml
 
     from cdpc_ros.kinematics.parameters import PARAMETERS
+    from cdpc_ros.paths import default_crane
+    from cdpc_ros.ros import frames
     from cdpc_ros.ros.qos import LATCHED_QOS
 
     with open(os.path.join(ROOT, 'rviz', 'cdpc.rviz')) as f:
         rviz = yaml.safe_load(f)
     manager = rviz['Visualization Manager']
     frame = next(default for name, default, _, _ in PARAMETERS if name == 'frame_id')
-    assert manager['Global Options']['Fixed Frame'] == frame
+    assert manager['Global Options']['Fixed Frame'] == frames.WORLD
+    parents = {t.child_frame_id: t.header.frame_id
+               for t in frames.static_frames(default_crane(), Time(), frame).transforms}
+    assert parents[frame] == frames.WORLD
     markers = [d for d in manager['Displays'] if d['Class'] == 'rviz_default_plugins/MarkerArray']
     assert len(markers) == 1 and markers[0]['Enabled']
     topic = markers[0]['Topic']
