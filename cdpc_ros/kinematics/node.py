@@ -248,8 +248,8 @@ class KinematicsNode(Node):
         latest = self.watch.latest
         if latest is not None and now - latest[0] < self.p('winch_state_timeout') \
                 and not self._solver.busy():
-            # measured once the bridge ended the last trajectory (a stop decelerates after it)
-            if not self.ctl.holding and not self.no_bridge and self.watch.run >= 3 \
+            # measured once the bridge ended the last trajectory and the winches are at rest
+            if not self.ctl.holding and not self.no_bridge and self.watch.steady >= 3 \
                     and self._bridge_ready and not self.bridge.playing \
                     and now - self._start_tried > 1.0:
                 self._start_tried = now

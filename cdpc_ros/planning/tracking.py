@@ -21,6 +21,9 @@ class WinchWatch:
 
     #: How old (s) a sample's stamp may be by the receiver's clock (the default max_age).
     MAX_AGE = 2.0
+    #: Largest change between two samples (rad) of winches at rest: an encoder count or so;
+    #: ``steady`` counts such samples in a row (a stop still decelerating is not at rest).
+    STILL = 2e-4
 
     def __init__(self, max_velocity, slack=0.005, max_ahead=0.5, max_age=MAX_AGE):
         self.max_velocity, self.slack = float(max_velocity), float(slack)
@@ -28,6 +31,7 @@ class WinchWatch:
         self.latest = None          # (arrival time, q) of the last plausible sample
         self.stamp = None           # its stamp
         self.run = 0                # plausible samples in a row
+        self.steady = 0             # of them, in a row, within STILL of the one before
         self.rejected = 0
         self.reason = ''            # why the last flagged sample was flagged
 
@@ -53,17 +57,19 @@ class WinchWatch:
             if jump > reach:
                 # a real drive cannot move that far: flag it, do not solve for it; a run of
                 # samples that agree with each other is accepted again
-                self.run = 0
+                self.run = self.steady = 0
                 return self._reject(f'winch state jumps {jump:.4g} rad in {dt * 1e3:.0f} ms, '
                                     f'more than the winches can move ({reach:.4g} rad at '
                                     'winches.max_velocity)')
+        moved = np.inf if self.latest is None else float(np.max(np.abs(q - self.latest[1])))
+        self.steady = self.steady + 1 if moved <= self.STILL else 0
         self.latest, self.stamp = (now, q), stamp
         self.run += 1
         return ''
 
     def reset(self):
         """Forget the samples (the bridge restarted, or samples were refused for long)."""
-        self.latest, self.stamp, self.run = None, None, 0
+        self.latest, self.stamp, self.run, self.steady = None, None, 0, 0
 
     def _reject(self, reason):
         self.rejected += 1

@@ -88,6 +88,26 @@ def test_watch_flags_jumps_by_the_stamps():
     assert w.latest is None and w.add(9.0, q + 8.0) == ''
 
 
+def test_watch_counts_the_samples_at_rest_after_a_stop_decelerates():
+    """A jerk-limited stop's tail (a winch still creeping) is not at rest; an encoder count is."""
+    w = WinchWatch(40.0)
+    q, t = np.zeros(3), 0.0
+    for v in (2.0, 1.0, 0.5, 0.1):                 # decelerating (rad/s), at 200 Hz
+        t += 0.005
+        q = q + [0.0, 0.0, v * 0.005]
+        assert w.add(t, q) == ''
+    assert w.run == 4 and w.steady == 0
+    for k in range(3):                              # still, but for a count of jitter
+        t += 0.005
+        assert w.add(t, q + [0.0, 1.5e-4 * (k % 2), 0.0]) == ''
+    assert w.steady == 3
+    t += 0.005
+    w.add(t, q + [0.0, 0.0, 1e-3])                  # it moves again
+    assert w.steady == 0
+    w.reset()
+    assert w.steady == 0
+
+
 def test_watch_refuses_stamps_far_from_its_clock_and_the_true_stream_goes_on():
     """A state stamped 1e6 s ahead was taken as the last one: every true state then looked old."""
     w = WinchWatch(40.0, slack=0.0, max_ahead=0.5, max_age=2.0)
