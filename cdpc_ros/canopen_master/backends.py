@@ -13,7 +13,9 @@ from __future__ import annotations
 import collections
 import errno
 import logging
+import os
 import queue
+import socket
 import threading
 
 import can
@@ -174,6 +176,11 @@ class _UdpOwnFramesDropped(UdpMulticastBus):
         self._own: collections.OrderedDict[bytes, int] = collections.OrderedDict()
         self._own_lock = threading.Lock()
         self.own_frames_dropped = 0
+        self.receive_buffer = enlarge_receive_buffer(self._multicast._socket)
+
+    def frames_lost(self) -> int:
+        """Datagrams the kernel dropped for this bus's socket (a full receive buffer)."""
+        return socket_drops(self._multicast._socket)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Send a frame to every bus of the group (and remember it, not to hand it back)."""
@@ -237,6 +244,51 @@ class UdpMulticast(Backend):
             return _UdpOwnFramesDropped(channel=group, port=port)
         except (OSError, can.CanError, ValueError, ImportError) as err:
             raise BusUnavailable(self.explain(channel, err)) from err
+
+
+#: Receive buffer asked for each udp_multicast socket (bytes): at about 1 kB of kernel memory
+#: per datagram, some 8 s of a 100 Hz crane's bus (the kernel doubles what it is given).
+RECEIVE_BUFFER = 4 << 20
+
+
+def enlarge_receive_buffer(sock: socket.socket, size: int = RECEIVE_BUFFER) -> int:
+    """Give a socket a receive buffer of ``size`` bytes; return the size the kernel set.
+
+    The default (net.core.rmem_default, 208 kB) holds about 0.2 s of the frames of a 100 Hz
+    crane: a process the scheduler leaves waiting longer loses frames. SO_RCVBUFFORCE (with
+    CAP_NET_ADMIN) exceeds net.core.rmem_max; without it SO_RCVBUF is capped there.
+    """
+    force = getattr(socket, 'SO_RCVBUFFORCE', 33)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, force, size)
+    except OSError:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+        except OSError as err:
+            log.warning('the receive buffer of a CAN socket stays at its default: %s', err)
+    return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+
+
+def socket_drops(sock: socket.socket) -> int:
+    """Return the datagrams the kernel dropped for a UDP socket (/proc/net/udp, udp6).
+
+    Raises
+    ------
+    LookupError
+        If the socket is in neither table (not a UDP socket of this network namespace).
+    """
+    inode = str(os.fstat(sock.fileno()).st_ino)
+    for table in ('/proc/net/udp', '/proc/net/udp6'):
+        try:
+            with open(table, encoding='ascii') as f:
+                rows = f.read().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            cols = row.split()
+            if len(cols) > 12 and cols[9] == inode:
+                return int(cols[12])
+    raise LookupError(f'socket inode {inode} is not in /proc/net/udp or udp6')
 
 
 #: python-can's default port of the udp_multicast interface.

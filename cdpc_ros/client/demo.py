@@ -292,7 +292,8 @@ def print_table(results, bridge, bag, counts, pngs, elapsed):
     print(f'\n[demo] CAN bus: the drives\' targets off the planned trajectory at {held} of '
           f'{played} SYNCs of the pick-and-places (held back: more than 1e-4 rad from its '
           f'sample); {late} SYNCs sent more than 3/4 of a cycle late; the bridge ran '
-          f'{bridge["cycles"]} SYNC cycles')
+          f'{bridge["cycles"]} SYNC cycles; the sniffer lost {bridge["sniffer_frames_lost"]} '
+          'frames (a full socket buffer)')
     frozen = [r['frozen_s'] for r in results if r.get('frozen_s')]
     if frozen:
         print(f'[demo] the kinematics node stopped (SIGSTOP) in each pick-and-place for '
@@ -329,6 +330,7 @@ def main(argv=None):
             hold_open(procs)
         stage('stopping every process')
         codes = stop(procs)
+        bridge['sniffer_frames_lost'] = procs[0].frames_lost()
         bad = {k: v for k, v in codes.items() if v != 0}
         if bad:
             raise StageError(f'processes did not exit cleanly: {bad}')

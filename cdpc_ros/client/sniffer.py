@@ -7,6 +7,8 @@ a process of its own, as a CAN analyser beside the crane would (no rclpy): every
 (``--cobs``: only these COB-IDs) until SIGINT or SIGTERM is written to ``F`` as it arrives, one
 line each, ``<time> <COB-ID hex> <data hex>``. On udp_multicast and socketcan the time is the
 kernel's receive time of the frame (s, wall clock), which no scheduling of this process delays.
+On udp_multicast it prints ``lost N`` as it ends: the frames the kernel dropped from its socket's
+receive buffer (enlarged to hold seconds of traffic), which the file lacks.
 
 ``--witness W`` also runs a witness on every CPU: a process of its own (one thread: no lock is
 shared with anything), pinned to the CPU at SCHED_FIFO above the crane's threads, that wakes
@@ -234,6 +236,7 @@ class BusSniffer:
 
         self.name, self.path = 'bus_sniffer', path
         self.log_path = path
+        self._printed = None
         self.proc = subprocess.Popen(
             [sys.executable, '-m', 'cdpc_ros.client.sniffer', '--channel', channel, '--out',
              path, '--cobs', '80', *(f'{0x200 + n:x}' for n in node_ids)],
@@ -247,8 +250,22 @@ class BusSniffer:
         return self.proc.poll() is None
 
     def output(self):
-        """Return what it printed (only errors: the frames go to the file)."""
-        return '' if self.alive() else self.proc.stdout.read()
+        """Return what it printed (errors, and the frames it lost: the frames go to the file)."""
+        if self.alive():
+            return ''
+        if self._printed is None:
+            self._printed = self.proc.stdout.read()
+        return self._printed
+
+    def frames_lost(self):
+        """Frames the kernel dropped before the sniffer read them, once it has stopped.
+
+        None if it did not say (it did not end normally, or its bus cannot tell).
+        """
+        for line in self.output().splitlines():
+            if line.startswith('lost '):
+                return int(line.split()[1])
+        return None
 
     def stop(self):
         """End it (SIGINT: it closes its file); its exit code."""
@@ -316,6 +333,9 @@ def main(argv: list[str] | None = None) -> int:
                 if m is None or (cobs is not None and m.arbitration_id not in cobs):
                     continue
                 f.write(f'{m.timestamp:.6f} {m.arbitration_id:x} {bytes(m.data).hex()}\n')
+        lost = getattr(bus, 'frames_lost', None)
+        if lost is not None:
+            print(f'lost {lost()}', flush=True)
         bus.shutdown()
     finally:
         for proc in witnesses:

@@ -261,6 +261,48 @@ def test_a_udp_bus_gets_the_frames_of_the_others_not_its_own():
         b.shutdown()
 
 
+def _drain(bus):
+    n = 0
+    while bus.recv(0.2) is not None:
+        n += 1
+    return n
+
+
+def test_a_udp_bus_holds_seconds_of_frames_it_has_not_read_and_counts_those_it_lost():
+    """A bus whose process is not scheduled for a while loses nothing: 3000 frames (about 4 s
+    of a 100 Hz crane's bus, over ten times what the default buffer of 208 kB holds) sent
+    while it reads none all arrive. A socket held to a small buffer drops the rest, and its
+    count of lost frames is what it was sent less what it received."""
+    import can
+    import socket
+
+    from cdpc_ros.canopen_master.backends import enlarge_receive_buffer
+
+    port = 43500 + os.getpid() % 400
+    channel = f'239.74.163.10:{port}'
+    tx, rx, small = (backend('udp_multicast').open(channel, 1_000_000) for _ in range(3))
+    try:
+        assert rx.receive_buffer > 4 * 212992, rx.receive_buffer
+        assert enlarge_receive_buffer(small._multicast._socket, 4096) < 16384
+        assert rx.frames_lost() == small.frames_lost() == 0
+        sent = 3000
+        for k in range(sent):
+            tx.send(can.Message(arbitration_id=0x181, data=k.to_bytes(4, 'little'),
+                                is_extended_id=False))
+        got, got_small = _drain(rx), _drain(small)
+        assert got == sent and rx.frames_lost() == 0
+        assert 0 < got_small < sent
+        assert small.frames_lost() == sent - got_small
+    finally:
+        for bus in (tx, rx, small):
+            bus.shutdown()
+    with pytest.raises(LookupError, match='inode'):
+        from cdpc_ros.canopen_master.backends import socket_drops
+
+        with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as unix:
+            socket_drops(unix)
+
+
 @pytest.mark.parametrize('kwargs, words', [
     (dict(node_id=0), 'master.node_id 0'), (dict(abort_option=7), 'abort_option 7'),
     (dict(consumer_time=0.04), 'must exceed master.heartbeat_period'),

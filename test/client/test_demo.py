@@ -74,7 +74,10 @@ def test_table_values(demo):
 def test_every_sync_of_every_run_sent_the_drives_the_planned_trajectory(demo):
     """Read on the CAN bus by a sniffer: each pick-and-place's SYNCs, as many as its duration
     has cycles, and at none a target more than 1e-4 rad off the trajectory's sample."""
-    results, _ = demo
+    results, stdout = demo
+    # the sniffer's record is whole: the kernel dropped none of the frames it was sent
+    assert results['bridge']['sniffer_frames_lost'] == 0, results['bridge']
+    assert 'the sniffer lost 0 frames' in stdout
     for r in results['results']:
         assert abs(r['played_cycles'] - r['cycle_s'] * RATE) < 0.02 * r['cycle_s'] * RATE, r
         assert r['held_back_cycles'] == 0, r

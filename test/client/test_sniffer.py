@@ -149,3 +149,36 @@ def test_the_witness_records_a_stop_of_the_whole_process(tmp_path):
     long = stalls[stalls[:, 1] - stalls[:, 0] >= 0.19]
     assert len(long) == cpus, stalls
     assert np.all(long[:, 0] < stopped + 0.05) and np.all(long[:, 1] > stopped + 0.19)
+
+
+def test_a_sniffer_stopped_for_a_second_records_every_frame_sent_meanwhile(tmp_path):
+    """The sniffer process stopped (SIGSTOP) while 2000 frames are sent, over ten times what a
+    default socket buffer holds: its file has every one, in order, and it says it lost none."""
+    import os
+    import signal
+    import time
+
+    import can
+    from helpers.drives_process import udp_channel
+
+    from cdpc_ros.canopen_master.backends import backend
+    from cdpc_ros.client.sniffer import BusSniffer, read_frames
+
+    channel = udp_channel()
+    sniffer = BusSniffer(channel, str(tmp_path / 'bus.txt'), [1, 2, 3])
+    tx = backend('udp_multicast').open(channel, 1_000_000)
+    try:
+        os.kill(sniffer.proc.pid, signal.SIGSTOP)
+        for k in range(2000):
+            tx.send(can.Message(arbitration_id=0x201 + k % 3, data=k.to_bytes(6, 'little'),
+                                is_extended_id=False))
+        time.sleep(0.2)
+        os.kill(sniffer.proc.pid, signal.SIGCONT)
+        time.sleep(0.5)
+    finally:
+        tx.shutdown()
+        assert sniffer.stop() == 0, sniffer.output()
+    frames = read_frames(str(tmp_path / 'bus.txt'))
+    assert [int.from_bytes(d, 'little') for _, _, d in frames] == list(range(2000))
+    assert [c for _, c, _ in frames] == [0x201 + k % 3 for k in range(2000)]
+    assert sniffer.frames_lost() == 0, sniffer.output()
