@@ -23,6 +23,15 @@ import time
 from cdpc_ros.model.workspace import check_max_payload
 from cdpc_ros.model.params import load_yaml
 
+#: SCHED_FIFO priority of the simulated hardware's threads: above the kinematics and statics
+#: nodes' 50, so that simulated hardware keeps its own time as drive firmware on its own
+#: processor does, and below the motor bridge (its CAN process's SYNC thread 55, its other
+#: threads 54, the node 53). On two cores the simulation's threads running at once (the
+#: plant's MuJoCo steps, the drives, the measured topics) can hold a SYNC thread below them
+#: back by more than a cycle, and the drives of a real crane take a late SYNC late; the
+#: simulated ones take each frame at its receive stamp, however late they handle it.
+SIM_PRIORITY = 52
+
 
 def parse(argv=None):
     """Parse the command line."""
@@ -41,10 +50,9 @@ def parse(argv=None):
     p.add_argument('--ros', action='store_true', help='publish the measured topics')
     p.add_argument('--rate', type=float, default=100.0, help='Hz of the measured topics')
     p.add_argument('--events', action='store_true', help='print the drives\' state changes')
-    p.add_argument('--realtime-priority', type=int, default=60, metavar='P',
-                   help='SCHED_FIFO priority of every thread, above the nodes\' 50 (simulated '
-                   'hardware keeps its own time, as drive firmware on its own processor does), '
-                   '0 for normal scheduling; where the kernel refuses, normal')
+    p.add_argument('--realtime-priority', type=int, default=SIM_PRIORITY, metavar='P',
+                   help='SCHED_FIFO priority of every thread (default %(default)s), 0 for '
+                   'normal scheduling; where the kernel refuses, normal')
     p.add_argument('--plant', action='store_true', help=argparse.SUPPRESS)
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else list(argv))
     args = p.parse_args(own)
