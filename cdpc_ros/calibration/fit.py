@@ -32,6 +32,10 @@ from cdpc_ros.model.params import CraneParams
 #: degeneracy of the model (a gauge: moving it changes no measurement) and is held at nominal.
 IDENTIFIABLE = 1.0
 NULL = 1e3
+#: Held always: a translation of the crane and the instrument together changes no measurement
+#: (gravity is the same everywhere); the instrument's stated position fixes the base frame's
+#: origin.
+GAUGE = ('Tx', 'Ty')
 #: Which unknown of an unidentifiable combination is held, first the ones a convention or
 #: another measurement fixes.
 HOLD_ORDER = ('Tx', 'Ty', 'B1x', 'B1y', 'My', 'Mx', 'h0', 'B3y', 'm', 'cy', 'cx', 'B3x', 'Hy',
@@ -76,20 +80,33 @@ class Pose:
         The marker in the instrument's frame (m).
     tensions : ndarray, shape (3,), or None
         Cable tensions (N).
+    platform : ndarray, shape (3,), or None
+        The platform as the instrument saw it, where it does: its reference point P in the
+        instrument's frame (m) and its inclination less the instrument frame's angle (rad).
+    samples : int
+        The instrument's observations averaged into ``marker`` and ``platform``: their standard
+        deviations are :class:`Noise`'s over its square root.
     """
 
     angles: np.ndarray
     payload_mass: float
     marker: np.ndarray
     tensions: np.ndarray | None = None
+    platform: np.ndarray | None = None
+    samples: int = 1
 
 
 @dataclass(frozen=True)
 class Noise:
-    """Standard deviations of the measurements: the marker's coordinates (m), tensions (N)."""
+    """Standard deviations of the measurements.
+
+    One observation's of the marker's and the platform point's coordinates (m) and of the
+    platform's inclination (rad); the tensions' of a pose (N).
+    """
 
     marker: float = 0.0003
     tension: float = 0.5
+    angle: float = 0.0015
 
 
 class Model:
@@ -129,10 +146,15 @@ class Model:
 
     def _one(self, state, pose, fk):
         n = self.noise
+        each = np.sqrt(max(int(pose.samples), 1))
         seen = to_frame(state.instrument, fk.end_effector + np.asarray(state.marker))
-        r = [(seen - pose.marker) / n.marker]
+        r = [(seen - pose.marker) * each / n.marker]
         if pose.tensions is not None:
             r.append((fk.tensions - pose.tensions) / n.tension)
+        if pose.platform is not None:
+            seen_p = to_frame(state.instrument, fk.p)
+            r.append((seen_p - pose.platform[:2]) * each / n.marker)
+            r.append([(fk.theta - state.instrument[2] - pose.platform[2]) * each / n.angle])
         return np.concatenate(r)
 
     def residuals(self, z):
@@ -144,20 +166,30 @@ class Model:
             return np.concatenate([np.full(sum(self._sizes()), 1e4)] + prior)
 
     def _sizes(self):
-        return [2 + (3 if p.tensions is not None else 0) for p in self.poses]
+        return [2 + (3 if p.tensions is not None else 0) + (3 if p.platform is not None else 0)
+                for p in self.poses]
 
-    def jacobian(self, z, scales):
-        """Forward-difference Jacobian of :meth:`residuals` (columns of the free unknowns)."""
+    def jacobian(self, z, scales, central=False):
+        """Finite-difference Jacobian of :meth:`residuals` (columns of the free unknowns).
+
+        Forward differences for the fit's steps; ``central`` ones (twice the evaluations) for
+        the identifiability analysis, whose degeneracies are exact: a forward difference's
+        curvature error (a hundredth of a scale's step) makes one look like a weak combination
+        once the measurements are precise.
+        """
         base = self.residuals(z)
         jac = np.empty((len(base), len(z)))
         for k in range(len(z)):
             step = 1e-2 * scales[k]
-            dz = z.copy()
-            dz[k] += step
-            r = self.pose_residuals(self.full(dz), keep_guess=False)
-            if self.prior is not None:
-                r.append((dz - self.x0[self.free]) / self.prior)
-            jac[:, k] = (np.concatenate(r) - base) / step
+            ends = []
+            for sign in ((1.0, -1.0) if central else (1.0,)):
+                dz = z.copy()
+                dz[k] += sign * step
+                r = self.pose_residuals(self.full(dz), keep_guess=False)
+                if self.prior is not None:
+                    r.append((dz - self.x0[self.free]) / self.prior)
+                ends.append(np.concatenate(r))
+            jac[:, k] = (ends[0] - ends[1]) / (2 * step) if central else (ends[0] - base) / step
         return jac
 
 
@@ -199,6 +231,11 @@ def identifiability(jac_scaled, names, free):
     """
     free = np.array(free, bool)
     held = []
+    for name in GAUGE:
+        if name in names and free[names.index(name)]:
+            free[names.index(name)] = False
+            held.append((name, "the base frame's origin: the crane and the instrument moved "
+                               'together'))
     while True:
         cols = np.flatnonzero(free)
         _, s, vt = np.linalg.svd(jac_scaled[:, cols], full_matrices=False)
@@ -253,7 +290,7 @@ def calibrate(nominal: CraneParams, poses, instrument=(0.0, 0.0, 0.0), marker=(0
     except ValueError as err:
         raise CalibrationError(f'a pose has no equilibrium on the nominal crane ({err}): is it '
                                'inside the static workspace?') from None
-    jac = model.jacobian(x0, scales) * scales
+    jac = model.jacobian(x0, scales, central=True) * scales
     held, weak, free, condition = identifiability(jac, names, np.ones(len(names), bool))
     lost = [t for n, t in weak if n in MUST_IDENTIFY]
     if lost:

@@ -50,22 +50,28 @@ def spread(crane, masses, columns=5, levels=LEVELS, margin=0.3):
     return [t for t in grid if holds(crane, t)]
 
 
-def condition(crane, targets, instrument, marker, noise=Noise(), tensions=True):
+def condition(crane, targets, instrument, marker, noise=Noise(), tensions=True,
+              platform=False, samples=1):
     """Return what measuring ``targets`` can identify: (condition number, held, weak).
 
-    ``held`` and ``weak`` are cdpc_ros.calibration.fit.identifiability's, at the nominal crane.
+    ``held`` and ``weak`` are cdpc_ros.calibration.fit.identifiability's, at the nominal crane;
+    ``tensions``, ``platform``: whether the poses will have the tensions, the platform seen;
+    ``samples``: the instrument's observations each pose will average (one number, or one per
+    target).
     """
     typical = np.mean([inverse_kinematics(crane, t[:2], t[3], t[2], 'exact').motor_angles
                        for t in targets], axis=0)
     us = unknowns(crane, typical)
     scales = np.array([u.scale for u in us])
     poses = []
-    for x, y, py, ml in targets:
+    counts = np.broadcast_to(np.asarray(samples, int), (len(targets),))
+    for (x, y, py, ml), n in zip(targets, counts):
         ik = inverse_kinematics(crane, (x, y), ml, py, 'exact')
         # the Jacobian is the model's: what is measured does not enter it
-        poses.append(Pose(ik.motor_angles, ml, np.zeros(2), ik.tensions if tensions else None))
+        poses.append(Pose(ik.motor_angles, ml, np.zeros(2), ik.tensions if tensions else None,
+                          np.zeros(3) if platform else None, int(n)))
     model = Model(crane, poses, pack(crane, (0, 0, 0), instrument, marker), noise)
-    jac = model.jacobian(model.x0, scales) * scales
+    jac = model.jacobian(model.x0, scales, central=True) * scales
     held, weak, _, number = identifiability(jac, [u.name for u in us], np.ones(len(us), bool))
     return number, held, weak
 

@@ -41,6 +41,14 @@ def parse(argv=None):
                    metavar=('X', 'Y', 'ANGLE'), help="the instrument frame's stated pose")
     p.add_argument('--marker', type=float, nargs=2, default=[0.0, 0.05], metavar=('X', 'Y'))
     p.add_argument('--poses', help='fit the poses of this poses.json instead of measuring')
+    p.add_argument('--bag', help='fit the still poses of this recorded bag instead of measuring '
+                   '(cdpc/winch_states, cdpc/payload_observed, cdpc/payload_mass; '
+                   'cdpc/platform_observed where recorded)')
+    p.add_argument('--bag-mass', type=float, default=None, metavar='KG',
+                   help='the payload mass of every pose of --bag, if it lacks cdpc/payload_mass')
+    p.add_argument('--still', type=float, default=None, metavar='S',
+                   help='shortest rest of the winches that is a pose of --bag (s; each must '
+                   'also hold the settling time and a whole swing period)')
     p.add_argument('--no-prompt', action='store_true',
                    help='do not ask for each reference mass (the simulated crane)')
     return p.parse_args(argv)
@@ -48,19 +56,23 @@ def parse(argv=None):
 
 def _measure(crane, nominal, targets, args):
     """Drive through ``targets``; return the Poses measured (raises RuntimeError)."""
-    from geometry_msgs.msg import PointStamped
+    from geometry_msgs.msg import PointStamped, PoseStamped
     from sensor_msgs.msg import JointState
+
+    from cdpc_ros.ros.conversions import pose_theta
 
     from cdpc_ros.calibration.fit import Pose
     from cdpc_ros.model.kinematics import inverse_kinematics
     from cdpc_ros.planning.motion import swing_period
     from cdpc_ros.ros.qos import CONTROL_QOS
 
-    states, seen = [], []
+    states, seen, seen_platform = [], [], []
     crane.create_subscription(JointState, 'cdpc/winch_states',
                               lambda m: states.append((time.time(), m)), CONTROL_QOS)
     crane.create_subscription(PointStamped, 'cdpc/payload_observed',
                               lambda m: seen.append((time.time(), m)), CONTROL_QOS)
+    crane.create_subscription(PoseStamped, 'cdpc/platform_observed',
+                              lambda m: seen_platform.append((time.time(), m)), CONTROL_QOS)
     poses, mass = [], None
     for i, (x, y, py, ml) in enumerate(targets):
         if ml != mass and not args.no_prompt:
@@ -83,17 +95,23 @@ def _measure(crane, nominal, targets, args):
         if not q:
             raise RuntimeError(f'no cdpc/winch_states during pose {i}')
         tensions = np.mean(e, axis=0) / nominal.winch_radius if e else None
-        poses.append(Pose(np.mean(q, axis=0), ml, np.mean(marker, axis=0), tensions))
+        platform = [(m.pose.position.x, m.pose.position.y, pose_theta(m.pose))
+                    for t, m in seen_platform if t >= t0]
+        poses.append(Pose(np.mean(q, axis=0), ml, np.mean(marker, axis=0), tensions,
+                          np.mean(platform, axis=0) if platform else None, len(marker)))
         print(f'pose {i + 1}/{len(targets)}: {len(marker)} observations over {period:.2f} s',
               flush=True)
     return poses
 
 
+def _floats(v):
+    return None if v is None else [float(x) for x in v]
+
+
 def _save(poses, path):
-    data = [{'angles': list(map(float, p.angles)), 'payload_mass': p.payload_mass,
-             'marker': list(map(float, p.marker)),
-             'tensions': None if p.tensions is None else list(map(float, p.tensions))}
-            for p in poses]
+    data = [{'angles': _floats(p.angles), 'payload_mass': p.payload_mass,
+             'marker': _floats(p.marker), 'tensions': _floats(p.tensions),
+             'platform': _floats(p.platform), 'samples': int(p.samples)} for p in poses]
     with open(path, 'w', encoding='utf-8') as f:
         json.dump(data, f, indent=1)
 
@@ -104,10 +122,79 @@ def load_poses(path):
 
     with open(path, encoding='utf-8') as f:
         data = json.load(f)
-    return [Pose(np.array(d['angles'], float), float(d['payload_mass']),
-                 np.array(d['marker'], float),
-                 None if d.get('tensions') is None else np.array(d['tensions'], float))
+
+    def arr(v):
+        return None if v is None else np.array(v, float)
+
+    return [Pose(arr(d['angles']), float(d['payload_mass']), arr(d['marker']),
+                 arr(d.get('tensions')), arr(d.get('platform')), int(d.get('samples', 1)))
             for d in data]
+
+
+def bag_poses(path, nominal, mass=None, still=None):
+    """Return the still poses of a recorded bag (cdpc_ros.calibration.stills).
+
+    Each rest of the winches at least ``still`` s long that holds the settling time and a
+    whole swing period is a pose, averaged over its last whole swing periods; the payload mass
+    is the last cdpc/payload_mass before it, else ``mass``.
+
+    Raises
+    ------
+    ValueError
+        A topic the fit needs is not in the bag, or no rest is long enough.
+    """
+    from cdpc_ros.calibration import stills
+    from cdpc_ros.calibration.fit import Pose
+    from cdpc_ros.client.plots import read_bag
+    from cdpc_ros.model.forward import forward_kinematics
+    from cdpc_ros.planning.motion import swing_period
+    from cdpc_ros.ros.conversions import (joint_command, joint_positions, pose_theta,
+                                          WINCH_NAMES)
+
+    data = read_bag(path, ['/cdpc/winch_states', '/cdpc/payload_observed',
+                           '/cdpc/platform_observed', '/cdpc/payload_mass'])
+    for topic in ('/cdpc/winch_states', '/cdpc/payload_observed'):
+        if not data.get(topic):
+            raise ValueError(f'the bag {path} has no {topic}')
+    if not data.get('/cdpc/payload_mass') and mass is None:
+        raise ValueError(f'the bag {path} has no /cdpc/payload_mass: give the mass hung with '
+                         '--bag-mass')
+    states = data['/cdpc/winch_states']
+    q = stills.Series.of([t for t, _ in states],
+                         [joint_positions(m, WINCH_NAMES) for _, m in states])
+    qd = None
+    if all(len(m.velocity) == 3 for _, m in states):
+        qd = stills.Series.of([t for t, _ in states],
+                              [joint_command(m, WINCH_NAMES)[1] for _, m in states])
+    effort = [(t, m.effort) for t, m in states if len(m.effort) == 3]
+    efforts = stills.Series.of(*zip(*effort)) if effort else None
+    marker = stills.Series.of(*zip(*[(t, (m.point.x, m.point.y))
+                                     for t, m in data['/cdpc/payload_observed']]))
+    seen_platform = data.get('/cdpc/platform_observed')
+    platform = None if not seen_platform else stills.Series.of(*zip(*[
+        (t, (m.pose.position.x, m.pose.position.y, pose_theta(m.pose)))
+        for t, m in seen_platform]))
+    masses = stills.Series.of(*zip(*[(t, m.data) for t, m in data['/cdpc/payload_mass']])) \
+        if data.get('/cdpc/payload_mass') else None
+    shortest = stills.SETTLE + 1.0 if still is None else still
+    poses = []
+    for start, end in stills.still_windows(q, shortest, velocities=qd):
+        angles = q.within(start, end).mean(axis=0)
+        ml = mass if masses is None else stills.value_at(masses, start)
+        ml = mass if ml is None else float(ml[0])
+        fk = forward_kinematics(nominal, angles, ml)
+        period = swing_period(nominal, fk, ml)
+        window = stills.average_window(start, end, period)
+        if window is None or not len(marker.within(*window)):
+            continue
+        q_mean, seen, e, p = stills.average(window, q, marker, efforts, platform)
+        poses.append(Pose(q_mean, ml, seen, None if e is None else e / nominal.winch_radius, p,
+                          len(marker.within(*window))))
+    if not poses:
+        raise ValueError(f'the bag {path} has no rest of the winches long enough to be a pose '
+                         f'(at least {shortest:g} s, and the settling time and a swing period '
+                         'with the instrument seeing the marker)')
+    return poses
 
 
 def run(args, crane=None):
@@ -123,10 +210,17 @@ def run(args, crane=None):
     try:
         if args.poses:
             poses = load_poses(args.poses)
+        elif args.bag:
+            poses = bag_poses(args.bag, nominal, args.bag_mass, args.still)
+            print(f'{len(poses)} still poses in {args.bag}', flush=True)
+            _save(poses, os.path.join(args.out, 'poses.json'))
         else:
             targets = spread(nominal, args.masses, columns=args.columns)
-            number, _, _ = condition(nominal, targets, args.instrument, args.marker)
-            print(f'{len(targets)} poses, condition number {number:.4g}', flush=True)
+            alone, _, _ = condition(nominal, targets, args.instrument, args.marker)
+            both, _, _ = condition(nominal, targets, args.instrument, args.marker,
+                                   platform=True)
+            print(f'{len(targets)} poses, condition number {alone:.4g} (the instrument seeing '
+                  f'the payload), {both:.4g} (and the platform)', flush=True)
             t0 = time.monotonic()
             poses = _measure(crane, nominal, targets, args)
             print(f'measured in {time.monotonic() - t0:.0f} s', flush=True)
@@ -144,7 +238,7 @@ def run(args, crane=None):
 def main(argv=None):
     """Run the procedure on the crane (or on --poses)."""
     args = parse(argv)
-    if args.poses:
+    if args.poses or args.bag:
         return run(args)
     import rclpy
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from cdpc_ros.calibration.fit import Pose
 from cdpc_ros.model.kinematics import inverse_kinematics
+from cdpc_ros.planning.motion import swing_period
 from cdpc_ros.sim.observer import to_frame
 from cdpc_ros.sim.plant import Plant
 
@@ -31,21 +32,33 @@ def _start(ik):
 
 
 def measure(nominal, true, plant_cfg, targets, observer, tension_noise=0.5, tensions=True,
-            seed=0):
+            seed=0, periods=1):
     """Return the Poses measured at ``targets`` ((x, y, platform height, payload mass) each).
 
     ``nominal`` commands them (exact compensation); ``observer`` (an ObserverConfig) is the
-    instrument, its noise drawn from ``seed``.
+    instrument, its noise drawn from ``seed``; it sees the platform too with
+    ``observer.platform``. As the procedure does (cdpc_ros.client.calibrate), each pose
+    averages the instrument's observations over ``periods`` swing periods of the payload there
+    (``observer.rate`` a second): the noise of each observation over the square root of their
+    number.
     """
     rng = np.random.default_rng(seed)
     out = []
     for x, y, py, ml in targets:
         ik = inverse_kinematics(nominal, (x, y), ml, py, 'exact')
         plant = settle(plant_cfg, true, ik.motor_angles, ml, _start(ik))
+        n = max(1, int(periods * swing_period(nominal, ik, ml) * observer.rate))
+        noise = observer.noise / np.sqrt(n)
         seen = to_frame(observer.pose, plant.payload + np.asarray(observer.marker)) \
-            + rng.normal(0.0, observer.noise, 2)
+            + rng.normal(0.0, noise, 2)
         t = plant.tensions + rng.normal(0.0, tension_noise, 3) if tensions else None
-        out.append(Pose(ik.motor_angles.copy(), float(ml), seen, t))
+        platform = None
+        if observer.platform:
+            p, theta = plant.pose
+            platform = np.append(to_frame(observer.pose, p) + rng.normal(0.0, noise, 2),
+                                 theta - observer.pose[2]
+                                 + rng.normal(0.0, observer.angle_noise / np.sqrt(n)))
+        out.append(Pose(ik.motor_angles.copy(), float(ml), seen, t, platform, n))
     return out
 
 

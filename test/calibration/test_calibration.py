@@ -74,8 +74,12 @@ def test_without_tensions_the_platform_mass_is_reported_unidentifiable(rig):
 def test_the_degeneracies_of_the_model_are_named_and_held(rig):
     *_, cal = rig
     held = {n: t for n, t, _ in cal.held}
-    # the base frame's origin (the crane and the instrument together) and hoist_zero_length
-    assert {'Tx', 'Ty', 'h0'} <= set(held), held
+    # the base frame's origin (the crane and the instrument together)
+    assert {'Tx', 'Ty'} <= set(held), held
+    # the marker's height on the hook against hoist_zero_length: the instrument sees the
+    # marker and the platform, never the payload's reference point between them
+    hook = [t for n, t in held.items() if n in ('h0', 'My')]
+    assert len(hook) == 1 and ' h0' in hook[0] and ' My' in hook[0], held
     # the winch 1 - 2 offset difference turns the loop drum as hoist_zero_length does
     both = [t for t in list(held.values()) + [t for _, t, _ in cal.weak]
             if ' dq1' in t and ' dq2' in t]
@@ -94,8 +98,10 @@ def test_an_outlier_pose_is_rejected_and_named(rig):
 
 
 def test_the_set_reports_its_condition_number(rig):
-    nominal, _, _, observer, targets, _, cal = rig
-    number, held, weak = condition(nominal, targets, observer.pose, observer.marker)
+    nominal, _, _, observer, targets, poses, cal = rig
+    number, held, weak = condition(nominal, targets, observer.pose, observer.marker,
+                                   platform=observer.platform,
+                                   samples=[p.samples for p in poses])
     assert 10.0 < number < 1e7
     assert number == pytest.approx(cal.condition, rel=1e-6)
     assert [n for n, _ in held] == [n for n, *_ in cal.held]
