@@ -9,7 +9,8 @@ nominal files), the motor bridge and the kinematics node as their own processes,
 demo``; ``calibrate`` (cdpc_ros.client.calibrate) drives it through the default pose set (both
 reference masses, the simulated hook taking each goal's mass) with ordinary planned motions,
 averages the simulated tracker over a swing period at each pose and fits. Printed: the poses, the
-crane time (the first goal to the last pose's average, against the 5 minutes a lab allows), and
+crane time (the first goal to the last pose's average, against the 5 minutes a lab allows), the
+fit's time, and
 the payload's distance from 50 random targets with the nominal and with the calibrated files,
 judged on the true crane's plant (cdpc_ros.sim.calibration_rig, the plant settled at the
 commanded pay-outs).
@@ -58,9 +59,9 @@ def main(argv=None):
         soak.bring_up(crane, procs)
         cal_args = procedure.parse(['--out', os.path.join(out, 'cal'), '--no-prompt',
                                     '--drives', config_path('drives_sim.yaml')])
-        t0 = time.monotonic()
+        t0 = time.time()
         status = procedure.run(cal_args, crane)
-        elapsed = time.monotonic() - t0
+        done = time.time()
     finally:
         crane.destroy_node()
         rclpy.try_shutdown()
@@ -69,7 +70,9 @@ def main(argv=None):
     if status != 0:
         print('calibration_bench: the procedure failed', file=sys.stderr)
         return 1
-    poses = procedure.load_poses(os.path.join(out, 'cal', 'poses.json'))
+    saved = os.path.join(out, 'cal', 'poses.json')      # written as the last pose is measured
+    measured, fitted = os.path.getmtime(saved) - t0, done - os.path.getmtime(saved)
+    poses = procedure.load_poses(saved)
     calibrated = load_yaml(os.path.join(out, 'cal', 'calibrated_crane.yaml'))
     offsets = _offsets(os.path.join(out, 'cal', 'calibrated_drives.yaml'),
                        config_path('drives_sim.yaml'))
@@ -77,9 +80,9 @@ def main(argv=None):
     targets = random_targets(nominal, 50, 99)
     before = placement_errors(nominal, np.zeros(3), true, plant, targets) * 1e3
     after = placement_errors(calibrated, offsets, true, plant, targets) * 1e3
-    print(f'{len(poses)} poses in {elapsed:.0f} s of crane time with the fit '
-          f'({elapsed / BUDGET:.2f} of {BUDGET:.0f} s); '
-          f'{sum(p.platform is not None for p in poses)} with the platform seen')
+    print(f'{len(poses)} poses in {measured:.0f} s of crane time ({measured / BUDGET:.2f} of '
+          f'{BUDGET:.0f} s), {sum(p.platform is not None for p in poses)} with the platform '
+          f'seen; the fit and the files {fitted:.0f} s more')
     print(f'payload error over 50 targets: nominal files {before.max():.2f} mm at the largest '
           f'({before.mean():.2f} mean), calibrated {after.max():.3f} mm ({after.mean():.3f})')
     print(f'files: {out}')

@@ -41,13 +41,18 @@ def spread(crane, masses, columns=5, levels=LEVELS, margin=0.3):
 
     ``columns`` payload x evenly from ``margin`` m inside one side of the frame to as far inside
     the other, at each of ``levels``, for each payload mass in ``masses``; those the nominal
-    crane cannot hold are left out.
+    crane cannot hold are left out. In the order a crane measures them: one mass after the
+    other (a person hangs each once), every other mass's poses in reverse, so that the next
+    mass is hung where the last pose of the one before stood.
     """
     x_lo, x_hi = crane.frame_x
-    grid = [(float(x), float(y), float(py), float(ml))
-            for x in np.linspace(x_lo + margin, x_hi - margin, columns)
-            for y, py in levels for ml in masses]
-    return [t for t in grid if holds(crane, t)]
+    grid = [(float(x), float(y), float(py))
+            for x in np.linspace(x_lo + margin, x_hi - margin, columns) for y, py in levels]
+    out = []
+    for k, ml in enumerate(masses):
+        held = [(*g, float(ml)) for g in grid if holds(crane, (*g, float(ml)))]
+        out += held[::-1] if k % 2 else held
+    return out
 
 
 def condition(crane, targets, instrument, marker, noise=Noise(), tensions=True,
