@@ -17,6 +17,9 @@ Launch arguments:
   the nodes read): a true crane of ``python -m cdpc_ros.sim.true_crane``.
 - ``autostart:=false``: leave the motor bridge unconfigured (configure and activate it with
   ``ros2 lifecycle set /motor_bridge configure`` and ``activate``).
+- ``nodes``: which host's part this launch starts (docs/deployment.md): ``all`` (default)
+  every node; ``crane`` the host wired to the CAN bus: the motor bridge (and the simulated crane
+  with ``simulate:=true``); ``operator`` the other host: the statics and kinematics nodes.
 - ``dds_profile``: the Fast DDS profile of the processes it starts (default
   ``config/fastdds.xml``: UDP on every interface, no shared memory; ``''``: the environment's).
   With a profile, a ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` of the environment becomes
@@ -42,10 +45,20 @@ from launch_ros.events.lifecycle import ChangeState
 from lifecycle_msgs.msg import Transition
 
 
+#: The values of ``nodes:=``: which hosts' nodes a launch starts.
+HOSTS = {'all': ('crane', 'operator'), 'crane': ('crane',), 'operator': ('operator',)}
+
+
+def _on(host):
+    """Return the expression (a list of substitutions) true when ``nodes:=`` includes host."""
+    return ["'", host, "' in ", repr(HOSTS), "['", LaunchConfiguration('nodes'), "']"]
+
+
 def _bridge(parameters, simulated):
     """Return the motor bridge with its configure and activate events, for one simulate value."""
     want = "'true'" if simulated else "'false'"
-    when = PythonExpression(["'", LaunchConfiguration('simulate'), "' == ", want])
+    when = PythonExpression(["'", LaunchConfiguration('simulate'), "' == ", want, ' and ',
+                             *_on('crane')])
     bridge = LifecycleNode(
         package='cdpc_ros', executable='motor_bridge_node', name='motor_bridge', namespace='',
         output='screen', parameters=parameters, condition=IfCondition(when))
@@ -67,7 +80,8 @@ def _bridge(parameters, simulated):
 
 def _kinematics(parameters, simulated):
     """Return the kinematics node for one simulate value."""
-    when = PythonExpression(["'", LaunchConfiguration('simulate'), "' == '", simulated, "'"])
+    when = PythonExpression(["'", LaunchConfiguration('simulate'), "' == '", simulated, "' and ",
+                             *_on('operator')])
     return [Node(package='cdpc_ros', executable='kinematics_node', name='kinematics',
                  output='screen', parameters=parameters, condition=IfCondition(when))]
 
@@ -116,6 +130,10 @@ def generate_launch_description():
                               description='udp_multicast group:port of the simulated bus'),
         DeclareLaunchArgument('autostart', default_value='true',
                               description='configure and activate the motor bridge'),
+        DeclareLaunchArgument('nodes', default_value='all', choices=list(HOSTS),
+                              description='the nodes of which host: all, crane (the motor '
+                              'bridge and the simulated crane) or operator (statics, '
+                              'kinematics)'),
         DeclareLaunchArgument('dds_profile',
                               default_value=os.path.join(share, 'config', 'fastdds.xml'),
                               description='Fast DDS profile of the processes (UDP, no shared '
@@ -125,9 +143,10 @@ def generate_launch_description():
              output='screen', arguments=['--ros', '--channel', channel,
                                          '--crane', LaunchConfiguration('sim_crane'),
                                          '--drives', LaunchConfiguration('sim_drives')],
-             condition=IfCondition(simulate)),
+             condition=IfCondition(PythonExpression(["'", simulate, "' == 'true' and ",
+                                                     *_on('crane')]))),
         Node(package='cdpc_ros', executable='statics_node', name='statics', output='screen',
-             parameters=[crane]),
+             parameters=[crane], condition=IfCondition(PythonExpression(_on('operator')))),
         *_kinematics([crane], 'false'),
         # simulated: at the simulated drives' rate (control_rate of drives_sim.yaml)
         *_kinematics([crane, {'control_rate': simulation_rate(sim_yaml)}], 'true'),

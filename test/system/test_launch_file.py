@@ -6,6 +6,8 @@ import ast
 import os
 import re
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 LAUNCH = os.path.join(ROOT, 'launch', 'cdpc.launch.py')
 
@@ -34,7 +36,7 @@ def test_launch_file_names_installed_executables_and_shipped_configs():
              for kw in call.keywords if kw.arg == 'name'}
     assert names == {'statics', 'kinematics', 'motor_bridge', 'cdpc_plant'}   # their own names
     assert [f.name for f in tree.body if isinstance(f, ast.FunctionDef)] == [
-        '_bridge', '_kinematics', '_dds', 'generate_launch_description']
+        '_on', '_bridge', '_kinematics', '_dds', 'generate_launch_description']
 
 
 def test_launch_file_is_installed():
@@ -95,3 +97,53 @@ def test_the_simulated_crane_is_built_from_the_sim_files_and_the_nodes_are_not()
             if c.args and isinstance(c.args[0], ast.Constant)
             and c.args[0].value in ('sim_crane', 'sim_drives')]
     assert len(uses) == 2                 # the simulated crane's two arguments, nothing else
+
+
+def _started(**args):
+    """Executables the launch file starts for these launch arguments: the arguments declared
+    and checked, and each node's condition evaluated, by the launch API as ros2 launch does
+    (nothing is run)."""
+    import importlib.util
+
+    from launch import LaunchContext
+    from launch.actions import DeclareLaunchArgument
+    from launch.utilities import perform_substitutions
+    from launch_ros.actions import Node
+
+    spec = importlib.util.spec_from_file_location('cdpc_launch', LAUNCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    context = LaunchContext()
+    context.launch_configurations.update(args)
+    entities = module.generate_launch_description().entities
+    declared = [e for e in entities if isinstance(e, DeclareLaunchArgument)]
+    assert set(args) <= {e.name for e in declared}, args
+    for e in declared:
+        e.execute(context)          # the default where not given; a value not in choices raises
+
+    def text(v):
+        return v if isinstance(v, str) else perform_substitutions(context, v)
+
+    return sorted(text(e.node_executable) for e in entities if isinstance(e, Node)
+                  and (e.condition is None or e.condition.evaluate(context)))
+
+
+@pytest.mark.parametrize('nodes, simulate, want', [
+    ('all', 'true', ['kinematics_node', 'motor_bridge_node', 'simulated_crane', 'statics_node']),
+    ('all', 'false', ['kinematics_node', 'motor_bridge_node', 'statics_node']),
+    ('crane', 'true', ['motor_bridge_node', 'simulated_crane']),
+    ('crane', 'false', ['motor_bridge_node']),
+    ('operator', 'true', ['kinematics_node', 'statics_node']),
+    ('operator', 'false', ['kinematics_node', 'statics_node']),
+])
+def test_each_host_starts_its_own_part_of_the_crane(nodes, simulate, want):
+    """nodes:=crane is the host wired to the CAN bus, nodes:=operator the other one; together
+    they are nodes:=all, each node on one host."""
+    assert _started(nodes=nodes, simulate=simulate) == want
+
+
+def test_an_unknown_host_is_refused_with_the_choices():
+    assert _started(simulate='true') == _started(nodes='all', simulate='true')
+    with pytest.raises(Exception, match=r'"nodes" provided value "bridge" is not valid.*'
+                       r'all.*crane.*operator'):
+        _started(nodes='bridge')

@@ -7,6 +7,8 @@ from helpers.printed_commands import printed_commands
 from test_ros2_cli import README_COMMANDS
 from test_ros2_cli_bridge import BRIDGE_COMMANDS
 
+TWO_HOSTS = ('(test/system/test_two_hosts.py launches both hosts with simulate:=true in two '
+             'network namespaces)')
 #: What these commands need that the test machines do not have.
 NOT_RUN = {
     'ros2 bag record /cdpc/motor_commands_planned /cdpc/winch_states /cdpc/motion_status '
@@ -17,6 +19,8 @@ NOT_RUN = {
     'cdpc_ros)/config/crane.yaml --params-file $(ros2 pkg prefix --share '
     'cdpc_ros)/config/drives.yaml': 'drives on can0',
     'ros2 launch cdpc_ros cdpc.launch.py': 'drives on can0 (simulate:=false)',
+    'ros2 launch cdpc_ros cdpc.launch.py nodes:=crane': 'drives on can0 ' + TWO_HOSTS,
+    'ros2 launch cdpc_ros cdpc.launch.py nodes:=operator': 'a crane host beside it ' + TWO_HOSTS,
     'ros2 run cdpc_ros calibrate --out out/calibration --drives config/drives.yaml':
         'a crane on can0 and a tracker (test/calibration/test_procedure.py runs the procedure '
         'on the simulated true crane)',

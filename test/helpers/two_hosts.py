@@ -1,0 +1,94 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Two hosts on one machine: network namespaces ``crane`` and ``operator`` joined by a veth pair.
+
+Made and removed by the test (root; nothing of the machine's own interfaces is touched). Each
+namespace has its loopback up; DDS runs over the link as between two lab PCs (UDPv4, SUBNET
+discovery by multicast: a route for 224.0.0.0/4 on the veth; no shared memory across hosts); the
+crane host's simulated CAN bus (udp_multicast) stays on that host (its group routed to its
+loopback). ``netem`` shapes the link both ways (``tc qdisc ... netem``), ``link`` takes it down and
+up.
+"""
+
+import itertools
+import os
+import subprocess
+
+_serial = itertools.count()
+
+
+class HostsUnavailable(RuntimeError):
+    """The namespaces cannot be made here (the reason is the message)."""
+
+
+def _ip(*args, check=True):
+    return subprocess.run(['ip', *args], capture_output=True, text=True, check=check)
+
+
+class TwoHosts:
+    """Context manager: the two hosts, their addresses and the link between them.
+
+    Attributes
+    ----------
+    crane, operator : str
+        The namespaces' names (NodeProcess(netns=...)).
+    address : dict
+        Each host's address on the link.
+    """
+
+    def __init__(self, can_group='239.74.163.0/24'):
+        k = os.getpid() % 200 + 20
+        n = next(_serial) % 250 + 1
+        tag = f'cdpc{os.getpid() % 100000}x{n}'
+        self.crane, self.operator = f'{tag}_crane', f'{tag}_op'
+        self.veth = {self.crane: f'c{tag}'[:15], self.operator: f'o{tag}'[:15]}
+        self.address = {self.crane: f'10.{k}.{n}.1', self.operator: f'10.{k}.{n}.2'}
+        self.can_group = can_group
+
+    def __enter__(self):
+        try:
+            for ns in (self.crane, self.operator):
+                _ip('netns', 'add', ns)
+            _ip('link', 'add', self.veth[self.crane], 'type', 'veth', 'peer', 'name',
+                self.veth[self.operator])
+            for ns in (self.crane, self.operator):
+                dev = self.veth[ns]
+                _ip('link', 'set', dev, 'netns', ns)
+                _ip('-n', ns, 'addr', 'add', f'{self.address[ns]}/24', 'dev', dev)
+                _ip('-n', ns, 'link', 'set', 'lo', 'up')
+                _ip('-n', ns, 'link', 'set', dev, 'up')
+                _ip('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', dev)
+            _ip('-n', self.crane, 'link', 'set', 'lo', 'multicast', 'on')
+            _ip('-n', self.crane, 'route', 'add', self.can_group, 'dev', 'lo')
+        except (OSError, subprocess.CalledProcessError) as err:
+            self.__exit__(None, None, None)
+            why = getattr(err, 'stderr', '') or str(err)
+            raise HostsUnavailable(f'cannot make two network namespaces here: {why.strip()}')
+        return self
+
+    def __exit__(self, *exc):
+        for ns in (self.crane, self.operator):       # the veth pair goes with its namespace
+            _ip('netns', 'del', ns, check=False)
+        return False
+
+    def tc(self, *args):
+        """Run ``tc`` on both ends of the link (``args`` after ``dev <veth>``)."""
+        for ns in (self.crane, self.operator):
+            subprocess.run(['ip', 'netns', 'exec', ns, 'tc', 'qdisc', 'replace', 'dev',
+                            self.veth[ns], *args], check=True, capture_output=True)
+
+    def netem(self, *spec):
+        """Shape the link both ways: ``netem('delay', '20ms', '10ms', 'loss', '2%')``."""
+        self.tc('root', 'netem', *spec)
+
+    def link(self, up):
+        """Take the link down (both ends) or bring it up again."""
+        for ns in (self.crane, self.operator):
+            _ip('-n', ns, 'link', 'set', self.veth[ns], 'up' if up else 'down')
+
+    def env(self):
+        """The environment of a process on either host: DDS over the link, as two lab PCs."""
+        env = os.environ.copy()
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+        env.pop('ROS_STATIC_PEERS', None)
+        return env
