@@ -2,8 +2,8 @@
 # Licensed under the Apache License, Version 2.0.
 """What an operator's machine sees of the crane: ``python -m helpers.operator_watch SECONDS``.
 
-Spins a CraneCommander for up to SECONDS and prints one JSON line: the seconds from its start to
-the first latched cdpc/bridge_state (and its state), the first cdpc/winch_states (the crane
+Spins a CraneCommander for up to SECONDS and prints one JSON line: the seconds from its creation
+to the first latched cdpc/bridge_state (and its state), the first cdpc/winch_states (the crane
 host's drives) and the first cdpc/payload_estimate (the kinematics node's pose of the payload).
 """
 
@@ -23,9 +23,9 @@ def main(argv=None):
     from cdpc_ros.ros.qos import CONTROL_QOS
 
     seconds = float((sys.argv[1:] if argv is None else argv)[0])
-    t0 = time.monotonic()
     rclpy.init()
     node = CraneCommander('cdpc_operator_watch')
+    t0 = time.monotonic()           # the participant exists: discovery starts here
     first = {}
 
     def seen(name):
