@@ -176,7 +176,15 @@ class _UdpOwnFramesDropped(UdpMulticastBus):
         self._own: collections.OrderedDict[bytes, int] = collections.OrderedDict()
         self._own_lock = threading.Lock()
         self.own_frames_dropped = 0
-        self.receive_buffer = enlarge_receive_buffer(self._multicast._socket)
+
+    def enlarge_receive_buffer(self, size: int | None = None) -> int:
+        """Give this bus's socket a receive buffer of seconds of frames; return its size.
+
+        For a recorder that must lose nothing and may lag (a sniffer): a real-time consumer keeps
+        the default, whose overflow drops frames, rather than handle frames seconds old.
+        """
+        return enlarge_receive_buffer(self._multicast._socket,
+                                      RECEIVE_BUFFER if size is None else size)
 
     def frames_lost(self) -> int:
         """Datagrams the kernel dropped for this bus's socket (a full receive buffer)."""
@@ -246,7 +254,7 @@ class UdpMulticast(Backend):
             raise BusUnavailable(self.explain(channel, err)) from err
 
 
-#: Receive buffer asked for each udp_multicast socket (bytes): at about 1 kB of kernel memory
+#: Receive buffer of a recording udp_multicast socket (bytes): at about 1 kB of kernel memory
 #: per datagram, some 8 s of a 100 Hz crane's bus (the kernel doubles what it is given).
 RECEIVE_BUFFER = 4 << 20
 

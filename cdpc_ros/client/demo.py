@@ -104,7 +104,7 @@ def start(args, out):
         NodeProcess('cdpc_live', None, [], log_dir=logs, args=['--port', str(args.live)])]
     return bag, [
         BusSniffer(args.channel, os.path.join(out, 'bus.txt'), ids), *live,
-        # SCHED_FIFO 45, below the nodes' 50 and the simulated hardware's 52: at normal
+        # SCHED_FIFO 45, below the nodes' 50 and the simulated hardware's 54: at normal
         # priority the busy machine starves it of whole runs of the plant's measurements
         NodeProcess('bag_recorder', None,
                     ['-p', f'output:={bag}',

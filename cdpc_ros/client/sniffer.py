@@ -326,6 +326,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'sniffer: SCHED_FIFO {args.priority}: {err}', file=sys.stderr)
                 return 1
         bus = backend(args.interface).open(args.channel, 1_000_000)
+        if hasattr(bus, 'enlarge_receive_buffer'):
+            bus.enlarge_receive_buffer()        # seconds of frames: a late wake loses none
         with open(args.out, 'w', encoding='ascii') as f:
             print('ready', flush=True)
             while not stop.is_set():

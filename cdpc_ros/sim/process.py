@@ -23,14 +23,15 @@ import time
 from cdpc_ros.model.workspace import check_max_payload
 from cdpc_ros.model.params import load_yaml
 
-#: SCHED_FIFO priority of the simulated hardware's threads: above the kinematics and statics
-#: nodes' 50, so that simulated hardware keeps its own time as drive firmware on its own
-#: processor does, and below the motor bridge (its CAN process's SYNC thread 55, its other
-#: threads 54, the node 53). On two cores the simulation's threads running at once (the
-#: plant's MuJoCo steps, the drives, the measured topics) can hold a SYNC thread below them
-#: back by more than a cycle, and the drives of a real crane take a late SYNC late; the
-#: simulated ones take each frame at its receive stamp, however late they handle it.
-SIM_PRIORITY = 52
+#: SCHED_FIFO priority of the simulated hardware's threads: above the kinematics node's 50 and
+#: the motor bridge node's 53, so that simulated hardware keeps its own time as drive firmware
+#: on its own processor does; as high as the bridge's CAN process's other threads (54) and below
+#: its SYNC thread (55). On two cores the simulation's threads running at once (the plant's
+#: MuJoCo steps, the drives, the measured topics) would otherwise hold a SYNC back by more than
+#: a cycle, and a real crane's drives take a late SYNC late; and the bridge's configuration
+#: waits on the simulated drives' SDO answers, which nothing of the bridge but its SYNC thread
+#: may hold back.
+SIM_PRIORITY = 54
 
 
 def parse(argv=None):

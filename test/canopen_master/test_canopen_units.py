@@ -268,33 +268,30 @@ def _drain(bus):
     return n
 
 
-def test_a_udp_bus_holds_seconds_of_frames_it_has_not_read_and_counts_those_it_lost():
-    """A bus whose process is not scheduled for a while loses nothing: 3000 frames (about 4 s
-    of a 100 Hz crane's bus, over ten times what the default buffer of 208 kB holds) sent
-    while it reads none all arrive. A socket held to a small buffer drops the rest, and its
-    count of lost frames is what it was sent less what it received."""
+def test_a_recording_udp_bus_holds_seconds_of_frames_and_counts_those_a_bus_lost():
+    """A bus whose socket was enlarged loses nothing while its process reads none of 3000 frames
+    (about 4 s of a 100 Hz crane's bus, over ten times what the default buffer of 208 kB
+    holds); a bus with the default buffer drops the rest, and its count of lost frames is what
+    it was sent less what it received."""
     import can
     import socket
 
-    from cdpc_ros.canopen_master.backends import enlarge_receive_buffer
-
     port = 43500 + os.getpid() % 400
     channel = f'239.74.163.10:{port}'
-    tx, rx, small = (backend('udp_multicast').open(channel, 1_000_000) for _ in range(3))
+    tx, rx, plain = (backend('udp_multicast').open(channel, 1_000_000) for _ in range(3))
     try:
-        assert rx.receive_buffer > 4 * 212992, rx.receive_buffer
-        assert enlarge_receive_buffer(small._multicast._socket, 4096) < 16384
-        assert rx.frames_lost() == small.frames_lost() == 0
+        assert rx.enlarge_receive_buffer() > 4 * 212992
+        assert rx.frames_lost() == plain.frames_lost() == 0
         sent = 3000
         for k in range(sent):
             tx.send(can.Message(arbitration_id=0x181, data=k.to_bytes(4, 'little'),
                                 is_extended_id=False))
-        got, got_small = _drain(rx), _drain(small)
+        got, got_plain = _drain(rx), _drain(plain)
         assert got == sent and rx.frames_lost() == 0
-        assert 0 < got_small < sent
-        assert small.frames_lost() == sent - got_small
+        assert 0 < got_plain < sent
+        assert plain.frames_lost() == sent - got_plain
     finally:
-        for bus in (tx, rx, small):
+        for bus in (tx, rx, plain):
             bus.shutdown()
     with pytest.raises(LookupError, match='inode'):
         from cdpc_ros.canopen_master.backends import socket_drops
