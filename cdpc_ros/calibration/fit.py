@@ -38,7 +38,7 @@ NULL = 1e3
 GAUGE = ('Tx', 'Ty')
 #: Which unknown of an unidentifiable combination is held, first the ones a convention or
 #: another measurement fixes.
-HOLD_ORDER = ('Tx', 'Ty', 'B1x', 'B1y', 'My', 'Mx', 'h0', 'B3y', 'm', 'cy', 'cx', 'B3x', 'Hy',
+HOLD_ORDER = ('B1x', 'B1y', 'My', 'Mx', 'h0', 'B3y', 'm', 'cy', 'cx', 'B3x', 'Hy',
               'Hx', 'Ta', 'dq1', 'dq2', 'dq3')
 #: What would separate an unknown the poses cannot.
 ADVICE = {

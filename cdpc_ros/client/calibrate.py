@@ -59,8 +59,6 @@ def _measure(crane, nominal, targets, args):
     from geometry_msgs.msg import PointStamped, PoseStamped
     from sensor_msgs.msg import JointState
 
-    from cdpc_ros.ros.conversions import pose_theta
-
     from cdpc_ros.calibration.fit import Pose
     from cdpc_ros.model.kinematics import inverse_kinematics
     from cdpc_ros.planning.motion import swing_period
@@ -95,13 +93,19 @@ def _measure(crane, nominal, targets, args):
         if not q:
             raise RuntimeError(f'no cdpc/winch_states during pose {i}')
         tensions = np.mean(e, axis=0) / nominal.winch_radius if e else None
-        platform = [(m.pose.position.x, m.pose.position.y, pose_theta(m.pose))
-                    for t, m in seen_platform if t >= t0]
+        platform = [_platform_row(m) for t, m in seen_platform if t >= t0]
         poses.append(Pose(np.mean(q, axis=0), ml, np.mean(marker, axis=0), tensions,
                           np.mean(platform, axis=0) if platform else None, len(marker)))
         print(f'pose {i + 1}/{len(targets)}: {len(marker)} observations over {period:.2f} s',
               flush=True)
     return poses
+
+
+def _platform_row(msg):
+    """(x, y, inclination) of a cdpc/platform_observed PoseStamped (m, m, rad)."""
+    from cdpc_ros.ros.conversions import pose_theta
+
+    return msg.pose.position.x, msg.pose.position.y, pose_theta(msg.pose)
 
 
 def _floats(v):
@@ -148,8 +152,7 @@ def bag_poses(path, nominal, mass=None, still=None):
     from cdpc_ros.client.plots import read_bag
     from cdpc_ros.model.forward import forward_kinematics
     from cdpc_ros.planning.motion import swing_period
-    from cdpc_ros.ros.conversions import (joint_command, joint_positions, pose_theta,
-                                          WINCH_NAMES)
+    from cdpc_ros.ros.conversions import joint_command, joint_positions, WINCH_NAMES
 
     data = read_bag(path, ['/cdpc/winch_states', '/cdpc/payload_observed',
                            '/cdpc/platform_observed', '/cdpc/payload_mass'])
@@ -172,8 +175,7 @@ def bag_poses(path, nominal, mass=None, still=None):
                                      for t, m in data['/cdpc/payload_observed']]))
     seen_platform = data.get('/cdpc/platform_observed')
     platform = None if not seen_platform else stills.Series.of(*zip(*[
-        (t, (m.pose.position.x, m.pose.position.y, pose_theta(m.pose)))
-        for t, m in seen_platform]))
+        (t, _platform_row(m)) for t, m in seen_platform]))
     masses = stills.Series.of(*zip(*[(t, m.data) for t, m in data['/cdpc/payload_mass']])) \
         if data.get('/cdpc/payload_mass') else None
     shortest = stills.SETTLE + 1.0 if still is None else still
@@ -185,11 +187,12 @@ def bag_poses(path, nominal, mass=None, still=None):
         fk = forward_kinematics(nominal, angles, ml)
         period = swing_period(nominal, fk, ml)
         window = stills.average_window(start, end, period)
-        if window is None or not len(marker.within(*window)):
+        samples = 0 if window is None else len(marker.within(*window))
+        if not samples:
             continue
         q_mean, seen, e, p = stills.average(window, q, marker, efforts, platform)
         poses.append(Pose(q_mean, ml, seen, None if e is None else e / nominal.winch_radius, p,
-                          len(marker.within(*window))))
+                          samples))
     if not poses:
         raise ValueError(f'the bag {path} has no rest of the winches long enough to be a pose '
                          f'(at least {shortest:g} s, and the settling time and a swing period '

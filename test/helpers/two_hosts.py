@@ -6,8 +6,7 @@ Made and removed by the test (root; nothing of the machine's own interfaces is t
 namespace has its loopback up; DDS runs over the link as between two lab PCs (UDPv4, SUBNET
 discovery by multicast: a route for 224.0.0.0/4 on the veth; no shared memory across hosts); the
 crane host's simulated CAN bus (udp_multicast) stays on that host (its group routed to its
-loopback). ``netem`` shapes the link both ways (``tc qdisc ... netem``), ``link`` takes it down and
-up.
+loopback).
 """
 
 import itertools
@@ -70,21 +69,6 @@ class TwoHosts:
         for ns in (self.crane, self.operator):       # the veth pair goes with its namespace
             _ip('netns', 'del', ns, check=False)
         return False
-
-    def tc(self, *args):
-        """Run ``tc`` on both ends of the link (``args`` after ``dev <veth>``)."""
-        for ns in (self.crane, self.operator):
-            subprocess.run(['ip', 'netns', 'exec', ns, 'tc', 'qdisc', 'replace', 'dev',
-                            self.veth[ns], *args], check=True, capture_output=True)
-
-    def netem(self, *spec):
-        """Shape the link both ways: ``netem('delay', '20ms', '10ms', 'loss', '2%')``."""
-        self.tc('root', 'netem', *spec)
-
-    def link(self, up):
-        """Take the link down (both ends) or bring it up again."""
-        for ns in (self.crane, self.operator):
-            _ip('-n', ns, 'link', 'set', self.veth[ns], 'up' if up else 'down')
 
     def env(self):
         """The environment of a process on either host: DDS over the link, as two lab PCs."""
