@@ -612,16 +612,22 @@ def test_cancel_stops_where_it_is_jerk_limited(harness, crane):
     cancel = handle.cancel_goal_async()
     assert spin_until(harness.node, cancel.done, 5.0)
     res = _result(harness, handle)
+    answered = time.time()
     assert res.status == GoalStatus.STATUS_CANCELED
     assert not res.result.success and res.result.message == 'canceled'
     assert harness.wait_state(('idle',), 5.0, 'canceled')
-    harness.spin(0.3)
+    # the goal is canceled once the winches are at rest: every state the drives measured after
+    # the answer (by their stamps: the recorder may trail the bridge) holds one pose
+    assert spin_until(harness.node, lambda: stamp_seconds(
+        harness.msgs['winch'][-1].header.stamp) > answered + 0.3, 10.0)
     states = harness.msgs['winch'][n:]
     q = _check_measured(crane, states)
-    assert np.allclose(q[-1], q[-20])                                # at rest
+    t = np.array([stamp_seconds(m.header.stamp) for m in states])
+    after = q[t > answered]
+    assert len(after) >= 20
+    assert np.max(np.ptp(after, axis=0)) < 1e-4, np.ptp(after, axis=0)     # rad: at rest
     # the measured angles of consecutive SYNCs (one period apart on the drives' grid): their
     # second differences are the winches' accelerations, the stop's within the limit
-    t = np.array([stamp_seconds(m.header.stamp) for m in states])
     a = accelerations(t, q)
     assert len(a) > 100
     assert np.max(np.abs(a)) <= 1.05 * crane.winch_max_acceleration, np.max(np.abs(a))
