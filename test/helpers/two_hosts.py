@@ -14,6 +14,9 @@ import os
 import subprocess
 
 _serial = itertools.count()
+#: The crane's Fast DDS profile (UDPv4 only), which the launch sets for its own processes.
+PROFILE = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(
+    __file__)))), 'config', 'fastdds.xml')
 
 
 class HostsUnavailable(RuntimeError):
@@ -74,5 +77,6 @@ class TwoHosts:
         """The environment of a process on either host: DDS over the link, as two lab PCs."""
         env = os.environ.copy()
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = PROFILE      # every process of either host
         env.pop('ROS_STATIC_PEERS', None)
         return env

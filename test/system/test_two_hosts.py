@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
 
 import pytest
 
@@ -20,8 +21,18 @@ from helpers.two_hosts import HostsUnavailable, TwoHosts
 pytestmark = needs_ros2
 
 LAUNCH = 'ros2 launch cdpc_ros cdpc.launch.py simulate:=true'
-#: Fast DDS's period of participant announcements (leaseDuration_announcementperiod, s).
-ANNOUNCEMENT = 3.0
+
+
+def _announcement_period(profile=os.path.join(ROOT, 'config', 'fastdds.xml')):
+    """The period of participant announcements the crane's profile sets (leaseAnnouncement, s)."""
+    ns = {'dds': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    sec = ET.parse(profile).find('.//dds:leaseAnnouncement/dds:sec', ns)
+    return float(sec.text)
+
+
+#: Fast DDS's period of participant announcements (s): a late participant whose first
+#: announcements go unanswered discovers the others at their next periodic one.
+ANNOUNCEMENT = _announcement_period()
 
 
 @pytest.fixture
@@ -85,7 +96,7 @@ def test_an_operator_started_late_sees_the_crane_within_two_seconds(hosts, tmp_p
     print('seen from the operator host', seen)
     assert seen.get('state') == 'READY', (seen, logs)
     # discovery: at once when the crane's participants answer the watcher's first
-    # announcements, else at their next periodic one (Fast DDS: every 3 s)
+    # announcements, else at their next periodic one (config/fastdds.xml: every second)
     bound = ANNOUNCEMENT + 1.0
     assert seen['bridge_state'] < bound and seen['winch_states'] < bound, seen
     assert 'payload_estimate' in seen, (seen, logs)
