@@ -1,12 +1,14 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
-"""Two hosts on one machine: network namespaces ``crane`` and ``operator`` joined by a veth pair.
+"""Two hosts on one machine: network namespaces ``crane`` and ``operator`` joined by a switch.
 
 Made and removed by the test (root; nothing of the machine's own interfaces is touched). Each
-namespace has its loopback up; DDS runs over the link as between two lab PCs (UDPv4, SUBNET
-discovery by multicast: a route for 224.0.0.0/4 on the veth; no shared memory across hosts); the
-crane host's simulated CAN bus (udp_multicast) stays on that host (its group routed to its
-loopback).
+host has a veth pair to the switch (a third namespace, a bridge) and its loopback up; DDS runs
+over the link as between two lab PCs (UDPv4, SUBNET discovery by multicast: a route for
+224.0.0.0/4 on the veth; no shared memory across hosts); the crane host's simulated CAN bus
+(udp_multicast) stays on that host (its group routed to its loopback). :meth:`TwoHosts.link`
+cuts and mends the link. This kernel has no netem (``tc qdisc ... netem``: unknown qdisc kind):
+delay and loss cannot be made here.
 """
 
 import itertools
@@ -30,9 +32,13 @@ def _ip(*args, check=True):
 class TwoHosts:
     """Context manager: the two hosts, their addresses and the link between them.
 
+    Each host's veth pair ends in a third namespace, the switch, whose bridge joins them: a cut
+    (:meth:`link`) takes the switch's ports down, and each host sees its link lose its carrier,
+    as at a pulled cable, its address, routes and own traffic unchanged.
+
     Attributes
     ----------
-    crane, operator : str
+    crane, operator, switch : str
         The namespaces' names (NodeProcess(netns=...)).
     address : dict
         Each host's address on the link.
@@ -42,24 +48,30 @@ class TwoHosts:
         k = os.getpid() % 200 + 20
         n = next(_serial) % 250 + 1
         tag = f'cdpc{os.getpid() % 100000}x{n}'
-        self.crane, self.operator = f'{tag}_crane', f'{tag}_op'
+        self.crane, self.operator, self.switch = f'{tag}_crane', f'{tag}_op', f'{tag}_sw'
         self.veth = {self.crane: f'c{tag}'[:15], self.operator: f'o{tag}'[:15]}
+        self.port = {self.crane: f'sc{tag}'[:15], self.operator: f'so{tag}'[:15]}
         self.address = {self.crane: f'10.{k}.{n}.1', self.operator: f'10.{k}.{n}.2'}
         self.can_group = can_group
 
     def __enter__(self):
         try:
-            for ns in (self.crane, self.operator):
+            for ns in (self.crane, self.operator, self.switch):
                 _ip('netns', 'add', ns)
-            _ip('link', 'add', self.veth[self.crane], 'type', 'veth', 'peer', 'name',
-                self.veth[self.operator])
+            sw = self.switch
+            _ip('-n', sw, 'link', 'add', 'br0', 'type', 'bridge', 'mcast_snooping', '0')
             for ns in (self.crane, self.operator):
-                dev = self.veth[ns]
+                dev, port = self.veth[ns], self.port[ns]
+                _ip('link', 'add', dev, 'type', 'veth', 'peer', 'name', port)
                 _ip('link', 'set', dev, 'netns', ns)
+                _ip('link', 'set', port, 'netns', sw)
+                _ip('-n', sw, 'link', 'set', port, 'master', 'br0')
+                _ip('-n', sw, 'link', 'set', port, 'up')
                 _ip('-n', ns, 'addr', 'add', f'{self.address[ns]}/24', 'dev', dev)
                 _ip('-n', ns, 'link', 'set', 'lo', 'up')
                 _ip('-n', ns, 'link', 'set', dev, 'up')
                 _ip('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', dev)
+            _ip('-n', sw, 'link', 'set', 'br0', 'up')
             _ip('-n', self.crane, 'link', 'set', 'lo', 'multicast', 'on')
             _ip('-n', self.crane, 'route', 'add', self.can_group, 'dev', 'lo')
         except (OSError, subprocess.CalledProcessError) as err:
@@ -69,9 +81,15 @@ class TwoHosts:
         return self
 
     def __exit__(self, *exc):
-        for ns in (self.crane, self.operator):       # the veth pair goes with its namespace
+        for ns in (self.crane, self.operator, self.switch):   # the veths go with them
             _ip('netns', 'del', ns, check=False)
         return False
+
+    def link(self, up):
+        """Cut the link (the switch's ports down: no frame crosses, each host's end loses its
+        carrier) or mend it."""
+        for ns in (self.crane, self.operator):
+            _ip('-n', self.switch, 'link', 'set', self.port[ns], 'up' if up else 'down')
 
     def env(self):
         """The environment of a process on either host: DDS over the link, as two lab PCs."""

@@ -1,13 +1,18 @@
 # Copyright 2026 cdpc_ros maintainers
 # Licensed under the Apache License, Version 2.0.
 """The crane across two hosts: the launch's ``nodes:=crane`` on the host of the CAN bus, its
-``nodes:=operator`` on another, joined by a veth pair (network namespaces, test/helpers/two_hosts).
+``nodes:=operator`` on another, joined through a switch (network namespaces,
+test/helpers/two_hosts).
 
 Skipped with the reason where the namespaces cannot be made (not root), except with CI=true.
 """
 
+import bisect
 import json
 import os
+import select
+import signal
+import struct
 import subprocess
 import sys
 import time
@@ -16,7 +21,12 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from helpers.ros2cli import fresh_domain, IN_CI, needs_ros2, ROOT
+from helpers.sync_grid import grid_accelerations
 from helpers.two_hosts import HostsUnavailable, TwoHosts
+import numpy as np
+
+from cdpc_ros.canopen_master.config import read_drives_yaml
+from cdpc_ros.client.sniffer import read_frames, targets_per_sync
 
 pytestmark = needs_ros2
 
@@ -57,8 +67,6 @@ def _on(hosts, ns, command, log, env):
 
 
 def _stop(proc):
-    import signal
-
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGINT)
         try:
@@ -106,3 +114,176 @@ def test_an_operator_started_late_sees_the_crane_within_two_seconds(hosts, tmp_p
     assert 'kinematics_node' in operator_log and 'motor_bridge_node' not in operator_log \
         and 'simulated_crane' not in operator_log
     assert codes == {'operator': 0, 'crane': 0}, (codes, logs)
+
+
+PLANNER_TIMEOUT = 1.0          # s: the bridge's planner_timeout (config/drives_sim.yaml)
+STOP_JERK = 8000.0             # rad/s^3: the bridge's stop_jerk (its default)
+
+
+def _event(proc, name, timeout):
+    """The next JSON line of helpers.operator_pick, which must be event ``name``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stdout], [], [], 0.2)
+        if ready:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            if line.startswith('{'):
+                event = json.loads(line)
+                assert event['event'] == name, event
+                return event
+    raise AssertionError(f'no {name!r} from the operator client within {timeout} s')
+
+
+def _bus_targets(path):
+    """The drives' targets (rad) at each SYNC the crane host's bus carried, and its times."""
+    configs = read_drives_yaml(os.path.join(ROOT, 'config', 'drives_sim.yaml'))
+    rows = targets_per_sync(read_frames(path), [c.node_id for c in configs])
+    t = np.array([ts for ts, _ in rows])
+    q = np.array([[c.to_rad(counts[c.node_id]) for c in configs] for _, counts in rows])
+    return t, q
+
+
+def _client(hosts, env, log, mode):
+    return subprocess.Popen(['ip', 'netns', 'exec', hosts.operator, sys.executable, '-m',
+                             'helpers.operator_pick', mode], cwd=ROOT, env=env, text=True,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=open(log, 'a'), start_new_session=True)
+
+
+@pytest.mark.parametrize('fault', ['link down 2 s', 'operator killed'])
+def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_path, crane, fault):
+    """While the traverse runs fast: the link cut for 2 s, or every process of the operator
+    host killed (SIGKILL). The bridge, on its own host, stops the
+    trajectory jerk-limited after planner_timeout (the planner's heartbeat no longer arrives),
+    and nothing moves until the next goal. Over a cut, the goal ends aborted saying why, and
+    once the link is back the next goal works, no process restarted; after the kill, the
+    operator host started again does the next goal. Judged from the crane host's bus (a sniffer
+    there: the drives' targets at every SYNC)."""
+    env = dict(hosts.env(), ROS_DOMAIN_ID=str(fresh_domain()), PYTHONUNBUFFERED='1',
+               PYTHONPATH=os.pathsep.join([os.path.join(ROOT, 'test'), ROOT,
+                                           os.environ.get('PYTHONPATH', '')]))
+    channel = f'239.74.163.6:{44500 + os.getpid() % 500}'
+    bus = tmp_path / 'bus.txt'
+    procs = {'sniffer': _on(hosts, hosts.crane, f'{sys.executable} -m cdpc_ros.client.sniffer '
+                            f'--channel {channel} --out {bus} --cobs 80 201 202 203',
+                            tmp_path / 'sniffer.log', env),
+             'crane': _on(hosts, hosts.crane, f'{LAUNCH} nodes:=crane sim_channel:={channel}',
+                          tmp_path / 'crane.log', env),
+             'operator': _on(hosts, hosts.operator, f'{LAUNCH} nodes:=operator',
+                             tmp_path / 'operator.log', env)}
+    client = _client(hosts, env, tmp_path / 'client.log', 'pick')
+    result = None
+    try:
+        planned = _event(client, 'planned', 150.0)
+        start, tp, qp = planned['start'], np.array(planned['t']), np.array(planned['q'])
+        speed_plan = np.max(np.abs(np.diff(qp, axis=0)), axis=1) / np.diff(tp)
+        fastest = tp[np.argmax(np.where(tp[1:] > 3.0, speed_plan, 0.0))]
+        while time.time() < start + fastest - 0.3:
+            time.sleep(0.005)
+        if fault.startswith('link'):
+            hosts.link(False)
+            down = time.time()
+            time.sleep(float(fault.split()[2]))
+            hosts.link(True)
+            back = time.time()
+            result = _event(client, 'result', 30.0)
+        else:
+            for proc in (client, procs['operator']):
+                os.killpg(proc.pid, signal.SIGKILL)
+            down = time.time()
+            killed = procs['operator'].wait(timeout=10), client.wait(timeout=10)
+            assert killed == (-signal.SIGKILL, -signal.SIGKILL), killed
+            time.sleep(3.0)
+            back = time.time()
+            procs['operator'] = _on(hosts, hosts.operator, f'{LAUNCH} nodes:=operator',
+                                    tmp_path / 'operator2.log', env)
+            client = _client(hosts, env, tmp_path / 'client.log', 'move')
+        client.stdin.write('go on\n')
+        client.stdin.flush()
+        sending = _event(client, 'sending', 120.0)['at']
+        accepted = _event(client, 'accepted', 60.0)['at']
+        second = _event(client, 'second', 120.0)
+        client.wait(timeout=30)
+    finally:
+        if client.poll() is None:
+            os.killpg(client.pid, signal.SIGKILL)
+        codes = {name: _stop(p) for name, p in reversed(list(procs.items()))}
+    logs = {name: p.log.read_text()[-3000:] for name, p in procs.items()}
+    print(f'{fault}: the goal through it {result}; the next {second}')
+    if result is not None:
+        assert result['status'] == 'aborted' and result['message'], (result, logs)
+    assert second['status'] == 'succeeded', (second, logs)
+    assert codes == {'operator': 0, 'crane': 0, 'sniffer': 0}, (codes, logs)
+
+    t, q = _bus_targets(bus)
+    period = np.median(np.diff(t))
+    step = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+    speed = step / np.maximum(np.round(np.diff(t) / period), 1) / period
+    before = (t[1:] > down - 0.3) & (t[1:] <= down)
+    assert np.max(speed[before]) > 1.0, np.max(speed[before])        # cut while moving fast
+    moved = np.flatnonzero((step > 0) & (t[1:] < sending))
+    rest = t[moved[-1] + 1]                 # the last SYNC that moved before the next goal
+    a_max = crane.winch_max_acceleration
+    v = np.max(speed[(t[1:] > down) & (t[1:] <= down + PLANNER_TIMEOUT + 0.2)])
+    stop = v / a_max + a_max / STOP_JERK
+    span = (t > down - 1.0) & (t < rest + 0.5)
+    accel = grid_accelerations(t[span], q[span], period)
+    print(f'{fault}: at rest {rest - down:.3f} s after it (planner_timeout {PLANNER_TIMEOUT} s, '
+          f'a stop from {v:.1f} rad/s: {stop:.3f} s), accelerations within '
+          f'{np.max(np.abs(accel)):.0f} rad/s^2, next goal sent {sending - rest:.1f} s after the '
+          f'stop, accepted {accepted - sending:.2f} s after that')
+    assert down + PLANNER_TIMEOUT - 0.1 < rest < down + PLANNER_TIMEOUT + stop + 0.25, \
+        (rest - down, stop)
+    assert np.max(np.abs(accel)) <= 1.05 * a_max, np.max(np.abs(accel))
+    # from the stop to the next goal, over the fault's end (the link back, and what was queued
+    # for it delivered; the operator host started again): not a count
+    held = q[(t >= rest) & (t < sending)]
+    assert rest < back < sending and np.abs(held - held[0]).max() == 0.0, (rest, back, sending)
+
+
+def test_an_emergency_stop_from_the_operator_host_reaches_the_drives_within_100_ms(
+        hosts, tmp_path):
+    """100 emergency stops published on the operator host (cdpc/estop, each released and the
+    drives recovered before the next): from each publication to the quick-stop controlword of
+    every drive on the crane host's bus (a sniffer there: the frames' kernel receive times, the
+    same clock on both hosts), at most 100 ms in 99 of 100."""
+    env = dict(hosts.env(), ROS_DOMAIN_ID=str(fresh_domain()), PYTHONUNBUFFERED='1',
+               PYTHONPATH=os.pathsep.join([os.path.join(ROOT, 'test'), ROOT,
+                                           os.environ.get('PYTHONPATH', '')]))
+    channel = f'239.74.163.7:{45000 + os.getpid() % 500}'
+    bus = tmp_path / 'bus.txt'
+    procs = {'sniffer': _on(hosts, hosts.crane, f'{sys.executable} -m cdpc_ros.client.sniffer '
+                            f'--channel {channel} --out {bus} --cobs 201 202 203',
+                            tmp_path / 'sniffer.log', env),
+             'crane': _on(hosts, hosts.crane, f'{LAUNCH} nodes:=crane sim_channel:={channel}',
+                          tmp_path / 'crane.log', env)}
+    try:
+        watch = subprocess.run(['ip', 'netns', 'exec', hosts.operator, sys.executable, '-m',
+                                'helpers.operator_estop', '100'], cwd=ROOT, env=env,
+                               capture_output=True, text=True, timeout=600)
+    finally:
+        codes = {name: _stop(p) for name, p in reversed(list(procs.items()))}
+    logs = {name: p.log.read_text()[-3000:] for name, p in procs.items()}
+    out = json.loads(watch.stdout.strip().splitlines()[-1])
+    assert 'error' not in out and len(out['published']) == 100, (out, watch.stderr[-2000:], logs)
+    assert codes == {'crane': 0, 'sniffer': 0}, (codes, logs)
+    frames = read_frames(bus)
+    times = [t for t, _, _ in frames]
+    latencies = []
+    for published in out['published']:
+        first = {}
+        for t, cob, data in frames[bisect.bisect_right(times, published):]:
+            nid = cob - 0x200
+            if t > published and nid not in first and \
+                    struct.unpack_from('<H', data)[0] & 0x0006 == 0x0002:   # quick stop
+                first[nid] = t
+            if len(first) == 3:
+                break
+        assert len(first) == 3, (published, first)
+        latencies.append(max(first.values()) - published)
+    ms = np.sort(np.array(latencies)) * 1e3
+    print('emergency stop, publication to the last drive\'s quick stop on the bus (ms): '
+          f'median {np.median(ms):.1f}, 99th {ms[98]:.1f}, max {ms[-1]:.1f}')
+    assert ms[98] <= 100.0, ms[-5:]
