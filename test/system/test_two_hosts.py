@@ -56,6 +56,23 @@ def hosts():
         pytest.skip(str(err))
 
 
+def _env(hosts):
+    """A process's environment on either host: a ROS domain of the test's own, the helpers."""
+    return dict(hosts.env(), ROS_DOMAIN_ID=str(fresh_domain()), PYTHONUNBUFFERED='1',
+                PYTHONPATH=os.pathsep.join([os.path.join(ROOT, 'test'), ROOT,
+                                            os.environ.get('PYTHONPATH', '')]))
+
+
+def _crane_host(hosts, env, tmp_path, channel, cobs):
+    """The crane host: a sniffer on its bus (``tmp_path/bus.txt``, COB-IDs ``cobs``), then
+    ``nodes:=crane``; {'sniffer': ..., 'crane': ...}."""
+    return {'sniffer': _on(hosts, hosts.crane, f'{sys.executable} -m cdpc_ros.client.sniffer '
+                           f'--channel {channel} --out {tmp_path / "bus.txt"} --cobs {cobs}',
+                           tmp_path / 'sniffer.log', env),
+            'crane': _on(hosts, hosts.crane, f'{LAUNCH} nodes:=crane sim_channel:={channel}',
+                         tmp_path / 'crane.log', env)}
+
+
 def _on(hosts, ns, command, log, env):
     """Start a command line on one host (its network namespace), its own process group."""
     out = open(log, 'w')
@@ -82,9 +99,7 @@ def test_an_operator_started_late_sees_the_crane_within_two_seconds(hosts, tmp_p
     operator host's nodes and a watcher: discovery across the link, the latched bridge state and
     the drives' winch states within a participant announcement period of the watcher's start;
     the kinematics node's estimate of the payload (from those winch states) once it is up."""
-    env = dict(hosts.env(), ROS_DOMAIN_ID=str(fresh_domain()), PYTHONUNBUFFERED='1',
-               PYTHONPATH=os.pathsep.join([os.path.join(ROOT, 'test'), ROOT,
-                                           os.environ.get('PYTHONPATH', '')]))
+    env = _env(hosts)
     channel = f'239.74.163.5:{44000 + os.getpid() % 500}'
     crane = _on(hosts, hosts.crane, f'{LAUNCH} nodes:=crane sim_channel:={channel}',
                 tmp_path / 'crane.log', env)
@@ -161,18 +176,12 @@ def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_pat
     once the link is back the next goal works, no process restarted; after the kill, the
     operator host started again does the next goal. Judged from the crane host's bus (a sniffer
     there: the drives' targets at every SYNC)."""
-    env = dict(hosts.env(), ROS_DOMAIN_ID=str(fresh_domain()), PYTHONUNBUFFERED='1',
-               PYTHONPATH=os.pathsep.join([os.path.join(ROOT, 'test'), ROOT,
-                                           os.environ.get('PYTHONPATH', '')]))
-    channel = f'239.74.163.6:{44500 + os.getpid() % 500}'
+    env = _env(hosts)
     bus = tmp_path / 'bus.txt'
-    procs = {'sniffer': _on(hosts, hosts.crane, f'{sys.executable} -m cdpc_ros.client.sniffer '
-                            f'--channel {channel} --out {bus} --cobs 80 201 202 203',
-                            tmp_path / 'sniffer.log', env),
-             'crane': _on(hosts, hosts.crane, f'{LAUNCH} nodes:=crane sim_channel:={channel}',
-                          tmp_path / 'crane.log', env),
-             'operator': _on(hosts, hosts.operator, f'{LAUNCH} nodes:=operator',
-                             tmp_path / 'operator.log', env)}
+    procs = _crane_host(hosts, env, tmp_path, f'239.74.163.6:{44500 + os.getpid() % 500}',
+                        '80 201 202 203')
+    procs['operator'] = _on(hosts, hosts.operator, f'{LAUNCH} nodes:=operator',
+                            tmp_path / 'operator.log', env)
     client = _client(hosts, env, tmp_path / 'client.log', 'pick')
     result = None
     try:
@@ -249,16 +258,10 @@ def test_an_emergency_stop_from_the_operator_host_reaches_the_drives_within_100_
     drives recovered before the next): from each publication to the quick-stop controlword of
     every drive on the crane host's bus (a sniffer there: the frames' kernel receive times, the
     same clock on both hosts), at most 100 ms in 99 of 100."""
-    env = dict(hosts.env(), ROS_DOMAIN_ID=str(fresh_domain()), PYTHONUNBUFFERED='1',
-               PYTHONPATH=os.pathsep.join([os.path.join(ROOT, 'test'), ROOT,
-                                           os.environ.get('PYTHONPATH', '')]))
-    channel = f'239.74.163.7:{45000 + os.getpid() % 500}'
+    env = _env(hosts)
     bus = tmp_path / 'bus.txt'
-    procs = {'sniffer': _on(hosts, hosts.crane, f'{sys.executable} -m cdpc_ros.client.sniffer '
-                            f'--channel {channel} --out {bus} --cobs 201 202 203',
-                            tmp_path / 'sniffer.log', env),
-             'crane': _on(hosts, hosts.crane, f'{LAUNCH} nodes:=crane sim_channel:={channel}',
-                          tmp_path / 'crane.log', env)}
+    procs = _crane_host(hosts, env, tmp_path, f'239.74.163.7:{45000 + os.getpid() % 500}',
+                        '201 202 203')
     try:
         watch = subprocess.run(['ip', 'netns', 'exec', hosts.operator, sys.executable, '-m',
                                 'helpers.operator_estop', '100'], cwd=ROOT, env=env,
