@@ -15,11 +15,11 @@ import subprocess
 import sys
 import time
 
-from helpers.ros2cli import fresh_domain, needs_ros2, ROOT
+from helpers.ros2cli import fresh_domain, needs_ros2
+from helpers.two_hosts import PROFILE
 
 pytestmark = needs_ros2
 
-PROFILE = os.path.join(ROOT, 'config', 'fastdds.xml')
 #: RTPS: the SPDP multicast group and port of domain d (PB 7400 + DG 250 d), the SPDP writer.
 SPDP_GROUP, SPDP_WRITER = '239.255.0.1', b'\x00\x01\x00\xc2'
 NODE = ('import time, rclpy; rclpy.init(); n = rclpy.create_node("cdpc_profile_probe"); '

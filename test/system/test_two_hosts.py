@@ -22,7 +22,7 @@ import pytest
 
 from helpers.ros2cli import fresh_domain, IN_CI, needs_ros2, ROOT
 from helpers.sync_grid import grid_accelerations
-from helpers.two_hosts import HostsUnavailable, TwoHosts
+from helpers.two_hosts import HostsUnavailable, PROFILE, TwoHosts
 import numpy as np
 
 from cdpc_ros.canopen_master.config import read_drives_yaml
@@ -33,7 +33,7 @@ pytestmark = needs_ros2
 LAUNCH = 'ros2 launch cdpc_ros cdpc.launch.py simulate:=true'
 
 
-def _announcement_period(profile=os.path.join(ROOT, 'config', 'fastdds.xml')):
+def _announcement_period(profile=PROFILE):
     """The period of participant announcements the crane's profile sets (leaseAnnouncement, s)."""
     ns = {'dds': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
     sec = ET.parse(profile).find('.//dds:leaseAnnouncement/dds:sec', ns)
@@ -170,9 +170,9 @@ def _client(hosts, env, log, mode):
 @pytest.mark.parametrize('fault', ['link down 2 s', 'operator killed'])
 def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_path, crane, fault):
     """While the traverse runs fast: the link cut for 2 s, or every process of the operator
-    host killed (SIGKILL). The bridge, on its own host, stops the
-    trajectory jerk-limited after planner_timeout (the planner's heartbeat no longer arrives),
-    and nothing moves until the next goal. Over a cut, the goal ends aborted saying why, and
+    host killed (SIGKILL). The bridge, on its own host, stops the trajectory jerk-limited after
+    planner_timeout (the planner's heartbeat no longer arrives), and nothing moves until the
+    next goal. Over a cut, the goal ends aborted saying why, and
     once the link is back the next goal works, no process restarted; after the kill, the
     operator host started again does the next goal. Judged from the crane host's bus (a sniffer
     there: the drives' targets at every SYNC)."""
