@@ -14,6 +14,7 @@ the node over a real CAN process in test_motor_bridge.py.
 import gc
 import itertools
 import struct
+import threading
 import time
 import types
 
@@ -53,6 +54,8 @@ class Bridge:
         self.sniffer = Sniffer(self.channel)
         self.told = []                        # (name, args) of every message to the node
         self.told_at = []                     # when each was told (s, monotonic)
+        self.scheduled = {}                   # the master's k-th SYNC: when its loop step was due
+        self._recording = False
         self.side = CanProcess(self._told, simulator=simulated_drives)
 
     def _told(self, name, *args, droppable=False):
@@ -94,9 +97,29 @@ class Bridge:
                       'initial_angles': self.values['simulation.initial_angles'],
                       'home': self.values['simulation.home']} \
             if self.values['simulate_drives'] else None
-        return self._request('configure', {'configs': configs, 'master': master,
-                                           'limits': limits, 'priority': 0,
-                                           'simulation': simulation})
+        why = self._request('configure', {'configs': configs, 'master': master,
+                                          'limits': limits, 'priority': 0,
+                                          'simulation': simulation})
+        if why == '' and self.core.drives is not None and not self._recording:
+            self._record_schedule()
+        return why
+
+    def _record_schedule(self):
+        """Note when the SYNC loop's step that sends each SYNC was due (its place on the grid).
+
+        SYNC k on the bus is the first configured master's k-th: one sender, in order on the
+        virtual channel.
+        """
+        group, side = self.core.drives, self.side
+        send = group.send_sync
+
+        def send_sync():
+            loop = side.loop
+            if loop is not None and threading.current_thread().name == loop.name:
+                self.scheduled[group.frames_sent['sync']] = loop.scheduled
+            send()
+        group.send_sync = send_sync
+        self._recording = True
 
     def activate(self):
         return self._request('enable', 'activated')

@@ -52,13 +52,29 @@ def ended(bridge, ident='goal'):
 
 def targets_per_sync(bridge, since, nid=1):
     """RPDO target (counts) of drive ``nid`` last sent before each SYNC, from frame ``since``."""
-    out, last = [], None
-    for _, m in bridge.frames(since):
+    return slotted_targets(bridge, since, nid)[1]
+
+
+def slotted_targets(bridge, since, nid=1):
+    """(slots, targets) of each SYNC from frame ``since``: the RPDO target (counts) of drive
+    ``nid`` last sent before it, and its place on the SYNC grid (whole periods from the first
+    SYNC of the loop; -1 for a SYNC the loop did not send). A SYNC the loop missed (it woke more
+    than a period late) is a slot no SYNC has.
+    """
+    frames = bridge.frames()
+    k = sum(1 for _, m in frames[:since] if m.arbitration_id == 0x80)    # SYNCs before it
+    origin = min(bridge.scheduled.values())
+    slots, out, last = [], [], None
+    for _, m in frames[since:]:
         if m.arbitration_id == 0x200 + nid:
             last = struct.unpack_from('<Hi', m.data)[1]
-        elif m.arbitration_id == 0x80 and last is not None:
-            out.append(last)
-    return np.array(out)
+        elif m.arbitration_id == 0x80:
+            if last is not None:
+                due = bridge.scheduled.get(k)
+                slots.append(-1 if due is None else int(round((due - origin) / PERIOD)))
+                out.append(last)
+            k += 1
+    return np.array(slots), np.array(out)
 
 
 def test_a_trajectory_is_played_at_every_sync_as_its_samples_on_the_grid(bridge):
@@ -74,14 +90,17 @@ def test_a_trajectory_is_played_at_every_sync_as_its_samples_on_the_grid(bridge)
     grid = np.arange(0.0, 1.0 + 1e-9, PERIOD)
     want = np.array([cfg.to_counts(traj.sample(x)[0][0]) for x in grid])
     assert bridge.wait(lambda: len(targets_per_sync(bridge, n0)) > len(want) + 40, 2.0)
-    sent = targets_per_sync(bridge, n0)
-    # aligned where the targets first leave the held position, the sent targets are the
-    # trajectory's samples one SYNC period apart, to the end
-    first = int(np.argmax(sent != sent[0])) - int(np.argmax(want != want[0]))
-    played = sent[first:first + len(want)]
-    assert first >= 0 and len(played) == len(want)
-    assert np.max(np.abs(played - want)) <= 1          # counts: the rounding of to_counts
-    assert np.all(sent[first + len(want):] == want[-1])        # then it holds the last point
+    slots, sent = slotted_targets(bridge, n0)
+    assert np.all(np.diff(slots) > 0)              # every SYNC from the loop, in order
+    # aligned where the targets first leave the held position, the target of each SYNC is the
+    # trajectory's sample at its place on the grid, to the end
+    moved = int(np.argmax(sent != sent[0]))
+    k = slots - slots[moved] + int(np.argmax(want != want[0]))
+    assert k[0] <= 0 and k[-1] >= len(want) + 20
+    playing = (k >= 0) & (k < len(want))
+    assert np.max(np.abs(sent[playing] - want[k[playing]])) <= 1     # counts: to_counts' rounding
+    assert np.all(np.abs(sent[k < 0] - want[0]) <= 1)
+    assert np.all(sent[k >= len(want)] == want[-1])            # then it holds the last point
     assert np.allclose(bridge.angles(), q[-1], atol=2e-4)
 
 
@@ -124,8 +143,12 @@ def test_a_stopped_trajectory_stops_jerk_limited_within_the_acceleration_limit(b
     lim = bridge.core.limits
     for nid in (1, 2, 3):
         cfg = bridge.core.configs[nid - 1]
-        x = targets_per_sync(bridge, n0, nid) / cfg.counts_per_rad
-        a = np.diff(x, 2) / PERIOD ** 2
+        slots, x = slotted_targets(bridge, n0, nid)
+        x = x / cfg.counts_per_rad
+        # over three consecutive slots of the grid (a missed SYNC steps the drives two periods)
+        steady = (np.diff(slots)[1:] == 1) & (np.diff(slots)[:-1] == 1)
+        assert np.count_nonzero(steady) > 0.9 * (len(x) - 2)
+        a = np.diff(x, 2)[steady] / PERIOD ** 2
         assert np.max(np.abs(a)) <= lim.max_acceleration * 1.02 + 2 / cfg.counts_per_rad / \
             PERIOD ** 2
     held = bridge.angles()
