@@ -109,15 +109,21 @@ def _up(ros, tmp_path):
     drives = DrivesProcess(channel)
     bridge = BridgeProcess(channel, tmp_path)
     bridge.up()
-    assert drives.wait(lambda: _all_enabled(drives), 5.0), drives.events
+    assert drives.wait(lambda: _all_enabled(drives), 5.0), _story(drives, bridge)
     time.sleep(0.3)
     return drives, bridge
 
 
-def _stopped_after(drives, t0):
+def _story(drives, bridge):
+    """What a failed wait shows: the drives' last events and the bridge's last output."""
+    events = '\n'.join(f'{t:.3f} {n} {w}' for t, n, w in drives.events[-24:])
+    return f'the drives:\n{events}\nthe bridge:\n{bridge.node_proc.output()[-3000:]}'
+
+
+def _stopped_after(drives, bridge, t0):
     """Seconds from t0 until the last drive left OPERATION ENABLED (by the drives' events)."""
     assert drives.wait(lambda: all(drives.first(c.QUICK_STOP_ACTIVE, t0).values()), 3.0), \
-        drives.events
+        f't0 {t0:.3f}\n' + _story(drives, bridge)
     return max(drives.first(c.QUICK_STOP_ACTIVE, t0).values()) - t0
 
 
@@ -127,7 +133,7 @@ def test_the_can_process_stops_the_drives_when_the_node_dies_or_hangs(ros, tmp_p
     try:
         t0 = time.monotonic()
         os.kill(bridge.node_proc.proc.pid, getattr(signal, how))
-        stop = _stopped_after(drives, t0)
+        stop = _stopped_after(drives, bridge, t0)
         bound = CONSUMER if how == 'SIGKILL' else NODE_TIMEOUT + CONSUMER
         print(f'node {how}: the last drive left OPERATION ENABLED {stop * 1e3:.0f} ms after the '
               f'signal (bound {bound * 1e3:.0f} ms)')
@@ -156,7 +162,7 @@ def test_the_drives_stop_by_themselves_when_the_can_process_dies_or_hangs(ros, t
     try:
         t0 = time.monotonic()
         os.kill(bridge.can_pid, getattr(signal, how))
-        stop = _stopped_after(drives, t0)
+        stop = _stopped_after(drives, bridge, t0)
         print(f'CAN process {how}: the last drive left OPERATION ENABLED {stop * 1e3:.0f} ms '
               f'after the signal (consumer time {CONSUMER * 1e3:.0f} ms)')
         # generous here (a loaded machine); bench/bridge_bench.py --master-loss measures it
