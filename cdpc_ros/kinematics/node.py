@@ -27,6 +27,7 @@ from cdpc_ros.ros.conversions import joint_positions, WINCH_NAMES
 from cdpc_ros.kinematics.bridge_client import BridgeClient
 from cdpc_ros.kinematics.goals import GoalInterface
 from cdpc_ros.kinematics.outputs import KinematicsOutputs
+from cdpc_ros.kinematics.trust import PublisherTrust, UNKNOWN_NODE
 from cdpc_ros.timing.loop import IdleJob, LatestWorker, PeriodicLoop
 from cdpc_ros.kinematics.markers import marker_steps
 from cdpc_ros.model.forward import forward_kinematics
@@ -51,8 +52,6 @@ HOLD_DRIFT = 0.05
 #: The planner's heartbeat on cdpc/planner_alive (s): 20 Hz, which the bridge's planner_timeout
 #: watches while it plays this node's trajectory.
 ALIVE_PERIOD = 0.05
-#: The name the ROS graph gives a publisher whose node discovery has not named yet.
-UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 class KinematicsNode(Node):
@@ -78,6 +77,7 @@ class KinematicsNode(Node):
         self._staleness = Staleness()
         self.no_bridge = g('start_from_home')
         self._lock = threading.RLock()      # the controller, the pending goal
+        self._trust = PublisherTrust()      # who publishes the bridge's topics
         self._jobs = {}                     # kind -> the IdleJob of that kind in the loop
         self._start_tried = 0.0
         # the forward model of the measured angles (the start, the payload estimate): 1 to 10 ms
@@ -269,15 +269,13 @@ class KinematicsNode(Node):
 
     def _untrusted(self, topic, pubs):
         """Say why topic's publishers are not trusted ('' if bridge_node alone, or none known)."""
-        if not pubs or pubs == [self.p('bridge_node')]:
-            return ''
-        return (f'{topic} is published by {pubs}, trusted only from '
-                f"{self.p('bridge_node')!r} alone (parameter bridge_node)")
+        return PublisherTrust.why_not(topic, pubs, self.p('bridge_node'))
 
     def _publisher_names(self, topic):
-        """Names of the nodes that publish on topic, sorted."""
-        return sorted(p.node_name for p in self.get_publishers_info_by_topic(
-            self.resolve_topic_name(topic)))
+        """Names of the nodes that publish on topic, sorted (cdpc_ros.kinematics.trust)."""
+        return self._trust.names((p.node_name, bytes(p.endpoint_gid))
+                                 for p in self.get_publishers_info_by_topic(
+                                     self.resolve_topic_name(topic)))
 
     def _submit(self, kind, steps):
         """Run a generator in the loop's idle time, one job of a kind at a time."""
