@@ -167,15 +167,15 @@ def _client(hosts, env, log, mode):
                             stderr=open(log, 'a'), start_new_session=True)
 
 
-@pytest.mark.parametrize('fault', ['link down 2 s', 'operator killed'])
+@pytest.mark.parametrize('fault', ['link down 2 s', 'link down 30 s', 'operator killed'])
 def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_path, crane, fault):
-    """While the traverse runs fast: the link cut for 2 s, or every process of the operator
-    host killed (SIGKILL). The bridge, on its own host, stops the trajectory jerk-limited after
-    planner_timeout (the planner's heartbeat no longer arrives), and nothing moves until the
-    next goal. Over a cut, the goal ends aborted saying why, and
-    once the link is back the next goal works, no process restarted; after the kill, the
-    operator host started again does the next goal. Judged from the crane host's bus (a sniffer
-    there: the drives' targets at every SYNC)."""
+    """While the traverse runs fast: the link cut for 2 s or for 30 s (past the DDS lease:
+    each host forgets the other), or every process of the operator host killed (SIGKILL). The
+    bridge, on its own host, stops the trajectory jerk-limited after planner_timeout (the
+    planner's heartbeat no longer arrives), and nothing moves until the next goal. Over a cut,
+    the goal ends aborted saying why, and once the link is back the next goal works, no process
+    restarted; after the kill, the operator host started again does the next goal. Judged from
+    the crane host's bus (a sniffer there: the drives' targets at every SYNC)."""
     env = _env(hosts)
     bus = tmp_path / 'bus.txt'
     procs = _crane_host(hosts, env, tmp_path, f'239.74.163.6:{44500 + os.getpid() % 500}',
