@@ -168,7 +168,7 @@ class KinematicsNode(Node):
         # judged by the bridge's SYNC stamps: states that arrive in a burst are not jumps
         with self._lock:
             stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            why = self.watch.add(stamp, q, now, self.get_clock().now().nanoseconds * 1e-9)
+            why = self.watch.add(stamp, q, now, now)   # its clock: learned from the stream
             if not why:     # compared with the trajectory by when it was measured (its stamp)
                 self.ctl.on_measured(now, q, stamp)
         if why:

@@ -8,22 +8,35 @@ plausible ones with the trajectory by when they were measured.
 
 import numpy as np
 
+from cdpc_ros.timing.stamps import StampClock
+
 
 class WinchWatch:
     """Plausibility of measured winch angles: jumps beyond the drives' limits are flagged.
 
     A sample is implausible when it is not finite or moves from the last plausible one faster
     than ``max_velocity`` allows over the time between their stamps (the bridge's SYNC times,
-    plus ``slack`` s), or when its stamp is not later than that one's, or when the stamp is more
-    than ``max_ahead`` s ahead of or ``max_age`` s behind the receiver's clock (a stamp in the
-    far future would otherwise make every true sample after it look older).
+    plus ``slack`` s), or when its stamp is not later than that one's, or when its stamp is more
+    than ``max_ahead`` s ahead of or ``max_age`` s behind the bridge's clock as the stream shows
+    it (a stamp in the far future would otherwise make every true sample after it look older;
+    one long past is a sample delivered late).
+
+    The bridge's clock is learned from the stream, never assumed to be the receiver's: the two
+    hosts' clocks may be seconds apart. ``offset`` is the receiver's clock minus the stamp at
+    the quickest delivery seen (a :class:`~cdpc_ros.timing.stamps.StampClock` of the plausible
+    samples: it follows a quicker delivery at once, a lastingly slower one after a window). The
+    first sample anchors it; a stream that disagrees with the anchor and runs on at the
+    receiver's pace for :attr:`REANCHOR` s (the first sample was the odd one, or the bridge's
+    clock was stepped) anchors it again, the samples before forgotten.
     """
 
-    #: How old (s) a sample's stamp may be by the receiver's clock (the default max_age).
+    #: How old (s) a sample's stamp may be by the bridge's clock (the default max_age).
     MAX_AGE = 2.0
     #: Largest change between two samples (rad) of winches at rest: an encoder count or so;
     #: ``steady`` counts such samples in a row (a stop still decelerating is not at rest).
     STILL = 2e-4
+    #: How long (s) a stream at odds with the offset must run before it is the bridge's clock.
+    REANCHOR = 0.5
 
     def __init__(self, max_velocity, slack=0.005, max_ahead=0.5, max_age=MAX_AGE):
         self.max_velocity, self.slack = float(max_velocity), float(slack)
@@ -34,20 +47,23 @@ class WinchWatch:
         self.steady = 0             # of them, in a row, within STILL of the one before
         self.rejected = 0
         self.reason = ''            # why the last flagged sample was flagged
+        self._clock = StampClock()  # the plausible samples' stamps on the receiver's clock
+        self._misfit = None         # (clock, stamp) where a stream at odds with it began
 
     def add(self, stamp, q, now=None, clock=None):
         """Judge a sample stamped ``stamp`` (s), arrived at ``now``; '' if plausible.
 
-        ``clock`` is the receiver's clock in the stamps' time base (s; None: not checked).
+        ``clock`` is the receiver's clock at the arrival (s, any epoch: its monotonic clock;
+        None: the stamps' time is not checked).
         """
         now = stamp if now is None else now
         q = np.asarray(q, dtype=float)
         if q.shape != (3,) or not np.all(np.isfinite(q)):
             return self._reject(f'winch state {q.tolist()} is not three finite angles')
-        if clock is not None and not clock - self.max_age <= stamp <= clock + self.max_ahead:
-            return self._reject(f'winch state stamped {stamp - clock:+.4g} s from this node\'s '
-                                f'clock (expected within -{self.max_age:g}..+{self.max_ahead:g} '
-                                's)')
+        if clock is not None:
+            why = self._judge_clock(stamp, clock)
+            if why:
+                return self._reject(why)
         if self.latest is not None:
             dt = stamp - self.stamp
             if dt <= 0:
@@ -65,11 +81,38 @@ class WinchWatch:
         self.steady = self.steady + 1 if moved <= self.STILL else 0
         self.latest, self.stamp = (now, q), stamp
         self.run += 1
+        if clock is not None:
+            self._clock.place(clock, stamp)
         return ''
 
+    @property
+    def offset(self):
+        """The receiver's clock minus the stamp at the quickest delivery seen (s), or None."""
+        return self._clock.offset
+
+    def _judge_clock(self, stamp, clock):
+        """Why ``stamp`` is off the bridge's clock as learned ('' if it is not)."""
+        if self.offset is None:
+            return ''
+        off = (clock - stamp) - self.offset     # > 0: later than the quickest delivery
+        if -self.max_ahead <= off <= self.max_age:
+            self._misfit = None
+            return ''
+        start = self._misfit
+        if start is None or abs((clock - start[0]) - (stamp - start[1])) > self.max_ahead:
+            self._misfit = (clock, stamp)       # a stream at odds with the offset begins here
+        elif clock - start[0] >= self.REANCHOR:
+            self.reset()                        # it is the bridge's clock now
+            return ''
+        return (f'winch state stamped {-off:+.4g} s from the bridge\'s clock as its stream '
+                f'showed it (expected within -{self.max_age:g}..+{self.max_ahead:g} s)')
+
     def reset(self):
-        """Forget the samples (the bridge restarted, or samples were refused for long)."""
+        """Forget the samples and the bridge's clock (the bridge restarted, or samples were
+        refused for long)."""
         self.latest, self.stamp, self.run, self.steady = None, None, 0, 0
+        self._clock.reset()
+        self._misfit = None
 
     def _reject(self, reason):
         self.rejected += 1

@@ -122,6 +122,60 @@ def test_watch_refuses_stamps_far_from_its_clock_and_the_true_stream_goes_on():
     assert w.stamp == pytest.approx(100.415)
 
 
+def _stream(w, t0, n, skew, q=np.zeros(3), period=0.005, latency=0.001):
+    """n samples of a live stream from t0 (bridge time), the receiver's clock skew ahead."""
+    return [w.add(t0 + k * period, q, clock=t0 + k * period + skew + latency)
+            for k in range(n)]
+
+
+@pytest.mark.parametrize('skew', [2.0, -5.0, 0.0])
+def test_watch_takes_the_bridges_clock_from_its_stream_whatever_the_receivers(skew):
+    """The operator's PC seconds ahead of the crane's, or behind: judged by the stream's clock."""
+    w = WinchWatch(40.0, slack=0.0, max_ahead=0.5, max_age=2.0)
+    assert _stream(w, 1000.0, 100, skew) == [''] * 100
+    assert w.offset == pytest.approx(skew + 0.001)
+    last = 1000.0 + 99 * 0.005
+    clock = last + skew + 0.001
+    assert 'stamped +0.596 s' in w.add(last + 0.6, np.zeros(3), clock=clock + 0.004)  # ahead
+    assert 'stamped -2.104 s' in w.add(last - 2.1, np.zeros(3), clock=clock + 0.004)  # late
+    assert w.add(last + 0.005, np.zeros(3), clock=clock + 0.005) == ''
+
+
+def test_a_burst_of_samples_delivered_late_is_refused_and_leaves_the_clock_alone():
+    w = WinchWatch(40.0, slack=0.0)
+    _stream(w, 1000.0, 100, 0.0)
+    clock = 1000.5
+    late = [w.add(970.0 + 0.005 * k, np.zeros(3), clock=clock + 1e-5 * k) for k in range(100)]
+    assert all('stamped -30' in why for why in late)      # 100 queued states, 30 s old
+    assert w.offset == pytest.approx(0.001)
+    assert w.add(1000.499, np.zeros(3), clock=clock + 0.002) == ''
+
+
+@pytest.mark.parametrize('first, step', [(1e6, 0.0), (0.0, -3.0)])
+def test_a_stream_at_odds_with_the_clock_for_half_a_second_is_the_clock(first, step):
+    """The first sample far ahead, or the bridge's clock stepped back 3 s (NTP): the true
+    stream is refused for REANCHOR s, then followed, the samples before forgotten."""
+    w = WinchWatch(40.0, slack=0.0)
+    if first:
+        assert w.add(first, np.zeros(3), clock=1000.0) == ''
+    else:
+        _stream(w, 1000.0, 100, 0.0)
+    t0 = 1000.5 + step
+    why = _stream(w, t0, 200, -step)                     # on the receiver's clock, from 1000.5
+    accepted = [k for k, y in enumerate(why) if y == '']
+    assert accepted == list(range(accepted[0], 200))
+    assert 0.5 <= accepted[0] * 0.005 < 0.51
+    assert w.offset == pytest.approx(-step + 0.001) and w.stamp == t0 + 199 * 0.005
+
+
+def test_the_clock_follows_deliveries_that_grow_lastingly_slower():
+    w = WinchWatch(40.0, slack=0.0)
+    _stream(w, 1000.0, 10, 0.0)
+    # from now on 0.1 s later: the offset rises to it once the window of delays has seen it
+    assert _stream(w, 1000.05, 3000, 0.0, latency=0.101) == [''] * 3000
+    assert w.offset == pytest.approx(0.101)
+
+
 def test_before_a_pose_it_waits_and_refuses(crane):
     c = MotionController(crane, RATE)
     assert c.state == MotionState.WAITING and c.step(0.0, 'exact') is None
