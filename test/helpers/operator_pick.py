@@ -12,7 +12,8 @@ the machine's clock):
 - after a line on stdin (the test's word that the fault is over): the kinematics node holding a
   measured pose (again), ``{"event": "sending", "at": s}``, a move_to sent,
   ``{"event": "accepted", "at": s}`` and
-  ``{"event": "second", "status": ..., "message": ...}``.
+  ``{"event": "second", "status": ..., "message": ..., "plan": {"start": s, "t": [...],
+  "q": [[...]], "qd": [[...]]}}``, its trajectory as the bridge took it.
 """
 
 import json
@@ -25,10 +26,18 @@ def say(**fields):
     print(json.dumps(fields), flush=True)
 
 
-def _pick(node, planned):
-    """Send the pick-and-place, say its trajectory and its end; False if it did not start."""
+def _plan(msg):
+    """A winch trajectory message as JSON fields: its start (s), times, angles, velocities."""
     from cdpc_ros.ros.conversions import trajectory_arrays, WINCH_NAMES
 
+    names, t, q, qd, start = trajectory_arrays(msg)
+    order = [names.index(n) for n in WINCH_NAMES]
+    return {'start': start, 't': t.tolist(), 'q': q[:, order].tolist(),
+            'qd': qd[:, order].tolist()}
+
+
+def _pick(node, planned):
+    """Send the pick-and-place, say its trajectory and its end; False if it did not start."""
     if not node.wait_for_state(('idle',), 90.0, 'holding the measured pose'):
         say(event='error', why=f'the kinematics node never held a pose: {node.status()}')
         return False
@@ -39,9 +48,8 @@ def _pick(node, planned):
     if not node.spin_until(lambda: planned, 20.0):
         say(event='error', why='no planned trajectory')
         return False
-    names, t, q, _, start = trajectory_arrays(planned[-1])
-    q = q[:, [names.index(n) for n in WINCH_NAMES]]
-    say(event='planned', start=start, t=t.tolist(), q=q.tolist())
+    plan = _plan(planned[-1])
+    say(event='planned', start=plan['start'], t=plan['t'], q=plan['q'])
     res = node.wait_until_done(120.0)
     say(event='result', status=res.status.value, message=res.message)
     return True
@@ -69,12 +77,14 @@ def main():
             say(event='error', why=f'no pose held after the fault: {node.status()}')
             return 0
         say(event='sending', at=time.time())
+        planned.clear()
         if not node.move_to(-0.2, 0.9, 2.0, timeout=60.0):
             say(event='error', why=f'move_to refused: {node.status()}')
             return 0
         say(event='accepted', at=time.time())
         res = node.wait_until_done(120.0)
-        say(event='second', status=res.status.value, message=res.message)
+        say(event='second', status=res.status.value, message=res.message,
+            plan=_plan(planned[-1]) if planned else None)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

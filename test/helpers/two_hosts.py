@@ -8,9 +8,10 @@ over the link as between two lab PCs (UDPv4, SUBNET discovery by multicast: a ro
 224.0.0.0/4 on the veth; no shared memory across hosts); the crane host's simulated CAN bus
 (udp_multicast) stays on that host (its group routed to its loopback). :meth:`TwoHosts.link`
 cuts and mends the link. This kernel has no netem (``tc qdisc ... netem``: unknown qdisc kind):
-delay and loss cannot be made here.
+delay and loss cannot be made here. :func:`clock_ahead` runs a process on a clock of its own.
 """
 
+import importlib.util
 import itertools
 import os
 import subprocess
@@ -98,3 +99,18 @@ class TwoHosts:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = PROFILE      # every process of either host
         env.pop('ROS_STATIC_PEERS', None)
         return env
+
+
+def clock_ahead(env, seconds):
+    """``env`` for a process whose wall clock runs ``seconds`` ahead of the machine's.
+
+    Network namespaces share the machine's clock; libfaketime (LD_PRELOAD, the PyPI wheel's
+    library) shifts a process's CLOCK_REALTIME, its monotonic clock left alone, as a host whose
+    clock is off would be. Raises HostsUnavailable without it.
+    """
+    spec = importlib.util.find_spec('libfaketime')
+    lib = None if spec is None else os.path.join(spec.submodule_search_locations[0], 'vendor',
+                                                 'libfaketime', 'src', 'libfaketime.so.1')
+    if lib is None or not os.path.exists(lib):
+        raise HostsUnavailable('libfaketime is not installed (requirements.txt)')
+    return dict(env, LD_PRELOAD=lib, FAKETIME=f'{seconds:+g}s', DONT_FAKE_MONOTONIC='1')

@@ -22,11 +22,12 @@ import pytest
 
 from helpers.ros2cli import fresh_domain, IN_CI, needs_ros2, ROOT
 from helpers.sync_grid import grid_accelerations
-from helpers.two_hosts import HostsUnavailable, PROFILE, TwoHosts
+from helpers.two_hosts import clock_ahead, HostsUnavailable, PROFILE, TwoHosts
 import numpy as np
 
 from cdpc_ros.canopen_master.config import read_drives_yaml
-from cdpc_ros.client.sniffer import read_frames, targets_per_sync
+from cdpc_ros.client.sniffer import held_back, read_frames, targets_per_sync
+from cdpc_ros.paths import simulation_rate
 
 pytestmark = needs_ros2
 
@@ -250,6 +251,63 @@ def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_pat
     # for it delivered; the operator host started again): not a count
     held = q[(t >= rest) & (t < sending)]
     assert rest < back < sending and np.abs(held - held[0]).max() == 0.0, (rest, back, sending)
+
+
+def test_an_operator_clock_two_seconds_ahead_moves_the_crane_when_asked_as_planned(
+        hosts, tmp_path):
+    """The operator host's processes on a wall clock 2 s ahead of the crane host's (libfaketime;
+    the namespaces share the machine's clock). The bridge starts a trajectory by its own clock:
+    the move goal is accepted, the winches leave their pose within a second of the acceptance
+    (crane time), every SYNC carries the plan's sample at its time on the bridge's clock, and
+    the goal succeeds, judged by the kinematics node on the winch states it measures."""
+    ahead = 2.0
+    env = _env(hosts)
+    try:
+        operator_env = clock_ahead(env, ahead)
+    except HostsUnavailable as err:
+        if IN_CI:
+            raise
+        pytest.skip(str(err))
+    bus = tmp_path / 'bus.txt'
+    procs = _crane_host(hosts, env, tmp_path, f'239.74.163.8:{45500 + os.getpid() % 500}',
+                        '80 201 202 203')
+    procs['operator'] = _on(hosts, hosts.operator, f'{LAUNCH} nodes:=operator',
+                            tmp_path / 'operator.log', operator_env)
+    client = _client(hosts, operator_env, tmp_path / 'client.log', 'move')
+    try:
+        client.stdin.write('go on\n')
+        client.stdin.flush()
+        sending = _event(client, 'sending', 150.0)['at'] - ahead       # crane time
+        accepted = _event(client, 'accepted', 60.0)['at'] - ahead
+        second = _event(client, 'second', 120.0)
+        client.wait(timeout=30)
+    finally:
+        if client.poll() is None:
+            os.killpg(client.pid, signal.SIGKILL)
+        codes = {name: _stop(p) for name, p in reversed(list(procs.items()))}
+    logs = {name: p.log.read_text()[-3000:] for name, p in procs.items()}
+    assert second['status'] == 'succeeded' and second['plan'], (second, logs)
+    assert codes == {'operator': 0, 'crane': 0, 'sniffer': 0}, (codes, logs)
+    plan = second['plan']
+    (tmp_path / 'plan.json').write_text(json.dumps(plan))
+    t, q = _bus_targets(bus)
+    moving = np.flatnonzero(np.max(np.abs(np.diff(q, axis=0)), axis=1) > 0)
+    first = t[moving[0] + 1]
+    print(f'operator {ahead:+.0f} s: the winches moving {first - sending:.2f} s after the goal '
+          f'was sent (crane clock), the goal accepted {accepted - first:.2f} s after that')
+    # the kinematics node accepts the goal once the bridge started its trajectory
+    assert sending < first <= accepted, (sending, first, accepted)
+    assert abs(plan['start'] - first) < 0.1, (plan['start'], first)
+    configs = read_drives_yaml(os.path.join(ROOT, 'config', 'drives_sim.yaml'))
+    held, played, late = held_back(read_frames(bus), configs, np.array(plan['t']),
+                                   np.array(plan['q']), np.array(plan['qd']), plan['start'],
+                                   1.0 / simulation_rate())
+    print(f'operator {ahead:+.0f} s: {played} SYNCs of the plan, {held} off its samples, '
+          f'{late} late')
+    # a clock misjudged would put every SYNC off its sample; a SYNC held back by a stall of this
+    # busy machine is the bridge's own figure (test_storm)
+    assert played > 0.9 * plan['t'][-1] * simulation_rate() and held <= 0.01 * played, \
+        (held, played)
 
 
 def test_an_emergency_stop_from_the_operator_host_reaches_the_drives_within_100_ms(
