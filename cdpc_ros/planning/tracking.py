@@ -108,8 +108,7 @@ class WinchWatch:
                 f'showed it (expected within -{self.max_age:g}..+{self.max_ahead:g} s)')
 
     def reset(self):
-        """Forget the samples and the bridge's clock (the bridge restarted, or samples were
-        refused for long)."""
+        """Forget the samples and the bridge's clock (a bridge restarted, or refused for long)."""
         self.latest, self.stamp, self.run, self.steady = None, None, 0, 0
         self._clock.reset()
         self._misfit = None
