@@ -24,10 +24,11 @@
     heartbeat_timeout: 1.0       # s: the bridge's consumer time of the drives' heartbeats
     # SYNCs a drive leaves unanswered while the others answer them, and as many periods of
     # slack in how far a drive may move between two TPDOs (it may sample that much late). The
-    # simulated drives answer from a Python process beside the nodes, one after the other: on
-    # a loaded 2-core machine one was seen 4 SYNCs behind the others, and one sampled its
-    # position 43 ms after a SYNC 11 ms from the one before. 100 cycles is the heartbeat
-    # timeout's 1 s; a drive in firmware answers every SYNC within its period: drives.yaml's 3.
+    # simulated drives answer from a Python process beside the nodes, one after the other, and
+    # leave unanswered a SYNC they handle more than a period late: on a loaded 2-core machine
+    # one was seen 4 SYNCs behind the others, and one sampled its position 43 ms after a SYNC
+    # 11 ms from the one before. 100 cycles is the heartbeat timeout's 1 s; a drive in firmware
+    # answers every SYNC within its period: drives.yaml's 3.
     tpdo_timeout_cycles: 100
     boot_timeout: 2.0            # s
     master:

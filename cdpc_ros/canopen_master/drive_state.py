@@ -33,6 +33,9 @@ class DriveState:
     tpdo_follows: bool = False  # the position TPDO before it answered the SYNC before that
     tpdos: int = 0             # TPDO frames received
     jump: str = ''             # the last position TPDO out of reach of the last one, in words
+    twice: str = ''            # a second position TPDO in one SYNC period, in words
+    tpdo_unsure: bool = False  # the last answered its SYNC with the answer to the one before
+    #                            missing: it may be that answer, late (a second may follow)
     fault: str = ''            # latched cause, '' when healthy
 
     @property
@@ -73,7 +76,8 @@ class DriveState:
             return 'drive in FAULT'
         if enabled and self.cia402_state != c.OPERATION_ENABLED:
             return f'left OPERATION ENABLED by itself ({self.cia402_state})'
-        return bus_error
+        # a SYNC the master did not send makes every drive answer twice: named as such
+        return bus_error or self.twice
 
 
 def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
@@ -83,10 +87,14 @@ def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
 
     The TPDO that maps the position also labels the state with the SYNC it answered, by the
     frame's arrival (:meth:`SyncHistory.label`), and whether the drive's position TPDO before it
-    answered the SYNC before that one. ``reach(dt)``: the farthest (counts) a drive moves in
-    ``dt`` s after its last good position; a TPDO beyond it (a forged or corrupt frame, or a
-    second sender on the drive's COB-ID) is named in ``state.jump`` and not stored. ``lock``
-    guards ``state`` and ``syncs``.
+    answered the SYNC before that one. A drive answers each SYNC once (CiA 301, transmission
+    type 1), so a second position TPDO of one drive in one SYNC period is a second sender on its
+    COB-ID, named in ``state.twice`` -- unless the drive's answer to the SYNC before was missing
+    when the first arrived: that first was the late answer to it (a SYNC sent late and the next
+    on time, or a drive that answered after the next SYNC had gone out), and the second is this
+    SYNC's. ``reach(dt)``: the farthest (counts) a drive moves in ``dt`` s after its last good
+    position; a TPDO beyond it (a forged or corrupt frame) is named in ``state.jump``. Neither
+    is stored. ``lock`` guards ``state`` and ``syncs``.
     """
     fields = [TPDO_FIELDS[i] for i in layout.indices]
     carries_position = 'position' in fields
@@ -98,14 +106,26 @@ def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
             state.tpdos += 1
             if carries_position:
                 answered, before = syncs.label(pdo_map.timestamp, time.time())
-                if state.tpdo_sync and reach is not None:   # the last stored is the last good
-                    dt = max(answered - state.tpdo_sync, 0.0)
+                last, since, twice = state.tpdo_sync, state.tpdo_sync, False
+                if last and answered and answered <= last:
+                    twice = not (answered == last and state.tpdo_unsure)
+                    since = before            # if not: the one before answered the SYNC before
+                    unsure, follows = False, False
+                else:
+                    unsure = bool(last) and bool(before) and last < before
+                    follows = bool(before) and last == before
+                if last and reach is not None:   # the last stored is the last good
+                    dt = max(answered - since, 0.0)
                     moved = values['position'] - state.position
                     if abs(moved) > reach(dt):
                         state.jump = (f'a position no drive could reach: {moved:+d} counts in '
                                       f'{dt * 1e3:.0f} ms (at most {reach(dt):.0f})')
                         return
-                state.tpdo_follows = bool(before) and state.tpdo_sync == before
+                if twice:
+                    state.twice = ('two position TPDOs in one SYNC period (a second sender on '
+                                   f'COB-ID 0x{pdo_map.cob_id:03X}?)')
+                    return
+                state.tpdo_unsure, state.tpdo_follows = unsure, follows
                 state.tpdo_sync = answered
             for name, value in values.items():
                 setattr(state, name, value)

@@ -329,7 +329,7 @@ class WinchDrives:
         """Forget latched faults and bus errors (after a successful recovery)."""
         with self._lock:
             for st in self.states.values():
-                st.fault = st.jump = ''
+                st.fault = st.jump = st.twice = ''
                 st.emcy_code = 0
             self.bus_error = ''
 

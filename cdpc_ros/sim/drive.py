@@ -9,7 +9,9 @@ PDO mapping the master writes, SYNC, RPDOs and TPDOs, EMCY. On every SYNC a driv
 received controlword (CiA 402 power state machine, quick stop option code 6: decelerate, stay in
 QUICK STOP ACTIVE) and, in cyclic synchronous position mode, tracks the target under velocity and
 acceleration limits over the CSP cycle (0x60C2, else 0x1006, else the SYNC interval), faulting
-when the following error leaves its window (0x6065).
+when the following error leaves its window (0x6065), and answers with its TPDOs within the cycle
+or not at all (a SYNC this process handles more than a cycle late is applied, not answered: a
+real drive never answers two SYNCs at once).
 
 Like a real drive it consumes the master's heartbeat (0x1016:01): monitoring starts at the first
 heartbeat; when the master falls silent for the consumer time the drive sends EMCY 0x8130, goes
@@ -99,6 +101,7 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
         self.syncs = 0
         self.rpdos = 0            # RPDO frames received
         self.tpdos = 0            # TPDO frames sent
+        self.unanswered = 0       # SYNCs handled more than a cycle late: applied, not answered
         self.rpdo_listeners = []  # f(time.monotonic(), {index: value}) on every RPDO
         self._lock = threading.RLock()
         self._od_cache = {}       # configured objects, read on every SYNC; dropped on write
@@ -285,7 +288,12 @@ class SimulatedDrive(CspAxis, HeartbeatConsumer):
                 self._latch(now, dt)
             else:
                 self._track(dt)
-        self._send_tpdos()
+        # a drive answers a SYNC within its period (its own real-time cycle), never later: one
+        # this process handles more than a cycle after it arrived (a stall) goes unanswered
+        if time.monotonic() - now > dt > 0.0:
+            self.unanswered += 1
+        else:
+            self._send_tpdos()
 
     def _send_tpdos(self):
         values = {c.STATUSWORD: self.statusword(), c.POSITION_ACTUAL: int(round(self.position)),

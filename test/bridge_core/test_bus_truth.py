@@ -126,6 +126,24 @@ def test_a_forged_tpdo_is_never_told_and_stops_the_drives(rig):
     assert abs(rig.core.drives.snapshot()[cfg.node_id].position - far) > 80 * cfg.counts_per_rad
 
 
+def test_a_plausible_tpdo_from_a_second_sender_stops_the_drives(rig):
+    """A copy of a drive's own answer, sent again in the same SYNC period: a position it could
+    have, which only its count in the period gives away."""
+    move(rig, 20)
+    cfg = rig.configs[0]
+    drive = rig.core.sim[cfg.node_id]
+    copy = []
+    send_tpdos = drive._send_tpdos
+
+    def answer_twice():
+        send_tpdos()
+        if not copy:
+            copy.append(int(round(drive.position)))
+            send(rig, 0x180 + cfg.node_id, struct.pack('<Hi', drive.statusword(), copy[0]))
+    drive._send_tpdos = answer_twice
+    stopped_by(rig, [f'drive {cfg.node_id}', 'two position TPDOs in one SYNC period'])
+
+
 def test_a_drive_whose_tpdos_stop_while_the_others_answer_is_a_fault(rig):
     move(rig, 10)
     nid = rig.configs[1].node_id

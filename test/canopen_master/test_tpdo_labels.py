@@ -1,0 +1,107 @@
+# Copyright 2026 cdpc_ros maintainers
+# Licensed under the Apache License, Version 2.0.
+"""Which SYNC each position TPDO of a drive answered, frame by frame, with the frames' own
+receive stamps: a late answer is the SYNC's before, a second one in a period a second sender."""
+
+import struct
+import threading
+import time
+import types
+
+import canopen
+import pytest
+
+from cdpc_ros.canopen_master import cia402 as c
+from cdpc_ros.canopen_master.drive_state import DriveState, tpdo_callback
+from cdpc_ros.canopen_master.od import sim_dictionary
+from cdpc_ros.canopen_master.pdo import PdoLayout
+from cdpc_ros.canopen_master.sync_history import SyncHistory
+
+PERIOD = 0.005
+
+
+@pytest.fixture
+def drive():
+    """(state, syncs, receive(stamp, position)) of drive 5 whose TPDO maps statusword and
+    position; the SYNCs are sent at 0.1 s ago + k periods."""
+    node = canopen.LocalNode(5, sim_dictionary(5))
+    tpdo = node.tpdo[1]
+    tpdo.clear()
+    tpdo.cob_id = 0x185
+    for index in (c.STATUSWORD, c.POSITION_ACTUAL):
+        tpdo.add_variable(index)
+    state, syncs = DriveState(), SyncHistory()
+    cb = tpdo_callback(state, PdoLayout(tpdo), threading.Lock(), syncs,
+                       reach=lambda dt: 100 + 1e4 * dt)
+
+    def receive(stamp, position):
+        cb(types.SimpleNamespace(data=struct.pack('<Hi', 0x1637, position), timestamp=stamp,
+                                 cob_id=0x185))
+    return state, syncs, receive
+
+
+def test_each_answer_within_its_period_is_labelled_with_its_sync(drive):
+    state, syncs, receive = drive
+    t0 = time.time() - 0.1
+    for k in range(4):
+        syncs.sent(t0 + k * PERIOD)
+        receive(t0 + k * PERIOD + 0.0004, 10 * k)
+        assert state.tpdo_sync == t0 + k * PERIOD and state.position == 10 * k
+        assert state.tpdo_follows == (k > 0) and state.twice == ''
+
+
+def test_the_answer_to_a_late_sync_after_the_next_and_then_the_next_are_no_second_sender(
+        drive):
+    """SYNC 1 went out 4.8 ms late, SYNC 2 on time 0.2 ms after it: the drive's answer to 1
+    arrives after 2 went out, then its answer to 2. Neither is a second sender."""
+    state, syncs, receive = drive
+    t0 = time.time() - 0.1
+    syncs.sent(t0)
+    receive(t0 + 0.0004, 0)
+    syncs.sent(t0 + PERIOD + 0.0048)
+    syncs.sent(t0 + 2 * PERIOD)
+    receive(t0 + 2 * PERIOD + 0.0003, 10)
+    assert state.tpdo_sync == t0 + 2 * PERIOD and state.position == 10
+    assert not state.tpdo_follows and state.tpdo_unsure    # not told: its SYNC is not sure
+    receive(t0 + 2 * PERIOD + 0.0006, 20)
+    assert state.tpdo_sync == t0 + 2 * PERIOD and state.position == 20
+    assert state.twice == '' and state.fault_cause(0.0, 1.0) == ''
+    syncs.sent(t0 + 3 * PERIOD)
+    receive(t0 + 3 * PERIOD + 0.0004, 30)
+    assert state.tpdo_follows and not state.tpdo_unsure and state.position == 30
+
+
+def test_a_drive_that_missed_a_sync_answers_the_next_ones_on_their_own_syncs(drive):
+    state, syncs, receive = drive
+    t0 = time.time() - 0.1
+    syncs.sent(t0)
+    receive(t0 + 0.0004, 0)
+    for k in (1, 2, 3):                    # SYNC 1 unanswered (the drive was busy)
+        syncs.sent(t0 + k * PERIOD)
+        if k > 1:
+            receive(t0 + k * PERIOD + 0.0004, 10 * k)
+            assert state.tpdo_sync == t0 + k * PERIOD and state.position == 10 * k
+    assert state.tpdo_follows and state.twice == ''
+
+
+def test_a_second_position_tpdo_in_one_sync_period_is_a_fault_and_not_stored(drive):
+    state, syncs, receive = drive
+    t0 = time.time() - 0.1
+    for k in range(2):
+        syncs.sent(t0 + k * PERIOD)
+        receive(t0 + k * PERIOD + 0.0004, 10 * k)
+    receive(t0 + PERIOD + 0.002, 11)       # plausible, but the drive answered this SYNC already
+    assert 'two position TPDOs in one SYNC period' in state.twice and '0x185' in state.twice
+    assert state.position == 10 and state.tpdo_sync == t0 + PERIOD
+    assert state.fault_cause(0.0, 1.0) == state.twice
+
+
+def test_a_forged_tpdo_before_the_drives_own_answer_is_found_by_that_answer(drive):
+    state, syncs, receive = drive
+    t0 = time.time() - 0.1
+    syncs.sent(t0)
+    receive(t0 + 0.0004, 0)
+    syncs.sent(t0 + PERIOD)
+    receive(t0 + PERIOD + 0.0001, 5)       # the forged one, first
+    receive(t0 + PERIOD + 0.0004, 10)      # the drive's
+    assert state.twice != '' and state.position == 5
