@@ -22,86 +22,84 @@ PERIOD = 0.005
 
 @pytest.fixture
 def drive():
-    """(state, syncs, receive(stamp, position)) of drive 5 whose TPDO maps statusword and
-    position; the SYNCs are sent at 0.1 s ago + k periods."""
+    """Drive 5, its TPDO mapping statusword and position, on a bus whose SYNC k is due at t0 + k
+    periods (t0 0.1 s ago): ``sync(k, late)`` sends one, ``answer(at, position)`` receives the
+    drive's TPDO ``at`` s after t0."""
     node = canopen.LocalNode(5, sim_dictionary(5))
     tpdo = node.tpdo[1]
     tpdo.clear()
     tpdo.cob_id = 0x185
     for index in (c.STATUSWORD, c.POSITION_ACTUAL):
         tpdo.add_variable(index)
-    state, syncs = DriveState(), SyncHistory()
-    cb = tpdo_callback(state, PdoLayout(tpdo), threading.Lock(), syncs,
+    d = types.SimpleNamespace(state=DriveState(), syncs=SyncHistory(), t0=time.time() - 0.1)
+    cb = tpdo_callback(d.state, PdoLayout(tpdo), threading.Lock(), d.syncs,
                        reach=lambda dt: 100 + 1e4 * dt)
 
-    def receive(stamp, position):
-        cb(types.SimpleNamespace(data=struct.pack('<Hi', 0x1637, position), timestamp=stamp,
+    def sync(k, late=0.0):
+        d.syncs.sent(d.t0 + k * PERIOD + late)
+        return d.t0 + k * PERIOD + late
+
+    def answer(at, position):
+        cb(types.SimpleNamespace(data=struct.pack('<Hi', 0x1637, position), timestamp=d.t0 + at,
                                  cob_id=0x185))
-    return state, syncs, receive
+    d.sync, d.answer = sync, answer
+    return d
 
 
 def test_each_answer_within_its_period_is_labelled_with_its_sync(drive):
-    state, syncs, receive = drive
-    t0 = time.time() - 0.1
     for k in range(4):
-        syncs.sent(t0 + k * PERIOD)
-        receive(t0 + k * PERIOD + 0.0004, 10 * k)
-        assert state.tpdo_sync == t0 + k * PERIOD and state.position == 10 * k
-        assert state.tpdo_follows == (k > 0) and state.twice == ''
+        due = drive.sync(k)
+        drive.answer(k * PERIOD + 0.0004, 10 * k)
+        assert drive.state.tpdo_sync == due and drive.state.position == 10 * k
+        assert drive.state.tpdo_follows == (k > 0) and drive.state.twice == ''
 
 
 def test_the_answer_to_a_late_sync_after_the_next_and_then_the_next_are_no_second_sender(
         drive):
     """SYNC 1 went out 4.8 ms late, SYNC 2 on time 0.2 ms after it: the drive's answer to 1
     arrives after 2 went out, then its answer to 2. Neither is a second sender."""
-    state, syncs, receive = drive
-    t0 = time.time() - 0.1
-    syncs.sent(t0)
-    receive(t0 + 0.0004, 0)
-    syncs.sent(t0 + PERIOD + 0.0048)
-    syncs.sent(t0 + 2 * PERIOD)
-    receive(t0 + 2 * PERIOD + 0.0003, 10)
-    assert state.tpdo_sync == t0 + 2 * PERIOD and state.position == 10
+    state = drive.state
+    drive.sync(0)
+    drive.answer(0.0004, 0)
+    drive.sync(1, late=0.0048)
+    due = drive.sync(2)
+    drive.answer(2 * PERIOD + 0.0003, 10)
+    assert state.tpdo_sync == due and state.position == 10
     assert not state.tpdo_follows and state.tpdo_unsure    # not told: its SYNC is not sure
-    receive(t0 + 2 * PERIOD + 0.0006, 20)
-    assert state.tpdo_sync == t0 + 2 * PERIOD and state.position == 20
+    drive.answer(2 * PERIOD + 0.0006, 20)
+    assert state.tpdo_sync == due and state.position == 20
     assert state.twice == '' and state.fault_cause(0.0, 1.0) == ''
-    syncs.sent(t0 + 3 * PERIOD)
-    receive(t0 + 3 * PERIOD + 0.0004, 30)
+    drive.sync(3)
+    drive.answer(3 * PERIOD + 0.0004, 30)
     assert state.tpdo_follows and not state.tpdo_unsure and state.position == 30
 
 
 def test_a_drive_that_missed_a_sync_answers_the_next_ones_on_their_own_syncs(drive):
-    state, syncs, receive = drive
-    t0 = time.time() - 0.1
-    syncs.sent(t0)
-    receive(t0 + 0.0004, 0)
-    for k in (1, 2, 3):                    # SYNC 1 unanswered (the drive was busy)
-        syncs.sent(t0 + k * PERIOD)
-        if k > 1:
-            receive(t0 + k * PERIOD + 0.0004, 10 * k)
-            assert state.tpdo_sync == t0 + k * PERIOD and state.position == 10 * k
-    assert state.tpdo_follows and state.twice == ''
+    drive.sync(0)
+    drive.answer(0.0004, 0)
+    drive.sync(1)                          # unanswered (the drive was busy)
+    for k in (2, 3):
+        due = drive.sync(k)
+        drive.answer(k * PERIOD + 0.0004, 10 * k)
+        assert drive.state.tpdo_sync == due and drive.state.position == 10 * k
+    assert drive.state.tpdo_follows and drive.state.twice == ''
 
 
 def test_a_second_position_tpdo_in_one_sync_period_is_a_fault_and_not_stored(drive):
-    state, syncs, receive = drive
-    t0 = time.time() - 0.1
+    state = drive.state
     for k in range(2):
-        syncs.sent(t0 + k * PERIOD)
-        receive(t0 + k * PERIOD + 0.0004, 10 * k)
-    receive(t0 + PERIOD + 0.002, 11)       # plausible, but the drive answered this SYNC already
+        due = drive.sync(k)
+        drive.answer(k * PERIOD + 0.0004, 10 * k)
+    drive.answer(PERIOD + 0.002, 11)       # plausible, but the drive answered this SYNC already
     assert 'two position TPDOs in one SYNC period' in state.twice and '0x185' in state.twice
-    assert state.position == 10 and state.tpdo_sync == t0 + PERIOD
+    assert state.position == 10 and state.tpdo_sync == due
     assert state.fault_cause(0.0, 1.0) == state.twice
 
 
 def test_a_forged_tpdo_before_the_drives_own_answer_is_found_by_that_answer(drive):
-    state, syncs, receive = drive
-    t0 = time.time() - 0.1
-    syncs.sent(t0)
-    receive(t0 + 0.0004, 0)
-    syncs.sent(t0 + PERIOD)
-    receive(t0 + PERIOD + 0.0001, 5)       # the forged one, first
-    receive(t0 + PERIOD + 0.0004, 10)      # the drive's
-    assert state.twice != '' and state.position == 5
+    drive.sync(0)
+    drive.answer(0.0004, 0)
+    drive.sync(1)
+    drive.answer(PERIOD + 0.0001, 5)       # the forged one, first
+    drive.answer(PERIOD + 0.0004, 10)      # the drive's
+    assert drive.state.twice != '' and drive.state.position == 5

@@ -168,6 +168,25 @@ def _client(hosts, env, log, mode):
                             stderr=open(log, 'a'), start_new_session=True)
 
 
+def _next_goal(client, pose_timeout):
+    """Tell the client to go on: (sending, accepted, second) of its next goal; it then ends."""
+    client.stdin.write('go on\n')
+    client.stdin.flush()
+    sending = _event(client, 'sending', pose_timeout)['at']
+    accepted = _event(client, 'accepted', 60.0)['at']
+    second = _event(client, 'second', 120.0)
+    client.wait(timeout=30)
+    return sending, accepted, second
+
+
+def _stop_all(client, procs):
+    """Stop the client, then the hosts' processes: (their exit codes, the end of their logs)."""
+    if client.poll() is None:
+        os.killpg(client.pid, signal.SIGKILL)
+    codes = {name: _stop(p) for name, p in reversed(list(procs.items()))}
+    return codes, {name: p.log.read_text()[-3000:] for name, p in procs.items()}
+
+
 @pytest.mark.parametrize('fault', ['link down 2 s', 'link down 30 s', 'operator killed'])
 def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_path, crane, fault):
     """While the traverse runs fast: the link cut for 2 s or for 30 s (past the DDS lease:
@@ -210,17 +229,9 @@ def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_pat
             procs['operator'] = _on(hosts, hosts.operator, f'{LAUNCH} nodes:=operator',
                                     tmp_path / 'operator2.log', env)
             client = _client(hosts, env, tmp_path / 'client.log', 'move')
-        client.stdin.write('go on\n')
-        client.stdin.flush()
-        sending = _event(client, 'sending', 120.0)['at']
-        accepted = _event(client, 'accepted', 60.0)['at']
-        second = _event(client, 'second', 120.0)
-        client.wait(timeout=30)
+        sending, accepted, second = _next_goal(client, 120.0)
     finally:
-        if client.poll() is None:
-            os.killpg(client.pid, signal.SIGKILL)
-        codes = {name: _stop(p) for name, p in reversed(list(procs.items()))}
-    logs = {name: p.log.read_text()[-3000:] for name, p in procs.items()}
+        codes, logs = _stop_all(client, procs)
     print(f'{fault}: the goal through it {result}; the next {second}')
     if result is not None:
         assert result['status'] == 'aborted' and result['message'], (result, logs)
@@ -275,17 +286,10 @@ def test_an_operator_clock_two_seconds_ahead_moves_the_crane_when_asked_as_plann
                             tmp_path / 'operator.log', operator_env)
     client = _client(hosts, operator_env, tmp_path / 'client.log', 'move')
     try:
-        client.stdin.write('go on\n')
-        client.stdin.flush()
-        sending = _event(client, 'sending', 150.0)['at'] - ahead       # crane time
-        accepted = _event(client, 'accepted', 60.0)['at'] - ahead
-        second = _event(client, 'second', 120.0)
-        client.wait(timeout=30)
+        sending, accepted, second = _next_goal(client, 150.0)
     finally:
-        if client.poll() is None:
-            os.killpg(client.pid, signal.SIGKILL)
-        codes = {name: _stop(p) for name, p in reversed(list(procs.items()))}
-    logs = {name: p.log.read_text()[-3000:] for name, p in procs.items()}
+        codes, logs = _stop_all(client, procs)
+    sending, accepted = sending - ahead, accepted - ahead     # the crane's clock
     assert second['status'] == 'succeeded' and second['plan'], (second, logs)
     assert codes == {'operator': 0, 'crane': 0, 'sniffer': 0}, (codes, logs)
     plan = second['plan']
