@@ -112,7 +112,7 @@ def tpdo_callback(state: DriveState, layout: PdoLayout, lock: threading.Lock,
                     since = before            # if not: the one before answered the SYNC before
                     unsure, follows = False, False
                 else:
-                    unsure = bool(last) and bool(before) and last < before
+                    unsure = bool(before) and last < before   # (none yet: 0.0)
                     follows = bool(before) and last == before
                 if last and reach is not None:   # the last stored is the last good
                     dt = max(answered - since, 0.0)

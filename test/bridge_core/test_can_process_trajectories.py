@@ -63,7 +63,7 @@ def slotted_targets(bridge, since, nid=1):
     """
     frames = bridge.frames()
     k = sum(1 for _, m in frames[:since] if m.arbitration_id == 0x80)    # SYNCs before it
-    origin = min(bridge.scheduled.values())
+    origin = min(bridge.scheduled.values(), default=0.0)
     slots, out, last = [], [], None
     for _, m in frames[since:]:
         if m.arbitration_id == 0x200 + nid:

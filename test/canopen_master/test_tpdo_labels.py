@@ -74,6 +74,16 @@ def test_the_answer_to_a_late_sync_after_the_next_and_then_the_next_are_no_secon
     assert state.tpdo_follows and not state.tpdo_unsure and state.position == 30
 
 
+def test_the_first_answers_after_the_start_may_be_late_too(drive):
+    """NMT started, the drive answers the first SYNC only after the second went out."""
+    drive.sync(0)
+    due = drive.sync(1)
+    drive.answer(PERIOD + 0.003, 0)
+    drive.answer(PERIOD + 0.004, 1)
+    assert drive.state.twice == '' and drive.state.tpdo_sync == due
+    assert drive.state.position == 1
+
+
 def test_a_drive_that_missed_a_sync_answers_the_next_ones_on_their_own_syncs(drive):
     drive.sync(0)
     drive.answer(0.0004, 0)
