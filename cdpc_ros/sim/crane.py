@@ -183,6 +183,17 @@ class SimulatedCrane:
                 self.held += 1
                 continue
             self.longest_gap = max(self.longest_gap, now - last)
+            # SYNCs latched while this thread was late moved the drives past the plant's time:
+            # their motion since is known at its end only, one ramp of the plant's cables (all
+            # of it at the first sample would step them)
+            ahead = max((d.advanced or 0.0) for d in self.drives.drives.values())
+            if ahead > last + SUBSTEP:
+                upto = min(ahead, now)
+                with self._lock:
+                    self.advance(self.payouts(), upto - last)
+                last = upto
+                if now - last < 0.5 * SUBSTEP:
+                    continue
             # the drives' motion sampled every SUBSTEP, the plant ramped between the samples
             pieces = max(1, int((now - last) / SUBSTEP + 0.5))    # each at most 1.5 SUBSTEP
             for k in range(1, pieces + 1):

@@ -56,6 +56,11 @@ class CspAxis:
         self._aim = (0.0, 0.0, 0.0)   # (velocity, until, period) of the interpolation
         self._advanced = None      # time of the last advance()
 
+    @property
+    def advanced(self):
+        """The time (s, monotonic) the drive last moved to, or None."""
+        return self._advanced
+
     def _latch(self, now, dt):
         """Take a SYNC in continuous mode: aim at the target over one period."""
         self.advance(now)
