@@ -19,3 +19,40 @@ def grid_accelerations(t, q, period):
     k = sync_numbers(t, period)
     triple = (np.diff(k)[1:] == 1) & (np.diff(k)[:-1] == 1)
     return (np.diff(q, 2, axis=0) / period ** 2)[triple]
+
+
+def _bridge_setting(name):
+    """A motor bridge parameter as config/drives_sim.yaml sets it, else its default."""
+    import yaml
+
+    from cdpc_ros.motor_bridge.parameters import PARAMETERS
+    from cdpc_ros.paths import config_path
+
+    with open(config_path('drives_sim.yaml'), encoding='utf-8') as f:
+        doc = yaml.safe_load(f)
+    for section in doc.values():
+        value = ((section or {}).get('ros__parameters') or {}).get(name)
+        if value is not None:
+            return float(value)
+    return float(next(p[1] for p in PARAMETERS if p[0] == name))
+
+
+#: The simulated crane's bridge: a trajectory stops when its planner is silent this long (s) ...
+PLANNER_TIMEOUT = _bridge_setting('planner_timeout')
+#: ... with this jerk (rad/s^3).
+STOP_JERK = _bridge_setting('stop_jerk')
+
+
+def planner_loss_window(t, q, period, lost, max_acceleration):
+    """When the winches may come to rest after their planner was lost at ``lost`` (s).
+
+    From the angles ``q`` (n, 3) at times ``t`` on the SYNC grid: the fastest winch speed
+    between the loss and planner_timeout after it (rad/s), and the window (earliest, latest) of
+    the last moving SYNC: planner_timeout, then a stop from that speed at ``max_acceleration``
+    reached with STOP_JERK, and a quarter second of delivery.
+    """
+    k = sync_numbers(t, period)
+    speed = np.max(np.abs(np.diff(q, axis=0)), axis=1) / (np.maximum(np.diff(k), 1) * period)
+    v = float(np.max(speed[(t[1:] > lost) & (t[1:] <= lost + PLANNER_TIMEOUT + 0.2)]))
+    stop = v / max_acceleration + max_acceleration / STOP_JERK
+    return v, (lost + PLANNER_TIMEOUT - 0.1, lost + PLANNER_TIMEOUT + stop + 0.25)

@@ -14,7 +14,7 @@ import time
 
 from cdpc_interfaces.msg import BridgeState
 from helpers.ros_fixtures import CONFIG
-from helpers.sync_grid import grid_accelerations, sync_numbers
+from helpers.sync_grid import grid_accelerations, planner_loss_window, PLANNER_TIMEOUT
 import numpy as np
 import pytest
 import rclpy
@@ -28,8 +28,6 @@ from cdpc_ros.ros.conversions import joint_positions, stamp_seconds, trajectory_
 from cdpc_ros.ros.conversions import WINCH_NAMES
 from cdpc_ros.ros.qos import LATCHED_QOS
 
-PLANNER_TIMEOUT = 1.0          # s: planner_timeout of the bridge (its default, config/*.yaml)
-STOP_JERK = 8000.0             # rad/s^3: the bridge's stop_jerk (its default)
 DEEP_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -100,12 +98,8 @@ def test_a_killed_planner_stops_the_winches_jerk_limited_after_its_timeout(crane
     moving = np.flatnonzero(np.max(np.abs(np.diff(q, axis=0)), axis=1) > 1e-7)
     rest = t[moving[-1] + 1]                                   # the last SYNC that moved them
     a_max = crane.winch_max_acceleration
-    steps = np.maximum(np.diff(sync_numbers(t, period)), 1) * period   # on the SYNC grid
-    speed = np.max(np.abs(np.diff(q, axis=0)), axis=1) / steps
-    v = np.max(speed[(t[1:] > killed) & (t[1:] <= killed + PLANNER_TIMEOUT + 0.2)])
-    stop = v / a_max + a_max / STOP_JERK
-    assert killed + PLANNER_TIMEOUT - 0.1 < rest < killed + PLANNER_TIMEOUT + stop + 0.25, \
-        (rest - killed, stop)
+    v, (earliest, latest) = planner_loss_window(t, q, period, killed, a_max)
+    assert earliest < rest < latest, (rest - killed, v)
     # accelerations on the SYNC grid within the winches' limit, the stop's too
     accel = grid_accelerations(t, q, period)
     assert np.max(np.abs(accel)) <= 1.05 * a_max, np.max(np.abs(accel))

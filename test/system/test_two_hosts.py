@@ -21,7 +21,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from helpers.ros2cli import fresh_domain, IN_CI, needs_ros2, ROOT
-from helpers.sync_grid import grid_accelerations
+from helpers.sync_grid import grid_accelerations, planner_loss_window, PLANNER_TIMEOUT
 from helpers.two_hosts import clock_ahead, HostsUnavailable, PROFILE, TwoHosts
 import numpy as np
 
@@ -130,10 +130,6 @@ def test_an_operator_started_late_sees_the_crane_within_two_seconds(hosts, tmp_p
     assert 'kinematics_node' in operator_log and 'motor_bridge_node' not in operator_log \
         and 'simulated_crane' not in operator_log
     assert codes == {'operator': 0, 'crane': 0}, (codes, logs)
-
-
-PLANNER_TIMEOUT = 1.0          # s: the bridge's planner_timeout (config/drives_sim.yaml)
-STOP_JERK = 8000.0             # rad/s^3: the bridge's stop_jerk (its default)
 
 
 def _event(proc, name, timeout):
@@ -247,16 +243,14 @@ def test_a_fault_mid_traverse_stops_the_winches_on_the_crane_host(hosts, tmp_pat
     moved = np.flatnonzero((step > 0) & (t[1:] < sending))
     rest = t[moved[-1] + 1]                 # the last SYNC that moved before the next goal
     a_max = crane.winch_max_acceleration
-    v = np.max(speed[(t[1:] > down) & (t[1:] <= down + PLANNER_TIMEOUT + 0.2)])
-    stop = v / a_max + a_max / STOP_JERK
+    v, (earliest, latest) = planner_loss_window(t, q, period, down, a_max)
     span = (t > down - 1.0) & (t < rest + 0.5)
     accel = grid_accelerations(t[span], q[span], period)
     print(f'{fault}: at rest {rest - down:.3f} s after it (planner_timeout {PLANNER_TIMEOUT} s, '
-          f'a stop from {v:.1f} rad/s: {stop:.3f} s), accelerations within '
+          f'at rest by {latest - down:.3f} s from {v:.1f} rad/s), accelerations within '
           f'{np.max(np.abs(accel)):.0f} rad/s^2, next goal sent {sending - rest:.1f} s after the '
           f'stop, accepted {accepted - sending:.2f} s after that')
-    assert down + PLANNER_TIMEOUT - 0.1 < rest < down + PLANNER_TIMEOUT + stop + 0.25, \
-        (rest - down, stop)
+    assert earliest < rest < latest, (rest - down, v)
     assert np.max(np.abs(accel)) <= 1.05 * a_max, np.max(np.abs(accel))
     # from the stop to the next goal, over the fault's end (the link back, and what was queued
     # for it delivered; the operator host started again): not a count
