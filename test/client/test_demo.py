@@ -34,7 +34,7 @@ def demo(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def frozen_planner(tmp_path_factory):
-    return run_demo(tmp_path_factory.mktemp('frozen'), '--masses', '0', '--runs', 'exact:zv',
+    return run_demo(tmp_path_factory.mktemp('frozen'), '--masses', '5', '--runs', 'exact:zv',
                     '--freeze-planner', '6', '0.5')
 
 
@@ -202,7 +202,9 @@ def test_plots_are_written(demo):
 def test_a_planner_frozen_during_the_motion_changes_nothing_the_drives_get(frozen_planner):
     """The kinematics node stopped (SIGSTOP) for 0.5 s, 6 s into the pick-and-place: the goal
     succeeds (the demo ends well), the bus carried the planned trajectory at every SYNC of the
-    run, and the payload arrives as in an undisturbed run (the bounds of the test above)."""
+    run, and the payload arrives as in an undisturbed run (the test above: the same 5 kg and
+    bounds; the empty hook is the simulation's most sensitive case, its plant placing 1-7 mm
+    off on a loaded machine with the bus exactly as planned)."""
     results, stdout = frozen_planner
     (run,) = results['results']
     assert 0.5 <= run['frozen_s'] < 1.0, run          # under the bridge's planner_timeout
