@@ -183,26 +183,36 @@ class SimulatedCrane:
                 self.held += 1
                 continue
             self.longest_gap = max(self.longest_gap, now - last)
-            # SYNCs latched while this thread was late moved the drives past the plant's time:
-            # their motion since is known at its end only, one ramp of the plant's cables (all
-            # of it at the first sample would step them)
-            ahead = max((d.advanced or 0.0) for d in self.drives.drives.values())
-            if ahead > last + SUBSTEP:
-                upto = min(ahead, now)
-                with self._lock:
-                    self.advance(self.payouts(), upto - last)
-                last = upto
-                if now - last < 0.5 * SUBSTEP:
-                    continue
             # the drives' motion sampled every SUBSTEP, the plant ramped between the samples
-            pieces = max(1, int((now - last) / SUBSTEP + 0.5))    # each at most 1.5 SUBSTEP
+            start = last
+            pieces = max(1, int((now - start) / SUBSTEP + 0.5))    # each at most 1.5 SUBSTEP
             for k in range(1, pieces + 1):
-                t = last + (now - last) * k / pieces
-                for drive in self.drives.drives.values():
-                    drive.advance(t)
+                t = start + (now - start) * k / pieces
+                if t <= last:
+                    continue              # a drive's latch took the drives past this sample
+                t = self._drives_to(t)
                 with self._lock:
-                    self.advance(self.payouts(), (now - last) / pieces)
-            last = now
+                    self.advance(self.payouts(), t - last)
+                last = t
+
+    def _drives_to(self, t):
+        """Move every drive to time ``t``, or on to the latest SYNC a drive latched; that time.
+
+        A drive latches a SYNC at the frame's time (its own thread), moving itself there; the
+        others' latches of the same SYNC come after it. A plant that took the pay-outs then would
+        take them at different times: the cable loop's two strands out of step turn its drum and
+        the hoist (a jolt of the payload). Every drive is moved to the latched time first, as
+        its own latch will move it (a drive never moves back: see CspAxis.advance).
+        """
+        drives = self.drives.drives.values()
+        for d in drives:
+            d.advance(t)
+        ahead = min(max((d.advanced or t) for d in drives), time.monotonic())
+        if ahead > t + 1e-6:
+            for d in drives:
+                d.advance(ahead)
+            return ahead
+        return t
 
     def advance(self, payouts, duration):
         """Advance the plant by duration (s) to the given pay-outs (m), ramped over it.
