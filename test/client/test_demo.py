@@ -104,17 +104,17 @@ def test_each_run_reports_how_late_the_simulated_crane_ran(demo):
 
 
 def test_the_shaped_payload_arrives_on_target_without_swinging(demo):
-    """The exact, ZV-shaped run on the plant: under 2 mm from the place point and under 2 mm of
+    """The exact, ZV-shaped run on the plant: at most 0.5 mm from the place point and 0.5 mm of
     sway over the place dwell, and no shaped run pulls a cable above t_max.
 
     The plan itself leaves 0.04 mm and 0.05 mm (docs/results.md); unshaped the payload swings
-    by 22 mm, uncompensated it lands 9 mm off. What the bound leaves room for is the SYNCs the
-    simulated bus delivers late on a loaded machine (counted in ``late_syncs``).
+    by 22 mm, uncompensated it lands 9 mm off. The bound leaves room for the simulation's own
+    lateness on a loaded machine (the ``sim`` figures: its plant's advances up to 13 ms apart).
     """
     results, _ = demo
     run = next(r for r in results['results'] if (r['mode'], r['shaping']) == ('exact', 'zv'))
-    assert run['plant_error_at_place_mm'] < 2.0, run
-    assert run['residual_sway_mm'] < 2.0, run
+    assert run['plant_error_at_place_mm'] <= 0.5, run
+    assert run['residual_sway_mm'] <= 0.5, run
     for r in results['results']:
         if r['shaping'] != 'none':
             assert r['max_tension_N'] <= T_MAX, r
@@ -203,13 +203,12 @@ def test_a_planner_frozen_during_the_motion_changes_nothing_the_drives_get(froze
     """The kinematics node stopped (SIGSTOP) for 0.5 s, 6 s into the pick-and-place: the goal
     succeeds (the demo ends well), the bus carried the planned trajectory at every SYNC of the
     run, and the payload arrives as in an undisturbed run (the test above: the same 5 kg and
-    bounds; the empty hook is the simulation's most sensitive case, its plant placing 1-7 mm
-    off on a loaded machine with the bus exactly as planned)."""
+    bounds)."""
     results, stdout = frozen_planner
     (run,) = results['results']
     assert 0.5 <= run['frozen_s'] < 1.0, run          # under the bridge's planner_timeout
     assert 'the kinematics node stopped (SIGSTOP) in each pick-and-place' in stdout
     assert abs(run['played_cycles'] - run['cycle_s'] * RATE) < 0.02 * run['cycle_s'] * RATE
     assert run['held_back_cycles'] == 0, run
-    assert run['plant_error_at_place_mm'] < 2.0, run
-    assert run['residual_sway_mm'] < 2.0, run
+    assert run['plant_error_at_place_mm'] <= 0.5, run
+    assert run['residual_sway_mm'] <= 0.5, run
