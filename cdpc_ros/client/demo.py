@@ -269,7 +269,7 @@ def scenario(args, procs):
 
 
 def print_table(results, bridge, bag, counts, pngs, elapsed):
-    """Print the results as the README shows them."""
+    """Print the results as docs/results.md shows them."""
     print('\n[demo] results: the plant measured (cdpc/payload_measured); the controller\'s own '
           'estimate (forward model of the measured winch angles) beside it')
     head = (f'{"compensation":>12} | {"shaping":>7} | {"mass":>5} | {"plant error":>11} | '

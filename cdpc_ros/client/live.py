@@ -17,7 +17,7 @@ the Foxglove SDK's WebSocket server; in the Foxglove app, *Open connection*, Fox
 
 The Foxglove SDK is an optional extra (``pip install foxglove-sdk``; ``make setup`` installs it);
 no node imports it. ``python -m cdpc_ros.client.live --render BAG PNG`` draws the scene at the
-end of a recorded bag's first place dwell (the README's picture).
+end of a recorded bag's first place dwell (docs/viewing.md's picture).
 """
 
 import argparse

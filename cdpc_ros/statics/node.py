@@ -47,8 +47,8 @@ PARAMETERS = (
     ('diagnostics_period', 1.0, 'period of the /diagnostics status (s)',
      dict(read_only=True, low=0.01, high=60.0)),
     # rclpy's EventsExecutor: about 0.06 ms less per call than the SingleThreadedExecutor,
-    # which visits all 19 of this node's entities in Python at every wake (README,
-    # Benchmarks); 'single' falls back on it
+    # which visits all 19 of this node's entities in Python at every wake (bench/ros_bench.py);
+    # 'single' falls back on it
     executor_row('events'),
 )
 
