@@ -310,8 +310,8 @@ class DriveBridge:
                 return False, (f'stopped ({self.reason}): call motor_bridge/recover'
                                if self.mode == 'quick_stop' else
                                f'not active ({self.mode}): configure and activate the bridge')
-            if self.motion.busy:
-                return False, 'playing a trajectory: cancel it first'
+            if self.motion.why_busy:
+                return False, self.motion.why_busy
             self.follower.reset(self.follower.targets)   # a fresh stream must start here
             self.mode, self.reason = 'run', 'enabled'
         self._on_state()

@@ -53,6 +53,15 @@ class Motion:
         """Whether a trajectory plays or is being stopped."""
         return self.playback is not None or self.stopping is not None
 
+    @property
+    def why_busy(self) -> str:
+        """Why a command stream cannot take over now ('' when no trajectory plays or stops)."""
+        if self.playback is not None:
+            return 'playing a trajectory: cancel it first'
+        if self.stopping is not None:
+            return 'a trajectory is still stopping (jerk-limited): enable once the drives hold'
+        return ''
+
     def targets(self, now: float, scheduled: float) -> tuple[object, bool, bool]:
         """(targets, fresh, changed) for the SYNC going out at ``now``, due at ``scheduled``.
 

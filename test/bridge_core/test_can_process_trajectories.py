@@ -136,10 +136,18 @@ def test_a_stopped_trajectory_stops_jerk_limited_within_the_acceleration_limit(b
             assert bridge.side.handle('stop_trajectory', ('canceled', 'goal'))
         else:
             assert bridge.side.handle('halt', ('halt requested',))
+            # motor_bridge/enable while the halted trajectory still stops: refused, saying so
+            # (re-enabling would hold the drives where the stop is, a step of its velocity)
+            ok, why = bridge.side.handle('resume', ())
+            if ended(bridge) is None:
+                assert not ok and 'still stopping' in why, why
         assert bridge.wait(lambda: ended(bridge) is not None, 2.0)
         success, message, played = ended(bridge)
         assert not success and ('canceled' in message or 'halted' in message)
         assert 0.6 < played < 2.0
+        if how == 'halt':
+            ok, why = bridge.side.handle('resume', ())
+            assert ok, why
     lim = bridge.core.limits
     for nid in (1, 2, 3):
         cfg = bridge.core.configs[nid - 1]

@@ -125,6 +125,16 @@ class Harness:
     def trigger(self, name):
         return call(self.node, self.triggers[name], Trigger.Request(), 20.0)
 
+    def enable(self, timeout=5.0):
+        """motor_bridge/enable as soon as the bridge takes it: a trajectory halted while it
+        played is refused until its jerk-limited stop has ended."""
+        answers = []
+
+        def taken():
+            answers.append(self.trigger('enable'))
+            return answers[-1].success
+        assert spin_until(self.node, taken, timeout), answers[-1].message
+
     def recover(self):
         """Release a quick stop of the bridge once it is in it (after an estop's release), and
         wait for the node to hold the pose measured once the bridge is ready again (idle alone
@@ -180,7 +190,7 @@ class Harness:
         if state == BridgeState.STOPPED:
             self.recover()
         elif state == BridgeState.HALTED:
-            assert self.trigger('enable').success
+            self.enable()
         assert spin_until(self.node, lambda: self.msgs['bridge'][-1].state == BridgeState.READY
                           and self.status() is not None
                           and self.status().state in ('idle', 'aborted')
@@ -663,7 +673,7 @@ def test_goals_only_while_the_bridge_is_ready(harness):
     assert harness.trigger('halt').success
     assert harness.wait_state(('aborted',), 3.0, 'motor bridge stopped')
     assert 'halt requested' in harness.status().detail
-    assert harness.trigger('enable').success
+    harness.enable()
     assert harness.wait_state(('aborted',), 5.0, 'holding the measured pose')
     _move(harness, (0.0, 1.0), 0.0)
 
