@@ -50,15 +50,24 @@ def simulation_rate(path=None):
     ValueError
         If the file has no positive ``control_rate`` under ``ros__parameters``.
     """
+    path = config_path('drives_sim.yaml') if path is None else path
+    rate = simulation_setting('control_rate', path)
+    if rate is None:
+        raise ValueError(f'{path}: no control_rate under ros__parameters')
+    if not (isinstance(rate, (int, float)) and rate > 0):
+        raise ValueError(f'{path}: control_rate must be a positive number, got {rate!r}')
+    return float(rate)
+
+
+def simulation_setting(name, path=None):
+    """Return the motor bridge parameter ``name`` as drives_sim.yaml sets it, or None."""
     import yaml
 
     path = config_path('drives_sim.yaml') if path is None else path
     with open(path, encoding='utf-8') as f:
         doc = yaml.safe_load(f) or {}
     for section in doc.values():
-        rate = ((section or {}).get('ros__parameters') or {}).get('control_rate')
-        if rate is not None:
-            if not (isinstance(rate, (int, float)) and rate > 0):
-                raise ValueError(f'{path}: control_rate must be a positive number, got {rate!r}')
-            return float(rate)
-    raise ValueError(f'{path}: no control_rate under ros__parameters')
+        value = ((section or {}).get('ros__parameters') or {}).get(name)
+        if value is not None:
+            return value
+    return None

@@ -23,18 +23,11 @@ def grid_accelerations(t, q, period):
 
 def _bridge_setting(name):
     """A motor bridge parameter as config/drives_sim.yaml sets it, else its default."""
-    import yaml
-
     from cdpc_ros.motor_bridge.parameters import PARAMETERS
-    from cdpc_ros.paths import config_path
+    from cdpc_ros.paths import simulation_setting
 
-    with open(config_path('drives_sim.yaml'), encoding='utf-8') as f:
-        doc = yaml.safe_load(f)
-    for section in doc.values():
-        value = ((section or {}).get('ros__parameters') or {}).get(name)
-        if value is not None:
-            return float(value)
-    return float(next(p[1] for p in PARAMETERS if p[0] == name))
+    value = simulation_setting(name)
+    return float(value if value is not None else next(p[1] for p in PARAMETERS if p[0] == name))
 
 
 #: The simulated crane's bridge: a trajectory stops when its planner is silent this long (s) ...
